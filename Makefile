@@ -1,0 +1,127 @@
+# tinyq — one Makefile for the library, the simulator, the program, the tests and the cross build.
+# Everything built goes to $(BUILD) (default build/). Sources are found by wildcard: add a file
+# to src/nn, src/rl, src/sim, tools/tinyq or tests/ and it is built.
+
+BUILD    ?= build
+CC       ?= cc
+CXX      ?= c++
+PREFIX   ?= /usr/local
+PKG_CONFIG ?= pkg-config
+
+# Host code generation. x86-64-v3 = AVX2 + FMA; no -ffast-math and no FP contraction, so the
+# f32 kernels compute the same bits on the host and on the microcontroller.
+UNAME_M  := $(shell uname -m)
+ifeq ($(UNAME_M),x86_64)
+ARCH     ?= -march=x86-64-v3
+endif
+OPT      ?= -O3 $(ARCH) -ffp-contract=off
+SAN      ?=
+
+WARN     := -Wall -Wextra -Wpedantic -Werror -Wshadow -Wdouble-promotion -Wvla \
+            -Wmissing-prototypes -Wstrict-prototypes
+CSTD     := -std=c11
+CFLAGS_CORE := $(CSTD) $(WARN) $(OPT) $(SAN) -Iinclude
+# host-side code may use POSIX (file I/O, clocks, processes)
+CFLAGS_HOST := $(CSTD) $(WARN) $(OPT) $(SAN) -Iinclude -D_POSIX_C_SOURCE=200809L
+CXXFLAGS_SIM := -std=c++17 -Wall -Wextra -Wpedantic -Werror -Wshadow $(OPT) $(SAN) -Iinclude
+
+SIM_LIBS := -lbox2d -lOSMesa -lpng -lgif -lz
+LDLIBS   := $(SIM_LIBS) -lstdc++ -lm -lpthread
+
+CORE_SRC := $(sort $(wildcard src/nn/*.c src/rl/*.c))
+SIM_SRC  := $(sort $(wildcard src/sim/*.c))
+SIM_CXX  := $(sort $(wildcard src/sim/*.cpp))
+TOOL_SRC := $(sort $(wildcard tools/tinyq/*.c))
+TEST_SRC := $(sort $(wildcard tests/test_*.c))
+TEST_UTIL:= $(sort $(wildcard tests/util/*.c))
+HEADERS  := $(wildcard include/tinyq/*.h include/tinyq/sim/*.h)
+
+CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
+SIM_OBJ  := $(SIM_SRC:%.c=$(BUILD)/obj/%.o) $(SIM_CXX:%.cpp=$(BUILD)/obj/%.o)
+TOOL_OBJ := $(TOOL_SRC:%.c=$(BUILD)/obj/%.o)
+TEST_UOBJ:= $(TEST_UTIL:%.c=$(BUILD)/obj/%.o)
+TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+
+LIB      := $(BUILD)/libtinyq.a
+SIMLIB   := $(BUILD)/libtinyq_sim.a
+TOOL     := $(BUILD)/tinyq
+
+.PHONY: all test asan cross install deps clean run bench check-heap
+all: $(LIB) $(SIMLIB) $(TOOL)
+
+# deps.stamp records that tools/install-deps.sh ran (it installs only what is missing)
+$(BUILD)/deps.stamp: tools/install-deps.sh
+	@mkdir -p $(BUILD)
+	bash tools/install-deps.sh
+	@touch $@
+deps: $(BUILD)/deps.stamp
+
+$(BUILD)/obj/src/nn/%.o $(BUILD)/obj/src/rl/%.o: CFLAGS = $(CFLAGS_CORE)
+$(BUILD)/obj/src/sim/%.o $(BUILD)/obj/tools/%.o: CFLAGS = $(CFLAGS_HOST)
+# cmocka's float asserts trip -Wdouble-promotion inside its own macros
+$(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
+
+$(BUILD)/obj/%.o: %.c $(HEADERS) | $(BUILD)/deps.stamp
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -c $< -o $@
+
+$(BUILD)/obj/%.o: %.cpp $(HEADERS) | $(BUILD)/deps.stamp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS_SIM) -c $< -o $@
+
+$(LIB): $(CORE_OBJ)
+	@mkdir -p $(dir $@)
+	rm -f $@ && ar rcs $@ $^
+
+$(SIMLIB): $(SIM_OBJ)
+	@mkdir -p $(dir $@)
+	rm -f $@ && ar rcs $@ $^
+
+$(TOOL): $(TOOL_OBJ) $(SIMLIB) $(LIB)
+	$(CXX) $(SAN) -o $@ $(TOOL_OBJ) $(SIMLIB) $(LIB) $(LDLIBS)
+
+$(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(TEST_UOBJ) $(SIMLIB) $(LIB)
+	@mkdir -p $(dir $@)
+	$(CXX) $(SAN) -o $@ $< $(TEST_UOBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
+
+# The core must not touch the heap (DESIGN.md, rules of the core).
+check-heap: $(LIB)
+	@if nm -u $(LIB) | grep -wE 'malloc|calloc|realloc|free'; then \
+	    echo "error: $(LIB) references the heap"; exit 1; fi
+
+test: all check-heap $(TEST_BIN)
+	@bash tests/run.sh $(BUILD)
+
+asan:
+	$(MAKE) BUILD=build/asan SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" test
+
+# ---- Cortex-M4F cross build of the portable core -------------------------------------------
+ARM_CC     ?= arm-none-eabi-gcc
+ARM_AR     ?= arm-none-eabi-ar
+M4_FLAGS   := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
+ARM_CFLAGS := $(CSTD) $(WARN) -O2 -ffp-contract=off -ffunction-sections -fdata-sections -Iinclude
+M4_OBJ     := $(CORE_SRC:%.c=$(BUILD)/cortex-m4/obj/%.o)
+
+$(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) | $(BUILD)/deps.stamp
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(M4_FLAGS) $(ARM_CFLAGS) -c $< -o $@
+
+$(BUILD)/cortex-m4/libtinyq.a: $(M4_OBJ)
+	rm -f $@ && $(ARM_AR) rcs $@ $^
+
+cross: $(BUILD)/cortex-m4/libtinyq.a
+
+# ---- install ---------------------------------------------------------------------------------
+VERSION := 0.1.0
+install: $(LIB) $(SIMLIB) $(TOOL)
+	install -d $(DESTDIR)$(PREFIX)/lib $(DESTDIR)$(PREFIX)/include/tinyq/sim \
+	    $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/lib/pkgconfig
+	install -m 644 $(LIB) $(SIMLIB) $(DESTDIR)$(PREFIX)/lib/
+	install -m 644 include/tinyq/*.h $(DESTDIR)$(PREFIX)/include/tinyq/
+	install -m 644 include/tinyq/sim/*.h $(DESTDIR)$(PREFIX)/include/tinyq/sim/
+	install -m 755 $(TOOL) $(DESTDIR)$(PREFIX)/bin/
+	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' tools/tinyq.pc.in \
+	    > $(DESTDIR)$(PREFIX)/lib/pkgconfig/tinyq.pc
+
+clean:
+	rm -rf $(BUILD)

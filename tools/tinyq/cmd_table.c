@@ -1,0 +1,10 @@
+/* tinyq program — the table of subcommands. Add a line here when adding a cmd_<name>.c. */
+#include "cli.h"
+
+#include "cmds.h"
+
+const tq_cmd tq_cmds[] = {
+    /* CMD-TABLE: one line per subcommand, keep alphabetical */
+    {"bench", tq_cmd_bench, "run a benchmark (nn, env, ...)"},
+    {0, 0, 0},
+};

@@ -1,0 +1,10 @@
+/* tinyq program — prototypes of the subcommand entry points (one per cmd_<name>.c). */
+#ifndef TINYQ_CMDS_H
+#define TINYQ_CMDS_H
+
+/* CMD-PROTOS: one line per subcommand */
+int tq_cmd_bench(int argc, char **argv);
+
+/* BENCH-PROTOS: benchmarks run by tq_cmd_bench (argv[0] is the benchmark name) */
+
+#endif /* TINYQ_CMDS_H */

@@ -1,0 +1,85 @@
+/* tinyq program — dispatch to subcommands. */
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: tinyq <command> [options]   (tinyq <command> --help for each)\n\ncommands:\n");
+    for (const tq_cmd *c = tq_cmds; c->name; c++)
+        fprintf(f, "  %-10s %s\n", c->name, c->summary);
+}
+
+int tq_cli_fail(const char *cmd, const char *what, tq_status st)
+{
+    fprintf(stderr, "tinyq %s: %s: %s\n", cmd, what, tq_status_str(st));
+    return 1;
+}
+
+int tq_cli_parse_u64(const char *cmd, const char *opt, const char *text, unsigned long long *out)
+{
+    char *end = NULL;
+    errno = 0;
+    if (text == NULL || *text == '\0' || *text == '-')
+        goto bad;
+    unsigned long long v = strtoull(text, &end, 10);
+    if (errno != 0 || *end != '\0')
+        goto bad;
+    *out = v;
+    return 1;
+bad:
+    fprintf(stderr, "tinyq %s: invalid value for %s: '%s' (expected a non-negative integer)\n",
+            cmd, opt, text ? text : "");
+    return 0;
+}
+
+int tq_cli_parse_long(const char *cmd, const char *opt, const char *text, long min, long max,
+                      long *out)
+{
+    char *end = NULL;
+    errno = 0;
+    long v = text ? strtol(text, &end, 10) : 0;
+    if (text == NULL || *text == '\0' || errno != 0 || *end != '\0' || v < min || v > max) {
+        fprintf(stderr, "tinyq %s: invalid value for %s: '%s' (expected an integer in %ld..%ld)\n",
+                cmd, opt, text ? text : "", min, max);
+        return 0;
+    }
+    *out = v;
+    return 1;
+}
+
+int tq_cli_parse_double(const char *cmd, const char *opt, const char *text, double *out)
+{
+    char *end = NULL;
+    errno = 0;
+    double v = text ? strtod(text, &end) : 0.0;
+    if (text == NULL || *text == '\0' || errno != 0 || *end != '\0' || !isfinite(v)) {
+        fprintf(stderr, "tinyq %s: invalid value for %s: '%s' (expected a finite number)\n",
+                cmd, opt, text ? text : "");
+        return 0;
+    }
+    *out = v;
+    return 1;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        usage(stderr);
+        return 2;
+    }
+    if (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0 ||
+        strcmp(argv[1], "help") == 0) {
+        usage(stdout);
+        return 0;
+    }
+    for (const tq_cmd *c = tq_cmds; c->name; c++)
+        if (strcmp(argv[1], c->name) == 0)
+            return c->run(argc - 1, argv + 1);
+    fprintf(stderr, "tinyq: unknown command '%s'\n", argv[1]);
+    usage(stderr);
+    return 2;
+}
