@@ -6,5 +6,6 @@
 const tq_cmd tq_cmds[] = {
     /* CMD-TABLE: one line per subcommand, keep alphabetical */
     {"bench", tq_cmd_bench, "run a benchmark (nn, env, ...)"},
+    {"track", tq_cmd_track, "print the CarRacing track of a seed (CSV)"},
     {0, 0, 0},
 };
