@@ -1,0 +1,55 @@
+/* tinyq — general matrix multiply, the workhorse of convolution (eq. 27) and dense layers.
+ *
+ *   C (m, n) = op(A) (m, k) * op(B) (k, n)        [+ C when TQ_GEMM_ACCUMULATE]
+ *
+ * Row-major storage with leading dimensions (row strides, in elements), as in BLAS:
+ *   op(A) = A   when A is stored (m, k) with row stride lda >= k,
+ *   op(A) = A^T when TQ_GEMM_TRANS_A and A is stored (k, m) with row stride lda >= m;
+ * likewise B, stored (k, n) or, with TQ_GEMM_TRANS_B, (n, k). C is (m, n) with row stride
+ * ldc >= n. The transposes exist because backward needs them: dW = dY X^T, dX = W^T dY.
+ *
+ * Two implementations with the same contract:
+ *   tq_gemm_ref_f32  triple loop, the clear reference;
+ *   tq_gemm_f32      cache-blocked and register-blocked (panels packed into caller scratch,
+ *                    a 4x16 micro-kernel GCC vectorises); tested against the reference.
+ * Accumulation order differs between the two, so results agree to rounding, not bit-exactly.
+ * Future type variants (_fx, _s8) get their own names and files. */
+#ifndef TINYQ_GEMM_H
+#define TINYQ_GEMM_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define TQ_GEMM_TRANS_A 1u    /* A is stored (k, m) */
+#define TQ_GEMM_TRANS_B 2u    /* B is stored (n, k) */
+#define TQ_GEMM_ACCUMULATE 4u /* C += op(A) op(B) instead of C = op(A) op(B) */
+
+/* Floats of scratch tq_gemm_f32 needs for these dimensions (0 when none is needed). Never
+ * more than tq_gemm_scratch_max_f32(). Products with m < 4, B transposed and A not (a
+ * batch-1 dense layer) run as dot products and need none. */
+size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags);
+/* Upper bound of tq_gemm_scratch_size_f32 over all dimensions (the blocking sizes). */
+size_t tq_gemm_scratch_max_f32(void);
+
+/* Blocked GEMM. scratch: tq_gemm_scratch_size_f32(m, n, k, flags) floats, any alignment; may be NULL
+ * when that size is 0. C must not overlap A, B or scratch. m, n >= 1, k >= 0. */
+void tq_gemm_f32(float *c,       /* (m, ldc) */
+                 float *scratch, /* (tq_gemm_scratch_size_f32(m, n, k, flags)) */
+                 const float *a, /* (m, lda) or with TRANS_A (k, lda) */
+                 const float *b, /* (k, ldb) or with TRANS_B (n, ldb) */
+                 int m, int n, int k, int lda, int ldb, int ldc, unsigned flags);
+
+/* Reference GEMM: same contract, no scratch. */
+void tq_gemm_ref_f32(float *c,       /* (m, ldc) */
+                     const float *a, /* (m, lda) or with TRANS_A (k, lda) */
+                     const float *b, /* (k, ldb) or with TRANS_B (n, ldb) */
+                     int m, int n, int k, int lda, int ldb, int ldc, unsigned flags);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* TINYQ_GEMM_H */
