@@ -1,0 +1,72 @@
+/* tinyq — 2-D convolution as im2col (eq. 24-26) + GEMM (eq. 27), and its backward
+ * (eq. 42-43) as GEMMs + col2im. Layouts are PyTorch's: activations (N, C, H, W), weights
+ * (C_out, C_in, K, K), so the weight tensor read as (C_out, C_in*K*K) is W_row of eq. 26.
+ * Square kernels, the same stride and zero padding in both directions (nn.Conv2d with
+ * kernel_size=K, stride=S, padding=P, dilation 1, groups 1). */
+#ifndef TINYQ_CONV_H
+#define TINYQ_CONV_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Geometry of one convolution layer. */
+typedef struct tq_conv_shape {
+    int c_in, h_in, w_in; /* input channels and size, >= 1 */
+    int c_out;            /* output channels (filters), >= 1 */
+    int k;                /* kernel size K (K x K), 1 <= K <= h_in + 2*pad and w_in + 2*pad */
+    int stride;           /* S >= 1 */
+    int pad;              /* zero padding on every side, >= 0 */
+} tq_conv_shape;
+
+/* Output size floor((H + 2P - K) / S) + 1 (eq. 24 with padding). */
+int tq_conv_h_out(const tq_conv_shape *g);
+int tq_conv_w_out(const tq_conv_shape *g);
+/* Rows of the column matrix: C_in * K * K. */
+int tq_conv_col_rows(const tq_conv_shape *g);
+
+/* im2col of patches p0 .. p0+n_cols-1 (patch p = oh * W_out + ow) of one sample: column j of
+ * col is patch p0 + j flattened in (c, ki, kj) order; taps in the padding are 0.
+ * With p0 = 0, n_cols = H_out*W_out this is X_col of eq. 25. */
+void tq_im2col_f32(float *col,     /* (C_in*K*K, n_cols) */
+                   const float *x, /* (C_in, H, W) */
+                   int p0, int n_cols, const tq_conv_shape *g);
+
+/* col2im, the adjoint of im2col: x = sum over patches of their columns put back in place
+ * (overlapping taps add up, taps in the padding are dropped). x is overwritten. */
+void tq_col2im_f32(float *x,         /* (C_in, H, W) */
+                   const float *col, /* (C_in*K*K, H_out*W_out) */
+                   const tq_conv_shape *g);
+
+/* Floats of scratch tq_conv_forward_f32 / tq_conv_backward_f32 need (one column matrix plus
+ * GEMM packing space; independent of the batch size). */
+size_t tq_conv_scratch_size_f32(const tq_conv_shape *g);
+
+/* y = conv(x, w) + b, one im2col + GEMM per sample. */
+void tq_conv_forward_f32(float *y,       /* (N, C_out, H_out, W_out) */
+                         float *scratch, /* (tq_conv_scratch_size_f32(g)) */
+                         const float *x, /* (N, C_in, H, W) */
+                         const float *w, /* (C_out, C_in, K, K) */
+                         const float *b, /* (C_out) */
+                         int n, const tq_conv_shape *g);
+
+/* Backward of tq_conv_forward_f32 for upstream gradient dy (dL/dy):
+ *   dw = sum_n dY_n X_col,n^T  (eq. 42)   db = sum over n and positions of dy
+ *   dx = col2im(W_row^T dY_n)  (eq. 43, the full correlation with the rotated kernel)
+ * dw and db are overwritten (not accumulated). dx may be NULL (the input layer needs none). */
+void tq_conv_backward_f32(float *dx,       /* (N, C_in, H, W) or NULL */
+                          float *dw,       /* (C_out, C_in, K, K) */
+                          float *db,       /* (C_out) */
+                          float *scratch,  /* (tq_conv_scratch_size_f32(g)) */
+                          const float *dy, /* (N, C_out, H_out, W_out) */
+                          const float *x,  /* (N, C_in, H, W), the forward input */
+                          const float *w,  /* (C_out, C_in, K, K) */
+                          int n, const tq_conv_shape *g);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* TINYQ_CONV_H */

@@ -1,0 +1,38 @@
+/* tinyq — fully connected (dense) layer, nn.Linear layout: y = x W^T + b with W (out, in). */
+#ifndef TINYQ_DENSE_H
+#define TINYQ_DENSE_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Floats of scratch forward and backward need for a batch of n (GEMM packing space; 0 for
+ * the forward at n < 4, which runs as dot products). */
+size_t tq_dense_scratch_size_f32(int n, int in, int out);
+
+/* y = x W^T + b. scratch may be NULL when its size is 0. */
+void tq_dense_forward_f32(float *y,       /* (N, out) */
+                          float *scratch, /* (tq_dense_scratch_size_f32(n, in, out)) */
+                          const float *x, /* (N, in) */
+                          const float *w, /* (out, in) */
+                          const float *b, /* (out) */
+                          int n, int in, int out);
+
+/* Backward for dy = dL/dy: dw = dy^T x, db = column sums of dy, dx = dy W.
+ * dw and db are overwritten; dx may be NULL. */
+void tq_dense_backward_f32(float *dx,       /* (N, in) or NULL */
+                           float *dw,       /* (out, in) */
+                           float *db,       /* (out) */
+                           float *scratch,  /* (tq_dense_scratch_size_f32(n, in, out)) */
+                           const float *dy, /* (N, out) */
+                           const float *x,  /* (N, in), the forward input */
+                           const float *w,  /* (out, in) */
+                           int n, int in, int out);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* TINYQ_DENSE_H */

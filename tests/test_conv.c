@@ -1,0 +1,193 @@
+/* tinyq tests — im2col/col2im and convolution: hand-computed columns, the adjoint identity,
+ * forward against a direct 7-loop convolution, finite-difference checks of dW, db, dX on
+ * small random shapes with stride > 1 and padding. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <cmocka.h>
+#include <math.h>
+
+#include "tinyq/conv.h"
+#include "util/nn_check.h"
+
+static float *alloc_f(size_t n)
+{
+    float *p = malloc((n ? n : 1) * sizeof *p);
+    assert_non_null(p);
+    return p;
+}
+
+/* 1 channel 3x3, K=2, S=1, P=0: four patches */
+static void test_im2col_by_hand(void **state)
+{
+    (void)state;
+    const float x[9] = {1, 2, 3, 4, 5, 6, 7, 8, 9};
+    tq_conv_shape g = {1, 3, 3, 1, 2, 1, 0};
+    assert_int_equal(tq_conv_h_out(&g), 2);
+    const float want[16] = {1, 2, 4, 5, /* (ki,kj) = (0,0) */
+                            2, 3, 5, 6, /* (0,1) */
+                            4, 5, 7, 8, /* (1,0) */
+                            5, 6, 8, 9};
+    float col[16];
+    tq_im2col_f32(col, x, 0, 4, &g);
+    assert_memory_equal(col, want, sizeof want);
+    /* padding 1, stride 2: 2x2 output, corners read zeros */
+    tq_conv_shape gp = {1, 3, 3, 1, 2, 2, 1};
+    assert_int_equal(tq_conv_h_out(&gp), 2);
+    const float wantp[16] = {0, 0, 0, 5, 0, 0, 4, 6, 0, 2, 0, 8, 1, 3, 7, 9};
+    tq_im2col_f32(col, x, 0, 4, &gp);
+    assert_memory_equal(col, wantp, sizeof wantp);
+    /* a sub-range of patches equals the same columns of the full matrix */
+    float part[8];
+    tq_im2col_f32(part, x, 1, 2, &gp);
+    for (int r = 0; r < 4; r++)
+        for (int j = 0; j < 2; j++)
+            assert_true(part[r * 2 + j] == wantp[r * 4 + 1 + j]);
+}
+
+static const tq_conv_shape shapes[] = {
+    {1, 5, 5, 1, 3, 1, 0}, {2, 7, 6, 3, 3, 2, 1},  {3, 9, 9, 2, 4, 3, 2},
+    {2, 6, 8, 4, 2, 2, 0}, {1, 4, 4, 2, 5, 1, 2},  {4, 20, 20, 5, 8, 4, 0},
+    {3, 11, 7, 2, 3, 2, 1}, {16, 20, 20, 32, 4, 2, 0},
+};
+#define N_SHAPES (sizeof shapes / sizeof shapes[0])
+
+/* <im2col(x), c> == <x, col2im(c)>: col2im is the adjoint */
+static void test_col2im_is_adjoint(void **state)
+{
+    (void)state;
+    tq_rng r;
+    tq_rng_seed(&r, 5, 0);
+    for (size_t s = 0; s < N_SHAPES; s++) {
+        const tq_conv_shape *g = &shapes[s];
+        size_t nx = (size_t)g->c_in * g->h_in * g->w_in;
+        size_t nc = (size_t)tq_conv_col_rows(g) * tq_conv_h_out(g) * tq_conv_w_out(g);
+        float *x = alloc_f(nx), *c = alloc_f(nc), *col = alloc_f(nc), *xb = alloc_f(nx);
+        tqt_fill_uniform(x, nx, &r, -1, 1);
+        tqt_fill_uniform(c, nc, &r, -1, 1);
+        tq_im2col_f32(col, x, 0, tq_conv_h_out(g) * tq_conv_w_out(g), g);
+        tq_col2im_f32(xb, c, g);
+        double lhs = 0, rhs = 0;
+        for (size_t i = 0; i < nc; i++)
+            lhs += (double)col[i] * c[i];
+        for (size_t i = 0; i < nx; i++)
+            rhs += (double)x[i] * xb[i];
+        assert_float_equal(lhs, rhs, 1e-4 * (1.0 + fabs(lhs)));
+        free(x), free(c), free(col), free(xb);
+    }
+}
+
+/* direct convolution, eq. (10) with padding and stride, in double */
+static void conv_direct(float *y, const float *x, const float *w, const float *b, int n,
+                        const tq_conv_shape *g)
+{
+    int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g), K = g->k;
+    for (int s = 0; s < n; s++)
+        for (int o = 0; o < g->c_out; o++)
+            for (int i = 0; i < ho; i++)
+                for (int j = 0; j < wo; j++) {
+                    double acc = b[o];
+                    for (int c = 0; c < g->c_in; c++)
+                        for (int ki = 0; ki < K; ki++)
+                            for (int kj = 0; kj < K; kj++) {
+                                int ih = i * g->stride - g->pad + ki;
+                                int iw = j * g->stride - g->pad + kj;
+                                if (ih < 0 || ih >= g->h_in || iw < 0 || iw >= g->w_in)
+                                    continue;
+                                acc += (double)x[(((size_t)s * g->c_in + c) * g->h_in + ih) *
+                                                     g->w_in + iw] *
+                                       w[(((size_t)o * g->c_in + c) * K + ki) * K + kj];
+                            }
+                    y[(((size_t)s * g->c_out + o) * ho + i) * wo + j] = (float)acc;
+                }
+}
+
+static void test_forward_matches_direct(void **state)
+{
+    (void)state;
+    tq_rng r;
+    tq_rng_seed(&r, 6, 0);
+    for (size_t s = 0; s < N_SHAPES; s++) {
+        const tq_conv_shape *g = &shapes[s];
+        int n = 3;
+        size_t nx = (size_t)n * g->c_in * g->h_in * g->w_in;
+        size_t nw = (size_t)g->c_out * tq_conv_col_rows(g);
+        size_t ny = (size_t)n * g->c_out * tq_conv_h_out(g) * tq_conv_w_out(g);
+        float *x = alloc_f(nx), *w = alloc_f(nw), *b = alloc_f((size_t)g->c_out);
+        float *y = alloc_f(ny), *yref = alloc_f(ny), *scr = alloc_f(tq_conv_scratch_size_f32(g));
+        tqt_fill_uniform(x, nx, &r, 0, 1);
+        tqt_fill_uniform(w, nw, &r, -1, 1);
+        tqt_fill_uniform(b, (size_t)g->c_out, &r, -1, 1);
+        tq_conv_forward_f32(y, scr, x, w, b, n, g);
+        conv_direct(yref, x, w, b, n, g);
+        assert_true(tqt_max_rel_err(y, yref, ny, 1.0) < 1e-5);
+        free(x), free(w), free(b), free(y), free(yref), free(scr);
+    }
+}
+
+/* L = sum(y * probe), evaluated in double */
+typedef struct fd_ctx {
+    const tq_conv_shape *g;
+    int n;
+    float *x, *w, *b, *y, *probe, *scr;
+    size_t ny;
+} fd_ctx;
+
+static double fd_loss(void *p)
+{
+    fd_ctx *c = p;
+    tq_conv_forward_f32(c->y, c->scr, c->x, c->w, c->b, c->n, c->g);
+    double l = 0;
+    for (size_t i = 0; i < c->ny; i++)
+        l += (double)c->y[i] * c->probe[i];
+    return l;
+}
+
+static void test_backward_finite_differences(void **state)
+{
+    (void)state;
+    tq_rng r;
+    tq_rng_seed(&r, 7, 0);
+    for (size_t s = 0; s < N_SHAPES; s++) {
+        const tq_conv_shape *g = &shapes[s];
+        fd_ctx c = {g, 2, 0, 0, 0, 0, 0, 0, 0};
+        size_t nx = (size_t)c.n * g->c_in * g->h_in * g->w_in;
+        size_t nw = (size_t)g->c_out * tq_conv_col_rows(g), nb = (size_t)g->c_out;
+        c.ny = (size_t)c.n * g->c_out * tq_conv_h_out(g) * tq_conv_w_out(g);
+        c.x = alloc_f(nx), c.w = alloc_f(nw), c.b = alloc_f(nb), c.y = alloc_f(c.ny);
+        c.probe = alloc_f(c.ny), c.scr = alloc_f(tq_conv_scratch_size_f32(g));
+        float *dx = alloc_f(nx), *dw = alloc_f(nw), *db = alloc_f(nb);
+        tqt_fill_uniform(c.x, nx, &r, -1, 1);
+        tqt_fill_uniform(c.w, nw, &r, -1, 1);
+        tqt_fill_uniform(c.b, nb, &r, -1, 1);
+        tqt_fill_uniform(c.probe, c.ny, &r, -1, 1);
+        /* dL/dy = probe */
+        tq_conv_backward_f32(dx, dw, db, c.scr, c.probe, c.x, c.w, c.n, g);
+        double ew = tqt_fd_check(c.w, nw, dw, fd_loss, &c, 1e-2f, 60, &r);
+        double eb = tqt_fd_check(c.b, nb, db, fd_loss, &c, 1e-2f, 60, &r);
+        double ex = tqt_fd_check(c.x, nx, dx, fd_loss, &c, 1e-2f, 60, &r);
+        if (ew > 1e-3 || eb > 1e-3 || ex > 1e-3)
+            print_error("shape %zu: dW %g db %g dX %g\n", s, ew, eb, ex);
+        assert_true(ew <= 1e-3 && eb <= 1e-3 && ex <= 1e-3);
+        /* dx = NULL computes the same dW, db */
+        float *dw2 = alloc_f(nw), *db2 = alloc_f(nb);
+        tq_conv_backward_f32(NULL, dw2, db2, c.scr, c.probe, c.x, c.w, c.n, g);
+        assert_memory_equal(dw, dw2, nw * sizeof *dw);
+        assert_memory_equal(db, db2, nb * sizeof *db);
+        free(c.x), free(c.w), free(c.b), free(c.y), free(c.probe), free(c.scr);
+        free(dx), free(dw), free(db), free(dw2), free(db2);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_im2col_by_hand),
+        cmocka_unit_test(test_col2im_is_adjoint),
+        cmocka_unit_test(test_forward_matches_direct),
+        cmocka_unit_test(test_backward_finite_differences),
+    };
+    return cmocka_run_group_tests_name("conv", tests, NULL, NULL);
+}
