@@ -3,7 +3,17 @@
  * One renderer draws the CarRacing scene (sim/scene.h) as
  *   - the agent's observation: 96x96 RGB, row 0 at the top (Gymnasium's state_pixels), and
  *   - the big view: 600x400 RGB with skid marks (Gymnasium's rgb_array), for people.
- * All memory is allocated at creation; rendering a frame allocates nothing. */
+ * Both emulate Gymnasium's 1000x800 pygame canvas followed by smoothscale (spec §9): the
+ * playfield (canvas rows 0..699) is drawn by OpenGL into a supersampled buffer at the output
+ * size (TQ_RENDER_OBS_SS x TQ_RENDER_OBS_SS samples per observation pixel) and box-averaged
+ * with smoothscale's -2 truncation bias; the HUD panel (canvas rows 700..799: bars and score
+ * digits, all axis-aligned rectangles) is integrated exactly per output pixel on the CPU.
+ * The score digits are rectangle glyphs designed here to approximate FreeSansBold 42 px.
+ *
+ * libOSMesa is loaded with dlopen at creation, so a machine without it gets a clear error from
+ * tq_renderer_create instead of failing to start. All memory is allocated at creation;
+ * rendering a frame allocates nothing in tinyq (Mesa manages its own internals).
+ * A renderer is single-threaded: one thread at a time may use it. */
 #ifndef TINYQ_SIM_RENDER_H
 #define TINYQ_SIM_RENDER_H
 
@@ -22,20 +32,30 @@ extern "C" {
 #define TQ_VIEW_W 600
 #define TQ_VIEW_H 400
 
+#define TQ_RENDER_OBS_SS 4        /* samples per observation pixel along each axis */
+#define TQ_RENDER_VIEW_SS 2       /* samples per view pixel along each axis */
+#define TQ_RENDER_MAX_TRIS 16384  /* triangles per frame after culling; more is TQ_ERR_SIZE */
+#define TQ_RENDER_DEFAULT_LIB "libOSMesa.so.8"
+
 typedef struct tq_renderer tq_renderer; /* opaque */
 
-/* Creates the off-screen GL context and buffers. On failure (no OSMesa, out of memory)
- * returns TQ_ERR_BACKEND or TQ_ERR_NOMEM, *out = NULL, and tq_render_last_error(NULL)
- * is not available: the message is written to err (if err_len > 0). */
+/* Creates the off-screen GL context and buffers, loading TQ_RENDER_DEFAULT_LIB.
+ * On failure returns TQ_ERR_BACKEND (library missing, no context) or TQ_ERR_NOMEM, sets *out
+ * to NULL and writes a message naming the problem to err (if err != NULL and err_len > 0). */
 tq_status tq_renderer_create(tq_renderer **out, char *err, size_t err_len);
-void tq_renderer_destroy(tq_renderer *r);
+/* Same, with the OSMesa shared library named explicitly (a path or a soname). */
+tq_status tq_renderer_create_lib(tq_renderer **out, const char *osmesa_lib, char *err,
+                                 size_t err_len);
+void tq_renderer_destroy(tq_renderer *r); /* NULL is fine */
 
-/* Observation, (96, 96, 3) uint8, row 0 = top. */
+/* Observation, (96, 96, 3) uint8, row 0 = top. TQ_ERR_ARG for null pointers or a scene with
+ * non-finite pose/zoom values or n_road > 0 with road == NULL; TQ_ERR_SIZE if the visible
+ * geometry exceeds TQ_RENDER_MAX_TRIS; TQ_ERR_BACKEND if GL reports an error. */
 tq_status tq_render_obs(tq_renderer *r, const tq_scene *scene, uint8_t *rgb);
-/* Big view, (400, 600, 3) uint8, row 0 = top, skid marks included. */
+/* Big view, (400, 600, 3) uint8, row 0 = top, skid marks included. Same errors. */
 tq_status tq_render_view(tq_renderer *r, const tq_scene *scene, uint8_t *rgb);
 
-/* Detail of the last failure of this renderer ("" if none); never NULL. */
+/* Detail of the last failure of this renderer ("" if none); never NULL (also for r == NULL). */
 const char *tq_renderer_error(const tq_renderer *r);
 
 #ifdef __cplusplus

@@ -1,0 +1,690 @@
+/* tinyq simulator — OSMesa renderer of the CarRacing scene (spec §9).
+ *
+ * Coordinates: "canvas" is Gymnasium's 1000x800 pygame surface before its vertical flip, which
+ * is exactly GL's y-up window space (GL row j = pygame row j before the flip). pygame fills a
+ * pixel when its integer corner is inside a polygon, GL when the pixel centre is, hence the
+ * +0.5 shift. Only canvas rows 100..799 (screen rows 0..699, the playfield) go through GL;
+ * the HUD below is integrated on the CPU (see hud_*). */
+#include "tinyq/sim/render.h"
+
+#include <GL/gl.h>
+#include <GL/osmesa.h>
+#include <dlfcn.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define CANVAS_W 1000.0
+#define CANVAS_H 800.0
+#define HUD_TOP 700          /* screen row where the black indicator panel starts */
+#define PLAY_Y0 (CANVAS_H - HUD_TOP) /* canvas (GL) y of that row */
+
+#define SCALE 6.0
+#define PLAYFIELD (2000.0 / SCALE)
+#define GRASS_DIM (PLAYFIELD / 20.0)
+#define CAR_SIZE 0.02
+#define WHEEL_HW (14.0 * CAR_SIZE)
+#define WHEEL_HL (27.0 * CAR_SIZE)
+
+#define OBS_FB_W (TQ_OBS_W * TQ_RENDER_OBS_SS)
+#define OBS_PLAY_ROWS 84     /* 700 of 800 canvas rows -> exactly 84 of 96 obs rows */
+#define OBS_FB_H (OBS_PLAY_ROWS * TQ_RENDER_OBS_SS)
+#define VIEW_FB_W (TQ_VIEW_W * TQ_RENDER_VIEW_SS)
+#define VIEW_PLAY_ROWS 350
+#define VIEW_FB_H (VIEW_PLAY_ROWS * TQ_RENDER_VIEW_SS)
+
+#define HUD_MAX_RECTS 128
+#define HUD_MAX_COLS TQ_VIEW_W
+#define HUD_MAX_ROWS (TQ_VIEW_H - VIEW_PLAY_ROWS)
+
+/* GL entry points, resolved from the dlopen'ed library (OSMesa exports core GL itself). */
+typedef struct gl_api {
+    OSMesaContext (*CreateContextExt)(GLenum, GLint, GLint, GLint, OSMesaContext);
+    GLboolean (*MakeCurrent)(OSMesaContext, void *, GLenum, GLsizei, GLsizei);
+    void (*DestroyContext)(OSMesaContext);
+    void (*Viewport)(GLint, GLint, GLsizei, GLsizei);
+    void (*MatrixMode)(GLenum);
+    void (*LoadIdentity)(void);
+    void (*Ortho)(GLdouble, GLdouble, GLdouble, GLdouble, GLdouble, GLdouble);
+    void (*Disable)(GLenum);
+    void (*EnableClientState)(GLenum);
+    void (*VertexPointer)(GLint, GLenum, GLsizei, const GLvoid *);
+    void (*ColorPointer)(GLint, GLenum, GLsizei, const GLvoid *);
+    void (*DrawArrays)(GLenum, GLint, GLsizei);
+    void (*ClearColor)(GLclampf, GLclampf, GLclampf, GLclampf);
+    void (*Clear)(GLbitfield);
+    void (*Finish)(void);
+    GLenum (*GetError)(void);
+    void (*ShadeModel)(GLenum);
+} gl_api;
+
+typedef struct hud_rect {
+    double x0, y0, x1, y1; /* screen pixels (y down), half-open */
+    float rgb[3];
+} hud_rect;
+
+struct tq_renderer {
+    void *lib;
+    gl_api gl;
+    OSMesaContext ctx;
+    int bound;          /* which framebuffer the context is bound to: 0 none, 1 obs, 2 view */
+    uint8_t *fb_obs;    /* OBS_FB_W x OBS_FB_H RGBA, row 0 = bottom */
+    uint8_t *fb_view;   /* VIEW_FB_W x VIEW_FB_H RGBA */
+    float *xy;          /* 3 * TQ_RENDER_MAX_TRIS vertices */
+    uint8_t *rgba;
+    size_t n_vtx;
+    int overflow;
+    hud_rect hud[HUD_MAX_RECTS];
+    int n_hud;
+    float *hud_acc;     /* HUD_MAX_ROWS x HUD_MAX_COLS x 3 accumulated colour x area */
+    char err[256];
+};
+
+/* Camera of spec §9.1 in the form of Gymnasium's code: p' = zoom R(angle) p + trans. */
+typedef struct camera {
+    double zoom, c, s, tx, ty;
+} camera;
+
+static void set_err(char *err, size_t err_len, const char *msg)
+{
+    if (err != NULL && err_len > 0)
+        snprintf(err, err_len, "%s", msg);
+}
+
+/* dlsym returns an object pointer; memcpy is the POSIX-sanctioned way to a function pointer */
+static int load_sym(void *lib, const char *name, void *fn_ptr, size_t size, char *err,
+                    size_t err_len)
+{
+    void *sym = dlsym(lib, name);
+    if (sym == NULL) {
+        if (err != NULL && err_len > 0)
+            snprintf(err, err_len, "OSMesa library lacks symbol %s", name);
+        return 0;
+    }
+    memcpy(fn_ptr, &sym, size);
+    return 1;
+}
+
+#define LOAD(field, name)                                                                    \
+    do {                                                                                     \
+        if (!load_sym(r->lib, name, &r->gl.field, sizeof r->gl.field, err, err_len)) {       \
+            tq_renderer_destroy(r);                                                          \
+            return TQ_ERR_BACKEND;                                                           \
+        }                                                                                    \
+    } while (0)
+
+tq_status tq_renderer_create_lib(tq_renderer **out, const char *osmesa_lib, char *err,
+                                 size_t err_len)
+{
+    set_err(err, err_len, "");
+    if (out == NULL) {
+        set_err(err, err_len, "tq_renderer_create: out is NULL");
+        return TQ_ERR_ARG;
+    }
+    *out = NULL;
+    if (osmesa_lib == NULL || osmesa_lib[0] == '\0') {
+        set_err(err, err_len, "tq_renderer_create: empty OSMesa library name");
+        return TQ_ERR_ARG;
+    }
+    tq_renderer *r = calloc(1, sizeof *r);
+    if (r == NULL) {
+        set_err(err, err_len, "renderer: out of memory");
+        return TQ_ERR_NOMEM;
+    }
+    r->lib = dlopen(osmesa_lib, RTLD_NOW | RTLD_LOCAL);
+    if (r->lib == NULL) {
+        if (err != NULL && err_len > 0)
+            snprintf(err, err_len, "cannot load OSMesa (%s): %s (install libosmesa6)",
+                     osmesa_lib, dlerror());
+        tq_renderer_destroy(r);
+        return TQ_ERR_BACKEND;
+    }
+    LOAD(CreateContextExt, "OSMesaCreateContextExt");
+    LOAD(MakeCurrent, "OSMesaMakeCurrent");
+    LOAD(DestroyContext, "OSMesaDestroyContext");
+    LOAD(Viewport, "glViewport");
+    LOAD(MatrixMode, "glMatrixMode");
+    LOAD(LoadIdentity, "glLoadIdentity");
+    LOAD(Ortho, "glOrtho");
+    LOAD(Disable, "glDisable");
+    LOAD(EnableClientState, "glEnableClientState");
+    LOAD(VertexPointer, "glVertexPointer");
+    LOAD(ColorPointer, "glColorPointer");
+    LOAD(DrawArrays, "glDrawArrays");
+    LOAD(ClearColor, "glClearColor");
+    LOAD(Clear, "glClear");
+    LOAD(Finish, "glFinish");
+    LOAD(GetError, "glGetError");
+    LOAD(ShadeModel, "glShadeModel");
+
+    r->fb_obs = malloc((size_t)OBS_FB_W * OBS_FB_H * 4);
+    r->fb_view = malloc((size_t)VIEW_FB_W * VIEW_FB_H * 4);
+    r->xy = malloc(sizeof(float) * 2 * 3 * TQ_RENDER_MAX_TRIS);
+    r->rgba = malloc(4u * 3 * TQ_RENDER_MAX_TRIS);
+    r->hud_acc = malloc(sizeof(float) * 3 * HUD_MAX_ROWS * HUD_MAX_COLS);
+    if (!r->fb_obs || !r->fb_view || !r->xy || !r->rgba || !r->hud_acc) {
+        set_err(err, err_len, "renderer: out of memory for frame buffers");
+        tq_renderer_destroy(r);
+        return TQ_ERR_NOMEM;
+    }
+    r->ctx = r->gl.CreateContextExt(OSMESA_RGBA, 0, 0, 0, NULL);
+    if (r->ctx == NULL) {
+        set_err(err, err_len, "OSMesaCreateContextExt failed: no off-screen GL context "
+                              "(out of memory or no usable Mesa driver)");
+        tq_renderer_destroy(r);
+        return TQ_ERR_BACKEND;
+    }
+    /* bind once now so a context that cannot render fails here, not mid-training */
+    if (!r->gl.MakeCurrent(r->ctx, r->fb_obs, GL_UNSIGNED_BYTE, OBS_FB_W, OBS_FB_H)) {
+        set_err(err, err_len, "OSMesaMakeCurrent failed for the observation buffer");
+        tq_renderer_destroy(r);
+        return TQ_ERR_BACKEND;
+    }
+    r->bound = 1;
+    r->gl.Disable(GL_DEPTH_TEST);
+    r->gl.Disable(GL_DITHER); /* flat colours must stay exact */
+    r->gl.Disable(GL_BLEND);
+    r->gl.ShadeModel(GL_FLAT);
+    r->gl.EnableClientState(GL_VERTEX_ARRAY);
+    r->gl.EnableClientState(GL_COLOR_ARRAY);
+    r->gl.VertexPointer(2, GL_FLOAT, 0, r->xy);
+    r->gl.ColorPointer(4, GL_UNSIGNED_BYTE, 0, r->rgba);
+    if (r->gl.GetError() != GL_NO_ERROR) {
+        set_err(err, err_len, "OSMesa: GL error while setting up the context");
+        tq_renderer_destroy(r);
+        return TQ_ERR_BACKEND;
+    }
+    *out = r;
+    return TQ_OK;
+}
+
+tq_status tq_renderer_create(tq_renderer **out, char *err, size_t err_len)
+{
+    return tq_renderer_create_lib(out, TQ_RENDER_DEFAULT_LIB, err, err_len);
+}
+
+void tq_renderer_destroy(tq_renderer *r)
+{
+    if (r == NULL)
+        return;
+    if (r->ctx != NULL)
+        r->gl.DestroyContext(r->ctx);
+    /* libOSMesa stays loaded: Mesa registers atexit/TLS state that dlclose would leave dangling */
+    free(r->fb_obs);
+    free(r->fb_view);
+    free(r->xy);
+    free(r->rgba);
+    free(r->hud_acc);
+    free(r);
+}
+
+const char *tq_renderer_error(const tq_renderer *r)
+{
+    return r != NULL ? r->err : "";
+}
+
+/* ---- geometry --------------------------------------------------------------------------- */
+
+static uint8_t trunc_u8(double v)
+{
+    /* Gymnasium draws int(c); clamp so odd randomised colours cannot wrap */
+    if (!(v > 0.0))
+        return 0;
+    if (v >= 255.0)
+        return 255;
+    return (uint8_t)(int)v;
+}
+
+static void cam_apply(const camera *cam, double x, double y, double *ox, double *oy)
+{
+    *ox = cam->zoom * (cam->c * x - cam->s * y) + cam->tx + 0.5;
+    *oy = cam->zoom * (cam->s * x + cam->c * y) + cam->ty + 0.5;
+}
+
+/* Polygon in canvas coordinates (n <= 8, convex), as a triangle fan; skipped when its box
+ * misses the drawn canvas region (draw only what is on screen). */
+static void emit_poly(tq_renderer *r, const double (*p)[2], int n, const uint8_t rgb[3])
+{
+    double x0 = p[0][0], x1 = p[0][0], y0 = p[0][1], y1 = p[0][1];
+    for (int i = 1; i < n; i++) {
+        x0 = fmin(x0, p[i][0]);
+        x1 = fmax(x1, p[i][0]);
+        y0 = fmin(y0, p[i][1]);
+        y1 = fmax(y1, p[i][1]);
+    }
+    if (x1 < 0.0 || x0 > CANVAS_W || y1 < PLAY_Y0 || y0 > CANVAS_H)
+        return;
+    size_t need = (size_t)(n - 2) * 3;
+    if (r->n_vtx + need > 3u * TQ_RENDER_MAX_TRIS) {
+        r->overflow = 1;
+        return;
+    }
+    for (int i = 1; i + 1 < n; i++) {
+        const int idx[3] = {0, i, i + 1};
+        for (int k = 0; k < 3; k++) {
+            size_t v = r->n_vtx++;
+            r->xy[2 * v] = (float)p[idx[k]][0];
+            r->xy[2 * v + 1] = (float)p[idx[k]][1];
+            r->rgba[4 * v] = rgb[0];
+            r->rgba[4 * v + 1] = rgb[1];
+            r->rgba[4 * v + 2] = rgb[2];
+            r->rgba[4 * v + 3] = 255;
+        }
+    }
+}
+
+static void emit_world_poly(tq_renderer *r, const camera *cam, const double (*w)[2], int n,
+                            const uint8_t rgb[3])
+{
+    double p[8][2];
+    for (int i = 0; i < n; i++)
+        cam_apply(cam, w[i][0], w[i][1], &p[i][0], &p[i][1]);
+    emit_poly(r, (const double(*)[2])p, n, rgb);
+}
+
+/* Body-local polygon -> world (Box2D transform: position + R(angle) v) -> canvas. */
+static void emit_body_poly(tq_renderer *r, const camera *cam, double bx, double by, double ba,
+                           const double (*v)[2], int n, const uint8_t rgb[3])
+{
+    double w[8][2];
+    double c = cos(ba), s = sin(ba);
+    for (int i = 0; i < n; i++) {
+        w[i][0] = bx + c * v[i][0] - s * v[i][1];
+        w[i][1] = by + s * v[i][0] + c * v[i][1];
+    }
+    emit_world_poly(r, cam, (const double(*)[2])w, n, rgb);
+}
+
+/* Hull fixtures of car_dynamics.py (units x CAR_SIZE), in polygon order. */
+static const double hull_p1[4][2] = {{-60, 130}, {60, 130}, {60, 110}, {-60, 110}};
+static const double hull_p2[4][2] = {{-15, 120}, {15, 120}, {20, 20}, {-20, 20}};
+static const double hull_p3[8][2] = {{25, 20},   {50, -10},  {50, -40},  {20, -90},
+                                     {-20, -90}, {-50, -40}, {-50, -10}, {-25, 20}};
+static const double hull_p4[4][2] = {{-50, -120}, {50, -120}, {50, -90}, {-50, -90}};
+
+static void emit_hull_part(tq_renderer *r, const camera *cam, const tq_scene *sc,
+                           const double (*units)[2], int n)
+{
+    static const uint8_t hull_rgb[3] = {204, 0, 0};
+    double v[8][2];
+    for (int i = 0; i < n; i++) {
+        v[i][0] = units[i][0] * CAR_SIZE;
+        v[i][1] = units[i][1] * CAR_SIZE;
+    }
+    emit_body_poly(r, cam, sc->hull_x, sc->hull_y, sc->hull_angle, (const double(*)[2])v, n,
+                   hull_rgb);
+}
+
+static double sign_of(double v)
+{
+    return (double)((v > 0.0) - (v < 0.0));
+}
+
+static void emit_car(tq_renderer *r, const camera *cam, const tq_scene *sc)
+{
+    static const uint8_t black[3] = {0, 0, 0};
+    static const uint8_t stripe[3] = {77, 77, 77};
+    static const double box[4][2] = {
+        {-WHEEL_HW, WHEEL_HL}, {WHEEL_HW, WHEEL_HL}, {WHEEL_HW, -WHEEL_HL}, {-WHEEL_HW, -WHEEL_HL}};
+    for (int i = 0; i < 4; i++) {
+        const tq_scene_wheel *w = &sc->wheels[i];
+        emit_body_poly(r, cam, w->x, w->y, w->angle, box, 4, black);
+        double a1 = w->phase, a2 = w->phase + 1.2;
+        double s1 = sin(a1), s2 = sin(a2), c1 = cos(a1), c2 = cos(a2);
+        if (s1 > 0.0 && s2 > 0.0)
+            continue;
+        if (s1 > 0.0)
+            c1 = sign_of(c1);
+        if (s2 > 0.0)
+            c2 = sign_of(c2);
+        const double st[4][2] = {{-WHEEL_HW, WHEEL_HL * c1},
+                                 {WHEEL_HW, WHEEL_HL * c1},
+                                 {WHEEL_HW, WHEEL_HL * c2},
+                                 {-WHEEL_HW, WHEEL_HL * c2}};
+        emit_body_poly(r, cam, w->x, w->y, w->angle, st, 4, stripe);
+    }
+    emit_hull_part(r, cam, sc, hull_p1, 4);
+    emit_hull_part(r, cam, sc, hull_p2, 4);
+    emit_hull_part(r, cam, sc, hull_p3, 8);
+    emit_hull_part(r, cam, sc, hull_p4, 4);
+}
+
+/* Skid trails: pygame.draw.lines width 2, as 2-px-wide quads per segment. */
+static void emit_trails(tq_renderer *r, const camera *cam, const tq_scene *sc)
+{
+    for (int t = 0; t < sc->n_trails; t++) {
+        const tq_scene_trail *tr = &sc->trails[t];
+        int n = tr->n_points < TQ_SCENE_MAX_TRAIL_POINTS ? tr->n_points : TQ_SCENE_MAX_TRAIL_POINTS;
+        for (int i = 0; i + 1 < n; i++) {
+            double ax, ay, bx, by;
+            cam_apply(cam, tr->xy[i][0], tr->xy[i][1], &ax, &ay);
+            cam_apply(cam, tr->xy[i + 1][0], tr->xy[i + 1][1], &bx, &by);
+            double dx = bx - ax, dy = by - ay, len = hypot(dx, dy);
+            if (!(len > 1e-9))
+                continue;
+            double nx = -dy / len, ny = dx / len; /* unit normal, half width 1 px */
+            const double q[4][2] = {
+                {ax + nx, ay + ny}, {bx + nx, by + ny}, {bx - nx, by - ny}, {ax - nx, ay - ny}};
+            emit_poly(r, q, 4, tr->rgb);
+        }
+    }
+}
+
+static int scene_ok(const tq_scene *sc)
+{
+    if (!isfinite(sc->hull_x) || !isfinite(sc->hull_y) || !isfinite(sc->hull_angle) ||
+        !isfinite(sc->t))
+        return 0;
+    if (sc->n_road > 0 && sc->road == NULL)
+        return 0;
+    if (sc->n_trails < 0 || sc->n_trails > TQ_SCENE_MAX_TRAILS ||
+        (sc->n_trails > 0 && sc->trails == NULL))
+        return 0;
+    return 1;
+}
+
+static void build_playfield(tq_renderer *r, const tq_scene *sc, int with_trails)
+{
+    camera cam;
+    double angle = -sc->hull_angle;
+    cam.zoom = 0.1 * SCALE * fmax(1.0 - sc->t, 0.0) + 2.7 * SCALE * fmin(sc->t, 1.0);
+    cam.c = cos(angle);
+    cam.s = sin(angle);
+    double sx = -sc->hull_x * cam.zoom, sy = -sc->hull_y * cam.zoom;
+    cam.tx = CANVAS_W / 2.0 + (cam.c * sx - cam.s * sy);
+    cam.ty = CANVAS_H / 4.0 + (cam.s * sx + cam.c * sy);
+    r->n_vtx = 0;
+    r->overflow = 0;
+
+    uint8_t bg[3], grass[3];
+    for (int k = 0; k < 3; k++) {
+        bg[k] = trunc_u8(sc->bg_rgb[k]);
+        grass[k] = trunc_u8(sc->grass_rgb[k]);
+    }
+    const double field[4][2] = {
+        {PLAYFIELD, PLAYFIELD}, {PLAYFIELD, -PLAYFIELD}, {-PLAYFIELD, -PLAYFIELD}, {-PLAYFIELD, PLAYFIELD}};
+    emit_world_poly(r, &cam, field, 4, bg);
+    for (int gx = -20; gx < 20; gx += 2)
+        for (int gy = -20; gy < 20; gy += 2) {
+            const double p[4][2] = {{GRASS_DIM * gx + GRASS_DIM, GRASS_DIM * gy},
+                                    {GRASS_DIM * gx, GRASS_DIM * gy},
+                                    {GRASS_DIM * gx, GRASS_DIM * gy + GRASS_DIM},
+                                    {GRASS_DIM * gx + GRASS_DIM, GRASS_DIM * gy + GRASS_DIM}};
+            emit_world_poly(r, &cam, p, 4, grass);
+        }
+    for (size_t i = 0; i < sc->n_road; i++) {
+        const tq_scene_quad *q = &sc->road[i];
+        uint8_t rgb[3] = {trunc_u8(q->rgb[0]), trunc_u8(q->rgb[1]), trunc_u8(q->rgb[2])};
+        emit_world_poly(r, &cam, (const double(*)[2])q->xy, 4, rgb);
+    }
+    if (with_trails)
+        emit_trails(r, &cam, sc);
+    emit_car(r, &cam, sc);
+}
+
+/* ---- HUD: exact area integration of axis-aligned rectangles ------------------------------ */
+
+static void hud_add(tq_renderer *r, double x0, double y0, double x1, double y1, float cr,
+                    float cg, float cb)
+{
+    if (r->n_hud >= HUD_MAX_RECTS)
+        return;
+    hud_rect *h = &r->hud[r->n_hud++];
+    h->x0 = fmin(x0, x1);
+    h->x1 = fmax(x0, x1);
+    h->y0 = fmin(y0, y1);
+    h->y1 = fmax(y0, y1);
+    h->rgb[0] = cr;
+    h->rgb[1] = cg;
+    h->rgb[2] = cb;
+}
+
+/* pygame.draw.polygon fills every pixel its outline touches, so a bar from a to b covers
+ * the whole pixels floor(a) .. floor(b): a hairline bar is still one pixel wide. */
+static void hud_bar(tq_renderer *r, double x0, double y0, double x1, double y1, float cr,
+                    float cg, float cb)
+{
+    double lx = floor(fmin(x0, x1)), hx = floor(fmax(x0, x1)) + 1.0;
+    double ly = floor(fmin(y0, y1)), hy = floor(fmax(y0, y1)) + 1.0;
+    hud_add(r, lx, fmax(ly, HUD_TOP), hx, fmin(hy, CANVAS_H), cr, cg, cb);
+}
+
+/* Glyph rectangles in a text-box cell (x right, y down, box 42 px high, baseline at 34). */
+typedef struct glyph {
+    int n;
+    double r[7][4];
+} glyph;
+
+#define SEG_A {2, 2, 21, 6.5}
+#define SEG_B {17.5, 6.5, 22, 18}
+#define SEG_C {17.5, 18, 22, 29.5}
+#define SEG_D {2, 29.5, 21, 34}
+#define SEG_E {1, 18, 5.5, 29.5}
+#define SEG_F {1, 6.5, 5.5, 18}
+#define SEG_G {5.5, 15.75, 17.5, 20.25}
+
+static const glyph digit_glyphs[10] = {
+    {6, {SEG_A, SEG_B, SEG_C, SEG_D, SEG_E, SEG_F}},
+    {2, {{10, 4, 14.5, 34}, {5, 7, 10, 11.5}}},
+    {5, {SEG_A, SEG_B, {1, 15.75, 17.5, 20.25}, {1, 20.25, 5.5, 29.5}, SEG_D}},
+    {5, {SEG_A, SEG_B, SEG_G, SEG_C, SEG_D}},
+    {4, {{1, 4, 5.5, 18}, {1, 18, 22, 22.5}, {14, 4, 18.5, 18}, {14, 22.5, 18.5, 34}}},
+    {5, {{2, 4, 21, 8.5}, {1, 8.5, 5.5, 18}, {1, 15.75, 17.5, 20.25}, SEG_C, SEG_D}},
+    {6, {SEG_A, SEG_F, SEG_G, SEG_E, SEG_C, SEG_D}},
+    {4, {{1, 4, 22, 8.5}, {15.5, 8.5, 20.5, 16}, {12.5, 16, 17.5, 24}, {10, 24, 15, 34}}},
+    {7, {SEG_A, SEG_B, SEG_C, SEG_D, SEG_E, SEG_F, SEG_G}},
+    {6, {SEG_A, SEG_B, SEG_C, SEG_D, SEG_F, SEG_G}},
+};
+static const glyph minus_glyph = {1, {{1, 19, 12, 24.5}}};
+
+static void hud_text(tq_renderer *r, double reward)
+{
+    char text[16];
+    /* Gymnasium >= 1.0: f"{reward:04.0f}" (round half to even, as C's %.0f) */
+    snprintf(text, sizeof text, "%04.0f", reward);
+    const double adv_digit = 25.0, w_digit = 23.0, adv_minus = 14.0;
+    double width = 0.0, pen = 0.0;
+    for (const char *c = text; *c; c++) {
+        if (*c == '-')
+            pen += adv_minus;
+        else if (*c >= '0' && *c <= '9') {
+            width = pen + w_digit;
+            pen += adv_digit;
+        }
+    }
+    double left = 60.0 - floor(width / 2.0), top = 750.0 - 21.0;
+    pen = 0.0;
+    for (const char *c = text; *c; c++) {
+        const glyph *g = NULL;
+        int n = 0;
+        if (*c == '-') {
+            g = &minus_glyph;
+            n = 1;
+        } else if (*c >= '0' && *c <= '9') {
+            g = &digit_glyphs[*c - '0'];
+            n = g->n;
+        }
+        for (int i = 0; i < n; i++)
+            hud_add(r, left + pen + g->r[i][0], top + g->r[i][1], left + pen + g->r[i][2],
+                    top + g->r[i][3], 255, 255, 255);
+        pen += (*c == '-') ? adv_minus : adv_digit;
+    }
+}
+
+static void build_hud(tq_renderer *r, const tq_scene *sc)
+{
+    const double s = CANVAS_W / 40.0, h = CANVAS_H / 40.0, H = CANVAS_H;
+    r->n_hud = 0;
+    double speed = sqrt(sc->hull_vx * sc->hull_vx + sc->hull_vy * sc->hull_vy);
+    const struct {
+        double raw, val;
+        int place;
+        float rgb[3];
+    } vert[5] = {
+        {speed, 0.02 * speed, 5, {255, 255, 255}},
+        {sc->wheels[0].omega, 0.01 * sc->wheels[0].omega, 7, {0, 0, 255}},
+        {sc->wheels[1].omega, 0.01 * sc->wheels[1].omega, 8, {0, 0, 255}},
+        {sc->wheels[2].omega, 0.01 * sc->wheels[2].omega, 9, {51, 0, 255}},
+        {sc->wheels[3].omega, 0.01 * sc->wheels[3].omega, 10, {51, 0, 255}},
+    };
+    for (int i = 0; i < 5; i++)
+        if (fabs(vert[i].raw) > 1e-4 && isfinite(vert[i].val))
+            hud_bar(r, vert[i].place * s, H - (h + h * vert[i].val), (vert[i].place + 1) * s,
+                    H - h, vert[i].rgb[0], vert[i].rgb[1], vert[i].rgb[2]);
+    double steer = -10.0 * sc->steer_joint_angle, gyro = -0.8 * sc->hull_omega;
+    if (fabs(sc->steer_joint_angle) > 1e-4 && isfinite(steer))
+        hud_bar(r, 20 * s, H - 4 * h, (20 + steer) * s, H - 2 * h, 0, 255, 0);
+    if (fabs(sc->hull_omega) > 1e-4 && isfinite(gyro))
+        hud_bar(r, 30 * s, H - 4 * h, (30 + gyro) * s, H - 2 * h, 255, 0, 0);
+    if (isfinite(sc->reward))
+        hud_text(r, sc->reward);
+}
+
+/* Box-filters the HUD rectangles into output rows row0..h-1 of a w x h image. */
+static void hud_render(tq_renderer *r, uint8_t *rgb, int w, int h, int row0)
+{
+    const double fx = CANVAS_W / w, fy = CANVAS_H / h;
+    const int rows = h - row0;
+    float *acc = r->hud_acc;
+    memset(acc, 0, sizeof(float) * 3 * (size_t)rows * (size_t)w);
+    for (int i = 0; i < r->n_hud; i++) {
+        const hud_rect *q = &r->hud[i];
+        int c0 = (int)floor(fmax(q->x0, 0.0) / fx), c1 = (int)ceil(fmin(q->x1, CANVAS_W) / fx);
+        int r0 = (int)floor(q->y0 / fy) - row0, r1 = (int)ceil(fmin(q->y1, CANVAS_H) / fy) - row0;
+        if (r0 < 0)
+            r0 = 0;
+        for (int y = r0; y < r1 && y < rows; y++) {
+            double py0 = (y + row0) * fy, py1 = py0 + fy;
+            double oy = fmin(q->y1, py1) - fmax(q->y0, py0);
+            if (oy <= 0.0)
+                continue;
+            for (int x = c0; x < c1 && x < w; x++) {
+                double px0 = x * fx, px1 = px0 + fx;
+                double ox = fmin(q->x1, px1) - fmax(q->x0, px0);
+                if (ox <= 0.0)
+                    continue;
+                float a = (float)(ox * oy / (fx * fy));
+                float *p = acc + 3 * ((size_t)y * (size_t)w + (size_t)x);
+                p[0] += a * q->rgb[0];
+                p[1] += a * q->rgb[1];
+                p[2] += a * q->rgb[2];
+            }
+        }
+    }
+    /* smoothscale truncates twice: a flat v comes out as v - 2 (spec §9.2 point 7) */
+    uint8_t *out = rgb + (size_t)row0 * (size_t)w * 3;
+    for (size_t i = 0; i < 3 * (size_t)rows * (size_t)w; i++) {
+        float v = ceilf(acc[i] - 1e-3f) - 2.0f;
+        out[i] = v <= 0.0f ? 0 : v >= 253.0f ? 253 : (uint8_t)v;
+    }
+}
+
+/* ---- GL passes -------------------------------------------------------------------------- */
+
+static tq_status gl_draw(tq_renderer *r, int which, uint8_t *fb, int fw, int fh)
+{
+    if (r->bound != which) {
+        if (!r->gl.MakeCurrent(r->ctx, fb, GL_UNSIGNED_BYTE, fw, fh)) {
+            snprintf(r->err, sizeof r->err, "OSMesaMakeCurrent failed");
+            r->bound = 0;
+            return TQ_ERR_BACKEND;
+        }
+        r->bound = which;
+    }
+    r->gl.Viewport(0, 0, fw, fh);
+    r->gl.MatrixMode(GL_PROJECTION);
+    r->gl.LoadIdentity();
+    r->gl.Ortho(0.0, CANVAS_W, PLAY_Y0, CANVAS_H, -1.0, 1.0);
+    r->gl.MatrixMode(GL_MODELVIEW);
+    r->gl.LoadIdentity();
+    r->gl.ClearColor(0.0f, 0.0f, 0.0f, 1.0f);
+    r->gl.Clear(GL_COLOR_BUFFER_BIT);
+    r->gl.DrawArrays(GL_TRIANGLES, 0, (GLsizei)r->n_vtx);
+    r->gl.Finish(); /* OSMesa copies the image into fb here */
+    if (r->gl.GetError() != GL_NO_ERROR) {
+        snprintf(r->err, sizeof r->err, "OSMesa: GL error while drawing");
+        return TQ_ERR_BACKEND;
+    }
+    return TQ_OK;
+}
+
+/* Averages ss x ss samples of the RGBA buffer (row 0 = bottom) into RGB rows 0..rows-1. */
+static void downsample(const uint8_t *fb, int fw, int fh, int ss, uint8_t *rgb, int w, int rows)
+{
+    const unsigned n = (unsigned)(ss * ss);
+    for (int y = 0; y < rows; y++) {
+        unsigned acc[TQ_VIEW_W][3];
+        memset(acc, 0, sizeof(unsigned) * 3 * (size_t)w);
+        for (int k = 0; k < ss; k++) {
+            const uint8_t *src = fb + (size_t)(fh - 1 - (y * ss + k)) * (size_t)fw * 4;
+            for (int x = 0; x < w; x++)
+                for (int j = 0; j < ss; j++) {
+                    const uint8_t *p = src + 4 * (x * ss + j);
+                    acc[x][0] += p[0];
+                    acc[x][1] += p[1];
+                    acc[x][2] += p[2];
+                }
+        }
+        uint8_t *dst = rgb + (size_t)y * (size_t)w * 3;
+        for (int x = 0; x < w; x++)
+            for (int c = 0; c < 3; c++) {
+                /* ceil(mean) - 2: flat areas lose smoothscale's 2 levels */
+                int v = (int)((acc[x][c] + n - 1) / n) - 2;
+                dst[3 * x + c] = (uint8_t)(v < 0 ? 0 : v);
+            }
+    }
+}
+
+static tq_status render(tq_renderer *r, const tq_scene *sc, uint8_t *rgb, int view)
+{
+    if (r == NULL)
+        return TQ_ERR_ARG;
+    r->err[0] = '\0';
+    if (sc == NULL || rgb == NULL) {
+        snprintf(r->err, sizeof r->err, "render: null scene or output pointer");
+        return TQ_ERR_ARG;
+    }
+    if (!scene_ok(sc)) {
+        snprintf(r->err, sizeof r->err,
+                 "render: invalid scene (non-finite hull pose or t, road/trails pointer "
+                 "missing, or n_trails outside 0..%d)", TQ_SCENE_MAX_TRAILS);
+        return TQ_ERR_ARG;
+    }
+    build_playfield(r, sc, view);
+    if (r->overflow) {
+        snprintf(r->err, sizeof r->err, "render: more than %d visible triangles",
+                 TQ_RENDER_MAX_TRIS);
+        return TQ_ERR_SIZE;
+    }
+    tq_status st;
+    if (view) {
+        st = gl_draw(r, 2, r->fb_view, VIEW_FB_W, VIEW_FB_H);
+        if (st != TQ_OK)
+            return st;
+        downsample(r->fb_view, VIEW_FB_W, VIEW_FB_H, TQ_RENDER_VIEW_SS, rgb, TQ_VIEW_W,
+                   VIEW_PLAY_ROWS);
+    } else {
+        st = gl_draw(r, 1, r->fb_obs, OBS_FB_W, OBS_FB_H);
+        if (st != TQ_OK)
+            return st;
+        downsample(r->fb_obs, OBS_FB_W, OBS_FB_H, TQ_RENDER_OBS_SS, rgb, TQ_OBS_W,
+                   OBS_PLAY_ROWS);
+    }
+    build_hud(r, sc);
+    if (view)
+        hud_render(r, rgb, TQ_VIEW_W, TQ_VIEW_H, VIEW_PLAY_ROWS);
+    else
+        hud_render(r, rgb, TQ_OBS_W, TQ_OBS_H, OBS_PLAY_ROWS);
+    return TQ_OK;
+}
+
+tq_status tq_render_obs(tq_renderer *r, const tq_scene *scene, uint8_t *rgb)
+{
+    return render(r, scene, rgb, 0);
+}
+
+tq_status tq_render_view(tq_renderer *r, const tq_scene *scene, uint8_t *rgb)
+{
+    return render(r, scene, rgb, 1);
+}
