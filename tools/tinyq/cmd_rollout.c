@@ -1,0 +1,251 @@
+/* tinyq program — `tinyq rollout --seed S --actions FILE [--frames DIR]`: replays actions in
+ * CarRacing and prints the trajectory in the format of ../shared/conformance/ trajectory.csv:
+ *   step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated
+ * (hull position, angle, linear velocity after each step; floats in the shortest form that
+ * reads back exactly, like Python's repr). */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+#include "cmds.h"
+#include "tinyq/sim/image.h"
+#include "tinyq/sim/racing.h"
+
+static void rollout_usage(FILE *f)
+{
+    fprintf(f,
+            "usage: tinyq rollout --seed S --actions FILE [--frames DIR] [--continuous]\n"
+            "                     [--fixed-lap-rule] [--max-steps N]\n\n"
+            "Resets CarRacing-v3 with seed S, steps through FILE (one action a line: a discrete\n"
+            "action 0..4, or with --continuous 'steer gas brake'), prints CSV\n"
+            "step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated and stops\n"
+            "after the step that ends the episode.\n"
+            "  --frames DIR      write DIR/obs_<step>.ppm (96x96 P6; step 0 = reset observation)\n"
+            "  --continuous      continuous actions (default: discrete, Gymnasium's mapping)\n"
+            "  --fixed-lap-rule  the corrected lap rule (Gymnasium PR #1670)\n"
+            "  --max-steps N     episode step limit (default 1000, 0 = none)\n");
+}
+
+/* Shortest %g that reads back to the same double (Python repr's digits). */
+static void put_double(double v)
+{
+    char buf[40];
+    for (int p = 1; p <= 17; p++) {
+        snprintf(buf, sizeof buf, "%.*g", p, v);
+        if (strtod(buf, NULL) == v)
+            break;
+    }
+    fputs(buf, stdout);
+}
+
+typedef struct action_list {
+    double (*a)[3]; /* steer, gas, brake (continuous) or a[i][0] = discrete action */
+    size_t n, cap;
+} action_list;
+
+/* One action per line; blank lines are errors too (a line is a step). */
+static int read_actions(const char *path, int continuous, action_list *out)
+{
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        fprintf(stderr, "tinyq rollout: cannot open %s: %s\n", path, strerror(errno));
+        return 0;
+    }
+    char line[256];
+    size_t lineno = 0;
+    int ok = 1;
+    while (ok && fgets(line, sizeof line, f)) {
+        lineno++;
+        if (out->n == out->cap) {
+            size_t cap = out->cap ? 2 * out->cap : 1024;
+            double(*a)[3] = realloc(out->a, cap * sizeof *a);
+            if (!a) {
+                fprintf(stderr, "tinyq rollout: out of memory\n");
+                ok = 0;
+                break;
+            }
+            out->a = a;
+            out->cap = cap;
+        }
+        char *s = line, *end = NULL;
+        double *dst = out->a[out->n];
+        if (continuous) {
+            for (int k = 0; k < 3 && ok; k++) {
+                errno = 0;
+                dst[k] = strtod(s, &end);
+                ok = end != s && errno == 0;
+                s = end;
+            }
+        } else {
+            errno = 0;
+            long v = strtol(s, &end, 10);
+            ok = end != s && errno == 0;
+            dst[0] = (double)v;
+            dst[1] = dst[2] = 0.0;
+            s = end;
+        }
+        while (ok && (*s == ' ' || *s == '\t' || *s == '\r' || *s == '\n'))
+            s++;
+        if (!ok || *s != '\0') {
+            fprintf(stderr, "tinyq rollout: %s:%zu: expected %s\n", path, lineno,
+                    continuous ? "'steer gas brake'" : "one integer action");
+            ok = 0;
+        }
+        out->n++;
+    }
+    fclose(f);
+    return ok;
+}
+
+/* Per-step frame outputs. --video FILE and --png go here: add a field, open it in
+ * frames_open, write in frames_emit, finish in frames_close. */
+typedef struct frame_sinks {
+    const char *ppm_dir; /* --frames DIR, or NULL */
+} frame_sinks;
+
+static int frames_wanted(const frame_sinks *fs)
+{
+    return fs->ppm_dir != NULL;
+}
+
+static int frames_emit(const frame_sinks *fs, tq_racing *env, int step)
+{
+    const uint8_t *obs = tq_racing_obs(env);
+    if (fs->ppm_dir) {
+        char path[4096];
+        snprintf(path, sizeof path, "%s/obs_%d.ppm", fs->ppm_dir, step);
+        char err[512];
+        tq_status st = tq_image_write_ppm_err(path, obs, 96, 96, err, sizeof err);
+        if (st != TQ_OK) {
+            fprintf(stderr, "tinyq rollout: %s\n", err[0] ? err : tq_status_str(st));
+            return 0;
+        }
+    }
+    return 1;
+}
+
+int tq_cmd_rollout(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"seed", required_argument, 0, 's'},   {"actions", required_argument, 0, 'a'},
+        {"frames", required_argument, 0, 'f'}, {"continuous", no_argument, 0, 'c'},
+        {"fixed-lap-rule", no_argument, 0, 'l'}, {"max-steps", required_argument, 0, 'm'},
+        {"help", no_argument, 0, 'h'},         {0, 0, 0, 0},
+    };
+    unsigned long long seed = 0;
+    int have_seed = 0, c;
+    const char *actions_path = NULL;
+    frame_sinks fs = {0};
+    tq_racing_config cfg = tq_racing_default_config();
+    long max_steps = cfg.max_episode_steps;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+        switch (c) {
+        case 's':
+            if (!tq_cli_parse_u64("rollout", "--seed", optarg, &seed))
+                return 2;
+            have_seed = 1;
+            break;
+        case 'a':
+            actions_path = optarg;
+            break;
+        case 'f':
+            fs.ppm_dir = optarg;
+            break;
+        case 'c':
+            cfg.continuous = 1;
+            break;
+        case 'l':
+            cfg.fixed_lap_rule = 1;
+            break;
+        case 'm':
+            if (!tq_cli_parse_long("rollout", "--max-steps", optarg, 0, 100000000L, &max_steps))
+                return 2;
+            break;
+        case 'h':
+            rollout_usage(stdout);
+            return 0;
+        default:
+            rollout_usage(stderr);
+            return 2;
+        }
+    }
+    if (!have_seed || !actions_path || optind != argc) {
+        rollout_usage(stderr);
+        return 2;
+    }
+    cfg.max_episode_steps = (int)max_steps;
+    cfg.render = frames_wanted(&fs);
+
+    action_list al = {0};
+    if (!read_actions(actions_path, cfg.continuous, &al)) {
+        free(al.a);
+        return 1;
+    }
+    tq_racing *env = NULL;
+    char err[512];
+    tq_status st = tq_racing_create(&env, &cfg, err, sizeof err);
+    if (st != TQ_OK) {
+        fprintf(stderr, "tinyq rollout: creating the environment: %s%s%s\n", tq_status_str(st),
+                err[0] ? ": " : "", err);
+        free(al.a);
+        return 1;
+    }
+    int rc = 0;
+    st = tq_racing_reset(env, seed, 1);
+    if (st != TQ_OK) {
+        rc = tq_cli_fail("rollout", "reset", st);
+        goto done;
+    }
+    if (!frames_emit(&fs, env, 0)) {
+        rc = 1;
+        goto done;
+    }
+    printf("step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated\n");
+    for (size_t i = 0; i < al.n; i++) {
+        tq_racing_step r;
+        if (cfg.continuous) {
+            st = tq_racing_step_continuous(env, al.a[i], &r);
+        } else {
+            double a = al.a[i][0];
+            st = (a < 0 || a >= TQ_RACING_N_ACTIONS) ? TQ_ERR_ARG
+                                                     : tq_racing_step_discrete(env, (int)a, &r);
+        }
+        if (st != TQ_OK) {
+            fprintf(stderr, "tinyq rollout: %s: line %zu: invalid action: %s\n", actions_path,
+                    i + 1, tq_status_str(st));
+            rc = 1;
+            goto done;
+        }
+        tq_racing_hull h;
+        tq_racing_hull_state(env, &h);
+        printf("%zu,", i + 1);
+        if (cfg.continuous) {
+            for (int k = 0; k < 3; k++) {
+                put_double(al.a[i][k]);
+                putchar(k < 2 ? ' ' : ',');
+            }
+        } else {
+            printf("%d,", (int)al.a[i][0]);
+        }
+        const double v[6] = {h.x, h.y, h.angle, h.vx, h.vy, r.reward};
+        for (int k = 0; k < 6; k++) {
+            put_double(v[k]);
+            putchar(',');
+        }
+        printf("%zu,%d,%d\n", tq_racing_tiles_visited(env), r.terminated, r.truncated);
+        if (!frames_emit(&fs, env, (int)(i + 1))) {
+            rc = 1;
+            goto done;
+        }
+        if (r.terminated || r.truncated)
+            break;
+    }
+done:
+    tq_racing_destroy(env);
+    free(al.a);
+    return rc;
+}
