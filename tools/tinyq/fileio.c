@@ -1,0 +1,166 @@
+/* tinyq program — bounded whole-file reads and atomic writes (see fileio.h). */
+#include "fileio.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+static tq_status fail(tq_status st, char *err, size_t errcap, const char *fmt, ...)
+{
+    if (err && errcap) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(err, errcap, fmt, ap);
+        va_end(ap);
+    }
+    return st;
+}
+
+tq_status tq_file_open(FILE **f, uint64_t *size, char *err, const char *path, size_t errcap)
+{
+    struct stat sb;
+    *f = NULL;
+    FILE *fp = fopen(path, "rb");
+    if (!fp)
+        return fail(TQ_ERR_IO, err, errcap, "%s: %s", path, strerror(errno));
+    if (fstat(fileno(fp), &sb) != 0) {
+        int e = errno;
+        fclose(fp);
+        return fail(TQ_ERR_IO, err, errcap, "%s: %s", path, strerror(e));
+    }
+    if (S_ISDIR(sb.st_mode)) {
+        fclose(fp);
+        return fail(TQ_ERR_IO, err, errcap, "%s: is a directory", path);
+    }
+    *size = S_ISREG(sb.st_mode) ? (uint64_t)sb.st_size : UINT64_MAX;
+    *f = fp;
+    return TQ_OK;
+}
+
+tq_status tq_file_read(uint8_t **data, size_t *size, char *err, const char *path,
+                       size_t max_size, size_t errcap)
+{
+    FILE *f;
+    uint64_t known;
+    *data = NULL;
+    *size = 0;
+    tq_status st = tq_file_open(&f, &known, err, path, errcap);
+    if (st)
+        return st;
+    if (known != UINT64_MAX && known > max_size) {
+        fclose(f);
+        return fail(TQ_ERR_SIZE, err, errcap, "%s: %llu bytes, over the limit of %zu bytes",
+                    path, (unsigned long long)known, max_size);
+    }
+    /* a regular file is read in one go (+1 byte to notice growth); a stream grows the
+     * buffer, never past max_size + 1 */
+    size_t cap = known != UINT64_MAX ? (size_t)known + 1 : (max_size < 65536 ? max_size + 1 : 65536);
+    size_t n = 0;
+    uint8_t *buf = malloc(cap);
+    if (!buf) {
+        fclose(f);
+        return fail(TQ_ERR_NOMEM, err, errcap, "%s: out of memory for %zu bytes", path, cap);
+    }
+    for (;;) {
+        if (n == cap) {
+            if (cap > max_size) /* read max_size + 1 bytes: too big */
+                break;
+            size_t ncap = cap > max_size / 2 ? max_size + 1 : cap * 2;
+            uint8_t *nb = realloc(buf, ncap);
+            if (!nb) {
+                free(buf);
+                fclose(f);
+                return fail(TQ_ERR_NOMEM, err, errcap, "%s: out of memory for %zu bytes", path,
+                            ncap);
+            }
+            buf = nb;
+            cap = ncap;
+        }
+        size_t got = fread(buf + n, 1, cap - n, f);
+        n += got;
+        if (got == 0 || n < cap) {
+            if (ferror(f)) {
+                int e = errno;
+                free(buf);
+                fclose(f);
+                return fail(TQ_ERR_IO, err, errcap, "%s: read error: %s", path, strerror(e));
+            }
+            if (feof(f))
+                break;
+        }
+    }
+    fclose(f);
+    if (n > max_size) {
+        free(buf);
+        return fail(TQ_ERR_SIZE, err, errcap, "%s: more than the limit of %zu bytes", path,
+                    max_size);
+    }
+    *data = buf;
+    *size = n;
+    return TQ_OK;
+}
+
+static int write_all(int fd, const uint8_t *p, size_t n)
+{
+    while (n) {
+        ssize_t w = write(fd, p, n);
+        if (w < 0) {
+            if (errno == EINTR)
+                continue;
+            return -1;
+        }
+        p += w;
+        n -= (size_t)w;
+    }
+    return 0;
+}
+
+tq_status tq_file_write_atomic(char *err, const char *path, const void *data, size_t size,
+                               size_t errcap)
+{
+    size_t len = strlen(path);
+    char *tmp = malloc(len + sizeof ".tmp.XXXXXX");
+    if (!tmp)
+        return fail(TQ_ERR_NOMEM, err, errcap, "%s: out of memory", path);
+    memcpy(tmp, path, len);
+    memcpy(tmp + len, ".tmp.XXXXXX", sizeof ".tmp.XXXXXX");
+    int fd = mkstemp(tmp);
+    if (fd < 0) {
+        int e = errno;
+        free(tmp);
+        return fail(TQ_ERR_IO, err, errcap, "%s: cannot create a temporary file: %s", path,
+                    strerror(e));
+    }
+    /* mkstemp makes 0600; give the file the permissions open() would */
+    mode_t mask = umask(0);
+    umask(mask);
+    const char *step = NULL;
+    int e = 0;
+    if (fchmod(fd, 0666 & ~mask) != 0)
+        step = "chmod";
+    else if (write_all(fd, data, size) != 0)
+        step = "write";
+    else if (fsync(fd) != 0) /* the data is on disk before the name points at it */
+        step = "fsync";
+    if (step)
+        e = errno;
+    if (close(fd) != 0 && !step) {
+        step = "close";
+        e = errno;
+    }
+    if (!step && rename(tmp, path) != 0) {
+        step = "rename";
+        e = errno;
+    }
+    if (!step) {
+        free(tmp);
+        return TQ_OK;
+    }
+    unlink(tmp);
+    free(tmp);
+    return fail(TQ_ERR_IO, err, errcap, "%s: %s failed: %s", path, step, strerror(e));
+}
