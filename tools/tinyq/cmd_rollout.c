@@ -18,7 +18,7 @@ static void rollout_usage(FILE *f)
 {
     fprintf(f,
             "usage: tinyq rollout --seed S --actions FILE [--frames DIR] [--continuous]\n"
-            "                     [--fixed-lap-rule] [--max-steps N]\n\n"
+            "                     [--fixed-lap-rule] [--max-steps N] [--box2d24-limit]\n\n"
             "Resets CarRacing-v3 with seed S, steps through FILE (one action a line: a discrete\n"
             "action 0..4, or with --continuous 'steer gas brake'), prints CSV\n"
             "step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated and stops\n"
@@ -26,7 +26,9 @@ static void rollout_usage(FILE *f)
             "  --frames DIR      write DIR/obs_<step>.ppm (96x96 P6; step 0 = reset observation)\n"
             "  --continuous      continuous actions (default: discrete, Gymnasium's mapping)\n"
             "  --fixed-lap-rule  the corrected lap rule (Gymnasium PR #1670)\n"
-            "  --max-steps N     episode step limit (default 1000, 0 = none)\n");
+            "  --max-steps N     episode step limit (default 1000, 0 = none)\n"
+            "  --box2d24-limit   Box2D 2.4's own joint limit instead of 2.3's activation\n"
+            "                    (further from Gymnasium; see sim/racing.h)\n");
 }
 
 /* Shortest %g that reads back to the same double (Python repr's digits). */
@@ -133,6 +135,7 @@ int tq_cmd_rollout(int argc, char **argv)
         {"seed", required_argument, 0, 's'},   {"actions", required_argument, 0, 'a'},
         {"frames", required_argument, 0, 'f'}, {"continuous", no_argument, 0, 'c'},
         {"fixed-lap-rule", no_argument, 0, 'l'}, {"max-steps", required_argument, 0, 'm'},
+        {"box2d24-limit", no_argument, 0, 'n'},
         {"help", no_argument, 0, 'h'},         {0, 0, 0, 0},
     };
     unsigned long long seed = 0;
@@ -164,6 +167,9 @@ int tq_cmd_rollout(int argc, char **argv)
         case 'm':
             if (!tq_cli_parse_long("rollout", "--max-steps", optarg, 0, 100000000L, &max_steps))
                 return 2;
+            break;
+        case 'n':
+            cfg.box2d23_limit = 0;
             break;
         case 'h':
             rollout_usage(stdout);
