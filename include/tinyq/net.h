@@ -6,7 +6,25 @@
  *
  * Parameters live in ONE contiguous float block, tensors in the order of the table below, each
  * in its PyTorch layout, so the target-network sync is one copy and safetensors import/export
- * is a table walk. */
+ * is a table walk. Gradients and Adam's two moments are blocks of the same size and layout.
+ *
+ * Memory (the caller owns all of it; sizes are fixed at compile time by TQ_MAX_BATCH):
+ *   parameters  TQ_NET_N_PARAMS floats per network (online, target)
+ *   gradients   TQ_NET_N_PARAMS floats; Adam m, v: TQ_NET_N_PARAMS floats each
+ *   workspace   tq_net_ws_floats(): activations saved by the batch forward for the backward,
+ *               activation gradients and kernel scratch, for batches up to TQ_MAX_BATCH
+ *   workspace1  tq_net_ws1_floats(): the batch-1 forward (acting), much smaller
+ * tq_net_mem_map() reports them in bytes (tinyq report prints it; a test pins it).
+ *
+ * One training step of a DQN agent with these calls:
+ *   tq_net_forward_f32(q_next, ws, target_params, s_next, n)   (target network, eq. 8 theta^-)
+ *   tq_td_target_f32(y, q_next, r, done, gamma, n, A)
+ *   tq_net_forward_f32(q, ws, params, s, n)        (overwrites the activations in ws)
+ *   tq_td_loss_f32(&loss, dq, q, a, y, n, A, kind, delta)
+ *   tq_net_backward_f32(grads, ws, params, s, dq, n)
+ *   tq_clip_grad_norm_f32(grads, TQ_NET_N_PARAMS, max_norm)
+ *   tq_adam_step_f32(params, m, v, &t, grads, TQ_NET_N_PARAMS, &cfg)
+ * Flatten is free: conv2's (N, 32, 9, 9) output is fc1's (N, 2592) input in (C, H, W) order. */
 #ifndef TINYQ_NET_H
 #define TINYQ_NET_H
 
@@ -14,6 +32,7 @@
 #include <stdint.h>
 
 #include "tinyq/config.h"
+#include "tinyq/rng.h"
 #include "tinyq/status.h"
 
 #ifdef __cplusplus
@@ -27,6 +46,11 @@ extern "C" {
 #define TQ_NET_N_ACTIONS 5
 #define TQ_NET_N_PARAMS 677429
 #define TQ_NET_N_TENSORS 8
+
+/* activation sizes per sample, in floats */
+#define TQ_NET_H1_SIZE (16 * 20 * 20) /* conv1 + ReLU output (16, 20, 20) */
+#define TQ_NET_H2_SIZE (32 * 9 * 9)   /* conv2 + ReLU output (32, 9, 9) = fc1 input 2592 */
+#define TQ_NET_H3_SIZE 256            /* fc1 + ReLU output */
 
 /* One parameter tensor of the network: its exchange name, PyTorch shape and place in the
  * parameter block. */
@@ -42,6 +66,59 @@ typedef struct tq_net_tensor {
  * fc1.weight, fc1.bias, fc2.weight, fc2.bias); *n receives TQ_NET_N_TENSORS. The table is
  * constant data. */
 const tq_net_tensor *tq_net_tensors(size_t *n);
+
+/* ---- memory --------------------------------------------------------------------------- */
+
+/* Floats of the training workspace (batch forward + backward at n <= TQ_MAX_BATCH). */
+size_t tq_net_ws_floats(void);
+/* Floats of the batch-1 forward workspace. */
+size_t tq_net_ws1_floats(void);
+
+/* The memory map of the network, in bytes. */
+typedef struct tq_net_mem_map {
+    int max_batch;          /* TQ_MAX_BATCH */
+    size_t params;          /* one parameter block */
+    size_t grads;           /* gradient block */
+    size_t adam;            /* Adam m + v */
+    size_t activations;     /* saved for backward at max_batch: h1, h2, h3 */
+    size_t scratch;         /* activation gradients + kernel scratch at max_batch */
+    size_t activations1;    /* batch-1 forward: h1, h2, h3 of one sample */
+    size_t scratch1;        /* batch-1 forward: im2col chunk + GEMM packing */
+} tq_net_mem_map;
+void tq_net_mem_map_get(tq_net_mem_map *map);
+
+/* ---- float32 network ------------------------------------------------------------------ */
+
+/* Xavier-uniform weights (eq. 50, see tq_xavier_uniform_f32), zero biases; the weights
+ * draw from rng in block order (conv1, conv2, fc1, fc2), one draw per weight. */
+void tq_net_init_f32(float *params, /* (TQ_NET_N_PARAMS) */
+                     tq_rng *rng);
+
+/* Q-values of a batch (eq. 28-34), keeping the activations in ws for tq_net_backward_f32.
+ * n in 1..TQ_MAX_BATCH, else TQ_ERR_ARG. */
+tq_status tq_net_forward_f32(float *q,            /* (N, 5) */
+                             float *ws,           /* (tq_net_ws_floats()) */
+                             const float *params, /* (TQ_NET_N_PARAMS) */
+                             const float *x,      /* (N, 4, 84, 84), gray / 255 */
+                             int n);
+
+/* Gradient of the loss w.r.t. every parameter, given dq = dL/dq, from the activations the
+ * last tq_net_forward_f32 with the same params, x and n left in ws. grads is overwritten.
+ * No gradient is formed for the input x. ws's activations are used up (overwritten). */
+tq_status tq_net_backward_f32(float *grads,        /* (TQ_NET_N_PARAMS) */
+                              float *ws,           /* (tq_net_ws_floats()) */
+                              const float *params, /* (TQ_NET_N_PARAMS) */
+                              const float *x,      /* (N, 4, 84, 84), as given to forward */
+                              const float *dq,     /* (N, 5) */
+                              int n);
+
+/* Q-values of one observation with little memory: the convolutions run im2col + GEMM on
+ * 16 output positions at a time and fc1 as dot products. Same results as
+ * tq_net_forward_f32 up to rounding. */
+tq_status tq_net_forward1_f32(float *q,            /* (5) */
+                              float *ws1,          /* (tq_net_ws1_floats()) */
+                              const float *params, /* (TQ_NET_N_PARAMS) */
+                              const float *x);     /* (4, 84, 84) */
 
 #ifdef __cplusplus
 }

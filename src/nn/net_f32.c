@@ -1,0 +1,190 @@
+/* tinyq — the paper's network (§IV-A) in float32 as a static plan on the layer kernels.
+ *
+ * Training workspace layout (floats, B = TQ_MAX_BATCH):
+ *   h1 (B, 16, 20, 20) | h2 (B, 32, 9, 9) | h3 (B, 256) | g (B, 6400) | scratch
+ * h1..h3 are the post-ReLU activations (ReLU's derivative needs only its output). The
+ * backward reuses each h as the masked gradient of its layer once that layer's own backward
+ * has read it, and one buffer g for the unmasked gradients dh3, dh2, dh1 in turn.
+ *
+ * Batch-1 workspace: h1 (6400) | h2 (2592) | h3 (256) | col (256, 16) | GEMM packing. */
+#include "tinyq/net.h"
+
+#include "tinyq/act.h"
+#include "tinyq/conv.h"
+#include "tinyq/dense.h"
+#include "tinyq/gemm.h"
+#include "tinyq/init.h"
+
+/* parameter block offsets: same order as the tensor table (net_tensors.c) */
+#define OFF_C1W 0
+#define OFF_C1B (OFF_C1W + 16 * 4 * 8 * 8)
+#define OFF_C2W (OFF_C1B + 16)
+#define OFF_C2B (OFF_C2W + 32 * 16 * 4 * 4)
+#define OFF_F1W (OFF_C2B + 32)
+#define OFF_F1B (OFF_F1W + 256 * 2592)
+#define OFF_F2W (OFF_F1B + 256)
+#define OFF_F2B (OFF_F2W + 5 * 256)
+typedef char net_offsets_cover_block[(OFF_F2B + 5 == TQ_NET_N_PARAMS) ? 1 : -1];
+
+#define FC1_IN TQ_NET_H2_SIZE
+#define FC1_OUT TQ_NET_H3_SIZE
+#define FC2_OUT TQ_NET_N_ACTIONS
+#define CHUNK 16 /* output positions per im2col chunk in the batch-1 forward */
+
+static const tq_conv_shape conv1 = {4, 84, 84, 16, 8, 4, 0};
+static const tq_conv_shape conv2 = {16, 20, 20, 32, 4, 2, 0};
+
+static size_t zmax(size_t a, size_t b) { return a > b ? a : b; }
+
+static size_t ws_scratch_floats(void)
+{
+    size_t s = tq_conv_scratch_size_f32(&conv1);
+    s = zmax(s, tq_conv_scratch_size_f32(&conv2));
+    s = zmax(s, tq_dense_scratch_size_f32(TQ_MAX_BATCH, FC1_IN, FC1_OUT));
+    return zmax(s, tq_dense_scratch_size_f32(TQ_MAX_BATCH, FC1_OUT, FC2_OUT));
+}
+
+#define ACT_FLOATS ((size_t)TQ_NET_H1_SIZE + TQ_NET_H2_SIZE + TQ_NET_H3_SIZE)
+
+size_t tq_net_ws_floats(void)
+{
+    return ACT_FLOATS * TQ_MAX_BATCH + (size_t)TQ_NET_H1_SIZE * TQ_MAX_BATCH +
+           ws_scratch_floats();
+}
+
+static size_t ws1_scratch_floats(void)
+{
+    size_t col = (size_t)zmax((size_t)tq_conv_col_rows(&conv1), (size_t)tq_conv_col_rows(&conv2));
+    size_t g = tq_gemm_scratch_size_f32(16, CHUNK, tq_conv_col_rows(&conv1), 0);
+    g = zmax(g, tq_gemm_scratch_size_f32(32, CHUNK, tq_conv_col_rows(&conv2), 0));
+    g = zmax(g, tq_gemm_scratch_size_f32(1, FC1_OUT, FC1_IN, TQ_GEMM_TRANS_B));
+    g = zmax(g, tq_gemm_scratch_size_f32(1, FC2_OUT, FC1_OUT, TQ_GEMM_TRANS_B));
+    return col * CHUNK + g;
+}
+
+size_t tq_net_ws1_floats(void)
+{
+    return ACT_FLOATS + ws1_scratch_floats();
+}
+
+void tq_net_mem_map_get(tq_net_mem_map *map)
+{
+    TQ_ASSERT(map);
+    const size_t f = sizeof(float);
+    map->max_batch = TQ_MAX_BATCH;
+    map->params = (size_t)TQ_NET_N_PARAMS * f;
+    map->grads = (size_t)TQ_NET_N_PARAMS * f;
+    map->adam = 2 * (size_t)TQ_NET_N_PARAMS * f;
+    map->activations = ACT_FLOATS * TQ_MAX_BATCH * f;
+    map->scratch = ((size_t)TQ_NET_H1_SIZE * TQ_MAX_BATCH + ws_scratch_floats()) * f;
+    map->activations1 = ACT_FLOATS * f;
+    map->scratch1 = ws1_scratch_floats() * f;
+}
+
+void tq_net_init_f32(float *params, tq_rng *rng)
+{
+    TQ_ASSERT(params && rng);
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    for (size_t i = 0; i < nt; i++) {
+        float *p = params + t[i].offset;
+        if (t[i].ndim == 1) {
+            for (size_t j = 0; j < t[i].count; j++)
+                p[j] = 0.0f;
+            continue;
+        }
+        /* torch fan computation: dim 1 and dim 0 times the receptive field */
+        int receptive = t[i].ndim == 4 ? t[i].shape[2] * t[i].shape[3] : 1;
+        tq_xavier_uniform_f32(p, t[i].count, t[i].shape[1] * receptive,
+                              t[i].shape[0] * receptive, rng);
+    }
+}
+
+typedef struct ws_parts {
+    float *h1, *h2, *h3, *g, *scratch;
+} ws_parts;
+
+static ws_parts split_ws(float *ws)
+{
+    ws_parts w;
+    w.h1 = ws;
+    w.h2 = w.h1 + (size_t)TQ_NET_H1_SIZE * TQ_MAX_BATCH;
+    w.h3 = w.h2 + (size_t)TQ_NET_H2_SIZE * TQ_MAX_BATCH;
+    w.g = w.h3 + (size_t)TQ_NET_H3_SIZE * TQ_MAX_BATCH;
+    w.scratch = w.g + (size_t)TQ_NET_H1_SIZE * TQ_MAX_BATCH;
+    return w;
+}
+
+tq_status tq_net_forward_f32(float *q, float *ws, const float *params, const float *x, int n)
+{
+    if (!q || !ws || !params || !x || n < 1 || n > TQ_MAX_BATCH)
+        return TQ_ERR_ARG;
+    ws_parts w = split_ws(ws);
+    tq_conv_forward_f32(w.h1, w.scratch, x, params + OFF_C1W, params + OFF_C1B, n, &conv1);
+    tq_relu_forward_f32(w.h1, w.h1, (size_t)n * TQ_NET_H1_SIZE);
+    tq_conv_forward_f32(w.h2, w.scratch, w.h1, params + OFF_C2W, params + OFF_C2B, n, &conv2);
+    tq_relu_forward_f32(w.h2, w.h2, (size_t)n * TQ_NET_H2_SIZE);
+    tq_dense_forward_f32(w.h3, w.scratch, w.h2, params + OFF_F1W, params + OFF_F1B, n, FC1_IN,
+                         FC1_OUT);
+    tq_relu_forward_f32(w.h3, w.h3, (size_t)n * TQ_NET_H3_SIZE);
+    tq_dense_forward_f32(q, w.scratch, w.h3, params + OFF_F2W, params + OFF_F2B, n, FC1_OUT,
+                         FC2_OUT);
+    return TQ_OK;
+}
+
+tq_status tq_net_backward_f32(float *grads, float *ws, const float *params, const float *x,
+                              const float *dq, int n)
+{
+    if (!grads || !ws || !params || !x || !dq || n < 1 || n > TQ_MAX_BATCH)
+        return TQ_ERR_ARG;
+    ws_parts w = split_ws(ws);
+    /* fc2: dh3 into g, then the ReLU mask turns h3 into dz3 */
+    tq_dense_backward_f32(w.g, grads + OFF_F2W, grads + OFF_F2B, w.scratch, dq, w.h3,
+                          params + OFF_F2W, n, FC1_OUT, FC2_OUT);
+    tq_relu_backward_f32(w.h3, w.g, w.h3, (size_t)n * TQ_NET_H3_SIZE);
+    /* fc1 (its input h2 is still intact): dh2 into g, h2 becomes dz2 */
+    tq_dense_backward_f32(w.g, grads + OFF_F1W, grads + OFF_F1B, w.scratch, w.h3, w.h2,
+                          params + OFF_F1W, n, FC1_IN, FC1_OUT);
+    tq_relu_backward_f32(w.h2, w.g, w.h2, (size_t)n * TQ_NET_H2_SIZE);
+    /* conv2: dh1 into g, h1 becomes dz1 */
+    tq_conv_backward_f32(w.g, grads + OFF_C2W, grads + OFF_C2B, w.scratch, w.h2, w.h1,
+                         params + OFF_C2W, n, &conv2);
+    tq_relu_backward_f32(w.h1, w.g, w.h1, (size_t)n * TQ_NET_H1_SIZE);
+    /* conv1: the input needs no gradient */
+    tq_conv_backward_f32(NULL, grads + OFF_C1W, grads + OFF_C1B, w.scratch, w.h1, x,
+                         params + OFF_C1W, n, &conv1);
+    return TQ_OK;
+}
+
+/* conv + bias + ReLU of one sample, CHUNK output positions at a time */
+static void conv_relu_chunked(float *y, float *col, float *gs, const float *x, const float *wt,
+                              const float *b, const tq_conv_shape *g)
+{
+    const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
+    for (int p0 = 0; p0 < np; p0 += CHUNK) {
+        int nc = np - p0 < CHUNK ? np - p0 : CHUNK;
+        tq_im2col_f32(col, x, p0, nc, g);
+        for (int o = 0; o < g->c_out; o++)
+            for (int j = 0; j < nc; j++)
+                y[(size_t)o * np + p0 + j] = b[o];
+        tq_gemm_f32(y + p0, gs, wt, col, g->c_out, nc, rows, rows, nc, np, TQ_GEMM_ACCUMULATE);
+    }
+    tq_relu_forward_f32(y, y, (size_t)g->c_out * np);
+}
+
+tq_status tq_net_forward1_f32(float *q, float *ws1, const float *params, const float *x)
+{
+    if (!q || !ws1 || !params || !x)
+        return TQ_ERR_ARG;
+    float *h1 = ws1, *h2 = h1 + TQ_NET_H1_SIZE, *h3 = h2 + TQ_NET_H2_SIZE;
+    float *col = h3 + TQ_NET_H3_SIZE;
+    float *gs = col + (size_t)CHUNK * (size_t)zmax((size_t)tq_conv_col_rows(&conv1),
+                                                   (size_t)tq_conv_col_rows(&conv2));
+    conv_relu_chunked(h1, col, gs, x, params + OFF_C1W, params + OFF_C1B, &conv1);
+    conv_relu_chunked(h2, col, gs, h1, params + OFF_C2W, params + OFF_C2B, &conv2);
+    /* batch 1 dense layers run as dot products: no scratch */
+    tq_dense_forward_f32(h3, NULL, h2, params + OFF_F1W, params + OFF_F1B, 1, FC1_IN, FC1_OUT);
+    tq_relu_forward_f32(h3, h3, TQ_NET_H3_SIZE);
+    tq_dense_forward_f32(q, NULL, h3, params + OFF_F2W, params + OFF_F2B, 1, FC1_OUT, FC2_OUT);
+    return TQ_OK;
+}

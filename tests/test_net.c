@@ -1,0 +1,432 @@
+/* tinyq tests — the network plan: Xavier init, golden vectors from PyTorch
+ * (tools/golden/gen_net_golden.py: Q-values, TD targets, MSE/Huber losses and dL/dQ, every
+ * parameter gradient, three clipped Adam steps), the batch-1 path against the batch path,
+ * argument errors and the pinned memory map.
+ *
+ * Tolerance against PyTorch: every compared tensor t must satisfy
+ *   max_i |c_i - t_i| <= 1e-4 * max_i |t_i|  (error relative to the tensor's scale),
+ * scalars (losses, norms) |c - t| <= 1e-4 |t|; parameter changes after the Adam steps are
+ * compared against the size of one update, see test_golden_adam. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+#include <math.h>
+
+#include "tinyq/adam.h"
+#include "tinyq/loss.h"
+#include "tinyq/net.h"
+#include "util/nn_check.h"
+
+#define GOLDEN_DIR "tests/data/"
+#define TOL 1e-4
+#define SEED 1234
+#define STREAM 7
+#define SALT2 2654435769u
+#define BATCH 32
+#define GAMMA 0.99f
+#define MAX_NORM 1.0f
+#define FC1_STRIDE 61
+
+/* ---- golden file ------------------------------------------------------------------------- */
+
+#define MAX_ENTRIES 64
+typedef struct golden {
+    float *data;
+    size_t n_data;
+    int n_arrays, n_values;
+    char array_name[MAX_ENTRIES][48];
+    size_t array_off[MAX_ENTRIES], array_count[MAX_ENTRIES];
+    char value_name[MAX_ENTRIES][48];
+    double value[MAX_ENTRIES];
+    char meta[MAX_ENTRIES][2][48];
+    int n_meta;
+} golden;
+
+static golden G;
+
+static int golden_load(void)
+{
+    FILE *f = fopen(GOLDEN_DIR "net_golden.txt", "r");
+    if (!f)
+        return -1;
+    char line[256];
+    while (fgets(line, sizeof line, f)) {
+        char a[48], b[48];
+        size_t off, cnt;
+        double v;
+        if (sscanf(line, "array %47s %zu %zu", a, &off, &cnt) == 3 && G.n_arrays < MAX_ENTRIES) {
+            strcpy(G.array_name[G.n_arrays], a);
+            G.array_off[G.n_arrays] = off;
+            G.array_count[G.n_arrays++] = cnt;
+            if (off + cnt > G.n_data)
+                G.n_data = off + cnt;
+        } else if (sscanf(line, "value %47s %lf", a, &v) == 2 && G.n_values < MAX_ENTRIES) {
+            strcpy(G.value_name[G.n_values], a);
+            G.value[G.n_values++] = v;
+        } else if (sscanf(line, "meta %47s %47s", a, b) == 2 && G.n_meta < MAX_ENTRIES) {
+            strcpy(G.meta[G.n_meta][0], a);
+            strcpy(G.meta[G.n_meta++][1], b);
+        }
+    }
+    fclose(f);
+    f = fopen(GOLDEN_DIR "net_golden.f32", "rb");
+    if (!f)
+        return -1;
+    G.data = malloc(G.n_data * sizeof(float));
+    size_t got = G.data ? fread(G.data, sizeof(float), G.n_data, f) : 0;
+    int extra = fgetc(f);
+    fclose(f);
+    return got == G.n_data && extra == EOF ? 0 : -1; /* the host is little-endian */
+}
+
+static const float *garray(const char *name, size_t want_count)
+{
+    for (int i = 0; i < G.n_arrays; i++)
+        if (strcmp(G.array_name[i], name) == 0) {
+            assert_int_equal(G.array_count[i], want_count);
+            return G.data + G.array_off[i];
+        }
+    fail_msg("golden array %s missing", name);
+    return NULL;
+}
+
+static double gvalue(const char *name)
+{
+    for (int i = 0; i < G.n_values; i++)
+        if (strcmp(G.value_name[i], name) == 0)
+            return G.value[i];
+    fail_msg("golden value %s missing", name);
+    return 0;
+}
+
+static const char *gmeta(const char *key)
+{
+    for (int i = 0; i < G.n_meta; i++)
+        if (strcmp(G.meta[i][0], key) == 0)
+            return G.meta[i][1];
+    return "";
+}
+
+static void expect_close(const char *what, const float *got, const float *want, size_t n)
+{
+    double e = tqt_max_err_vs_scale(got, want, n);
+    if (!(e <= TOL))
+        print_error("%s: max error %.3g of the tensor's scale (tolerance %g)\n", what, e, TOL);
+    assert_true(e <= TOL);
+}
+
+static void expect_scalar(const char *what, double got, double want)
+{
+    if (!(fabs(got - want) <= TOL * fabs(want)))
+        print_error("%s: %.9g, want %.9g\n", what, got, want);
+    assert_true(fabs(got - want) <= TOL * fabs(want));
+}
+
+/* ---- the generator's inputs, rebuilt ------------------------------------------------------ */
+
+static void golden_params(float *p)
+{
+    tq_rng r;
+    tq_rng_seed(&r, SEED, STREAM);
+    tq_net_init_f32(p, &r);
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    for (size_t i = 0; i < nt; i++)
+        if (t[i].ndim == 1)
+            for (size_t j = 0; j < t[i].count; j++)
+                p[t[i].offset + j] = (float)((int)(j * 37 % 11) - 5) * 0.05f;
+}
+
+static void golden_input(float *x, uint32_t salt)
+{
+    for (size_t i = 0; i < (size_t)BATCH * TQ_NET_IN_SIZE; i++) {
+        uint32_t h = (uint32_t)i * 2654435761u + salt;
+        x[i] = (float)(h >> 24) / 255.0f;
+    }
+}
+
+typedef struct fixture {
+    float *params, *params0, *tparams, *grads, *m, *v, *ws, *s, *s2;
+    float q[BATCH * 5], q_next[BATCH * 5], y[BATCH], dq[BATCH * 5], r[BATCH];
+    uint8_t a[BATCH], done[BATCH];
+} fixture;
+
+static float *alloc_f(size_t n)
+{
+    float *p = calloc(n, sizeof *p);
+    assert_non_null(p);
+    return p;
+}
+
+static fixture *fixture_new(void)
+{
+    fixture *f = calloc(1, sizeof *f);
+    assert_non_null(f);
+    f->params = alloc_f(TQ_NET_N_PARAMS), f->params0 = alloc_f(TQ_NET_N_PARAMS);
+    f->tparams = alloc_f(TQ_NET_N_PARAMS), f->grads = alloc_f(TQ_NET_N_PARAMS);
+    f->m = alloc_f(TQ_NET_N_PARAMS), f->v = alloc_f(TQ_NET_N_PARAMS);
+    f->ws = alloc_f(tq_net_ws_floats());
+    f->s = alloc_f((size_t)BATCH * TQ_NET_IN_SIZE), f->s2 = alloc_f((size_t)BATCH * TQ_NET_IN_SIZE);
+    golden_params(f->params);
+    memcpy(f->params0, f->params, TQ_NET_N_PARAMS * sizeof(float));
+    memcpy(f->tparams, f->params, TQ_NET_N_PARAMS * sizeof(float));
+    golden_input(f->s, 0);
+    golden_input(f->s2, SALT2);
+    for (int i = 0; i < BATCH; i++) {
+        f->a[i] = (uint8_t)((3 * i + 1) % 5);
+        f->r[i] = (float)(i % 7 - 3) * 0.25f;
+        f->done[i] = i % 8 == 7;
+    }
+    return f;
+}
+
+static void fixture_free(fixture *f)
+{
+    free(f->params), free(f->params0), free(f->tparams), free(f->grads), free(f->m);
+    free(f->v), free(f->ws), free(f->s), free(f->s2), free(f);
+}
+
+/* compare a gradient-shaped block (params, grads or deltas) tensor by tensor */
+static void expect_block(const char *prefix, const float *block)
+{
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    static float tmp[256 * 2592 / FC1_STRIDE + 1];
+    for (size_t i = 0; i < nt; i++) {
+        char name[96];
+        snprintf(name, sizeof name, "%s%s", prefix, t[i].name);
+        const float *got = block + t[i].offset;
+        size_t count = t[i].count;
+        if (strcmp(t[i].name, "fc1.weight") == 0) {
+            count = (t[i].count + FC1_STRIDE - 1) / FC1_STRIDE;
+            for (size_t j = 0; j < count; j++)
+                tmp[j] = got[j * FC1_STRIDE];
+            got = tmp;
+        }
+        expect_close(name, got, garray(name, count), count);
+    }
+}
+
+/* ---- tests ---------------------------------------------------------------------------------- */
+
+static void test_init_xavier(void **state)
+{
+    (void)state;
+    float *p = alloc_f(TQ_NET_N_PARAMS), *p2 = alloc_f(TQ_NET_N_PARAMS);
+    tq_rng r;
+    tq_rng_seed(&r, 99, 1);
+    tq_net_init_f32(p, &r);
+    tq_rng_seed(&r, 99, 1);
+    tq_net_init_f32(p2, &r);
+    assert_memory_equal(p, p2, TQ_NET_N_PARAMS * sizeof(float));
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    for (size_t i = 0; i < nt; i++) {
+        const float *w = p + t[i].offset;
+        double maxabs = 0, sum = 0, sumsq = 0;
+        for (size_t j = 0; j < t[i].count; j++) {
+            maxabs = fmax(maxabs, fabs(w[j]));
+            sum += w[j], sumsq += (double)w[j] * w[j];
+        }
+        if (t[i].ndim == 1) {
+            assert_true(maxabs == 0.0);
+            continue;
+        }
+        int rf = t[i].ndim == 4 ? t[i].shape[2] * t[i].shape[3] : 1;
+        double bound = sqrt(6.0 / (t[i].shape[1] * rf + t[i].shape[0] * rf));
+        double nn = (double)t[i].count;
+        assert_true(maxabs <= bound * (1 + 1e-6));
+        assert_true(maxabs > bound * 0.99); /* the whole range is used */
+        /* U(-a, a): mean 0, variance a^2 / 3 (loose: 1280 samples for fc2) */
+        assert_true(fabs(sum / nn) < 0.1 * bound);
+        assert_true(fabs(sumsq / nn / (bound * bound / 3) - 1) < 0.1);
+    }
+    free(p), free(p2);
+}
+
+static void test_golden_stamp(void **state)
+{
+    (void)state;
+    /* the generator's constants are the ones this test rebuilds */
+    assert_string_equal(gmeta("generator"), "tools/golden/gen_net_golden.py");
+    assert_int_equal(atoi(gmeta("seed")), SEED);
+    assert_int_equal(atoi(gmeta("stream")), STREAM);
+    assert_true(strtoul(gmeta("salt2"), NULL, 10) == SALT2);
+    assert_int_equal(atoi(gmeta("batch")), BATCH);
+    assert_true((float)atof(gmeta("gamma")) == GAMMA);
+    assert_true((float)atof(gmeta("max_norm")) == MAX_NORM);
+    assert_true((float)atof(gmeta("lr")) == tq_adam_default_config().lr);
+    assert_int_equal(atoi(gmeta("fc1_stride")), FC1_STRIDE);
+    assert_true(strlen(gmeta("torch")) > 0);
+}
+
+static void test_golden_forward_backward(void **state)
+{
+    (void)state;
+    fixture *f = fixture_new();
+    /* target network on s', TD targets */
+    assert_int_equal(tq_net_forward_f32(f->q_next, f->ws, f->tparams, f->s2, BATCH), TQ_OK);
+    expect_close("q_next", f->q_next, garray("q_next", BATCH * 5), BATCH * 5);
+    tq_td_target_f32(f->y, f->q_next, f->r, f->done, GAMMA, BATCH, 5);
+    expect_close("target", f->y, garray("target", BATCH), BATCH);
+    /* online network on s */
+    assert_int_equal(tq_net_forward_f32(f->q, f->ws, f->params, f->s, BATCH), TQ_OK);
+    expect_close("q", f->q, garray("q", BATCH * 5), BATCH * 5);
+    float loss;
+    assert_int_equal(tq_td_loss_f32(&loss, f->dq, f->q, f->a, f->y, BATCH, 5, TQ_LOSS_HUBER, 1),
+                     TQ_OK);
+    expect_scalar("loss_huber", loss, gvalue("loss_huber"));
+    expect_close("dq_huber", f->dq, garray("dq_huber", BATCH * 5), BATCH * 5);
+    assert_int_equal(tq_td_loss_f32(&loss, f->dq, f->q, f->a, f->y, BATCH, 5, TQ_LOSS_MSE, 0),
+                     TQ_OK);
+    expect_scalar("loss_mse", loss, gvalue("loss_mse"));
+    expect_close("dq_mse", f->dq, garray("dq_mse", BATCH * 5), BATCH * 5);
+    assert_int_equal(tq_net_backward_f32(f->grads, f->ws, f->params, f->s, f->dq, BATCH), TQ_OK);
+    expect_block("grad.", f->grads);
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    for (size_t i = 0; i < nt; i++) {
+        char name[64];
+        snprintf(name, sizeof name, "gradnorm.%s", t[i].name);
+        expect_scalar(name, tq_grad_norm_f32(f->grads + t[i].offset, t[i].count), gvalue(name));
+    }
+    fixture_free(f);
+}
+
+static void test_golden_adam(void **state)
+{
+    (void)state;
+    fixture *f = fixture_new();
+    tq_adam_config cfg = tq_adam_default_config();
+    uint32_t step = 0;
+    assert_int_equal(tq_net_forward_f32(f->q_next, f->ws, f->tparams, f->s2, BATCH), TQ_OK);
+    tq_td_target_f32(f->y, f->q_next, f->r, f->done, GAMMA, BATCH, 5);
+    for (int k = 1; k <= 3; k++) {
+        float loss;
+        char name[32];
+        assert_int_equal(tq_net_forward_f32(f->q, f->ws, f->params, f->s, BATCH), TQ_OK);
+        assert_int_equal(
+            tq_td_loss_f32(&loss, f->dq, f->q, f->a, f->y, BATCH, 5, TQ_LOSS_MSE, 0), TQ_OK);
+        snprintf(name, sizeof name, "adam%d.loss", k);
+        expect_scalar(name, loss, gvalue(name));
+        assert_int_equal(tq_net_backward_f32(f->grads, f->ws, f->params, f->s, f->dq, BATCH),
+                         TQ_OK);
+        float norm = tq_clip_grad_norm_f32(f->grads, TQ_NET_N_PARAMS, MAX_NORM);
+        snprintf(name, sizeof name, "adam%d.gradnorm", k);
+        expect_scalar(name, norm, gvalue(name));
+        assert_int_equal(tq_adam_step_f32(f->params, f->m, f->v, &step, f->grads,
+                                          TQ_NET_N_PARAMS, &cfg), TQ_OK);
+    }
+    assert_int_equal(tq_net_forward_f32(f->q, f->ws, f->params, f->s, BATCH), TQ_OK);
+    expect_close("adam3.q", f->q, garray("adam3.q", BATCH * 5), BATCH * 5);
+    /* Parameter changes. Each Adam update is about lr in size whatever the gradient's size
+     * (it is scale-free), so an element whose gradient is tiny compared with its tensor's
+     * scale inherits the relative rounding error of that gradient in full. Hence:
+     *   at least 99.5% of the changes within 1e-4 * (3 lr), 3 lr being the largest change,
+     *   every change within 0.1 * (3 lr)  (the odd element with a near-zero gradient).
+     * Observed: 24674 of 24755 within 1e-4, max 0.045 (torch 2.15, this generator). */
+    float *delta = f->grads;
+    for (size_t i = 0; i < TQ_NET_N_PARAMS; i++)
+        delta[i] = f->params[i] - f->params0[i];
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    double worst = 0;
+    size_t within = 0, compared = 0;
+    for (size_t i = 0; i < nt; i++) {
+        char name[64];
+        snprintf(name, sizeof name, "adam3.delta.%s", t[i].name);
+        int stride = strcmp(t[i].name, "fc1.weight") == 0 ? FC1_STRIDE : 1;
+        size_t count = (t[i].count + stride - 1) / stride;
+        const float *want = garray(name, count);
+        for (size_t j = 0; j < count; j++) {
+            double e = fabs((double)delta[t[i].offset + j * stride] - want[j]) /
+                       (3.0 * cfg.lr);
+            worst = fmax(worst, e);
+            within += e <= TOL;
+            compared++;
+        }
+    }
+    print_message("adam3 deltas: %zu of %zu within %g of 3 lr, max %.3g\n", within, compared,
+                  TOL, worst);
+    assert_true(within >= compared - compared / 200);
+    assert_true(worst <= 0.1);
+    fixture_free(f);
+}
+
+static void test_forward1_matches_batch(void **state)
+{
+    (void)state;
+    fixture *f = fixture_new();
+    float *ws1 = alloc_f(tq_net_ws1_floats());
+    assert_int_equal(tq_net_forward_f32(f->q, f->ws, f->params, f->s, 7), TQ_OK);
+    for (int i = 0; i < 7; i++) {
+        float q1[5];
+        assert_int_equal(tq_net_forward1_f32(q1, ws1, f->params, f->s + (size_t)i * TQ_NET_IN_SIZE),
+                         TQ_OK);
+        assert_true(tqt_max_err_vs_scale(q1, f->q + i * 5, 5) < 1e-5);
+    }
+    /* a batch of 1 through the batch path gives the same too */
+    assert_int_equal(tq_net_forward_f32(f->q, f->ws, f->params, f->s + 3 * TQ_NET_IN_SIZE, 1),
+                     TQ_OK);
+    float q1[5];
+    assert_int_equal(tq_net_forward1_f32(q1, ws1, f->params, f->s + 3 * TQ_NET_IN_SIZE), TQ_OK);
+    assert_true(tqt_max_err_vs_scale(q1, f->q, 5) < 1e-5);
+    free(ws1);
+    fixture_free(f);
+}
+
+static void test_argument_errors(void **state)
+{
+    (void)state;
+    float q[5], dummy[8] = {0};
+    assert_int_equal(tq_net_forward_f32(q, dummy, dummy, dummy, 0), TQ_ERR_ARG);
+    assert_int_equal(tq_net_forward_f32(q, dummy, dummy, dummy, TQ_MAX_BATCH + 1), TQ_ERR_ARG);
+    assert_int_equal(tq_net_forward_f32(NULL, dummy, dummy, dummy, 1), TQ_ERR_ARG);
+    assert_int_equal(tq_net_backward_f32(dummy, dummy, dummy, dummy, dummy, 0), TQ_ERR_ARG);
+    assert_int_equal(tq_net_backward_f32(dummy, dummy, dummy, dummy, NULL, 1), TQ_ERR_ARG);
+    assert_int_equal(tq_net_forward1_f32(q, NULL, dummy, dummy), TQ_ERR_ARG);
+}
+
+/* The memory map of the reference network at TQ_MAX_BATCH = 32. A change here is a change in
+ * the footprint: update the numbers (and the README) deliberately. */
+static void test_memory_map_pinned(void **state)
+{
+    (void)state;
+    tq_net_mem_map m;
+    tq_net_mem_map_get(&m);
+    assert_int_equal(m.max_batch, 32);
+    assert_int_equal(m.params, 2709716);
+    assert_int_equal(m.grads, 2709716);
+    assert_int_equal(m.adam, 5419432);
+    assert_int_equal(m.activations, 1183744);
+    assert_int_equal(m.scratch, 2949120);
+    assert_int_equal(m.activations1, 36992);
+    assert_int_equal(m.scratch1, 65536);
+    assert_int_equal(tq_net_ws_floats() * 4, m.activations + m.scratch);
+    assert_int_equal(tq_net_ws1_floats() * 4, m.activations1 + m.scratch1);
+}
+
+static int setup(void **state)
+{
+    (void)state;
+    return golden_load();
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_init_xavier),
+        cmocka_unit_test(test_golden_stamp),
+        cmocka_unit_test(test_golden_forward_backward),
+        cmocka_unit_test(test_golden_adam),
+        cmocka_unit_test(test_forward1_matches_batch),
+        cmocka_unit_test(test_argument_errors),
+        cmocka_unit_test(test_memory_map_pinned),
+    };
+    return cmocka_run_group_tests_name("net", tests, setup, NULL);
+}
