@@ -469,6 +469,44 @@ static void test_unseeded_reset_continues_stream(void **state)
     tq_racing_destroy(e);
 }
 
+/* domain_randomize: 3+3 uniforms and integers(3) before the track, values from Gymnasium
+ * (make("CarRacing-v3", domain_randomize=True), reset(seed=0), then reset() twice). */
+static void test_domain_randomize(void **state)
+{
+    (void)state;
+    tq_racing_config c = tq_racing_default_config();
+    c.render = 0;
+    c.domain_randomize = 1;
+    tq_racing *e = NULL;
+    assert_int_equal(tq_racing_create(&e, &c, NULL, 0), TQ_OK);
+    const double road0[3] = {133.76195433750541, 56.65520989041276, 8.604440026600885};
+    const double bg0[3] = {3.47080346099111, 170.78675023205722, 191.67867122832155};
+    const size_t n[3] = {267, 273, 306};
+    const double grass_b[3] = {84.95588636252093, 214.75902501115758, 0};
+    for (int k = 0; k < 3; k++) {
+        assert_int_equal(tq_racing_reset(e, 0, k == 0), TQ_OK);
+        assert_int_equal(tq_racing_get_track(e)->n, n[k]);
+        tq_scene s;
+        assert_int_equal(tq_racing_scene(e, &s), TQ_OK);
+        if (k == 0) {
+            for (int ch = 0; ch < 3; ch++) {
+                assert_true(s.road[0].rgb[ch] == road0[ch]); /* tile 0: touched, road colour */
+                assert_true(s.bg_rgb[ch] == bg0[ch]);
+            }
+            assert_true(s.grass_rgb[1] == bg0[1] + 20); /* integers(3) picked green */
+        } else {
+            assert_true(s.grass_rgb[2] == grass_b[k - 1]); /* k=1: none (+0), k=2: blue */
+        }
+    }
+    /* options["randomize"] = False: colours kept, no draws, so seed 0's usual track */
+    assert_int_equal(tq_racing_reset_ex(e, 0, 1, 0), TQ_OK);
+    assert_int_equal(tq_racing_get_track(e)->n, 319);
+    tq_scene s;
+    assert_int_equal(tq_racing_scene(e, &s), TQ_OK);
+    assert_true(s.grass_rgb[2] == grass_b[1]);
+    tq_racing_destroy(e);
+}
+
 /* The generic env.h view with the renderer: same rewards as the direct API, observation. */
 static void test_env_adapter_with_render(void **state)
 {
@@ -527,6 +565,7 @@ int main(void)
         cmocka_unit_test(test_invalid_actions),
         cmocka_unit_test(test_determinism),
         cmocka_unit_test(test_unseeded_reset_continues_stream),
+        cmocka_unit_test(test_domain_randomize),
         cmocka_unit_test(test_env_adapter_with_render),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
