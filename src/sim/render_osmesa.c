@@ -59,6 +59,15 @@ typedef struct gl_api {
     void (*ShadeModel)(GLenum);
 } gl_api;
 
+typedef struct poly_rec {
+    uint32_t first;     /* index of the first vertex in pv */
+    uint8_t n;          /* 3..8 vertices, convex */
+    uint8_t rgba[4];
+} poly_rec;
+
+#define MAX_POLY_VERTS 8
+#define MAX_GL_VERTS (3 * (MAX_POLY_VERTS - 2) * TQ_RENDER_MAX_POLYS)
+
 typedef struct hud_rect {
     double x0, y0, x1, y1; /* screen pixels (y down), half-open */
     float rgb[3];
@@ -71,10 +80,13 @@ struct tq_renderer {
     int bound;          /* which framebuffer the context is bound to: 0 none, 1 obs, 2 view */
     uint8_t *fb_obs;    /* OBS_FB_W x OBS_FB_H RGBA, row 0 = bottom */
     uint8_t *fb_view;   /* VIEW_FB_W x VIEW_FB_H RGBA */
-    float *xy;          /* 3 * TQ_RENDER_MAX_TRIS vertices */
-    uint8_t *rgba;
-    size_t n_vtx;
+    uint32_t *fb_cpu;   /* OBS_FB_W x OBS_FB_H samples (RGBA bytes), software rasterizer */
+    poly_rec *polys;    /* the frame's draw list, canvas coordinates, painter's order */
+    float *pv;          /* 2 floats per polygon vertex */
+    size_t n_poly, n_pv;
     int overflow;
+    float *xy;          /* triangles expanded from polys for GL */
+    uint8_t *rgba;
     hud_rect hud[HUD_MAX_RECTS];
     int n_hud;
     float *hud_acc;     /* HUD_MAX_ROWS x HUD_MAX_COLS x 3 accumulated colour x area */
@@ -160,10 +172,14 @@ tq_status tq_renderer_create_lib(tq_renderer **out, const char *osmesa_lib, char
 
     r->fb_obs = malloc((size_t)OBS_FB_W * OBS_FB_H * 4);
     r->fb_view = malloc((size_t)VIEW_FB_W * VIEW_FB_H * 4);
-    r->xy = malloc(sizeof(float) * 2 * 3 * TQ_RENDER_MAX_TRIS);
-    r->rgba = malloc(4u * 3 * TQ_RENDER_MAX_TRIS);
+    r->fb_cpu = malloc(sizeof(uint32_t) * OBS_FB_W * OBS_FB_H);
+    r->polys = malloc(sizeof(poly_rec) * TQ_RENDER_MAX_POLYS);
+    r->pv = malloc(sizeof(float) * 2 * MAX_POLY_VERTS * TQ_RENDER_MAX_POLYS);
+    r->xy = malloc(sizeof(float) * 2 * MAX_GL_VERTS);
+    r->rgba = malloc(4u * MAX_GL_VERTS);
     r->hud_acc = malloc(sizeof(float) * 3 * HUD_MAX_ROWS * HUD_MAX_COLS);
-    if (!r->fb_obs || !r->fb_view || !r->xy || !r->rgba || !r->hud_acc) {
+    if (!r->fb_obs || !r->fb_view || !r->fb_cpu || !r->polys || !r->pv || !r->xy || !r->rgba ||
+        !r->hud_acc) {
         set_err(err, err_len, "renderer: out of memory for frame buffers");
         tq_renderer_destroy(r);
         return TQ_ERR_NOMEM;
@@ -181,7 +197,7 @@ tq_status tq_renderer_create_lib(tq_renderer **out, const char *osmesa_lib, char
         tq_renderer_destroy(r);
         return TQ_ERR_BACKEND;
     }
-    r->bound = 1;
+    r->bound = 0; /* projection is set on the first draw */
     r->gl.Disable(GL_DEPTH_TEST);
     r->gl.Disable(GL_DITHER); /* flat colours must stay exact */
     r->gl.Disable(GL_BLEND);
@@ -213,6 +229,9 @@ void tq_renderer_destroy(tq_renderer *r)
     /* libOSMesa stays loaded: Mesa registers atexit/TLS state that dlclose would leave dangling */
     free(r->fb_obs);
     free(r->fb_view);
+    free(r->fb_cpu);
+    free(r->polys);
+    free(r->pv);
     free(r->xy);
     free(r->rgba);
     free(r->hud_acc);
@@ -255,22 +274,21 @@ static void emit_poly(tq_renderer *r, const double (*p)[2], int n, const uint8_t
     }
     if (x1 < 0.0 || x0 > CANVAS_W || y1 < PLAY_Y0 || y0 > CANVAS_H)
         return;
-    size_t need = (size_t)(n - 2) * 3;
-    if (r->n_vtx + need > 3u * TQ_RENDER_MAX_TRIS) {
+    if (r->n_poly >= TQ_RENDER_MAX_POLYS) {
         r->overflow = 1;
         return;
     }
-    for (int i = 1; i + 1 < n; i++) {
-        const int idx[3] = {0, i, i + 1};
-        for (int k = 0; k < 3; k++) {
-            size_t v = r->n_vtx++;
-            r->xy[2 * v] = (float)p[idx[k]][0];
-            r->xy[2 * v + 1] = (float)p[idx[k]][1];
-            r->rgba[4 * v] = rgb[0];
-            r->rgba[4 * v + 1] = rgb[1];
-            r->rgba[4 * v + 2] = rgb[2];
-            r->rgba[4 * v + 3] = 255;
-        }
+    poly_rec *pr = &r->polys[r->n_poly++];
+    pr->first = (uint32_t)(r->n_pv);
+    pr->n = (uint8_t)n;
+    pr->rgba[0] = rgb[0];
+    pr->rgba[1] = rgb[1];
+    pr->rgba[2] = rgb[2];
+    pr->rgba[3] = 255;
+    for (int i = 0; i < n; i++) {
+        r->pv[2 * r->n_pv] = (float)p[i][0];
+        r->pv[2 * r->n_pv + 1] = (float)p[i][1];
+        r->n_pv++;
     }
 }
 
@@ -394,7 +412,8 @@ static void build_playfield(tq_renderer *r, const tq_scene *sc, int with_trails)
     double sx = -sc->hull_x * cam.zoom, sy = -sc->hull_y * cam.zoom;
     cam.tx = CANVAS_W / 2.0 + (cam.c * sx - cam.s * sy);
     cam.ty = CANVAS_H / 4.0 + (cam.s * sx + cam.c * sy);
-    r->n_vtx = 0;
+    r->n_poly = 0;
+    r->n_pv = 0;
     r->overflow = 0;
 
     uint8_t bg[3], grass[3];
@@ -591,16 +610,30 @@ static tq_status gl_draw(tq_renderer *r, int which, uint8_t *fb, int fw, int fh)
             return TQ_ERR_BACKEND;
         }
         r->bound = which;
+        r->gl.Viewport(0, 0, fw, fh);
+        r->gl.MatrixMode(GL_PROJECTION);
+        r->gl.LoadIdentity();
+        r->gl.Ortho(0.0, CANVAS_W, PLAY_Y0, CANVAS_H, -1.0, 1.0);
+        r->gl.MatrixMode(GL_MODELVIEW);
+        r->gl.LoadIdentity();
+        r->gl.ClearColor(0.0f, 0.0f, 0.0f, 1.0f);
     }
-    r->gl.Viewport(0, 0, fw, fh);
-    r->gl.MatrixMode(GL_PROJECTION);
-    r->gl.LoadIdentity();
-    r->gl.Ortho(0.0, CANVAS_W, PLAY_Y0, CANVAS_H, -1.0, 1.0);
-    r->gl.MatrixMode(GL_MODELVIEW);
-    r->gl.LoadIdentity();
-    r->gl.ClearColor(0.0f, 0.0f, 0.0f, 1.0f);
     r->gl.Clear(GL_COLOR_BUFFER_BIT);
-    r->gl.DrawArrays(GL_TRIANGLES, 0, (GLsizei)r->n_vtx);
+    /* expand the polygons into fans of triangles: one draw call keeps painter's order */
+    size_t nv = 0;
+    for (size_t i = 0; i < r->n_poly; i++) {
+        const poly_rec *pr = &r->polys[i];
+        const float *v = r->pv + 2 * (size_t)pr->first;
+        for (int t = 1; t + 1 < pr->n; t++) {
+            const int idx[3] = {0, t, t + 1};
+            for (int k = 0; k < 3; k++, nv++) {
+                r->xy[2 * nv] = v[2 * idx[k]];
+                r->xy[2 * nv + 1] = v[2 * idx[k] + 1];
+                memcpy(r->rgba + 4 * nv, pr->rgba, 4);
+            }
+        }
+    }
+    r->gl.DrawArrays(GL_TRIANGLES, 0, (GLsizei)nv);
     r->gl.Finish(); /* OSMesa copies the image into fb here */
     if (r->gl.GetError() != GL_NO_ERROR) {
         snprintf(r->err, sizeof r->err, "OSMesa: GL error while drawing");
@@ -636,7 +669,110 @@ static void downsample(const uint8_t *fb, int fw, int fh, int ss, uint8_t *rgb, 
     }
 }
 
-static tq_status render(tq_renderer *r, const tq_scene *sc, uint8_t *rgb, int view)
+/* ---- software rasterizer (the observation's default path) ------------------------------
+ * Same draw list, same sample grid and the same sample-centre rule as the GL pass, so both
+ * give the same picture up to GL's 8-bit sub-pixel snapping on edges; it exists because
+ * llvmpipe costs ~0.7 ms per frame whatever is drawn (fences, state, copy-out). */
+
+static void cpu_fill_poly(uint32_t *fb, int fw, int fh, const float *v, int n, uint32_t col)
+{
+    const float kx = (float)fw / (float)CANVAS_W, ky = (float)fh / (float)(CANVAS_H - PLAY_Y0);
+    float x[MAX_POLY_VERTS], y[MAX_POLY_VERTS];
+    float ymin = 1e30f, ymax = -1e30f;
+    for (int i = 0; i < n; i++) {
+        x[i] = v[2 * i] * kx;
+        y[i] = (v[2 * i + 1] - (float)PLAY_Y0) * ky;
+        ymin = y[i] < ymin ? y[i] : ymin; /* not fminf: without -ffast-math it is a call */
+        ymax = y[i] > ymax ? y[i] : ymax;
+    }
+    /* rows whose centre j + 0.5 lies in [ymin, ymax) */
+    int j0 = (int)ceilf(ymin - 0.5f), j1 = (int)ceilf(ymax - 0.5f);
+    if (j0 < 0)
+        j0 = 0;
+    if (j1 > fh)
+        j1 = fh;
+    if (j0 >= j1)
+        return;
+    /* per edge: y range [lo, hi) and x at y = 0 plus slope, so a row costs no division */
+    float elo[MAX_POLY_VERTS], ehi[MAX_POLY_VERTS], ex0[MAX_POLY_VERTS], eds[MAX_POLY_VERTS];
+    int ne = 0;
+    for (int i = 0, k = n - 1; i < n; k = i++) {
+        if (y[k] == y[i])
+            continue; /* horizontal edges never cross a row centre half-open-wise */
+        float slope = (x[i] - x[k]) / (y[i] - y[k]);
+        elo[ne] = y[k] < y[i] ? y[k] : y[i];
+        ehi[ne] = y[k] < y[i] ? y[i] : y[k];
+        ex0[ne] = x[k] - y[k] * slope;
+        eds[ne] = slope;
+        ne++;
+    }
+    for (int j = j0; j < j1; j++) {
+        const float yc = (float)j + 0.5f;
+        float xl = 1e30f, xr = -1e30f;
+        for (int e = 0; e < ne; e++) {
+            if (elo[e] <= yc && yc < ehi[e]) {
+                float xi = ex0[e] + yc * eds[e];
+                xl = xi < xl ? xi : xl;
+                xr = xi > xr ? xi : xr;
+            }
+        }
+        int i0 = (int)ceilf(xl - 0.5f), i1 = (int)ceilf(xr - 0.5f);
+        if (i0 < 0)
+            i0 = 0;
+        if (i1 > fw)
+            i1 = fw;
+        uint32_t *row = fb + (size_t)j * (size_t)fw;
+        for (int i = i0; i < i1; i++)
+            row[i] = col;
+    }
+}
+
+static void cpu_draw(tq_renderer *r)
+{
+    memset(r->fb_cpu, 0, sizeof(uint32_t) * OBS_FB_W * OBS_FB_H);
+    for (size_t i = 0; i < r->n_poly; i++) {
+        const poly_rec *pr = &r->polys[i];
+        uint32_t col;
+        memcpy(&col, pr->rgba, 4); /* memory order R, G, B, A like the GL buffer */
+        cpu_fill_poly(r->fb_cpu, OBS_FB_W, OBS_FB_H, r->pv + 2 * (size_t)pr->first, pr->n, col);
+    }
+}
+
+/* downsample() for the observation's 4x4 grid on packed samples: R and B (and G alone) are
+ * summed in 16-bit lanes of one 32-bit word (16 x 255 < 65536). */
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "downsample_obs4 assumes little-endian sample words"
+#endif
+_Static_assert(TQ_RENDER_OBS_SS == 4, "downsample_obs4 is written for 4x4 samples");
+
+static void downsample_obs4(const uint32_t *fb, uint8_t *rgb)
+{
+    uint32_t rb[OBS_FB_W], g[OBS_FB_W]; /* column sums of the 4 sample rows of one obs row */
+    for (int y = 0; y < OBS_PLAY_ROWS; y++) {
+        const uint32_t *s0 = fb + (size_t)(OBS_FB_H - 1 - 4 * y) * OBS_FB_W;
+        const uint32_t *s1 = s0 - OBS_FB_W, *s2 = s1 - OBS_FB_W, *s3 = s2 - OBS_FB_W;
+        for (int x = 0; x < OBS_FB_W; x++) {
+            rb[x] = (s0[x] & 0x00FF00FFu) + (s1[x] & 0x00FF00FFu) + (s2[x] & 0x00FF00FFu) +
+                    (s3[x] & 0x00FF00FFu);
+            g[x] = ((s0[x] >> 8) & 0xFFu) + ((s1[x] >> 8) & 0xFFu) + ((s2[x] >> 8) & 0xFFu) +
+                   ((s3[x] >> 8) & 0xFFu);
+        }
+        uint8_t *dst = rgb + (size_t)y * TQ_OBS_W * 3;
+        for (int x = 0; x < TQ_OBS_W; x++) {
+            uint32_t srb = rb[4 * x] + rb[4 * x + 1] + rb[4 * x + 2] + rb[4 * x + 3];
+            uint32_t sg = g[4 * x] + g[4 * x + 1] + g[4 * x + 2] + g[4 * x + 3];
+            /* little-endian words hold R in the low byte (memory order R, G, B, A) */
+            int c[3] = {(int)((srb & 0xFFFFu) + 15) / 16 - 2, (int)(sg + 15) / 16 - 2,
+                        (int)((srb >> 16) + 15) / 16 - 2};
+            for (int k = 0; k < 3; k++)
+                dst[3 * x + k] = (uint8_t)(c[k] < 0 ? 0 : c[k]);
+        }
+    }
+}
+
+enum { PASS_OBS_CPU, PASS_OBS_GL, PASS_VIEW_GL };
+
+static tq_status render(tq_renderer *r, const tq_scene *sc, uint8_t *rgb, int pass)
 {
     if (r == NULL)
         return TQ_ERR_ARG;
@@ -651,10 +787,11 @@ static tq_status render(tq_renderer *r, const tq_scene *sc, uint8_t *rgb, int vi
                  "missing, or n_trails outside 0..%d)", TQ_SCENE_MAX_TRAILS);
         return TQ_ERR_ARG;
     }
+    const int view = pass == PASS_VIEW_GL;
     build_playfield(r, sc, view);
     if (r->overflow) {
-        snprintf(r->err, sizeof r->err, "render: more than %d visible triangles",
-                 TQ_RENDER_MAX_TRIS);
+        snprintf(r->err, sizeof r->err, "render: more than %d visible polygons",
+                 TQ_RENDER_MAX_POLYS);
         return TQ_ERR_SIZE;
     }
     tq_status st;
@@ -664,12 +801,15 @@ static tq_status render(tq_renderer *r, const tq_scene *sc, uint8_t *rgb, int vi
             return st;
         downsample(r->fb_view, VIEW_FB_W, VIEW_FB_H, TQ_RENDER_VIEW_SS, rgb, TQ_VIEW_W,
                    VIEW_PLAY_ROWS);
-    } else {
+    } else if (pass == PASS_OBS_GL) {
         st = gl_draw(r, 1, r->fb_obs, OBS_FB_W, OBS_FB_H);
         if (st != TQ_OK)
             return st;
         downsample(r->fb_obs, OBS_FB_W, OBS_FB_H, TQ_RENDER_OBS_SS, rgb, TQ_OBS_W,
                    OBS_PLAY_ROWS);
+    } else {
+        cpu_draw(r);
+        downsample_obs4(r->fb_cpu, rgb);
     }
     build_hud(r, sc);
     if (view)
@@ -681,10 +821,15 @@ static tq_status render(tq_renderer *r, const tq_scene *sc, uint8_t *rgb, int vi
 
 tq_status tq_render_obs(tq_renderer *r, const tq_scene *scene, uint8_t *rgb)
 {
-    return render(r, scene, rgb, 0);
+    return render(r, scene, rgb, PASS_OBS_CPU);
+}
+
+tq_status tq_render_obs_gl(tq_renderer *r, const tq_scene *scene, uint8_t *rgb)
+{
+    return render(r, scene, rgb, PASS_OBS_GL);
 }
 
 tq_status tq_render_view(tq_renderer *r, const tq_scene *scene, uint8_t *rgb)
 {
-    return render(r, scene, rgb, 1);
+    return render(r, scene, rgb, PASS_VIEW_GL);
 }

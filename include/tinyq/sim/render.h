@@ -4,11 +4,18 @@
  *   - the agent's observation: 96x96 RGB, row 0 at the top (Gymnasium's state_pixels), and
  *   - the big view: 600x400 RGB with skid marks (Gymnasium's rgb_array), for people.
  * Both emulate Gymnasium's 1000x800 pygame canvas followed by smoothscale (spec §9): the
- * playfield (canvas rows 0..699) is drawn by OpenGL into a supersampled buffer at the output
- * size (TQ_RENDER_OBS_SS x TQ_RENDER_OBS_SS samples per observation pixel) and box-averaged
- * with smoothscale's -2 truncation bias; the HUD panel (canvas rows 700..799: bars and score
- * digits, all axis-aligned rectangles) is integrated exactly per output pixel on the CPU.
- * The score digits are rectangle glyphs designed here to approximate FreeSansBold 42 px.
+ * playfield (screen rows 0..699) is one draw list of convex polygons (culled to the screen)
+ * rasterized into a supersampled buffer at the output size (TQ_RENDER_OBS_SS^2 samples per
+ * observation pixel) and box-averaged with smoothscale's -2 truncation bias; the HUD panel
+ * (screen rows 700..799: bars and score digits, all axis-aligned rectangles) is integrated
+ * exactly per output pixel on the CPU. The score digits are rectangle glyphs designed here to
+ * approximate FreeSansBold 42 px (no font file is shipped).
+ *
+ * Rasterizers: the big view goes through OSMesa. The observation goes through a small software
+ * rasterizer of the same draw list and sample grid (tq_render_obs), because llvmpipe has a
+ * fixed cost of ~0.7 ms per frame that would dominate the simulator step; tq_render_obs_gl
+ * renders the observation through OSMesa for comparison (tests keep the two within a small
+ * mean difference).
  *
  * libOSMesa is loaded with dlopen at creation, so a machine without it gets a clear error from
  * tq_renderer_create instead of failing to start. All memory is allocated at creation;
@@ -34,7 +41,7 @@ extern "C" {
 
 #define TQ_RENDER_OBS_SS 4        /* samples per observation pixel along each axis */
 #define TQ_RENDER_VIEW_SS 2       /* samples per view pixel along each axis */
-#define TQ_RENDER_MAX_TRIS 16384  /* triangles per frame after culling; more is TQ_ERR_SIZE */
+#define TQ_RENDER_MAX_POLYS 8192  /* polygons per frame after culling; more is TQ_ERR_SIZE */
 #define TQ_RENDER_DEFAULT_LIB "libOSMesa.so.8"
 
 typedef struct tq_renderer tq_renderer; /* opaque */
@@ -50,8 +57,11 @@ void tq_renderer_destroy(tq_renderer *r); /* NULL is fine */
 
 /* Observation, (96, 96, 3) uint8, row 0 = top. TQ_ERR_ARG for null pointers or a scene with
  * non-finite pose/zoom values or n_road > 0 with road == NULL; TQ_ERR_SIZE if the visible
- * geometry exceeds TQ_RENDER_MAX_TRIS; TQ_ERR_BACKEND if GL reports an error. */
+ * geometry exceeds TQ_RENDER_MAX_POLYS; TQ_ERR_BACKEND if GL reports an error. */
 tq_status tq_render_obs(tq_renderer *r, const tq_scene *scene, uint8_t *rgb);
+/* The observation through OSMesa instead of the software rasterizer (slower, same picture up
+ * to edge sampling). Same errors. */
+tq_status tq_render_obs_gl(tq_renderer *r, const tq_scene *scene, uint8_t *rgb);
 /* Big view, (400, 600, 3) uint8, row 0 = top, skid marks included. Same errors. */
 tq_status tq_render_view(tq_renderer *r, const tq_scene *scene, uint8_t *rgb);
 

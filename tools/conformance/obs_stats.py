@@ -1,0 +1,38 @@
+#!/usr/bin/env python3
+"""Mean absolute difference between two 96x96 P6 observations, per channel, over the
+playfield rows 0..83 and the HUD rows 84..95.
+
+usage: obs_stats.py A.ppm B.ppm [more pairs ...]   prints one line per pair
+"""
+import sys
+
+import numpy as np
+
+
+def read_ppm(path):
+    with open(path, "rb") as f:
+        data = f.read()
+    parts = data.split(maxsplit=4)
+    if parts[0] != b"P6":
+        raise SystemExit("%s: not a P6 PPM" % path)
+    w, h, maxval = int(parts[1]), int(parts[2]), int(parts[3])
+    if maxval != 255:
+        raise SystemExit("%s: maxval %d" % (path, maxval))
+    return np.frombuffer(parts[4][: w * h * 3], np.uint8).reshape(h, w, 3).astype(np.int32)
+
+
+def main():
+    args = sys.argv[1:]
+    if len(args) < 2 or len(args) % 2:
+        raise SystemExit(__doc__)
+    for a, b in zip(args[0::2], args[1::2]):
+        x, y = read_ppm(a), read_ppm(b)
+        d = np.abs(x - y)
+        play = d[:84].reshape(-1, 3).mean(axis=0)
+        hud = d[84:].reshape(-1, 3).mean(axis=0)
+        print("%s vs %s: play MAD R %.2f G %.2f B %.2f mean %.2f | hud mean %.2f | max %d"
+              % (a, b, play[0], play[1], play[2], play.mean(), hud.mean(), d.max()))
+
+
+if __name__ == "__main__":
+    main()
