@@ -12,6 +12,7 @@ typedef struct bench_entry {
 
 static const bench_entry benches[] = {
     /* BENCH-TABLE: one line per benchmark */
+    {"env", tq_bench_env, "CarRacing steps/s, random actions (--no-render: physics only)"},
     {0, 0, 0},
 };
 
