@@ -3,6 +3,7 @@
 #define TINYQ_CMDS_H
 
 /* CMD-PROTOS: one line per subcommand */
+int tq_cmd_infer(int argc, char **argv);
 int tq_cmd_bench(int argc, char **argv);
 int tq_cmd_track(int argc, char **argv);
 int tq_cmd_rollout(int argc, char **argv);

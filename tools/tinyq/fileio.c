@@ -9,7 +9,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-static tq_status fail(tq_status st, char *err, size_t errcap, const char *fmt, ...)
+static tq_status io_fail(tq_status st, char *err, size_t errcap, const char *fmt, ...)
 {
     if (err && errcap) {
         va_list ap;
@@ -26,15 +26,15 @@ tq_status tq_file_open(FILE **f, uint64_t *size, char *err, const char *path, si
     *f = NULL;
     FILE *fp = fopen(path, "rb");
     if (!fp)
-        return fail(TQ_ERR_IO, err, errcap, "%s: %s", path, strerror(errno));
+        return io_fail(TQ_ERR_IO, err, errcap, "%s: %s", path, strerror(errno));
     if (fstat(fileno(fp), &sb) != 0) {
         int e = errno;
         fclose(fp);
-        return fail(TQ_ERR_IO, err, errcap, "%s: %s", path, strerror(e));
+        return io_fail(TQ_ERR_IO, err, errcap, "%s: %s", path, strerror(e));
     }
     if (S_ISDIR(sb.st_mode)) {
         fclose(fp);
-        return fail(TQ_ERR_IO, err, errcap, "%s: is a directory", path);
+        return io_fail(TQ_ERR_IO, err, errcap, "%s: is a directory", path);
     }
     *size = S_ISREG(sb.st_mode) ? (uint64_t)sb.st_size : UINT64_MAX;
     *f = fp;
@@ -53,7 +53,7 @@ tq_status tq_file_read(uint8_t **data, size_t *size, char *err, const char *path
         return st;
     if (known != UINT64_MAX && known > max_size) {
         fclose(f);
-        return fail(TQ_ERR_SIZE, err, errcap, "%s: %llu bytes, over the limit of %zu bytes",
+        return io_fail(TQ_ERR_SIZE, err, errcap, "%s: %llu bytes, over the limit of %zu bytes",
                     path, (unsigned long long)known, max_size);
     }
     /* a regular file is read in one go (+1 byte to notice growth); a stream grows the
@@ -63,7 +63,7 @@ tq_status tq_file_read(uint8_t **data, size_t *size, char *err, const char *path
     uint8_t *buf = malloc(cap);
     if (!buf) {
         fclose(f);
-        return fail(TQ_ERR_NOMEM, err, errcap, "%s: out of memory for %zu bytes", path, cap);
+        return io_fail(TQ_ERR_NOMEM, err, errcap, "%s: out of memory for %zu bytes", path, cap);
     }
     for (;;) {
         if (n == cap) {
@@ -74,7 +74,7 @@ tq_status tq_file_read(uint8_t **data, size_t *size, char *err, const char *path
             if (!nb) {
                 free(buf);
                 fclose(f);
-                return fail(TQ_ERR_NOMEM, err, errcap, "%s: out of memory for %zu bytes", path,
+                return io_fail(TQ_ERR_NOMEM, err, errcap, "%s: out of memory for %zu bytes", path,
                             ncap);
             }
             buf = nb;
@@ -87,7 +87,7 @@ tq_status tq_file_read(uint8_t **data, size_t *size, char *err, const char *path
                 int e = errno;
                 free(buf);
                 fclose(f);
-                return fail(TQ_ERR_IO, err, errcap, "%s: read error: %s", path, strerror(e));
+                return io_fail(TQ_ERR_IO, err, errcap, "%s: read error: %s", path, strerror(e));
             }
             if (feof(f))
                 break;
@@ -96,7 +96,7 @@ tq_status tq_file_read(uint8_t **data, size_t *size, char *err, const char *path
     fclose(f);
     if (n > max_size) {
         free(buf);
-        return fail(TQ_ERR_SIZE, err, errcap, "%s: more than the limit of %zu bytes", path,
+        return io_fail(TQ_ERR_SIZE, err, errcap, "%s: more than the limit of %zu bytes", path,
                     max_size);
     }
     *data = buf;
@@ -125,14 +125,14 @@ tq_status tq_file_write_atomic(char *err, const char *path, const void *data, si
     size_t len = strlen(path);
     char *tmp = malloc(len + sizeof ".tmp.XXXXXX");
     if (!tmp)
-        return fail(TQ_ERR_NOMEM, err, errcap, "%s: out of memory", path);
+        return io_fail(TQ_ERR_NOMEM, err, errcap, "%s: out of memory", path);
     memcpy(tmp, path, len);
     memcpy(tmp + len, ".tmp.XXXXXX", sizeof ".tmp.XXXXXX");
     int fd = mkstemp(tmp);
     if (fd < 0) {
         int e = errno;
         free(tmp);
-        return fail(TQ_ERR_IO, err, errcap, "%s: cannot create a temporary file: %s", path,
+        return io_fail(TQ_ERR_IO, err, errcap, "%s: cannot create a temporary file: %s", path,
                     strerror(e));
     }
     /* mkstemp makes 0600; give the file the permissions open() would */
@@ -162,5 +162,5 @@ tq_status tq_file_write_atomic(char *err, const char *path, const void *data, si
     }
     unlink(tmp);
     free(tmp);
-    return fail(TQ_ERR_IO, err, errcap, "%s: %s failed: %s", path, step, strerror(e));
+    return io_fail(TQ_ERR_IO, err, errcap, "%s: %s failed: %s", path, step, strerror(e));
 }

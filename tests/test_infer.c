@@ -1,0 +1,403 @@
+/* tinyq tests — `tinyq infer` end to end (the program next to this test's directory:
+ * BUILD/tinyq for BUILD/tests/test_infer) and the program's file helpers (fileio.c, compiled
+ * in here since the program's objects are not linked into tests). */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+#include <dirent.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "../tools/tinyq/fileio.c"
+#include "tinyq/net.h"
+#include "tinyq/rng.h"
+#include "tinyq/safetensors.h"
+
+#define SAMPLE_BYTES ((size_t)TQ_NET_IN_SIZE * 4)
+
+static char tinyq_bin[4096]; /* set from argv[0] in main */
+static char tmp_dir[256];
+static float *params;        /* the network written to model.safetensors */
+
+static void path_in_tmp(char *out, size_t cap, const char *name)
+{
+    snprintf(out, cap, "%s/%s", tmp_dir, name);
+}
+
+static void write_bytes(const char *name, const void *data, size_t n)
+{
+    char path[512], err[512];
+    path_in_tmp(path, sizeof path, name);
+    if (tq_file_write_atomic(err, path, data, n, sizeof err) != TQ_OK)
+        fail_msg("%s", err);
+}
+
+/* whole file into a NUL-terminated malloc()ed string */
+static char *slurp(const char *path)
+{
+    uint8_t *d;
+    size_t n;
+    char err[512];
+    if (tq_file_read(&d, &n, err, path, 1 << 24, sizeof err) != TQ_OK)
+        fail_msg("%s", err);
+    char *s = malloc(n + 1);
+    assert_non_null(s);
+    memcpy(s, d, n);
+    s[n] = '\0';
+    free(d);
+    return s;
+}
+
+/* Runs `tinyq infer ARGS` through the shell; stdout and stderr into *out, *err (free them).
+ * prefix goes before the program (e.g. "cat x |"). Returns the exit status. */
+static int run_infer(char **out, char **err, const char *prefix, const char *args)
+{
+    char o[512], e[512];
+    path_in_tmp(o, sizeof o, "stdout.txt");
+    path_in_tmp(e, sizeof e, "stderr.txt");
+    size_t cap = strlen(prefix) + strlen(tinyq_bin) + strlen(args) + strlen(o) + strlen(e) + 32;
+    char *cmd = malloc(cap);
+    assert_non_null(cmd);
+    snprintf(cmd, cap, "%s '%s' infer %s >'%s' 2>'%s'", prefix, tinyq_bin, args, o, e);
+    int rc = system(cmd);
+    free(cmd);
+    assert_true(rc != -1 && WIFEXITED(rc));
+    *out = slurp(o);
+    *err = slurp(e);
+    return WEXITSTATUS(rc);
+}
+
+/* n samples of uniform [0, 1) gray values, little-endian */
+static uint8_t *make_input(size_t n, uint64_t seed)
+{
+    uint8_t *b = malloc(n * SAMPLE_BYTES + 1);
+    assert_non_null(b);
+    tq_rng r;
+    tq_rng_seed(&r, seed, 3);
+    for (size_t i = 0; i < n * (size_t)TQ_NET_IN_SIZE; i++) {
+        float v = tq_rng_f32(&r);
+        uint32_t u;
+        memcpy(&u, &v, 4);
+        for (int k = 0; k < 4; k++)
+            b[4 * i + (size_t)k] = (uint8_t)(u >> (8 * k));
+    }
+    return b;
+}
+
+static int setup(void **state)
+{
+    (void)state;
+    snprintf(tmp_dir, sizeof tmp_dir, "%s/tinyq_test_infer_XXXXXX",
+             getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp");
+    if (!mkdtemp(tmp_dir))
+        return -1;
+    params = malloc((size_t)TQ_NET_N_PARAMS * sizeof *params);
+    if (!params)
+        return -1;
+    tq_rng r;
+    tq_rng_seed(&r, 2024, 0);
+    tq_net_init_f32(params, &r);
+    for (size_t i = 0; i < TQ_NET_N_PARAMS; i++) /* non-zero biases too */
+        if (params[i] == 0.0f)
+            params[i] = 0.01f * (tq_rng_f32(&r) - 0.5f);
+    size_t size = tq_st_net_save_size(), written;
+    uint8_t *buf = malloc(size);
+    if (!buf || tq_st_net_save(buf, &written, NULL, params, size) != TQ_OK)
+        return -1;
+    char path[512], err[512];
+    path_in_tmp(path, sizeof path, "model.safetensors");
+    tq_status st = tq_file_write_atomic(err, path, buf, written, sizeof err);
+    free(buf);
+    struct stat sb;
+    if (stat(tinyq_bin, &sb) != 0) {
+        fprintf(stderr, "test_infer: %s not found (build the program first: make test does)\n",
+                tinyq_bin);
+        return -1;
+    }
+    return st == TQ_OK ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    char cmd[600];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmp_dir);
+    free(params);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+/* ---- tinyq infer ------------------------------------------------------------------------ */
+
+/* each line is the in-process batch-1 forward, printed %.9g, then the first argmax */
+static void test_infer_matches_forward(void **state)
+{
+    (void)state;
+    const size_t n = 3;
+    uint8_t *in = make_input(n, 7);
+    write_bytes("in3.f32", in, n * SAMPLE_BYTES);
+    char *out, *err, args[1200], want[4096] = "";
+    snprintf(args, sizeof args, "--model '%s/model.safetensors' --input '%s/in3.f32'", tmp_dir,
+             tmp_dir);
+    assert_int_equal(run_infer(&out, &err, "", args), 0);
+    assert_string_equal(err, "");
+    float *ws1 = malloc(tq_net_ws1_floats() * sizeof *ws1);
+    float *x = malloc(SAMPLE_BYTES);
+    assert_non_null(ws1);
+    assert_non_null(x);
+    for (size_t s = 0; s < n; s++) {
+        memcpy(x, in + s * SAMPLE_BYTES, SAMPLE_BYTES); /* little-endian host assumed here */
+        float q[TQ_NET_N_ACTIONS];
+        assert_int_equal(tq_net_forward1_f32(q, ws1, params, x), TQ_OK);
+        int best = 0;
+        size_t len = strlen(want);
+        for (int a = 0; a < TQ_NET_N_ACTIONS; a++) {
+            len += (size_t)snprintf(want + len, sizeof want - len, "%.9g ", (double)q[a]);
+            if (q[a] > q[best])
+                best = a;
+        }
+        snprintf(want + len, sizeof want - len, "%d\n", best);
+    }
+    assert_string_equal(out, want);
+    free(out);
+    free(err);
+    /* the same samples through a pipe (size unknown up front) */
+    char prefix[600];
+    snprintf(prefix, sizeof prefix, "cat '%s/in3.f32' |", tmp_dir);
+    snprintf(args, sizeof args, "--model '%s/model.safetensors' --input /dev/stdin", tmp_dir);
+    assert_int_equal(run_infer(&out, &err, prefix, args), 0);
+    assert_string_equal(out, want);
+    free(out);
+    free(err);
+    free(ws1);
+    free(x);
+    free(in);
+}
+
+static void expect_refused(const char *prefix, const char *input_name, const char *msg)
+{
+    char *out, *err, args[1200];
+    snprintf(args, sizeof args, "--model '%s/model.safetensors' --input %s", tmp_dir, input_name);
+    assert_int_equal(run_infer(&out, &err, prefix, args), 1);
+    if (!strstr(err, msg))
+        fail_msg("stderr \"%s\" lacks \"%s\"", err, msg);
+    assert_string_equal(out, "");
+    free(out);
+    free(err);
+}
+
+static void test_infer_refuses_bad_input_size(void **state)
+{
+    (void)state;
+    uint8_t *in = make_input(2, 1);
+    char name[600], msg[200];
+    write_bytes("bad.f32", in, 2 * SAMPLE_BYTES - 4);
+    snprintf(name, sizeof name, "'%s/bad.f32'", tmp_dir);
+    snprintf(msg, sizeof msg, "bad.f32: %zu bytes is not a positive multiple of one sample "
+             "(4x84x84 float32 = 112896 bytes)", 2 * SAMPLE_BYTES - 4);
+    expect_refused("", name, msg);
+    write_bytes("empty.f32", in, 0);
+    snprintf(name, sizeof name, "'%s/empty.f32'", tmp_dir);
+    expect_refused("", name, "empty.f32: 0 bytes is not a positive multiple");
+    /* through a pipe: found at the end; a trailing partial sample is still refused */
+    char prefix[600];
+    snprintf(prefix, sizeof prefix, "head -c %zu '%s/bad.f32' |", SAMPLE_BYTES + 10, tmp_dir);
+    char *out, *err, args[1200];
+    snprintf(args, sizeof args, "--model '%s/model.safetensors' --input /dev/stdin", tmp_dir);
+    assert_int_equal(run_infer(&out, &err, prefix, args), 1);
+    assert_non_null(strstr(err, "112906 bytes is not a positive multiple of one sample"));
+    free(out);
+    free(err);
+    free(in);
+}
+
+static void test_infer_refuses_nonfinite_input(void **state)
+{
+    (void)state;
+    uint8_t *in = make_input(2, 2);
+    uint8_t *v = in + SAMPLE_BYTES + 4 * 5; /* sample 1, element 5 = +inf */
+    v[0] = 0, v[1] = 0, v[2] = 0x80, v[3] = 0x7f;
+    write_bytes("inf.f32", in, 2 * SAMPLE_BYTES);
+    char name[600];
+    snprintf(name, sizeof name, "'%s/inf.f32'", tmp_dir);
+    char *out, *err, args[1200];
+    snprintf(args, sizeof args, "--model '%s/model.safetensors' --input %s", tmp_dir, name);
+    assert_int_equal(run_infer(&out, &err, "", args), 1);
+    assert_non_null(strstr(err, "inf.f32: sample 1, element 5 is not finite"));
+    assert_non_null(strchr(out, '\n')); /* sample 0 was fine and printed */
+    assert_ptr_equal(strchr(out, '\n'), out + strlen(out) - 1);
+    free(out);
+    free(err);
+    free(in);
+}
+
+static void test_infer_refuses_bad_model(void **state)
+{
+    (void)state;
+    uint8_t *in = make_input(1, 3);
+    write_bytes("in1.f32", in, SAMPLE_BYTES);
+    char model[512], errbuf[512];
+    path_in_tmp(model, sizeof model, "model.safetensors");
+    uint8_t *m;
+    size_t n;
+    assert_int_equal(tq_file_read(&m, &n, errbuf, model, 1 << 24, sizeof errbuf), TQ_OK);
+    write_bytes("trunc.safetensors", m, n - 1);
+    char *hit = NULL;
+    for (size_t i = 0; i + 18 < n && !hit; i++)
+        if (memcmp(m + i, "\"shape\":[256,2592]", 18) == 0)
+            hit = (char *)m + i;
+    assert_non_null(hit);
+    hit[16] = '1';
+    write_bytes("shape.safetensors", m, n);
+    free(m);
+
+    static const struct {
+        const char *model, *msg;
+    } cases[] = {
+        {"shape.safetensors", "tinyq infer: %s/shape.safetensors: tensor 'fc1.weight': shape "
+                              "[256, 2591] expected [256, 2592]\n"},
+        {"trunc.safetensors", "tinyq infer: %s/trunc.safetensors: tensor 'fc2.bias': "
+                              "data_offsets [2709696, 2709716] past the end of the 2709715-byte "
+                              "data section (truncated file?)\n"},
+        {"nothere.safetensors", "tinyq infer: %s/nothere.safetensors: No such file or "
+                                "directory\n"},
+        {".", "tinyq infer: %s/.: is a directory\n"},
+    };
+    for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
+        char *out, *err, args[1200], want[1200];
+        snprintf(args, sizeof args, "--model '%s/%s' --input '%s/in1.f32'", tmp_dir,
+                 cases[k].model, tmp_dir);
+        snprintf(want, sizeof want, cases[k].msg, tmp_dir);
+        assert_int_equal(run_infer(&out, &err, "", args), 1);
+        assert_string_equal(err, want);
+        assert_string_equal(out, "");
+        free(out);
+        free(err);
+    }
+    free(in);
+}
+
+static void test_infer_usage_errors(void **state)
+{
+    (void)state;
+    static const char *const bad[] = {"", "--model x", "--input x", "--model x --input y z",
+                                      "--bogus"};
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        char *out, *err;
+        assert_int_equal(run_infer(&out, &err, "", bad[k]), 2);
+        assert_non_null(strstr(err, "usage: tinyq infer --model FILE --input FILE"));
+        free(out);
+        free(err);
+    }
+    char *out, *err;
+    assert_int_equal(run_infer(&out, &err, "", "--help"), 0);
+    assert_non_null(strstr(out, "usage: tinyq infer"));
+    free(out);
+    free(err);
+}
+
+/* ---- fileio ----------------------------------------------------------------------------- */
+
+static int count_entries(const char *dir)
+{
+    DIR *d = opendir(dir);
+    assert_non_null(d);
+    int n = 0;
+    struct dirent *e;
+    while ((e = readdir(d)) != NULL)
+        if (strcmp(e->d_name, ".") && strcmp(e->d_name, ".."))
+            n++;
+    closedir(d);
+    return n;
+}
+
+static void test_file_read_limits(void **state)
+{
+    (void)state;
+    char dir[512], path[600], err[512];
+    uint8_t *d;
+    size_t n;
+    path_in_tmp(dir, sizeof dir, "fileio");
+    assert_int_equal(mkdir(dir, 0777), 0);
+    snprintf(path, sizeof path, "%s/hundred", dir);
+    uint8_t bytes[100];
+    for (int i = 0; i < 100; i++)
+        bytes[i] = (uint8_t)i;
+    assert_int_equal(tq_file_write_atomic(err, path, bytes, 100, sizeof err), TQ_OK);
+    assert_int_equal(tq_file_read(&d, &n, err, path, 100, sizeof err), TQ_OK);
+    assert_int_equal(n, 100);
+    assert_memory_equal(d, bytes, 100);
+    free(d);
+    assert_int_equal(tq_file_read(&d, &n, err, path, 99, sizeof err), TQ_ERR_SIZE);
+    assert_null(d);
+    assert_non_null(strstr(err, "hundred: 100 bytes, over the limit of 99 bytes"));
+    /* an endless stream stops at the limit */
+    assert_int_equal(tq_file_read(&d, &n, err, "/dev/zero", 100000, sizeof err), TQ_ERR_SIZE);
+    assert_string_equal(err, "/dev/zero: more than the limit of 100000 bytes");
+    assert_int_equal(tq_file_read(&d, &n, err, "/dev/null", 10, sizeof err), TQ_OK);
+    assert_int_equal(n, 0);
+    assert_non_null(d);
+    free(d);
+    assert_int_equal(tq_file_read(&d, &n, err, dir, 10, sizeof err), TQ_ERR_IO);
+    assert_non_null(strstr(err, "fileio: is a directory"));
+    /* messages are cut to the buffer, never overrun */
+    char tiny[6];
+    assert_int_equal(tq_file_read(&d, &n, tiny, "/nonexistent/x", 10, sizeof tiny), TQ_ERR_IO);
+    assert_string_equal(tiny, "/none");
+}
+
+static void test_file_write_atomic(void **state)
+{
+    (void)state;
+    char dir[512], path[600], err[512];
+    path_in_tmp(dir, sizeof dir, "atomic");
+    assert_int_equal(mkdir(dir, 0777), 0);
+    snprintf(path, sizeof path, "%s/f", dir);
+    assert_int_equal(tq_file_write_atomic(err, path, "old", 3, sizeof err), TQ_OK);
+    assert_int_equal(tq_file_write_atomic(err, path, "newer", 5, sizeof err), TQ_OK);
+    char *s = slurp(path);
+    assert_string_equal(s, "newer");
+    free(s);
+    assert_int_equal(count_entries(dir), 1); /* no temporary left behind */
+    /* rename over a directory fails: the directory stays, the temporary is removed */
+    char sub[700];
+    snprintf(sub, sizeof sub, "%s/sub", dir);
+    assert_int_equal(mkdir(sub, 0777), 0);
+    assert_int_equal(tq_file_write_atomic(err, sub, "x", 1, sizeof err), TQ_ERR_IO);
+    assert_non_null(strstr(err, "sub: rename failed"));
+    assert_int_equal(count_entries(dir), 2);
+    /* no such directory */
+    char missing[700];
+    snprintf(missing, sizeof missing, "%s/no/f", dir);
+    assert_int_equal(tq_file_write_atomic(err, missing, "x", 1, sizeof err), TQ_ERR_IO);
+    assert_non_null(strstr(err, "no/f: cannot create a temporary file"));
+}
+
+int main(int argc, char **argv)
+{
+    (void)argc;
+    /* BUILD/tests/test_infer -> BUILD/tinyq */
+    snprintf(tinyq_bin, sizeof tinyq_bin, "%s", argv[0]);
+    char *slash = strrchr(tinyq_bin, '/');
+    if (slash)
+        *slash = '\0';
+    else
+        snprintf(tinyq_bin, sizeof tinyq_bin, ".");
+    size_t len = strlen(tinyq_bin);
+    snprintf(tinyq_bin + len, sizeof tinyq_bin - len, "/../tinyq");
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_infer_matches_forward),
+        cmocka_unit_test(test_infer_refuses_bad_input_size),
+        cmocka_unit_test(test_infer_refuses_nonfinite_input),
+        cmocka_unit_test(test_infer_refuses_bad_model),
+        cmocka_unit_test(test_infer_usage_errors),
+        cmocka_unit_test(test_file_read_limits),
+        cmocka_unit_test(test_file_write_atomic),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
