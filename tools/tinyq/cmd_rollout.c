@@ -78,13 +78,13 @@ static int read_actions(const char *path, int continuous, action_list *out)
             for (int k = 0; k < 3 && ok; k++) {
                 errno = 0;
                 dst[k] = strtod(s, &end);
-                ok = end != s && errno == 0;
+                ok = end != s && errno == 0 && isfinite(dst[k]);
                 s = end;
             }
         } else {
             errno = 0;
             long v = strtol(s, &end, 10);
-            ok = end != s && errno == 0;
+            ok = end != s && errno == 0 && v >= 0 && v < TQ_RACING_N_ACTIONS;
             dst[0] = (double)v;
             dst[1] = dst[2] = 0.0;
             s = end;
@@ -93,7 +93,7 @@ static int read_actions(const char *path, int continuous, action_list *out)
             s++;
         if (!ok || *s != '\0') {
             fprintf(stderr, "tinyq rollout: %s:%zu: expected %s\n", path, lineno,
-                    continuous ? "'steer gas brake'" : "one integer action");
+                    continuous ? "'steer gas brake' (finite numbers)" : "one action 0..4");
             ok = 0;
         }
         out->n++;
@@ -216,9 +216,7 @@ int tq_cmd_rollout(int argc, char **argv)
         if (cfg.continuous) {
             st = tq_racing_step_continuous(env, al.a[i], &r);
         } else {
-            double a = al.a[i][0];
-            st = (a < 0 || a >= TQ_RACING_N_ACTIONS) ? TQ_ERR_ARG
-                                                     : tq_racing_step_discrete(env, (int)a, &r);
+            st = tq_racing_step_discrete(env, (int)al.a[i][0], &r);
         }
         if (st != TQ_OK) {
             fprintf(stderr, "tinyq rollout: %s: line %zu: invalid action: %s\n", actions_path,
