@@ -14,6 +14,7 @@
 
 #include "tinyq/env.h"
 #include "tinyq/rng.h"
+#include "tinyq/sim/image.h"
 #include "tinyq/sim/racing.h"
 
 #define MAX_STEPS 400
@@ -507,6 +508,50 @@ static void test_domain_randomize(void **state)
     tq_racing_destroy(e);
 }
 
+/* End to end, env + renderer: observations along the conformance runs vs Gymnasium's frames
+ * (obs_<step>.ppm, copied by the renderer's tests). Measured mean absolute difference on
+ * the playfield rows 0..83: 0.13-0.41 (anti-aliasing and the score font differ a little);
+ * the bound leaves room for that, not for a misplaced car or road (which gives >> 1). */
+static void test_observations_match_gymnasium(void **state)
+{
+    (void)state;
+    tq_racing_config c = tq_racing_default_config();
+    tq_racing *e = NULL;
+    char err[256];
+    tq_status st = tq_racing_create(&e, &c, err, sizeof err);
+    if (st != TQ_OK)
+        fail_msg("renderer unavailable: %s: %s", tq_status_str(st), err);
+    static uint8_t frame[TQ_RACING_OBS_BYTES];
+    const int check[4] = {0, 1, 50, 100};
+    for (size_t si = 0; si < 4; si++) {
+        read_trajectory(seeds[si]);
+        assert_int_equal(tq_racing_reset(e, seeds[si], 1), TQ_OK);
+        int next = 0;
+        for (int stp = 0; stp <= 100; stp++) {
+            if (stp > 0)
+                assert_int_equal(tq_racing_step_discrete(e, ref[stp - 1].action, NULL), TQ_OK);
+            if (stp != check[next])
+                continue;
+            next++;
+            char path[256];
+            int w = 0, h = 0;
+            snprintf(path, sizeof path, "tests/data/conformance/seed_%u/obs_%d.ppm", seeds[si],
+                     stp);
+            assert_int_equal(tq_image_read_ppm(path, frame, sizeof frame, &w, &h), TQ_OK);
+            assert_int_equal(w, 96);
+            assert_int_equal(h, 96);
+            const uint8_t *obs = tq_racing_obs(e);
+            double mad = 0.0;
+            for (size_t i = 0; i < 84 * 96 * 3; i++)
+                mad += abs((int)obs[i] - (int)frame[i]);
+            mad /= 84 * 96 * 3;
+            if (mad > 1.0)
+                fail_msg("seed %u step %d: playfield MAD %.3f", seeds[si], stp, mad);
+        }
+    }
+    tq_racing_destroy(e);
+}
+
 /* The generic env.h view with the renderer: same rewards as the direct API, observation. */
 static void test_env_adapter_with_render(void **state)
 {
@@ -566,6 +611,7 @@ int main(void)
         cmocka_unit_test(test_determinism),
         cmocka_unit_test(test_unseeded_reset_continues_stream),
         cmocka_unit_test(test_domain_randomize),
+        cmocka_unit_test(test_observations_match_gymnasium),
         cmocka_unit_test(test_env_adapter_with_render),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
