@@ -370,7 +370,8 @@ static void test_valid_variants_load(void **state)
         OK_HDR,
         "{" B_OK_HDR "," W_OK_HDR "}", /* any tensor order */
         /* whitespace everywhere JSON allows it, trailing spaces as padding */
-        "{ \n\t\"w\" : { \"data_offsets\" : [ 0 , 24 ] , \"shape\" : [2,3], \"dtype\":\"F32\" } ,\r\n"
+        "{ \n\t\"w\" : { \"data_offsets\" : [ 0 , 24 ] , \"shape\" : [2,3],"
+        " \"dtype\":\"F32\" } ,\r\n"
         B_OK_HDR " }    ",
         /* escaped key equal to "w" and "F32" with escapes */
         "{\"\\u0077\":{\"dtype\":\"\\u00463\\u0032\",\"shape\":[2,3],\"data_offsets\":[0,24]},"
@@ -430,7 +431,8 @@ static const bad_case bad_cases[] = {
     {"{\"\xf4\x90\x80\x80\":1}", 36, TQ_ERR_FORMAT, TQ_ST_E_JSON, "invalid UTF-8"}, /* > 10FFFF */
     {"{\"w\":[]}", 36, TQ_ERR_FORMAT, TQ_ST_E_JSON, "tensor entry must be an object"},
     {"{\"w\":{\"dtype\":32,\"shape\":[2,3],\"data_offsets\":[0,24]}," B_OK_HDR "}", 36,
-     TQ_ERR_FORMAT, TQ_ST_E_JSON, "tensor 'w': invalid JSON header at byte 22: dtype must be a string"},
+     TQ_ERR_FORMAT, TQ_ST_E_JSON,
+     "tensor 'w': invalid JSON header at byte 22: dtype must be a string"},
     {"{\"w\":{\"dtype\":\"F32\",\"shape\":[2,-3],\"data_offsets\":[0,24]}}", 36, TQ_ERR_FORMAT,
      TQ_ST_E_JSON, "shape must be an array of non-negative integers"},
     {"{\"w\":{\"dtype\":\"F32\",\"shape\":[2,3.0],\"data_offsets\":[0,24]}}", 36, TQ_ERR_FORMAT,
@@ -655,7 +657,8 @@ static void test_metadata_entry_limit(void **state)
     for (int n = TQ_ST_MAX_METADATA; n <= TQ_ST_MAX_METADATA + 1; n++) {
         size_t len = (size_t)snprintf(hdr, sizeof hdr, "{\"__metadata__\":{");
         for (int i = 0; i < n; i++)
-            len += (size_t)snprintf(hdr + len, sizeof hdr - len, "%s\"k%d\":\"v\"", i ? "," : "", i);
+            len += (size_t)snprintf(hdr + len, sizeof hdr - len, "%s\"k%d\":\"v\"",
+                                    i ? "," : "", i);
         snprintf(hdr + len, sizeof hdr - len, "}," W_OK_HDR "," B_OK_HDR "}");
         tq_st_error e;
         tq_status st = load_two(&e, mkfile(hdr, 36, UINT64_MAX));

@@ -60,7 +60,7 @@ typedef struct tq_st_tensor {
     const char *name;                /* UTF-8, NUL-terminated; not "__metadata__" */
     int ndim;                        /* 0..TQ_ST_MAX_NDIM (0 = scalar, one element) */
     uint64_t shape[TQ_ST_MAX_NDIM];  /* PyTorch shape; entries past ndim are ignored */
-    float *dst;                      /* load: (element count) receives the values; NULL = check only */
+    float *dst;                      /* load: (element count) receives the values, or NULL */
     const float *src;                /* save: (element count) values to write */
 } tq_st_tensor;
 
@@ -76,7 +76,7 @@ typedef enum tq_st_code {
     TQ_ST_E_SHORT,          /* a = file size: fewer than 8 bytes */
     TQ_ST_E_HEADER_LIMIT,   /* a = header length, b = TQ_ST_MAX_HEADER */
     TQ_ST_E_HEADER_PAST_END,/* a = header length, b = bytes after the length field */
-    TQ_ST_E_JSON,           /* what = problem, pos = byte offset in the file, name = tensor if known */
+    TQ_ST_E_JSON,           /* what = problem, pos = byte offset in the file, name = tensor */
     TQ_ST_E_UNEXPECTED,     /* name = tensor in the file that is not expected */
     TQ_ST_E_DUPLICATE,      /* name = key that appears twice */
     TQ_ST_E_MISSING,        /* name = expected tensor absent from the file */
@@ -117,15 +117,16 @@ tq_status tq_st_parse(tq_st_span *spans,          /* (n) out */
                       size_t n, size_t size);
 
 /* tq_st_parse, then checks that every value is finite (TQ_ERR_RANGE otherwise) and only then
- * copies each tensor to its dst, so a refused file leaves every dst untouched. */
+ * copies each tensor to its dst, so a refused file leaves every dst untouched. A NULL dst
+ * only checks that tensor (e.g. to use it in place, at spans[k].offset). */
 tq_status tq_st_load(tq_st_span *spans,           /* (n) out */
                      tq_st_error *err,            /* out, or NULL */
                      const tq_st_tensor *spec,    /* (n) expected tensors, dst written */
                      const uint8_t *file,         /* (size) the whole file */
                      size_t n, size_t size);
 
-/* Exact size in bytes of the file tq_st_save writes for this list. TQ_ERR_ARG for an invalid
- * list (empty or duplicate or "__metadata__" name, invalid UTF-8, ndim out of range),
+/* Exact size in bytes of the file tq_st_save writes for this list (n may be 0). TQ_ERR_ARG for
+ * an invalid list (a name empty, repeated, "__metadata__" or not UTF-8; ndim out of range),
  * TQ_ERR_RANGE if the file would not fit size_t or the header exceeds TQ_ST_MAX_HEADER. */
 tq_status tq_st_save_size(size_t *size,            /* out */
                           tq_st_error *err,        /* out, or NULL */

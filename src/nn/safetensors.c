@@ -616,11 +616,9 @@ static tq_status check_spec(tq_st_error *e, const tq_st_tensor *spec, size_t n)
     return TQ_OK;
 }
 
-tq_status tq_st_parse(tq_st_span *spans, tq_st_error *err, const tq_st_tensor *spec,
-                      const uint8_t *file, size_t n, size_t size)
+static tq_status st_parse(tq_st_span *spans, tq_st_error *e, const tq_st_tensor *spec,
+                          const uint8_t *file, size_t n, size_t size)
 {
-    tq_st_error scratch;
-    tq_st_error *e = err ? err : &scratch;
     TQ_ASSERT(spans != NULL || n == 0);
     TQ_ASSERT(spec != NULL || n == 0);
     TQ_ASSERT(file != NULL || size == 0);
@@ -740,12 +738,10 @@ tq_status tq_st_parse(tq_st_span *spans, tq_st_error *err, const tq_st_tensor *s
     return TQ_OK;
 }
 
-tq_status tq_st_load(tq_st_span *spans, tq_st_error *err, const tq_st_tensor *spec,
-                     const uint8_t *file, size_t n, size_t size)
+static tq_status st_load(tq_st_span *spans, tq_st_error *e, const tq_st_tensor *spec,
+                         const uint8_t *file, size_t n, size_t size)
 {
-    tq_st_error scratch;
-    tq_st_error *e = err ? err : &scratch;
-    tq_status st = tq_st_parse(spans, e, spec, file, n, size);
+    tq_status st = st_parse(spans, e, spec, file, n, size);
     if (st)
         return st;
     /* check every value before writing any, so a refused file changes nothing */
@@ -881,10 +877,8 @@ static tq_status emit_header(sink *s, uint64_t *data_len, tq_st_error *e,
     return TQ_OK;
 }
 
-tq_status tq_st_save_size(size_t *size, tq_st_error *err, const tq_st_tensor *spec, size_t n)
+static tq_status st_save_size(size_t *size, tq_st_error *e, const tq_st_tensor *spec, size_t n)
 {
-    tq_st_error scratch;
-    tq_st_error *e = err ? err : &scratch;
     TQ_ASSERT(size != NULL);
     TQ_ASSERT(spec != NULL || n == 0);
     err_clear(e);
@@ -903,16 +897,14 @@ tq_status tq_st_save_size(size_t *size, tq_st_error *err, const tq_st_tensor *sp
     return TQ_OK;
 }
 
-tq_status tq_st_save(uint8_t *buf, size_t *written, tq_st_error *err, const tq_st_tensor *spec,
-                     size_t cap, size_t n)
+static tq_status st_save(uint8_t *buf, size_t *written, tq_st_error *e, const tq_st_tensor *spec,
+                         size_t cap, size_t n)
 {
-    tq_st_error scratch;
-    tq_st_error *e = err ? err : &scratch;
     size_t total;
     TQ_ASSERT(buf != NULL || cap == 0);
     TQ_ASSERT(written != NULL);
     *written = 0;
-    tq_status st = tq_st_save_size(&total, e, spec, n);
+    tq_status st = st_save_size(&total, e, spec, n);
     if (st)
         return st;
     if (cap < total)
@@ -943,6 +935,35 @@ tq_status tq_st_save(uint8_t *buf, size_t *written, tq_st_error *err, const tq_s
     }
     *written = total;
     return TQ_OK;
+}
+
+/* ---- public entry points: err may be NULL ----------------------------------------------- */
+
+tq_status tq_st_parse(tq_st_span *spans, tq_st_error *err, const tq_st_tensor *spec,
+                      const uint8_t *file, size_t n, size_t size)
+{
+    tq_st_error scratch;
+    return st_parse(spans, err ? err : &scratch, spec, file, n, size);
+}
+
+tq_status tq_st_load(tq_st_span *spans, tq_st_error *err, const tq_st_tensor *spec,
+                     const uint8_t *file, size_t n, size_t size)
+{
+    tq_st_error scratch;
+    return st_load(spans, err ? err : &scratch, spec, file, n, size);
+}
+
+tq_status tq_st_save_size(size_t *size, tq_st_error *err, const tq_st_tensor *spec, size_t n)
+{
+    tq_st_error scratch;
+    return st_save_size(size, err ? err : &scratch, spec, n);
+}
+
+tq_status tq_st_save(uint8_t *buf, size_t *written, tq_st_error *err, const tq_st_tensor *spec,
+                     size_t cap, size_t n)
+{
+    tq_st_error scratch;
+    return st_save(buf, written, err ? err : &scratch, spec, cap, n);
 }
 
 /* ---- messages --------------------------------------------------------------------------- */

@@ -58,7 +58,8 @@ tq_status tq_file_read(uint8_t **data, size_t *size, char *err, const char *path
     }
     /* a regular file is read in one go (+1 byte to notice growth); a stream grows the
      * buffer, never past max_size + 1 */
-    size_t cap = known != UINT64_MAX ? (size_t)known + 1 : (max_size < 65536 ? max_size + 1 : 65536);
+    size_t cap = known != UINT64_MAX ? (size_t)known + 1
+                                     : (max_size < 65536 ? max_size + 1 : 65536);
     size_t n = 0;
     uint8_t *buf = malloc(cap);
     if (!buf) {
