@@ -18,8 +18,48 @@
 #include <string.h>
 
 #include "tinyq/sim/image.h"
+#include "tinyq/sim/racing.h"
 #include "tinyq/sim/render.h"
 #include "tinyq/sim/track.h"
+
+/* Allocation counter for test_no_allocation_per_frame: the test binary interposes malloc and
+ * friends (glibc's __libc_* do the work). Not under ASan, which owns the allocator there. */
+#if defined(__SANITIZE_ADDRESS__)
+#define COUNT_ALLOCS 0
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define COUNT_ALLOCS 0
+#endif
+#endif
+#ifndef COUNT_ALLOCS
+#define COUNT_ALLOCS 1
+#endif
+
+#if COUNT_ALLOCS
+extern void *__libc_malloc(size_t n);
+extern void *__libc_calloc(size_t n, size_t size);
+extern void *__libc_realloc(void *p, size_t n);
+static volatile int count_allocs;
+static volatile long n_allocs;
+void *malloc(size_t n)
+{
+    if (count_allocs)
+        n_allocs++;
+    return __libc_malloc(n);
+}
+void *calloc(size_t n, size_t size)
+{
+    if (count_allocs)
+        n_allocs++;
+    return __libc_calloc(n, size);
+}
+void *realloc(void *p, size_t n)
+{
+    if (count_allocs)
+        n_allocs++;
+    return __libc_realloc(p, n);
+}
+#endif
 
 #define OBS_BYTES (TQ_OBS_W * TQ_OBS_H * 3)
 #define MAX_ROAD 2048
@@ -210,7 +250,7 @@ static void test_golden_hash(void **state)
     printf("golden hash seed 0 step 50: 0x%016llx\n", (unsigned long long)h);
     /* pinned so any change of the picture is seen; update with the printed value when the
      * renderer is changed on purpose (and the conformance figures are re-measured) */
-    assert_int_equal(h, 0xfb7e0f66d94bf634ull);
+    assert_int_equal(h, 0x757f1b8dc1500690ull);
 }
 
 /* Orientation and flat colours: the car sits at obs (48, ~72) facing up; flat areas come out
@@ -335,6 +375,65 @@ static void test_view_and_trails(void **state)
     assert_true(darker > 500);
 }
 
+/* The env (sim/racing.h) renders through this renderer: its rollout frames of the conformance
+ * seeds against Gymnasium's, physics drift included (issue 4's goal: <= 4 levels). */
+static void test_rollout_conformance(void **state)
+{
+    fixture *f = *state;
+    tq_racing_config cfg = tq_racing_default_config();
+    cfg.continuous = 0;
+    tq_racing *env = NULL;
+    char err[256];
+    assert_int_equal(tq_racing_create(&env, &cfg, err, sizeof err), TQ_OK);
+    const int rseeds[2] = {0, 36};
+    for (int k = 0; k < 2; k++) {
+        char path[256];
+        snprintf(path, sizeof path, "tests/data/conformance/seed_%d/actions.txt", rseeds[k]);
+        FILE *fp = fopen(path, "r");
+        assert_non_null(fp);
+        assert_int_equal(tq_racing_reset(env, (uint64_t)rseeds[k], 1), TQ_OK);
+        for (int step = 0; step <= 100; step++) {
+            if (step > 0) {
+                int a = -1;
+                assert_int_equal(fscanf(fp, "%d", &a), 1);
+                assert_int_equal(tq_racing_step_discrete(env, a, NULL), TQ_OK);
+            }
+            if (step != 0 && step != 1 && step != 50 && step != 100)
+                continue;
+            load_ref(f, rseeds[k], step);
+            double play[3];
+            mad(tq_racing_obs(env), f->ref, 0, 84, play);
+            printf("rollout seed %2d step %3d: playfield MAD R %.2f G %.2f B %.2f\n", rseeds[k],
+                   step, play[0], play[1], play[2]);
+            for (int c = 0; c < 3; c++)
+                assert_true(play[c] <= 4.0);
+        }
+        fclose(fp);
+    }
+    tq_racing_destroy(env);
+}
+
+/* Rendering allocates nothing in tinyq or (for the software observation path) in Mesa. */
+static void test_no_allocation_per_frame(void **state)
+{
+#if COUNT_ALLOCS
+    fixture *f = *state;
+    load_scene(f, 2, 50);
+    assert_int_equal(tq_render_obs(f->r, &f->scene, f->obs), TQ_OK);
+    n_allocs = 0;
+    count_allocs = 1;
+    for (int i = 0; i < 20; i++) {
+        f->scene.hull_angle += 0.01;
+        tq_render_obs(f->r, &f->scene, f->obs);
+    }
+    count_allocs = 0;
+    assert_int_equal(n_allocs, 0);
+#else
+    (void)state;
+    skip();
+#endif
+}
+
 static void test_bad_input(void **state)
 {
     fixture *f = *state;
@@ -381,6 +480,8 @@ int main(void)
         cmocka_unit_test(test_hud_bars),
         cmocka_unit_test(test_score_digits),
         cmocka_unit_test(test_view_and_trails),
+        cmocka_unit_test(test_rollout_conformance),
+        cmocka_unit_test(test_no_allocation_per_frame),
         cmocka_unit_test(test_bad_input),
         cmocka_unit_test(test_missing_library),
     };

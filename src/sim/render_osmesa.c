@@ -301,6 +301,40 @@ static void emit_world_poly(tq_renderer *r, const camera *cam, const double (*w)
     emit_poly(r, (const double(*)[2])p, n, rgb);
 }
 
+/* Terrain and road go through gfxdraw.aapolygon + filled_polygon: the anti-aliased outline
+ * adds coverage outside the fill. Emulated by moving every edge of the (convex) quad outward
+ * by AA_GROW canvas pixels; 0.4 minimised the playfield difference on the conformance states
+ * (mean G error 0.54 -> 0.48 levels; 1.0 makes it worse, 0.60). */
+#define AA_GROW 0.4
+static void emit_world_quad_aa(tq_renderer *r, const camera *cam, const double (*w)[2],
+                               const uint8_t rgb[3])
+{
+    double p[4][2], q[4][2];
+    for (int i = 0; i < 4; i++)
+        cam_apply(cam, w[i][0], w[i][1], &p[i][0], &p[i][1]);
+    double area2 = 0.0; /* orientation: > 0 counter-clockwise */
+    for (int i = 0; i < 4; i++)
+        area2 += p[i][0] * p[(i + 1) % 4][1] - p[(i + 1) % 4][0] * p[i][1];
+    const double o = area2 > 0.0 ? 1.0 : -1.0;
+    for (int i = 0; i < 4; i++) {
+        const double *a = p[(i + 3) % 4], *b = p[i], *c = p[(i + 1) % 4];
+        double e1x = b[0] - a[0], e1y = b[1] - a[1], e2x = c[0] - b[0], e2y = c[1] - b[1];
+        double l1 = hypot(e1x, e1y), l2 = hypot(e2x, e2y);
+        if (!(l1 > 1e-9) || !(l2 > 1e-9)) { /* degenerate corner: keep it */
+            q[i][0] = b[0];
+            q[i][1] = b[1];
+            continue;
+        }
+        /* outward normals of the two edges meeting at b */
+        double n1x = o * e1y / l1, n1y = -o * e1x / l1, n2x = o * e2y / l2, n2y = -o * e2x / l2;
+        double d = 1.0 + n1x * n2x + n1y * n2y;
+        double k = d > 0.25 ? AA_GROW / d : AA_GROW / 0.25; /* cap spikes at sharp corners */
+        q[i][0] = b[0] + k * (n1x + n2x);
+        q[i][1] = b[1] + k * (n1y + n2y);
+    }
+    emit_poly(r, (const double(*)[2])q, 4, rgb);
+}
+
 /* Body-local polygon -> world (Box2D transform: position + R(angle) v) -> canvas. */
 static void emit_body_poly(tq_renderer *r, const camera *cam, double bx, double by, double ba,
                            const double (*v)[2], int n, const uint8_t rgb[3])
@@ -423,19 +457,19 @@ static void build_playfield(tq_renderer *r, const tq_scene *sc, int with_trails)
     }
     const double field[4][2] = {
         {PLAYFIELD, PLAYFIELD}, {PLAYFIELD, -PLAYFIELD}, {-PLAYFIELD, -PLAYFIELD}, {-PLAYFIELD, PLAYFIELD}};
-    emit_world_poly(r, &cam, field, 4, bg);
+    emit_world_quad_aa(r, &cam, field, bg);
     for (int gx = -20; gx < 20; gx += 2)
         for (int gy = -20; gy < 20; gy += 2) {
             const double p[4][2] = {{GRASS_DIM * gx + GRASS_DIM, GRASS_DIM * gy},
                                     {GRASS_DIM * gx, GRASS_DIM * gy},
                                     {GRASS_DIM * gx, GRASS_DIM * gy + GRASS_DIM},
                                     {GRASS_DIM * gx + GRASS_DIM, GRASS_DIM * gy + GRASS_DIM}};
-            emit_world_poly(r, &cam, p, 4, grass);
+            emit_world_quad_aa(r, &cam, p, grass);
         }
     for (size_t i = 0; i < sc->n_road; i++) {
         const tq_scene_quad *q = &sc->road[i];
         uint8_t rgb[3] = {trunc_u8(q->rgb[0]), trunc_u8(q->rgb[1]), trunc_u8(q->rgb[2])};
-        emit_world_poly(r, &cam, (const double(*)[2])q->xy, 4, rgb);
+        emit_world_quad_aa(r, &cam, (const double(*)[2])q->xy, rgb);
     }
     if (with_trails)
         emit_trails(r, &cam, sc);
