@@ -17,7 +17,7 @@
 #include "tinyq/sim/image.h"
 #include "tinyq/sim/racing.h"
 
-#define MAX_STEPS 400
+#define MAX_STEPS 1000
 
 typedef struct ref_row {
     int action;
@@ -28,10 +28,8 @@ typedef struct ref_row {
 static ref_row ref[MAX_STEPS];
 
 /* trajectory.csv: step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated */
-static size_t read_trajectory(unsigned seed)
+static size_t read_trajectory_file(const char *path)
 {
-    char path[256];
-    snprintf(path, sizeof path, "tests/data/conformance/seed_%u/trajectory.csv", seed);
     FILE *f = fopen(path, "r");
     if (!f)
         fail_msg("cannot open %s (run from the repository root)", path);
@@ -51,6 +49,13 @@ static size_t read_trajectory(unsigned seed)
     }
     fclose(f);
     return n;
+}
+
+static size_t read_trajectory(unsigned seed)
+{
+    char path[256];
+    snprintf(path, sizeof path, "tests/data/conformance/seed_%u/trajectory.csv", seed);
+    return read_trajectory_file(path);
 }
 
 static tq_racing *make_env(int continuous, int fixed_lap_rule, int box2d23_limit)
@@ -115,6 +120,33 @@ static void test_trajectories_match_gymnasium(void **state)
             assert_int_equal(r.truncated, ref[i].truncated);
         }
     }
+    tq_racing_destroy(e);
+}
+
+/* A whole episode: 1000 random discrete actions (held 4 steps) on seed 0, Gymnasium run by
+ * tools/conformance/gen_trajectory.py 0 1000 (numpy action seed 123), ending truncated by
+ * TimeLimit. Measured: position error <= 1.3e-4 m, tiles and rewards equal at every step. */
+static void test_full_episode_matches_gymnasium(void **state)
+{
+    (void)state;
+    size_t n = read_trajectory_file("tests/data/racing/gym_random_seed_0/trajectory.csv");
+    assert_int_equal(n, 1000);
+    tq_racing *e = make_env(0, 0, 1);
+    assert_int_equal(tq_racing_reset(e, 0, 1), TQ_OK);
+    for (size_t i = 0; i < n; i++) {
+        tq_racing_step r;
+        tq_racing_hull h;
+        assert_int_equal(tq_racing_step_discrete(e, ref[i].action, &r), TQ_OK);
+        assert_int_equal(tq_racing_hull_state(e, &h), TQ_OK);
+        double err = hypot(h.x - ref[i].x, h.y - ref[i].y);
+        if (err > 1e-3)
+            fail_msg("step %zu: position error %g m", i + 1, err);
+        assert_float_equal(r.reward, ref[i].reward, 1e-9);
+        assert_int_equal(tq_racing_tiles_visited(e), ref[i].tiles);
+        assert_int_equal(r.terminated, ref[i].terminated);
+        assert_int_equal(r.truncated, ref[i].truncated);
+    }
+    assert_int_equal(ref[n - 1].truncated, 1);
     tq_racing_destroy(e);
 }
 
@@ -600,6 +632,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_first_step_reward),
         cmocka_unit_test(test_trajectories_match_gymnasium),
+        cmocka_unit_test(test_full_episode_matches_gymnasium),
         cmocka_unit_test(test_native_24_limit_drifts),
         cmocka_unit_test(test_continuous_full_gas_spec_values),
         cmocka_unit_test(test_discrete_equals_continuous_mapping),

@@ -14,7 +14,7 @@ import sys
 tinyq = sys.argv[1] if len(sys.argv) > 1 else "build/tinyq"
 data = sys.argv[2] if len(sys.argv) > 2 else "tests/data/conformance"
 extra = sys.argv[3:]
-steps = [1, 10, 50, 100, 200, 300]
+steps = [10, 50, 100, 200, 300, 500, 1000]
 
 def rows(text):
     return {int(r["step"]): r for r in csv.DictReader(io.StringIO(text))}
