@@ -369,6 +369,39 @@ static void test_lap_rules(void **state)
     tq_racing_destroy(e);
 }
 
+/* Skid trails against Gymnasium's car.particles after a scripted brake/steer run (4 x gas 60,
+ * brake 15, right 10, gas 30, brake 15, left 12 on seed 0): 30 trails kept, point counts,
+ * all on grass (mud colour), and a trail starts with the current position twice (pybox2d's
+ * live w.position). */
+static void test_skid_trails_match_gymnasium(void **state)
+{
+    (void)state;
+    static const int npts[30] = {5, 5, 2, 30, 18, 2, 10, 10, 9,  9,  29, 29, 5,  5, 3,
+                                 3, 30, 30, 7, 7, 10, 10, 9, 9, 29, 29, 5,  5,  3, 3};
+    static const int seq[6][2] = {{3, 60}, {4, 15}, {1, 10}, {3, 30}, {4, 15}, {2, 12}};
+    tq_racing *e = make_env(0, 0, 1);
+    assert_int_equal(tq_racing_reset(e, 0, 1), TQ_OK);
+    for (int r = 0; r < 4; r++)
+        for (int k = 0; k < 6; k++)
+            for (int i = 0; i < seq[k][1]; i++)
+                assert_int_equal(tq_racing_step_discrete(e, seq[k][0], NULL), TQ_OK);
+    tq_scene s;
+    assert_int_equal(tq_racing_scene(e, &s), TQ_OK);
+    assert_int_equal(s.n_trails, 30);
+    for (int t = 0; t < 30; t++) {
+        assert_int_equal(s.trails[t].n_points, npts[t]);
+        assert_true(s.trails[t].rgb[0] == 102 && s.trails[t].rgb[1] == 102 &&
+                    s.trails[t].rgb[2] == 0);
+        assert_true(s.trails[t].xy[0][0] == s.trails[t].xy[1][0]);
+    }
+    assert_float_equal(s.trails[29].xy[0][0], 236.3063, 1e-3);
+    assert_float_equal(s.trails[29].xy[0][1], 76.8302, 1e-3);
+    assert_float_equal(s.trails[29].xy[2][0], 236.3306, 1e-3);
+    assert_float_equal(s.hull_x, 235.5187, 1e-3);
+    assert_float_equal(s.hull_y, 78.9400, 1e-3);
+    tq_racing_destroy(e);
+}
+
 /* Touched tiles lose their i%3 shade (wheels and hull, begin and end). */
 static void test_tile_recolour(void **state)
 {
@@ -640,6 +673,7 @@ int main(void)
         cmocka_unit_test(test_out_of_playfield),
         cmocka_unit_test(test_lap_rules),
         cmocka_unit_test(test_tile_recolour),
+        cmocka_unit_test(test_skid_trails_match_gymnasium),
         cmocka_unit_test(test_invalid_actions),
         cmocka_unit_test(test_determinism),
         cmocka_unit_test(test_unseeded_reset_continues_stream),

@@ -44,7 +44,6 @@ typedef struct wheel {
     double gas, brake, steer, phase, omega;
     int tiles;               /* tiles touched (all have road_friction 1.0, so a count will do) */
     int skid_start_valid;    /* skid_start is not None */
-    double skid_start[2];
     int skid_particle;       /* the wheel holds a trail (skid_particle is not None) */
     unsigned long skid_serial; /* which trail: serial number, may have left the deque */
     int skid_len;            /* len(skid_particle.poly), also once evicted */
@@ -377,11 +376,11 @@ static void car_step(tq_racing *e, double dt)
                 w->skid_len++;
             } else if (!w->skid_start_valid) {
                 w->skid_start_valid = 1;
-                w->skid_start[0] = bs.x;
-                w->skid_start[1] = bs.y;
             } else {
+                /* Gymnasium's skid_start = w.position holds pybox2d's live position, so a
+                 * trail starts with the current position twice (quirk kept) */
                 const double pos[2] = {bs.x, bs.y};
-                create_particle(e, w, w->skid_start, pos, grass);
+                create_particle(e, w, pos, pos, grass);
                 w->skid_start_valid = 0;
             }
         } else {
