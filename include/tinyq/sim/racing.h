@@ -101,7 +101,8 @@ tq_status tq_racing_reset_ex(tq_racing *env, uint64_t seed, int use_seed, int ra
  * brake), each finite (TQ_ERR_RANGE otherwise; not clipped beyond what Gymnasium clips: gas
  * to [0,1]) in a continuous env. The other kind returns TQ_ERR_UNSUPPORTED; before reset
  * TQ_ERR_STATE. Stepping on after terminated/truncated is allowed, as in Gymnasium. On an
- * error nothing changes. out may be NULL. */
+ * invalid action nothing changes; a renderer failure during the step (TQ_ERR_BACKEND) leaves
+ * the env needing a reset. out may be NULL. */
 tq_status tq_racing_step_discrete(tq_racing *env, int action, tq_racing_step *out);
 tq_status tq_racing_step_continuous(tq_racing *env, const double action[3],
                                     tq_racing_step *out);
