@@ -1,0 +1,160 @@
+/* tinyq tests — still images (sim/image.h): PPM and PNG round trips, unwritable paths named
+ * in the error, malformed PPMs rejected. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <png.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "tinyq/sim/image.h"
+
+typedef struct fixture {
+    char dir[64];
+    char path[128];
+} fixture;
+
+static int setup(void **state)
+{
+    fixture *f = calloc(1, sizeof *f);
+    if (f == NULL)
+        return -1;
+    strcpy(f->dir, "/tmp/tq_test_image_XXXXXX");
+    if (mkdtemp(f->dir) == NULL) {
+        free(f);
+        return -1;
+    }
+    *state = f;
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    fixture *f = *state;
+    char cmd[128];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", f->dir);
+    if (system(cmd) != 0)
+        fprintf(stderr, "could not remove %s\n", f->dir);
+    free(f);
+    return 0;
+}
+
+static void pattern(uint8_t *rgb, int w, int h)
+{
+    for (int i = 0; i < w * h * 3; i++)
+        rgb[i] = (uint8_t)(i * 7 + i / 5);
+}
+
+static void write_bytes(const char *path, const char *data, size_t n)
+{
+    FILE *fp = fopen(path, "wb");
+    assert_non_null(fp);
+    assert_int_equal(fwrite(data, 1, n, fp), n);
+    fclose(fp);
+}
+
+static void test_ppm_round_trip(void **state)
+{
+    fixture *f = *state;
+    uint8_t a[5 * 3 * 3], b[5 * 3 * 3 + 8];
+    pattern(a, 5, 3);
+    snprintf(f->path, sizeof f->path, "%s/a.ppm", f->dir);
+    assert_int_equal(tq_image_write_ppm(f->path, a, 5, 3), TQ_OK);
+    int w = 0, h = 0;
+    assert_int_equal(tq_image_read_ppm(f->path, b, sizeof b, &w, &h), TQ_OK);
+    assert_int_equal(w, 5);
+    assert_int_equal(h, 3);
+    assert_memory_equal(a, b, sizeof a);
+    /* header exactly "P6\n5 3\n255\n" (what Gymnasium's tooling and viewers expect) */
+    FILE *fp = fopen(f->path, "rb");
+    char head[12] = {0};
+    assert_int_equal(fread(head, 1, 11, fp), 11);
+    fclose(fp);
+    assert_string_equal(head, "P6\n5 3\n255\n");
+}
+
+static void test_ppm_reader_rejects(void **state)
+{
+    fixture *f = *state;
+    uint8_t buf[64];
+    int w = 0, h = 0;
+    snprintf(f->path, sizeof f->path, "%s/b.ppm", f->dir);
+    write_bytes(f->path, "P3\n1 1\n255\n1 2 3\n", 17);
+    assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_FORMAT);
+    write_bytes(f->path, "P6\n2 2\n255\nabc", 14); /* truncated pixels */
+    assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_FORMAT);
+    write_bytes(f->path, "P6\n1 1\n65535\nabcdef", 19); /* 16-bit */
+    assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_FORMAT);
+    write_bytes(f->path, "P6\n# made by hand\n1 1\n255\nxyz", 29); /* comments are fine */
+    assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_OK);
+    assert_memory_equal(buf, "xyz", 3);
+    write_bytes(f->path, "P6\n4 4\n255\n", 11);
+    assert_int_equal(tq_image_read_ppm(f->path, buf, 10, &w, &h), TQ_ERR_SIZE);
+    snprintf(f->path, sizeof f->path, "%s/missing.ppm", f->dir);
+    assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_IO);
+    assert_int_equal(tq_image_read_ppm(NULL, buf, sizeof buf, &w, &h), TQ_ERR_ARG);
+}
+
+static void test_png_round_trip(void **state)
+{
+    fixture *f = *state;
+    enum { W = 96, H = 96 };
+    static uint8_t a[W * H * 3], b[W * H * 3];
+    pattern(a, W, H);
+    snprintf(f->path, sizeof f->path, "%s/a.png", f->dir);
+    assert_int_equal(tq_image_write_png(f->path, a, W, H), TQ_OK);
+    png_image img;
+    memset(&img, 0, sizeof img);
+    img.version = PNG_IMAGE_VERSION;
+    assert_true(png_image_begin_read_from_file(&img, f->path));
+    assert_int_equal(img.width, W);
+    assert_int_equal(img.height, H);
+    img.format = PNG_FORMAT_RGB;
+    assert_true(png_image_finish_read(&img, NULL, b, W * 3, NULL));
+    assert_memory_equal(a, b, sizeof a);
+}
+
+/* An unwritable output path is an error naming the path, for both formats. */
+static void test_unwritable_path(void **state)
+{
+    (void)state;
+    uint8_t px[3] = {1, 2, 3};
+    char err[512];
+    const char *bad = "/nonexistent-dir/frame.png";
+    assert_int_equal(tq_image_write_png_err(bad, px, 1, 1, err, sizeof err), TQ_ERR_IO);
+    assert_non_null(strstr(err, bad));
+    assert_non_null(strstr(err, "No such file"));
+    assert_int_equal(tq_image_write_ppm_err("/nonexistent-dir/f.ppm", px, 1, 1, err, sizeof err),
+                     TQ_ERR_IO);
+    assert_non_null(strstr(err, "/nonexistent-dir/f.ppm"));
+    assert_int_equal(tq_image_write_ppm("/nonexistent-dir/f.ppm", px, 1, 1), TQ_ERR_IO);
+}
+
+static void test_bad_arguments(void **state)
+{
+    fixture *f = *state;
+    uint8_t px[3] = {0, 0, 0};
+    char err[256];
+    snprintf(f->path, sizeof f->path, "%s/c.ppm", f->dir);
+    assert_int_equal(tq_image_write_ppm(f->path, NULL, 1, 1), TQ_ERR_ARG);
+    assert_int_equal(tq_image_write_ppm(NULL, px, 1, 1), TQ_ERR_ARG);
+    assert_int_equal(tq_image_write_png_err(f->path, px, 0, 1, err, sizeof err), TQ_ERR_ARG);
+    assert_non_null(strstr(err, "size"));
+    assert_int_equal(tq_image_write_png(f->path, px, 1, TQ_IMAGE_MAX_SIDE + 1), TQ_ERR_ARG);
+    assert_int_equal(access(f->path, F_OK), -1); /* nothing created on bad arguments */
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_ppm_round_trip),     cmocka_unit_test(test_ppm_reader_rejects),
+        cmocka_unit_test(test_png_round_trip),     cmocka_unit_test(test_unwritable_path),
+        cmocka_unit_test(test_bad_arguments),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}

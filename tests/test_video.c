@@ -1,0 +1,231 @@
+/* tinyq tests — video files (sim/video.h): GIF decoded back with giflib, MP4 through ffmpeg
+ * (when installed), the GIF fallback without ffmpeg, unwritable paths, a dying ffmpeg. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <gif_lib.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "tinyq/sim/video.h"
+
+enum { W = 96, H = 64 };
+
+typedef struct fixture {
+    char dir[64];
+    char path[160];
+    uint8_t frame[W * H * 3];
+} fixture;
+
+static int setup(void **state)
+{
+    fixture *f = calloc(1, sizeof *f);
+    if (f == NULL)
+        return -1;
+    strcpy(f->dir, "/tmp/tq_test_video_XXXXXX");
+    if (mkdtemp(f->dir) == NULL) {
+        free(f);
+        return -1;
+    }
+    *state = f;
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    fixture *f = *state;
+    char cmd[128];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", f->dir);
+    if (system(cmd) != 0)
+        fprintf(stderr, "could not remove %s\n", f->dir);
+    free(f);
+    return 0;
+}
+
+/* Left half background green, right half road grey, a red box moving with k. */
+static void make_frame(uint8_t *rgb, int k)
+{
+    for (int y = 0; y < H; y++)
+        for (int x = 0; x < W; x++) {
+            uint8_t *p = rgb + (y * W + x) * 3;
+            int car = x >= 10 + 4 * k && x < 16 + 4 * k && y >= 20 && y < 40;
+            p[0] = car ? 202 : 100;
+            p[1] = car ? 0 : (x < W / 2 ? 202 : 100);
+            p[2] = car ? 0 : 100;
+        }
+}
+
+static long file_size(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 ? (long)st.st_size : -1;
+}
+
+static void test_gif_round_trip(void **state)
+{
+    fixture *f = *state;
+    snprintf(f->path, sizeof f->path, "%s/run.gif", f->dir);
+    tq_video_config cfg = tq_video_default_config(W, H);
+    tq_video *v = NULL;
+    char err[512];
+    assert_int_equal(tq_video_open(&v, f->path, &cfg, err, sizeof err), TQ_OK);
+    assert_int_equal(tq_video_get_kind(v), TQ_VIDEO_GIF);
+    for (int k = 0; k < 5; k++) {
+        make_frame(f->frame, k);
+        assert_int_equal(tq_video_write(v, f->frame), TQ_OK);
+    }
+    assert_int_equal(tq_video_frames(v), 5);
+    assert_int_equal(tq_video_close(v, err, sizeof err), TQ_OK);
+
+    int e = 0;
+    GifFileType *g = DGifOpenFileName(f->path, &e);
+    assert_non_null(g);
+    assert_int_equal(DGifSlurp(g), GIF_OK);
+    assert_int_equal(g->ImageCount, 5);
+    assert_int_equal(g->SWidth, W);
+    assert_int_equal(g->SHeight, H);
+    GraphicsControlBlock gcb;
+    assert_int_equal(DGifSavedExtensionToGCB(g, 0, &gcb), GIF_OK);
+    assert_int_equal(gcb.DelayTime, 2); /* 50 fps */
+    const ColorMapObject *map = g->SColorMap;
+    assert_non_null(map);
+    /* the flat colours come back exactly, and the car moved */
+    for (int k = 0; k < 5; k++) {
+        make_frame(f->frame, k);
+        const GifByteType *px = g->SavedImages[k].RasterBits;
+        for (int i = 0; i < W * H; i++) {
+            const GifColorType *c = &map->Colors[px[i]];
+            assert_int_equal(c->Red, f->frame[3 * i]);
+            assert_int_equal(c->Green, f->frame[3 * i + 1]);
+            assert_int_equal(c->Blue, f->frame[3 * i + 2]);
+        }
+    }
+    DGifCloseFile(g, &e);
+}
+
+static void test_mp4_through_ffmpeg(void **state)
+{
+    fixture *f = *state;
+    if (!tq_video_have_program("ffmpeg"))
+        skip();
+    snprintf(f->path, sizeof f->path, "%s/run.mp4", f->dir);
+    tq_video_config cfg = tq_video_default_config(W, H);
+    tq_video *v = NULL;
+    char err[512];
+    assert_int_equal(tq_video_open(&v, f->path, &cfg, err, sizeof err), TQ_OK);
+    assert_int_equal(tq_video_get_kind(v), TQ_VIDEO_MP4);
+    for (int k = 0; k < 10; k++) {
+        make_frame(f->frame, k);
+        assert_int_equal(tq_video_write(v, f->frame), TQ_OK);
+    }
+    assert_int_equal(tq_video_close(v, err, sizeof err), TQ_OK);
+    assert_true(file_size(f->path) > 500);
+    FILE *fp = fopen(f->path, "rb");
+    char box[8];
+    assert_int_equal(fread(box, 1, 8, fp), 8);
+    fclose(fp);
+    assert_memory_equal(box + 4, "ftyp", 4); /* an ISO media file */
+}
+
+/* Without ffmpeg the video becomes a GIF next to the requested path, or an error if asked. */
+static void test_fallback_without_ffmpeg(void **state)
+{
+    fixture *f = *state;
+    snprintf(f->path, sizeof f->path, "%s/run.mp4", f->dir);
+    tq_video_config cfg = tq_video_default_config(W, H);
+    cfg.ffmpeg = "/nonexistent/ffmpeg";
+    tq_video *v = NULL;
+    char err[512];
+    assert_int_equal(tq_video_open(&v, f->path, &cfg, err, sizeof err), TQ_OK);
+    assert_int_equal(tq_video_get_kind(v), TQ_VIDEO_GIF);
+    char want[160];
+    snprintf(want, sizeof want, "%s/run.gif", f->dir);
+    assert_string_equal(tq_video_path(v), want);
+    make_frame(f->frame, 0);
+    assert_int_equal(tq_video_write(v, f->frame), TQ_OK);
+    assert_int_equal(tq_video_close(v, err, sizeof err), TQ_OK);
+    FILE *fp = fopen(want, "rb");
+    assert_non_null(fp);
+    char magic[6];
+    assert_int_equal(fread(magic, 1, 6, fp), 6);
+    fclose(fp);
+    assert_memory_equal(magic, "GIF89a", 6);
+
+    cfg.fallback_gif = 0;
+    assert_int_equal(tq_video_open(&v, f->path, &cfg, err, sizeof err), TQ_ERR_UNSUPPORTED);
+    assert_null(v);
+    assert_non_null(strstr(err, "/nonexistent/ffmpeg"));
+}
+
+static void test_unwritable_path(void **state)
+{
+    fixture *f = *state;
+    (void)f;
+    tq_video_config cfg = tq_video_default_config(W, H);
+    tq_video *v = NULL;
+    char err[512];
+    const char *paths[2] = {"/nonexistent-dir/run.gif", "/nonexistent-dir/run.mp4"};
+    for (int i = 0; i < 2; i++) {
+        assert_int_equal(tq_video_open(&v, paths[i], &cfg, err, sizeof err), TQ_ERR_IO);
+        assert_null(v);
+        assert_non_null(strstr(err, "/nonexistent-dir/run."));
+    }
+}
+
+/* An encoder that exits at once: writes fail with an error, no SIGPIPE kills the test. */
+static void test_encoder_dies(void **state)
+{
+    fixture *f = *state;
+    if (!tq_video_have_program("false"))
+        skip();
+    snprintf(f->path, sizeof f->path, "%s/dead.mp4", f->dir);
+    tq_video_config cfg = tq_video_default_config(W, H);
+    cfg.ffmpeg = "false";
+    tq_video *v = NULL;
+    char err[512];
+    assert_int_equal(tq_video_open(&v, f->path, &cfg, err, sizeof err), TQ_OK);
+    make_frame(f->frame, 0);
+    tq_status st = TQ_OK;
+    for (int k = 0; k < 200 && st == TQ_OK; k++) /* the socket buffer takes a few frames */
+        st = tq_video_write(v, f->frame);
+    tq_status cl = tq_video_close(v, err, sizeof err);
+    assert_true(st == TQ_ERR_IO || cl == TQ_ERR_IO);
+    assert_int_equal(cl, TQ_ERR_IO);
+    assert_non_null(strstr(err, "dead.mp4"));
+}
+
+static void test_bad_config(void **state)
+{
+    fixture *f = *state;
+    snprintf(f->path, sizeof f->path, "%s/bad.gif", f->dir);
+    tq_video *v = NULL;
+    char err[512];
+    tq_video_config cfg = tq_video_default_config(95, 64); /* odd width */
+    assert_int_equal(tq_video_open(&v, f->path, &cfg, err, sizeof err), TQ_ERR_ARG);
+    assert_non_null(strstr(err, "even"));
+    cfg = tq_video_default_config(W, H);
+    cfg.fps = 0;
+    assert_int_equal(tq_video_open(&v, f->path, &cfg, err, sizeof err), TQ_ERR_ARG);
+    assert_int_equal(tq_video_open(&v, NULL, &cfg, err, sizeof err), TQ_ERR_ARG);
+    assert_int_equal(tq_video_open(NULL, f->path, &cfg, err, sizeof err), TQ_ERR_ARG);
+    assert_int_equal(access(f->path, F_OK), -1);
+    assert_int_equal(tq_video_write(NULL, f->frame), TQ_ERR_ARG);
+    assert_int_equal(tq_video_close(NULL, err, sizeof err), TQ_OK);
+    assert_string_equal(tq_video_error(NULL), "");
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_gif_round_trip),        cmocka_unit_test(test_mp4_through_ffmpeg),
+        cmocka_unit_test(test_fallback_without_ffmpeg), cmocka_unit_test(test_unwritable_path),
+        cmocka_unit_test(test_encoder_dies),          cmocka_unit_test(test_bad_config),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
