@@ -54,6 +54,40 @@ static const tq_conv_shape shapes[] = {
 };
 #define N_SHAPES (sizeof shapes / sizeof shapes[0])
 
+/* the packed im2col variants write exactly pack_b of the plain column matrix */
+static void test_im2col_packed_layouts(void **state)
+{
+    (void)state;
+    tq_rng r;
+    tq_rng_seed(&r, 4, 0);
+    for (size_t s = 0; s < N_SHAPES; s++) {
+        const tq_conv_shape *g = &shapes[s];
+        int np = tq_conv_h_out(g) * tq_conv_w_out(g), rows = tq_conv_col_rows(g);
+        size_t nx = (size_t)g->c_in * g->h_in * g->w_in;
+        float *x = alloc_f(nx);
+        tqt_fill_uniform(x, nx, &r, -1, 1);
+        /* whole range and an odd sub-range */
+        int ranges[2][2] = {{0, np}, {np / 3, np - np / 3 - (np > 2 ? 1 : 0)}};
+        for (int k = 0; k < 2; k++) {
+            int p0 = ranges[k][0], nc = ranges[k][1];
+            if (nc < 1)
+                continue;
+            float *col = alloc_f((size_t)rows * nc);
+            size_t n1 = tq_gemm_packed_b_size(nc, rows), n2 = tq_gemm_packed_b_size(rows, nc);
+            float *want = alloc_f(n1 > n2 ? n1 : n2), *got = alloc_f(n1 > n2 ? n1 : n2);
+            tq_im2col_f32(col, x, p0, nc, g);
+            tq_gemm_pack_b_f32(want, col, nc, rows, nc, 0);
+            tq_im2col_packed_f32(got, x, p0, nc, g);
+            assert_memory_equal(got, want, n1 * sizeof(float));
+            tq_gemm_pack_b_f32(want, col, rows, nc, nc, TQ_GEMM_TRANS_B);
+            tq_im2col_packed_t_f32(got, x, p0, nc, g);
+            assert_memory_equal(got, want, n2 * sizeof(float));
+            free(col), free(want), free(got);
+        }
+        free(x);
+    }
+}
+
 /* <im2col(x), c> == <x, col2im(c)>: col2im is the adjoint */
 static void test_col2im_is_adjoint(void **state)
 {
@@ -68,7 +102,9 @@ static void test_col2im_is_adjoint(void **state)
         tqt_fill_uniform(x, nx, &r, -1, 1);
         tqt_fill_uniform(c, nc, &r, -1, 1);
         tq_im2col_f32(col, x, 0, tq_conv_h_out(g) * tq_conv_w_out(g), g);
-        tq_col2im_f32(xb, c, g);
+        for (size_t i = 0; i < nx; i++)
+            xb[i] = 0.0f;
+        tq_col2im_f32(xb, c, 0, tq_conv_h_out(g) * tq_conv_w_out(g), g);
         double lhs = 0, rhs = 0;
         for (size_t i = 0; i < nc; i++)
             lhs += (double)col[i] * c[i];
@@ -185,6 +221,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_im2col_by_hand),
+        cmocka_unit_test(test_im2col_packed_layouts),
         cmocka_unit_test(test_col2im_is_adjoint),
         cmocka_unit_test(test_forward_matches_direct),
         cmocka_unit_test(test_backward_finite_differences),

@@ -52,8 +52,29 @@ static void check_case(int m, int n, int k, unsigned flags, tq_rng *r)
     tqt_fill_uniform(c, nc, r, -1, 1);
     for (size_t i = 0; i < nc; i++)
         cref[i] = c[i];
+    float *c2 = malloc(nc * sizeof *c2);
+    assert_non_null(c2);
+    for (size_t i = 0; i < nc; i++)
+        c2[i] = c[i];
     tq_gemm_f32(c, ns ? s : NULL, a, b, m, n, k, lda, ldb, ldc, flags);
     tq_gemm_ref_f32(cref, a, b, m, n, k, lda, ldb, ldc, flags);
+    if (k > 0) {
+        /* pre-packed B: the same products in the same order, so the same bits */
+        float *bp = malloc(tq_gemm_packed_b_size(n, k) * sizeof *bp);
+        unsigned pf = (flags & ~TQ_GEMM_TRANS_B) | TQ_GEMM_B_PACKED;
+        size_t np = tq_gemm_scratch_size_f32(m, n, k, pf);
+        float *s2 = malloc((np + 1) * sizeof *s2);
+        assert_non_null(bp && s2);
+        assert_true(np <= ns || (flags & TQ_GEMM_TRANS_B));
+        tq_gemm_pack_b_f32(bp, b, n, k, ldb, flags & TQ_GEMM_TRANS_B);
+        tq_gemm_f32(c2, s2, a, bp, m, n, k, lda, 0, ldc, pf);
+        if (!(m <= 3 && (flags & TQ_GEMM_TRANS_B) && !(flags & TQ_GEMM_TRANS_A)))
+            assert_memory_equal(c, c2, nc * sizeof *c);
+        else /* the unpacked call took the dot-product path: rounding differs */
+            assert_true(tqt_max_rel_err(c2, cref, nc, 1.0) <= 1e-5);
+        free(bp), free(s2);
+    }
+    free(c2);
     /* elementwise, against sqrt(k)-sized sums of unit terms: rounding only */
     double worst = 0.0;
     for (int i = 0; i < m; i++) {

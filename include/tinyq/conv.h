@@ -8,6 +8,8 @@
 
 #include <stddef.h>
 
+#include "tinyq/gemm.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -34,17 +36,35 @@ void tq_im2col_f32(float *col,     /* (C_in*K*K, n_cols) */
                    const float *x, /* (C_in, H, W) */
                    int p0, int n_cols, const tq_conv_shape *g);
 
-/* col2im, the adjoint of im2col: x = sum over patches of their columns put back in place
- * (overlapping taps add up, taps in the padding are dropped). x is overwritten. */
-void tq_col2im_f32(float *x,         /* (C_in, H, W) */
-                   const float *col, /* (C_in*K*K, H_out*W_out) */
-                   const tq_conv_shape *g);
+/* The same column matrix for patches p0 .. p0+n_cols-1 written straight into the GEMM's
+ * packed-B layout (gemm.h, TQ_GEMM_B_PACKED) as op(B) (C_in*K*K, n_cols): the operand of
+ * the forward product W_row * X_col without a separate packing copy. */
+void tq_im2col_packed_f32(float *colp,   /* (tq_gemm_packed_b_size(n_cols, C_in*K*K)) */
+                          const float *x, /* (C_in, H, W) */
+                          int p0, int n_cols, const tq_conv_shape *g);
 
-/* Floats of scratch tq_conv_forward_f32 / tq_conv_backward_f32 need (one column matrix plus
+/* Its transpose X_col^T (n_cols, C_in*K*K) in the packed-B layout: op(B) of the weight
+ * gradient dW = dY * X_col^T (depth = patches, columns = C_in*K*K). */
+void tq_im2col_packed_t_f32(float *colpt,  /* (tq_gemm_packed_b_size(C_in*K*K, n_cols)) */
+                            const float *x, /* (C_in, H, W) */
+                            int p0, int n_cols, const tq_conv_shape *g);
+
+/* col2im, the adjoint of im2col: the taps of patches p0 .. p0+n_cols-1 (column j of col =
+ * patch p0 + j) are ADDED into x at the pixels they came from (overlapping taps add up,
+ * taps in the padding are dropped). Zero x first for the plain col2im. */
+void tq_col2im_f32(float *x,         /* (C_in, H, W), accumulated into */
+                   const float *col, /* (C_in*K*K, n_cols) */
+                   int p0, int n_cols, const tq_conv_shape *g);
+
+/* Output positions the layer kernels put through im2col + GEMM at a time: the column
+ * block (C_in*K*K, TQ_CONV_CHUNK) stays in cache instead of the sample's whole X_col. */
+#define TQ_CONV_CHUNK 128
+
+/* Floats of scratch tq_conv_forward_f32 / tq_conv_backward_f32 need (one column block plus
  * GEMM packing space; independent of the batch size). */
 size_t tq_conv_scratch_size_f32(const tq_conv_shape *g);
 
-/* y = conv(x, w) + b, one im2col + GEMM per sample. */
+/* y = conv(x, w) + b: per sample, im2col + GEMM on TQ_CONV_CHUNK positions at a time. */
 void tq_conv_forward_f32(float *y,       /* (N, C_out, H_out, W_out) */
                          float *scratch, /* (tq_conv_scratch_size_f32(g)) */
                          const float *x, /* (N, C_in, H, W) */

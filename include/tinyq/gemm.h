@@ -11,7 +11,7 @@
  * Two implementations with the same contract:
  *   tq_gemm_ref_f32  triple loop, the clear reference;
  *   tq_gemm_f32      cache-blocked and register-blocked (panels packed into caller scratch,
- *                    a 4x16 micro-kernel GCC vectorises); tested against the reference.
+ *                    a 6x16 micro-kernel in GCC generic vectors); tested against the reference.
  * Accumulation order differs between the two, so results agree to rounding, not bit-exactly.
  * Future type variants (_fx, _s8) get their own names and files. */
 #ifndef TINYQ_GEMM_H
@@ -26,9 +26,25 @@ extern "C" {
 #define TQ_GEMM_TRANS_A 1u    /* A is stored (k, m) */
 #define TQ_GEMM_TRANS_B 2u    /* B is stored (n, k) */
 #define TQ_GEMM_ACCUMULATE 4u /* C += op(A) op(B) instead of C = op(A) op(B) */
+#define TQ_GEMM_B_PACKED 8u   /* b is op(B) already in the packed layout below; ldb unused */
+
+/* Packed layout of op(B) (k, n): column panels of TQ_GEMM_NR columns, the last one padded
+ * with zeros; panel q holds rows 0..k-1 of its columns, TQ_GEMM_NR floats per row, and
+ * starts at float q * k * TQ_GEMM_NR. Producers that can write this layout directly (the
+ * convolution's im2col) save the GEMM a copy. */
+#define TQ_GEMM_NR 16
+
+/* Floats of a packed op(B) with n columns and depth k. */
+size_t tq_gemm_packed_b_size(int n, int k);
+
+/* Packs op(B) (B stored (k, n), or with TQ_GEMM_TRANS_B (n, k)) into the layout above. */
+void tq_gemm_pack_b_f32(float *bp,      /* (tq_gemm_packed_b_size(n, k)) */
+                        const float *b, /* (k, ldb) or with TRANS_B (n, ldb) */
+                        int n, int k, int ldb, unsigned flags);
 
 /* Floats of scratch tq_gemm_f32 needs for these dimensions (0 when none is needed). Never
- * more than tq_gemm_scratch_max_f32(). Products with m < 4, B transposed and A not (a
+ * more than tq_gemm_scratch_max_f32(). Less with TQ_GEMM_B_PACKED (only A is packed).
+ * Products with m < 4, B transposed and A not (a
  * batch-1 dense layer) run as dot products and need none. */
 size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags);
 /* Upper bound of tq_gemm_scratch_size_f32 over all dimensions (the blocking sizes). */

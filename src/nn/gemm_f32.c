@@ -8,31 +8,39 @@
  * cases. Edge tiles are zero-padded in the panels and only the valid part is written. */
 #include "tinyq/gemm.h"
 
+#include <string.h>
+
 #include "tinyq/config.h"
 
-#define MR 4
-#define NR 16
+#define MR 6 /* micro_kernel is written out for 6 rows of 2 x 8 floats */
+#define NR TQ_GEMM_NR
 #define KC 256
 #define MC 128
-#define NC 2048
+#define NC 512
 
 static int imin(int a, int b) { return a < b ? a : b; }
 static int round_up(int x, int r) { return (x + r - 1) / r * r; }
 
 /* small m with B^T: dot products of contiguous rows, no packing (batch-1 dense layer) */
+#define DOT_MAX_M 3
 static int use_dot_path(int m, unsigned flags)
 {
-    return m < MR && !(flags & TQ_GEMM_TRANS_A) && (flags & TQ_GEMM_TRANS_B);
+    return m <= DOT_MAX_M && !(flags & TQ_GEMM_TRANS_A) && (flags & TQ_GEMM_TRANS_B);
 }
 
 size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags)
 {
-    if (use_dot_path(m, flags) || k <= 0)
+    if ((use_dot_path(m, flags) && !(flags & TQ_GEMM_B_PACKED)) || k <= 0)
         return 0;
     size_t kc = (size_t)imin(k, KC);
-    size_t nc = (size_t)round_up(imin(n, NC), NR);
+    size_t nc = (flags & TQ_GEMM_B_PACKED) ? 0 : (size_t)round_up(imin(n, NC), NR);
     size_t mc = (size_t)round_up(imin(m, MC), MR);
     return kc * (nc + mc);
+}
+
+size_t tq_gemm_packed_b_size(int n, int k)
+{
+    return (size_t)round_up(n, NR) * (size_t)k;
 }
 
 size_t tq_gemm_scratch_max_f32(void)
@@ -108,46 +116,78 @@ static void pack_b(float *restrict bp, const float *restrict b, int ldb, int tb,
     }
 }
 
-/* C tile (mr x nr valid of MR x NR) = / += Ap (kc, MR) * Bp (kc, NR).
- * The loop vectoriser would vectorise across p (useless here); with it off for this function
- * the SLP vectoriser turns each unrolled row of the tile into NR/8 vector mul+add. */
-#if defined(__GNUC__) && !defined(__clang__)
-__attribute__((optimize("no-tree-loop-vectorize")))
-#endif
+void tq_gemm_pack_b_f32(float *bp, const float *b, int n, int k, int ldb, unsigned flags)
+{
+    TQ_ASSERT(bp && b && n >= 1 && k >= 1);
+    /* panel q of the whole matrix = panel q of a single block spanning all k rows */
+    pack_b(bp, b, ldb, (flags & TQ_GEMM_TRANS_B) != 0, 0, k, 0, n);
+}
+
+/* Write an MR x NR tile (mr x nr of it valid) to C, adding to C when accumulating. */
+static void store_tile(float *restrict c, int ldc, const float *restrict tile, int mr, int nr,
+                       int accumulate)
+{
+    for (int i = 0; i < mr; i++) {
+        float *ci = c + (size_t)i * ldc;
+        const float *ti = tile + i * NR;
+        if (accumulate)
+            for (int j = 0; j < nr; j++)
+                ci[j] += ti[j];
+        else
+            for (int j = 0; j < nr; j++)
+                ci[j] = ti[j];
+    }
+}
+
+#if defined(__GNUC__)
+/* C tile = / += Ap (kc, MR) * Bp (kc, NR) with GCC's generic vectors (not intrinsics: the
+ * same source compiles for any target; without SIMD GCC lowers it to scalar code). The twelve
+ * accumulators are named variables so they stay in registers; plain arrays made GCC keep
+ * them in memory or vectorise across p instead. Still mul then add, no FMA contraction. */
+typedef float tq_v8f __attribute__((vector_size(32)));
+
 static void micro_kernel(float *restrict c, int ldc, const float *restrict ap,
                          const float *restrict bp, int kc, int mr, int nr, int accumulate)
 {
-    float acc[MR][NR];
-    for (int i = 0; i < MR; i++)
-        for (int j = 0; j < NR; j++)
-            acc[i][j] = 0.0f;
+    tq_v8f c00 = {0}, c01 = {0}, c10 = {0}, c11 = {0}, c20 = {0}, c21 = {0}, c30 = {0},
+           c31 = {0}, c40 = {0}, c41 = {0}, c50 = {0}, c51 = {0};
     for (int p = 0; p < kc; p++) {
-        for (int i = 0; i < MR; i++) {
-            float av = ap[i];
-            for (int j = 0; j < NR; j++)
-                acc[i][j] += av * bp[j];
-        }
+        tq_v8f b0, b1;
+        memcpy(&b0, bp, sizeof b0);
+        memcpy(&b1, bp + 8, sizeof b1);
+        const float a0 = ap[0], a1 = ap[1], a2 = ap[2], a3 = ap[3], a4 = ap[4], a5 = ap[5];
+        c00 += a0 * b0, c01 += a0 * b1;
+        c10 += a1 * b0, c11 += a1 * b1;
+        c20 += a2 * b0, c21 += a2 * b1;
+        c30 += a3 * b0, c31 += a3 * b1;
+        c40 += a4 * b0, c41 += a4 * b1;
+        c50 += a5 * b0, c51 += a5 * b1;
         ap += MR;
         bp += NR;
     }
-    if (mr == MR && nr == NR) {
-        for (int i = 0; i < MR; i++) {
-            float *ci = c + (size_t)i * ldc;
-            if (accumulate)
-                for (int j = 0; j < NR; j++)
-                    ci[j] += acc[i][j];
-            else
-                for (int j = 0; j < NR; j++)
-                    ci[j] = acc[i][j];
-        }
-        return;
-    }
-    for (int i = 0; i < mr; i++) {
-        float *ci = c + (size_t)i * ldc;
-        for (int j = 0; j < nr; j++)
-            ci[j] = accumulate ? ci[j] + acc[i][j] : acc[i][j];
-    }
+    float tile[MR * NR];
+    const tq_v8f acc[2 * MR] = {c00, c01, c10, c11, c20, c21, c30, c31, c40, c41, c50, c51};
+    memcpy(tile, acc, sizeof tile);
+    store_tile(c, ldc, tile, mr, nr, accumulate);
 }
+#else
+/* portable C version of the same tile product */
+static void micro_kernel(float *restrict c, int ldc, const float *restrict ap,
+                         const float *restrict bp, int kc, int mr, int nr, int accumulate)
+{
+    float tile[MR * NR];
+    for (int i = 0; i < MR * NR; i++)
+        tile[i] = 0.0f;
+    for (int p = 0; p < kc; p++) {
+        for (int i = 0; i < MR; i++)
+            for (int j = 0; j < NR; j++)
+                tile[i * NR + j] += ap[i] * bp[j];
+        ap += MR;
+        bp += NR;
+    }
+    store_tile(c, ldc, tile, mr, nr, accumulate);
+}
+#endif
 
 /* sum of a[i] * b[i] with 16 independent lanes (vectorisable without reassociation) */
 static float dot_f32(const float *restrict a, const float *restrict b, int k)
@@ -181,7 +221,7 @@ void tq_gemm_f32(float *c, float *scratch, const float *a, const float *b, int m
                     c[(size_t)i * ldc + j] = 0.0f;
         return;
     }
-    if (use_dot_path(m, flags)) {
+    if (use_dot_path(m, flags) && !(flags & TQ_GEMM_B_PACKED)) {
         for (int i = 0; i < m; i++)
             for (int j = 0; j < n; j++) {
                 float s = dot_f32(a + (size_t)i * lda, b + (size_t)j * ldb, k);
@@ -191,19 +231,23 @@ void tq_gemm_f32(float *c, float *scratch, const float *a, const float *b, int m
         return;
     }
     TQ_ASSERT(scratch);
+    const int prepacked = (flags & TQ_GEMM_B_PACKED) != 0;
     float *bpack = scratch;
-    float *apack = scratch + (size_t)imin(k, KC) * round_up(imin(n, NC), NR);
+    float *apack = scratch + (prepacked ? 0 : (size_t)imin(k, KC) * round_up(imin(n, NC), NR));
     for (int jc = 0; jc < n; jc += NC) {
         int nc = imin(NC, n - jc);
         for (int pc = 0; pc < k; pc += KC) {
             int kc = imin(KC, k - pc);
             int acc = accumulate || pc > 0;
-            pack_b(bpack, b, ldb, tb, pc, kc, jc, nc);
+            if (!prepacked)
+                pack_b(bpack, b, ldb, tb, pc, kc, jc, nc);
             for (int ic = 0; ic < m; ic += MC) {
                 int mc = imin(MC, m - ic);
                 pack_a(apack, a, lda, ta, ic, mc, pc, kc);
                 for (int jr = 0; jr < nc; jr += NR) {
-                    const float *bp = bpack + (size_t)jr * kc;
+                    const float *bp = prepacked
+                                          ? b + (size_t)((jc + jr) / NR) * k * NR + (size_t)pc * NR
+                                          : bpack + (size_t)jr * kc;
                     for (int ir = 0; ir < mc; ir += MR)
                         micro_kernel(c + (size_t)(ic + ir) * ldc + jc + jr, ldc,
                                      apack + (size_t)ir * kc, bp, kc, imin(MR, mc - ir),

@@ -36,40 +36,153 @@ void tq_im2col_f32(float *col, const float *x, int p0, int n_cols, const tq_conv
             for (int kj = 0; kj < K; kj++) {
                 float *row = col + (size_t)((c * K + ki) * K + kj) * n_cols;
                 const float *xc = x + (size_t)c * H * W;
-                int oh = p0 / wo, ow = p0 % wo;
-                for (int j = 0; j < n_cols; j++) {
-                    int ih = oh * S - P + ki, iw = ow * S - P + kj;
-                    row[j] = (ih >= 0 && ih < H && iw >= 0 && iw < W) ? xc[ih * W + iw] : 0.0f;
-                    if (++ow == wo) {
-                        ow = 0;
-                        oh++;
+                /* output columns whose tap iw = ow*S - P + kj lies inside 0..W-1 */
+                int ow_lo = P > kj ? (P - kj + S - 1) / S : 0;
+                int ow_hi = W - 1 + P - kj < 0 ? 0 : (W - 1 + P - kj) / S + 1;
+                if (ow_hi > wo)
+                    ow_hi = wo;
+                /* walk the patch range one output row segment at a time */
+                for (int j = 0, p = p0; j < n_cols;) {
+                    int oh = p / wo, ow0 = p % wo;
+                    int len = wo - ow0 < n_cols - j ? wo - ow0 : n_cols - j;
+                    int ih = oh * S - P + ki;
+                    float *dst = row + j - ow0; /* dst[ow] for ow in ow0 .. ow0+len-1 */
+                    int a = ow0, b = ow0 + len;
+                    if (ih < 0 || ih >= H) {
+                        for (int ow = a; ow < b; ow++)
+                            dst[ow] = 0.0f;
+                    } else {
+                        int lo = ow_lo > a ? ow_lo : a, hi = ow_hi < b ? ow_hi : b;
+                        if (hi < lo)
+                            hi = lo;
+                        const float *src = xc + (size_t)ih * W;
+                        const int off = kj - P;
+                        for (int ow = a; ow < lo; ow++)
+                            dst[ow] = 0.0f;
+                        for (int ow = lo; ow < hi; ow++)
+                            dst[ow] = src[ow * S + off];
+                        for (int ow = hi; ow < b; ow++)
+                            dst[ow] = 0.0f;
                     }
+                    j += len;
+                    p += len;
                 }
             }
 }
 
-void tq_col2im_f32(float *x, const float *col, const tq_conv_shape *g)
+#define PNR TQ_GEMM_NR
+
+void tq_im2col_packed_f32(float *colp, const float *x, int p0, int n_cols,
+                          const tq_conv_shape *g)
 {
     check_shape(g);
-    TQ_ASSERT(x && col);
     const int H = g->h_in, W = g->w_in, K = g->k, S = g->stride, P = g->pad;
-    const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g), np = ho * wo;
-    for (size_t i = 0; i < (size_t)g->c_in * H * W; i++)
-        x[i] = 0.0f;
+    const int wo = tq_conv_w_out(g), rows = tq_conv_col_rows(g);
+    TQ_ASSERT(colp && x && p0 >= 0 && n_cols >= 1 && p0 + n_cols <= tq_conv_h_out(g) * wo);
+    for (int q0 = 0; q0 < n_cols; q0 += PNR) {
+        const int nv = n_cols - q0 < PNR ? n_cols - q0 : PNR;
+        int ihb[PNR], iwb[PNR], base[PNR];
+        for (int jj = 0; jj < PNR; jj++) {
+            int p = p0 + q0 + (jj < nv ? jj : 0);
+            ihb[jj] = (p / wo) * S - P;
+            iwb[jj] = (p % wo) * S - P;
+            base[jj] = ihb[jj] * W + iwb[jj];
+        }
+        float *dst = colp + (size_t)q0 * rows;
+        for (int c = 0; c < g->c_in; c++) {
+            const float *xc = x + (size_t)c * H * W;
+            for (int ki = 0; ki < K; ki++)
+                for (int kj = 0; kj < K; kj++) {
+                    if (P == 0 && nv == PNR) {
+                        /* no padding, full panel: a fixed-length gather */
+                        const float *xk = xc + (size_t)ki * W + kj;
+                        for (int jj = 0; jj < PNR; jj++)
+                            dst[jj] = xk[base[jj]];
+                    } else {
+                        for (int jj = 0; jj < nv; jj++) {
+                            int ih = ihb[jj] + ki, iw = iwb[jj] + kj;
+                            dst[jj] = (ih >= 0 && ih < H && iw >= 0 && iw < W)
+                                          ? xc[ih * W + iw] : 0.0f;
+                        }
+                        for (int jj = nv; jj < PNR; jj++)
+                            dst[jj] = 0.0f;
+                    }
+                    dst += PNR;
+                }
+        }
+    }
+}
+
+void tq_im2col_packed_t_f32(float *colpt, const float *x, int p0, int n_cols,
+                            const tq_conv_shape *g)
+{
+    check_shape(g);
+    const int H = g->h_in, W = g->w_in, K = g->k, S = g->stride, P = g->pad;
+    const int wo = tq_conv_w_out(g), rows = tq_conv_col_rows(g);
+    TQ_ASSERT(colpt && x && p0 >= 0 && n_cols >= 1 && p0 + n_cols <= tq_conv_h_out(g) * wo);
+    for (int r0 = 0; r0 < rows; r0 += PNR) {
+        const int nv = rows - r0 < PNR ? rows - r0 : PNR;
+        int kio[PNR], kjo[PNR];
+        size_t off[PNR];
+        for (int jj = 0; jj < nv; jj++) {
+            int r = r0 + jj, c = r / (K * K);
+            kio[jj] = (r / K) % K;
+            kjo[jj] = r % K;
+            off[jj] = (size_t)c * H * W + (size_t)kio[jj] * W + (size_t)kjo[jj];
+        }
+        float *dst = colpt + (size_t)r0 * n_cols;
+        for (int j = 0, p = p0; j < n_cols; j++, p++) {
+            int ihb = (p / wo) * S - P, iwb = (p % wo) * S - P;
+            if (P == 0) {
+                const float *xp = x + (size_t)ihb * W + iwb;
+                for (int jj = 0; jj < nv; jj++)
+                    dst[jj] = xp[off[jj]];
+            } else {
+                for (int jj = 0; jj < nv; jj++) {
+                    int ih = ihb + kio[jj], iw = iwb + kjo[jj];
+                    dst[jj] = (ih >= 0 && ih < H && iw >= 0 && iw < W)
+                                  ? x[off[jj] - (size_t)kio[jj] * W - (size_t)kjo[jj] +
+                                      (size_t)ih * W + (size_t)iw]
+                                  : 0.0f;
+                }
+            }
+            for (int jj = nv; jj < PNR; jj++)
+                dst[jj] = 0.0f;
+            dst += PNR;
+        }
+    }
+}
+
+void tq_col2im_f32(float *x, const float *col, int p0, int n_cols, const tq_conv_shape *g)
+{
+    check_shape(g);
+    const int H = g->h_in, W = g->w_in, K = g->k, S = g->stride, P = g->pad;
+    const int wo = tq_conv_w_out(g);
+    TQ_ASSERT(x && col && p0 >= 0 && n_cols >= 1 && p0 + n_cols <= tq_conv_h_out(g) * wo);
     for (int c = 0; c < g->c_in; c++)
         for (int ki = 0; ki < K; ki++)
             for (int kj = 0; kj < K; kj++) {
-                const float *row = col + (size_t)((c * K + ki) * K + kj) * np;
+                const float *row = col + (size_t)((c * K + ki) * K + kj) * n_cols;
                 float *xc = x + (size_t)c * H * W;
-                for (int oh = 0; oh < ho; oh++) {
+                int ow_lo = P > kj ? (P - kj + S - 1) / S : 0;
+                int ow_hi = W - 1 + P - kj < 0 ? 0 : (W - 1 + P - kj) / S + 1;
+                if (ow_hi > wo)
+                    ow_hi = wo;
+                for (int j = 0, p = p0; j < n_cols;) {
+                    int oh = p / wo, ow0 = p % wo;
+                    int len = wo - ow0 < n_cols - j ? wo - ow0 : n_cols - j;
                     int ih = oh * S - P + ki;
-                    if (ih < 0 || ih >= H)
-                        continue;
-                    for (int ow = 0; ow < wo; ow++) {
-                        int iw = ow * S - P + kj;
-                        if (iw >= 0 && iw < W)
-                            xc[ih * W + iw] += row[oh * wo + ow];
+                    if (ih >= 0 && ih < H) {
+                        const float *srcrow = row + j - ow0;
+                        int lo = ow_lo > ow0 ? ow_lo : ow0;
+                        int hi = ow_hi < ow0 + len ? ow_hi : ow0 + len;
+                        float *dst = xc + (size_t)ih * W;
+                        const int off = kj - P;
+                        for (int ow = lo; ow < hi; ow++)
+                            dst[ow * S + off] += srcrow[ow];
                     }
+                    j += len;
+                    p += len;
                 }
             }
 }

@@ -6,7 +6,7 @@
  * backward reuses each h as the masked gradient of its layer once that layer's own backward
  * has read it, and one buffer g for the unmasked gradients dh3, dh2, dh1 in turn.
  *
- * Batch-1 workspace: h1 (6400) | h2 (2592) | h3 (256) | col (256, 16) | GEMM packing. */
+ * Batch-1 workspace: h1 (6400) | h2 (2592) | h3 (256) | col (256, 16) packed | packed A. */
 #include "tinyq/net.h"
 
 #include "tinyq/act.h"
@@ -29,7 +29,7 @@ typedef char net_offsets_cover_block[(OFF_F2B + 5 == TQ_NET_N_PARAMS) ? 1 : -1];
 #define FC1_IN TQ_NET_H2_SIZE
 #define FC1_OUT TQ_NET_H3_SIZE
 #define FC2_OUT TQ_NET_N_ACTIONS
-#define CHUNK 16 /* output positions per im2col chunk in the batch-1 forward */
+#define CHUNK TQ_GEMM_NR /* output positions per im2col chunk in the batch-1 forward: one panel */
 
 static const tq_conv_shape conv1 = {4, 84, 84, 16, 8, 4, 0};
 static const tq_conv_shape conv2 = {16, 20, 20, 32, 4, 2, 0};
@@ -55,8 +55,8 @@ size_t tq_net_ws_floats(void)
 static size_t ws1_scratch_floats(void)
 {
     size_t col = (size_t)zmax((size_t)tq_conv_col_rows(&conv1), (size_t)tq_conv_col_rows(&conv2));
-    size_t g = tq_gemm_scratch_size_f32(16, CHUNK, tq_conv_col_rows(&conv1), 0);
-    g = zmax(g, tq_gemm_scratch_size_f32(32, CHUNK, tq_conv_col_rows(&conv2), 0));
+    size_t g = tq_gemm_scratch_size_f32(16, CHUNK, tq_conv_col_rows(&conv1), TQ_GEMM_B_PACKED);
+    g = zmax(g, tq_gemm_scratch_size_f32(32, CHUNK, tq_conv_col_rows(&conv2), TQ_GEMM_B_PACKED));
     g = zmax(g, tq_gemm_scratch_size_f32(1, FC1_OUT, FC1_IN, TQ_GEMM_TRANS_B));
     g = zmax(g, tq_gemm_scratch_size_f32(1, FC2_OUT, FC1_OUT, TQ_GEMM_TRANS_B));
     return col * CHUNK + g;
@@ -163,11 +163,12 @@ static void conv_relu_chunked(float *y, float *col, float *gs, const float *x, c
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
     for (int p0 = 0; p0 < np; p0 += CHUNK) {
         int nc = np - p0 < CHUNK ? np - p0 : CHUNK;
-        tq_im2col_f32(col, x, p0, nc, g);
+        tq_im2col_packed_f32(col, x, p0, nc, g);
         for (int o = 0; o < g->c_out; o++)
             for (int j = 0; j < nc; j++)
                 y[(size_t)o * np + p0 + j] = b[o];
-        tq_gemm_f32(y + p0, gs, wt, col, g->c_out, nc, rows, rows, nc, np, TQ_GEMM_ACCUMULATE);
+        tq_gemm_f32(y + p0, gs, wt, col, g->c_out, nc, rows, rows, 0, np,
+                    TQ_GEMM_ACCUMULATE | TQ_GEMM_B_PACKED);
     }
     tq_relu_forward_f32(y, y, (size_t)g->c_out * np);
 }

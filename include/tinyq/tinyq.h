@@ -1,0 +1,19 @@
+/* tinyq — umbrella header: every public header of the portable core. Modules added later
+ * put their header here too. */
+#ifndef TINYQ_TINYQ_H
+#define TINYQ_TINYQ_H
+
+#include "tinyq/config.h"
+#include "tinyq/status.h"
+#include "tinyq/rng.h"
+
+#include "tinyq/gemm.h"
+#include "tinyq/conv.h"
+#include "tinyq/dense.h"
+#include "tinyq/act.h"
+#include "tinyq/loss.h"
+#include "tinyq/adam.h"
+#include "tinyq/init.h"
+#include "tinyq/net.h"
+
+#endif /* TINYQ_TINYQ_H */
