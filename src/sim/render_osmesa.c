@@ -310,8 +310,19 @@ static void emit_world_quad_aa(tq_renderer *r, const camera *cam, const double (
                                const uint8_t rgb[3])
 {
     double p[4][2], q[4][2];
-    for (int i = 0; i < 4; i++)
+    double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+    for (int i = 0; i < 4; i++) {
         cam_apply(cam, w[i][0], w[i][1], &p[i][0], &p[i][1]);
+        x0 = p[i][0] < x0 ? p[i][0] : x0;
+        x1 = p[i][0] > x1 ? p[i][0] : x1;
+        y0 = p[i][1] < y0 ? p[i][1] : y0;
+        y1 = p[i][1] > y1 ? p[i][1] : y1;
+    }
+    /* cull before the outline work (most of the 400 grass patches and the road are off
+     * screen); the margin covers the growth at sharp corners */
+    const double m = 4.0 * AA_GROW;
+    if (x1 < -m || x0 > CANVAS_W + m || y1 < PLAY_Y0 - m || y0 > CANVAS_H + m)
+        return;
     double area2 = 0.0; /* orientation: > 0 counter-clockwise */
     for (int i = 0; i < 4; i++)
         area2 += p[i][0] * p[(i + 1) % 4][1] - p[(i + 1) % 4][0] * p[i][1];
@@ -319,7 +330,7 @@ static void emit_world_quad_aa(tq_renderer *r, const camera *cam, const double (
     for (int i = 0; i < 4; i++) {
         const double *a = p[(i + 3) % 4], *b = p[i], *c = p[(i + 1) % 4];
         double e1x = b[0] - a[0], e1y = b[1] - a[1], e2x = c[0] - b[0], e2y = c[1] - b[1];
-        double l1 = hypot(e1x, e1y), l2 = hypot(e2x, e2y);
+        double l1 = sqrt(e1x * e1x + e1y * e1y), l2 = sqrt(e2x * e2x + e2y * e2y);
         if (!(l1 > 1e-9) || !(l2 > 1e-9)) { /* degenerate corner: keep it */
             q[i][0] = b[0];
             q[i][1] = b[1];

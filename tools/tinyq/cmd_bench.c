@@ -13,6 +13,7 @@ typedef struct bench_entry {
 static const bench_entry benches[] = {
     /* BENCH-TABLE: one line per benchmark */
     {"env", tq_bench_env, "CarRacing steps/s, random actions (--no-render: physics only)"},
+    {"render", tq_bench_render, "ms per observation (software, OSMesa) and per 600x400 view"},
     {"nn", tq_bench_nn, "float32 network: DQN train step (batch 32) and batch-1 forward"},
     {0, 0, 0},
 };

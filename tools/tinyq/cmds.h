@@ -11,6 +11,7 @@ int tq_cmd_report(int argc, char **argv);
 
 /* BENCH-PROTOS: benchmarks run by tq_cmd_bench (argv[0] is the benchmark name) */
 int tq_bench_env(int argc, char **argv);
+int tq_bench_render(int argc, char **argv);
 int tq_bench_nn(int argc, char **argv);
 
 #endif /* TINYQ_CMDS_H */
