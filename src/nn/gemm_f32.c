@@ -12,11 +12,12 @@
 
 #include "tinyq/config.h"
 
-#define MR 6 /* micro_kernel is written out for 6 rows of 2 x 8 floats */
+#define MR 4 /* micro_kernel is written out for 4 rows of 3 x 8 floats */
 #define NR TQ_GEMM_NR
 #define KC 256
 #define MC 128
-#define NC 512
+#define NC 504 /* a multiple of NR: pre-packed panels are indexed across NC blocks */
+typedef char gemm_nc_is_panel_multiple[(NC % NR == 0 && MC % MR == 0) ? 1 : -1];
 
 static int imin(int a, int b) { return a < b ? a : b; }
 static int round_up(int x, int r) { return (x + r - 1) / r * r; }
@@ -149,24 +150,23 @@ typedef float tq_v8f __attribute__((vector_size(32)));
 static void micro_kernel(float *restrict c, int ldc, const float *restrict ap,
                          const float *restrict bp, int kc, int mr, int nr, int accumulate)
 {
-    tq_v8f c00 = {0}, c01 = {0}, c10 = {0}, c11 = {0}, c20 = {0}, c21 = {0}, c30 = {0},
-           c31 = {0}, c40 = {0}, c41 = {0}, c50 = {0}, c51 = {0};
+    tq_v8f c00 = {0}, c01 = {0}, c02 = {0}, c10 = {0}, c11 = {0}, c12 = {0}, c20 = {0},
+           c21 = {0}, c22 = {0}, c30 = {0}, c31 = {0}, c32 = {0};
     for (int p = 0; p < kc; p++) {
-        tq_v8f b0, b1;
+        tq_v8f b0, b1, b2;
         memcpy(&b0, bp, sizeof b0);
         memcpy(&b1, bp + 8, sizeof b1);
-        const float a0 = ap[0], a1 = ap[1], a2 = ap[2], a3 = ap[3], a4 = ap[4], a5 = ap[5];
-        c00 += a0 * b0, c01 += a0 * b1;
-        c10 += a1 * b0, c11 += a1 * b1;
-        c20 += a2 * b0, c21 += a2 * b1;
-        c30 += a3 * b0, c31 += a3 * b1;
-        c40 += a4 * b0, c41 += a4 * b1;
-        c50 += a5 * b0, c51 += a5 * b1;
+        memcpy(&b2, bp + 16, sizeof b2);
+        const float a0 = ap[0], a1 = ap[1], a2 = ap[2], a3 = ap[3];
+        c00 += a0 * b0, c01 += a0 * b1, c02 += a0 * b2;
+        c10 += a1 * b0, c11 += a1 * b1, c12 += a1 * b2;
+        c20 += a2 * b0, c21 += a2 * b1, c22 += a2 * b2;
+        c30 += a3 * b0, c31 += a3 * b1, c32 += a3 * b2;
         ap += MR;
         bp += NR;
     }
     float tile[MR * NR];
-    const tq_v8f acc[2 * MR] = {c00, c01, c10, c11, c20, c21, c30, c31, c40, c41, c50, c51};
+    const tq_v8f acc[3 * MR] = {c00, c01, c02, c10, c11, c12, c20, c21, c22, c30, c31, c32};
     memcpy(tile, acc, sizeof tile);
     store_tile(c, ldc, tile, mr, nr, accumulate);
 }
