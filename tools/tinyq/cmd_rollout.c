@@ -13,17 +13,24 @@
 #include "cmds.h"
 #include "tinyq/sim/image.h"
 #include "tinyq/sim/racing.h"
+#include "tinyq/sim/render.h"
+#include "tinyq/sim/video.h"
 
 static void rollout_usage(FILE *f)
 {
     fprintf(f,
-            "usage: tinyq rollout --seed S --actions FILE [--frames DIR] [--continuous]\n"
+            "usage: tinyq rollout --seed S --actions FILE [--frames DIR] [--png DIR]\n"
+            "                     [--video FILE] [--continuous]\n"
             "                     [--fixed-lap-rule] [--max-steps N] [--box2d24-limit]\n\n"
             "Resets CarRacing-v3 with seed S, steps through FILE (one action a line: a discrete\n"
             "action 0..4, or with --continuous 'steer gas brake'), prints CSV\n"
             "step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated and stops\n"
             "after the step that ends the episode.\n"
             "  --frames DIR      write DIR/obs_<step>.ppm (96x96 P6; step 0 = reset observation)\n"
+            "  --png DIR         write DIR/obs_<step>.png (the same observations as PNG)\n"
+            "  --video FILE      record the 600x400 view (skid marks included) at 50 fps: MP4\n"
+            "                    through ffmpeg, or an animated GIF (FILE.gif) without ffmpeg\n"
+            "                    or when FILE ends in .gif\n"
             "  --continuous      continuous actions (default: discrete, Gymnasium's mapping)\n"
             "  --fixed-lap-rule  the corrected lap rule (Gymnasium PR #1670)\n"
             "  --max-steps N     episode step limit (default 1000, 0 = none)\n"
@@ -105,12 +112,59 @@ static int read_actions(const char *path, int continuous, action_list *out)
 /* Per-step frame outputs. --video FILE and --png go here: add a field, open it in
  * frames_open, write in frames_emit, finish in frames_close. */
 typedef struct frame_sinks {
-    const char *ppm_dir; /* --frames DIR, or NULL */
+    const char *ppm_dir;    /* --frames DIR, or NULL */
+    const char *png_dir;    /* --png DIR, or NULL */
+    const char *video_path; /* --video FILE, or NULL */
+    tq_video *video;
+    uint8_t *view;          /* TQ_VIEW_W x TQ_VIEW_H x 3, for the video */
 } frame_sinks;
 
 static int frames_wanted(const frame_sinks *fs)
 {
-    return fs->ppm_dir != NULL;
+    return fs->ppm_dir != NULL || fs->png_dir != NULL || fs->video_path != NULL;
+}
+
+static int frames_open(frame_sinks *fs)
+{
+    if (!fs->video_path)
+        return 1;
+    fs->view = malloc((size_t)TQ_VIEW_W * TQ_VIEW_H * 3);
+    if (!fs->view) {
+        fprintf(stderr, "tinyq rollout: out of memory\n");
+        return 0;
+    }
+    tq_video_config vc = tq_video_default_config(TQ_VIEW_W, TQ_VIEW_H);
+    char err[1024];
+    tq_status st = tq_video_open(&fs->video, fs->video_path, &vc, err, sizeof err);
+    if (st != TQ_OK) {
+        fprintf(stderr, "tinyq rollout: %s\n", err[0] ? err : tq_status_str(st));
+        return 0;
+    }
+    if (strcmp(tq_video_path(fs->video), fs->video_path) != 0)
+        fprintf(stderr, "tinyq rollout: ffmpeg not found, writing an animated GIF: %s\n",
+                tq_video_path(fs->video));
+    return 1;
+}
+
+static int frames_close(frame_sinks *fs)
+{
+    int ok = 1;
+    if (fs->video) {
+        char err[4096];
+        long n = tq_video_frames(fs->video);
+        char path[1024];
+        snprintf(path, sizeof path, "%s", tq_video_path(fs->video));
+        if (tq_video_close(fs->video, err, sizeof err) != TQ_OK) {
+            fprintf(stderr, "tinyq rollout: %s\n", err);
+            ok = 0;
+        } else {
+            fprintf(stderr, "tinyq rollout: wrote %s (%ld frames)\n", path, n);
+        }
+        fs->video = NULL;
+    }
+    free(fs->view);
+    fs->view = NULL;
+    return ok;
 }
 
 static int frames_emit(const frame_sinks *fs, tq_racing *env, int step)
@@ -126,6 +180,27 @@ static int frames_emit(const frame_sinks *fs, tq_racing *env, int step)
             return 0;
         }
     }
+    if (fs->png_dir) {
+        char path[4096];
+        snprintf(path, sizeof path, "%s/obs_%d.png", fs->png_dir, step);
+        char err[4200];
+        tq_status st = tq_image_write_png_err(path, obs, 96, 96, err, sizeof err);
+        if (st != TQ_OK) {
+            fprintf(stderr, "tinyq rollout: %s\n", err[0] ? err : tq_status_str(st));
+            return 0;
+        }
+    }
+    if (fs->video) {
+        tq_status st = tq_racing_render_view(env, fs->view);
+        if (st == TQ_OK)
+            st = tq_video_write(fs->video, fs->view);
+        if (st != TQ_OK) {
+            fprintf(stderr, "tinyq rollout: video: %s\n",
+                    tq_video_error(fs->video)[0] ? tq_video_error(fs->video)
+                                                 : tq_status_str(st));
+            return 0;
+        }
+    }
     return 1;
 }
 
@@ -136,6 +211,7 @@ int tq_cmd_rollout(int argc, char **argv)
         {"frames", required_argument, 0, 'f'}, {"continuous", no_argument, 0, 'c'},
         {"fixed-lap-rule", no_argument, 0, 'l'}, {"max-steps", required_argument, 0, 'm'},
         {"box2d24-limit", no_argument, 0, 'n'},
+        {"png", required_argument, 0, 'p'},    {"video", required_argument, 0, 'v'},
         {"help", no_argument, 0, 'h'},         {0, 0, 0, 0},
     };
     unsigned long long seed = 0;
@@ -157,6 +233,12 @@ int tq_cmd_rollout(int argc, char **argv)
             break;
         case 'f':
             fs.ppm_dir = optarg;
+            break;
+        case 'p':
+            fs.png_dir = optarg;
+            break;
+        case 'v':
+            fs.video_path = optarg;
             break;
         case 'c':
             cfg.continuous = 1;
@@ -206,7 +288,7 @@ int tq_cmd_rollout(int argc, char **argv)
         rc = tq_cli_fail("rollout", "reset", st);
         goto done;
     }
-    if (!frames_emit(&fs, env, 0)) {
+    if (!frames_open(&fs) || !frames_emit(&fs, env, 0)) {
         rc = 1;
         goto done;
     }
@@ -249,6 +331,8 @@ int tq_cmd_rollout(int argc, char **argv)
             break;
     }
 done:
+    if (!frames_close(&fs))
+        rc = 1;
     tq_racing_destroy(env);
     free(al.a);
     return rc;
