@@ -13,6 +13,7 @@
 #include <cmocka.h>
 
 #include <math.h>
+#include <png.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -371,7 +372,8 @@ static void test_view_and_trails(void **state)
     long darker = 0;
     for (int x = 0; x < TQ_VIEW_W; x++)
         for (int y = 230; y < 240; y++)
-            darker += view2[(y * TQ_VIEW_W + x) * 3 + 1] + 40 < f->view[(y * TQ_VIEW_W + x) * 3 + 1];
+            darker +=
+                view2[(y * TQ_VIEW_W + x) * 3 + 1] + 40 < f->view[(y * TQ_VIEW_W + x) * 3 + 1];
     assert_true(darker > 500);
 }
 
@@ -411,6 +413,53 @@ static void test_rollout_conformance(void **state)
         fclose(fp);
     }
     tq_racing_destroy(env);
+}
+
+/* The big view against Gymnasium's rgb_array (render_mode="rgb_array") after 100 steps of
+ * seed 0, skid marks included; view_100.png was saved from env.render(). */
+static void test_view_conformance(void **state)
+{
+    fixture *f = *state;
+    static uint8_t ref[TQ_VIEW_W * TQ_VIEW_H * 3];
+    png_image img;
+    memset(&img, 0, sizeof img);
+    img.version = PNG_IMAGE_VERSION;
+    assert_true(png_image_begin_read_from_file(&img, "tests/data/conformance/seed_0/view_100.png"));
+    assert_int_equal(img.width, TQ_VIEW_W);
+    assert_int_equal(img.height, TQ_VIEW_H);
+    img.format = PNG_FORMAT_RGB;
+    assert_true(png_image_finish_read(&img, NULL, ref, TQ_VIEW_W * 3, NULL));
+
+    tq_racing_config cfg = tq_racing_default_config();
+    tq_racing *env = NULL;
+    assert_int_equal(tq_racing_create(&env, &cfg, NULL, 0), TQ_OK);
+    assert_int_equal(tq_racing_reset(env, 0, 1), TQ_OK);
+    FILE *fp = fopen("tests/data/conformance/seed_0/actions.txt", "r");
+    assert_non_null(fp);
+    for (int step = 1; step <= 100; step++) {
+        int a = -1;
+        assert_int_equal(fscanf(fp, "%d", &a), 1);
+        assert_int_equal(tq_racing_step_discrete(env, a, NULL), TQ_OK);
+    }
+    fclose(fp);
+    assert_int_equal(tq_racing_render_view(env, f->view), TQ_OK);
+    tq_racing_destroy(env);
+    double play[3] = {0, 0, 0}, hud = 0.0;
+    for (int y = 0; y < TQ_VIEW_H; y++)
+        for (int x = 0; x < TQ_VIEW_W; x++)
+            for (int c = 0; c < 3; c++) {
+                size_t i = ((size_t)y * TQ_VIEW_W + (size_t)x) * 3 + (size_t)c;
+                double d = fabs((double)f->view[i] - (double)ref[i]);
+                if (y < 350)
+                    play[c] += d / (350.0 * TQ_VIEW_W);
+                else
+                    hud += d / (50.0 * TQ_VIEW_W * 3);
+            }
+    printf("view seed 0 step 100: playfield MAD R %.2f G %.2f B %.2f | HUD %.2f\n", play[0],
+           play[1], play[2], hud);
+    for (int c = 0; c < 3; c++)
+        assert_true(play[c] <= 1.0);
+    assert_true(hud <= 3.0);
 }
 
 /* Rendering allocates nothing in tinyq or (for the software observation path) in Mesa. */
@@ -481,6 +530,7 @@ int main(void)
         cmocka_unit_test(test_score_digits),
         cmocka_unit_test(test_view_and_trails),
         cmocka_unit_test(test_rollout_conformance),
+        cmocka_unit_test(test_view_conformance),
         cmocka_unit_test(test_no_allocation_per_frame),
         cmocka_unit_test(test_bad_input),
         cmocka_unit_test(test_missing_library),

@@ -467,7 +467,10 @@ static void build_playfield(tq_renderer *r, const tq_scene *sc, int with_trails)
         grass[k] = trunc_u8(sc->grass_rgb[k]);
     }
     const double field[4][2] = {
-        {PLAYFIELD, PLAYFIELD}, {PLAYFIELD, -PLAYFIELD}, {-PLAYFIELD, -PLAYFIELD}, {-PLAYFIELD, PLAYFIELD}};
+        {PLAYFIELD, PLAYFIELD},
+        {PLAYFIELD, -PLAYFIELD},
+        {-PLAYFIELD, -PLAYFIELD},
+        {-PLAYFIELD, PLAYFIELD}};
     emit_world_quad_aa(r, &cam, field, bg);
     for (int gx = -20; gx < 20; gx += 2)
         for (int gy = -20; gy < 20; gy += 2) {
@@ -606,7 +609,7 @@ static void build_hud(tq_renderer *r, const tq_scene *sc)
 }
 
 /* Box-filters the HUD rectangles into output rows row0..h-1 of a w x h image. */
-static void hud_render(tq_renderer *r, uint8_t *rgb, int w, int h, int row0)
+static void hud_render(tq_renderer *r, uint8_t *rgb, int w, int h, int row0, int bias)
 {
     const double fx = CANVAS_W / w, fy = CANVAS_H / h;
     const int rows = h - row0;
@@ -636,11 +639,11 @@ static void hud_render(tq_renderer *r, uint8_t *rgb, int w, int h, int row0)
             }
         }
     }
-    /* smoothscale truncates twice: a flat v comes out as v - 2 (spec §9.2 point 7) */
+    /* smoothscale's truncation: a flat v comes out as v - bias (see bias_for) */
     uint8_t *out = rgb + (size_t)row0 * (size_t)w * 3;
     for (size_t i = 0; i < 3 * (size_t)rows * (size_t)w; i++) {
-        float v = ceilf(acc[i] - 1e-3f) - 2.0f;
-        out[i] = v <= 0.0f ? 0 : v >= 253.0f ? 253 : (uint8_t)v;
+        float v = ceilf(acc[i] - 1e-3f) - (float)bias;
+        out[i] = v <= 0.0f ? 0 : v >= 255.0f ? 255 : (uint8_t)v;
     }
 }
 
@@ -688,7 +691,14 @@ static tq_status gl_draw(tq_renderer *r, int which, uint8_t *fb, int fw, int fh)
 }
 
 /* Averages ss x ss samples of the RGBA buffer (row 0 = bottom) into RGB rows 0..rows-1. */
-static void downsample(const uint8_t *fb, int fw, int fh, int ss, uint8_t *rgb, int w, int rows)
+/* smoothscale loses one level per pass whose scale is not an integer: 1000 -> 96 and
+ * 800 -> 96 both do (a flat v becomes v - 2, spec §9.2 point 7), 1000 -> 600 does but
+ * 800 -> 400 does not (v - 1, measured with pygame; 1 % of the columns lose 2). */
+#define OBS_BIAS 2
+#define VIEW_BIAS 1
+
+static void downsample(const uint8_t *fb, int fw, int fh, int ss, uint8_t *rgb, int w, int rows,
+                       int bias)
 {
     const unsigned n = (unsigned)(ss * ss);
     for (int y = 0; y < rows; y++) {
@@ -708,7 +718,7 @@ static void downsample(const uint8_t *fb, int fw, int fh, int ss, uint8_t *rgb, 
         for (int x = 0; x < w; x++)
             for (int c = 0; c < 3; c++) {
                 /* ceil(mean) - 2: flat areas lose smoothscale's 2 levels */
-                int v = (int)((acc[x][c] + n - 1) / n) - 2;
+                int v = (int)((acc[x][c] + n - 1) / n) - bias;
                 dst[3 * x + c] = (uint8_t)(v < 0 ? 0 : v);
             }
     }
@@ -807,8 +817,9 @@ static void downsample_obs4(const uint32_t *fb, uint8_t *rgb)
             uint32_t srb = rb[4 * x] + rb[4 * x + 1] + rb[4 * x + 2] + rb[4 * x + 3];
             uint32_t sg = g[4 * x] + g[4 * x + 1] + g[4 * x + 2] + g[4 * x + 3];
             /* little-endian words hold R in the low byte (memory order R, G, B, A) */
-            int c[3] = {(int)((srb & 0xFFFFu) + 15) / 16 - 2, (int)(sg + 15) / 16 - 2,
-                        (int)((srb >> 16) + 15) / 16 - 2};
+            int c[3] = {(int)((srb & 0xFFFFu) + 15) / 16 - OBS_BIAS,
+                        (int)(sg + 15) / 16 - OBS_BIAS,
+                        (int)((srb >> 16) + 15) / 16 - OBS_BIAS};
             for (int k = 0; k < 3; k++)
                 dst[3 * x + k] = (uint8_t)(c[k] < 0 ? 0 : c[k]);
         }
@@ -845,22 +856,22 @@ static tq_status render(tq_renderer *r, const tq_scene *sc, uint8_t *rgb, int pa
         if (st != TQ_OK)
             return st;
         downsample(r->fb_view, VIEW_FB_W, VIEW_FB_H, TQ_RENDER_VIEW_SS, rgb, TQ_VIEW_W,
-                   VIEW_PLAY_ROWS);
+                   VIEW_PLAY_ROWS, VIEW_BIAS);
     } else if (pass == PASS_OBS_GL) {
         st = gl_draw(r, 1, r->fb_obs, OBS_FB_W, OBS_FB_H);
         if (st != TQ_OK)
             return st;
         downsample(r->fb_obs, OBS_FB_W, OBS_FB_H, TQ_RENDER_OBS_SS, rgb, TQ_OBS_W,
-                   OBS_PLAY_ROWS);
+                   OBS_PLAY_ROWS, OBS_BIAS);
     } else {
         cpu_draw(r);
         downsample_obs4(r->fb_cpu, rgb);
     }
     build_hud(r, sc);
     if (view)
-        hud_render(r, rgb, TQ_VIEW_W, TQ_VIEW_H, VIEW_PLAY_ROWS);
+        hud_render(r, rgb, TQ_VIEW_W, TQ_VIEW_H, VIEW_PLAY_ROWS, VIEW_BIAS);
     else
-        hud_render(r, rgb, TQ_OBS_W, TQ_OBS_H, OBS_PLAY_ROWS);
+        hud_render(r, rgb, TQ_OBS_W, TQ_OBS_H, OBS_PLAY_ROWS, OBS_BIAS);
     return TQ_OK;
 }
 

@@ -372,7 +372,8 @@ tq_status tq_video_open(tq_video **out, const char *path, const tq_video_config 
         free(v);
         return TQ_ERR_UNSUPPORTED;
     }
-    st = v->kind == TQ_VIDEO_GIF ? gif_open(v, err, err_len) : ffmpeg_open(v, program, err, err_len);
+    st = v->kind == TQ_VIDEO_GIF ? gif_open(v, err, err_len)
+                                 : ffmpeg_open(v, program, err, err_len);
     if (st != TQ_OK) {
         tq_video_close(v, NULL, 0);
         return st;
