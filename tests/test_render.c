@@ -498,6 +498,19 @@ static void test_bad_input(void **state)
     s.road = NULL;
     assert_int_equal(tq_render_view(f->r, &s, f->view), TQ_ERR_ARG);
     s = f->scene;
+    s.wheels[3].phase = INFINITY;
+    assert_int_equal(tq_render_obs(f->r, &s, f->obs), TQ_ERR_ARG);
+    /* absurd but finite values are drawn (nothing visible), not a crash */
+    s = f->scene;
+    s.hull_x = 1e300;
+    s.wheels[0].x = -1e300;
+    s.hull_vx = 1e300;
+    s.steer_joint_angle = -1e200;
+    s.hull_omega = NAN;
+    s.reward = -1e300;
+    assert_int_equal(tq_render_obs(f->r, &s, f->obs), TQ_OK);
+    assert_int_equal(tq_render_view(f->r, &s, f->view), TQ_OK);
+    s = f->scene;
     s.n_trails = TQ_SCENE_MAX_TRAILS + 1;
     assert_int_equal(tq_render_obs(f->r, &s, f->obs), TQ_ERR_ARG);
     /* the renderer stays usable after errors */

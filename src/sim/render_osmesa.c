@@ -34,6 +34,7 @@
 #define VIEW_PLAY_ROWS 350
 #define VIEW_FB_H (VIEW_PLAY_ROWS * TQ_RENDER_VIEW_SS)
 
+#define COORD_LIMIT 1e7    /* canvas pixels; the playfield square at full zoom spans ~1e4 */
 #define HUD_MAX_RECTS 128
 #define HUD_MAX_COLS TQ_VIEW_W
 #define HUD_MAX_ROWS (TQ_VIEW_H - VIEW_PLAY_ROWS)
@@ -286,8 +287,10 @@ static void emit_poly(tq_renderer *r, const double (*p)[2], int n, const uint8_t
     pr->rgba[2] = rgb[2];
     pr->rgba[3] = 255;
     for (int i = 0; i < n; i++) {
-        r->pv[2 * r->n_pv] = (float)p[i][0];
-        r->pv[2 * r->n_pv + 1] = (float)p[i][1];
+        /* clamped so absurd (or non-finite) world coordinates cannot overflow the integer
+         * conversions of the rasterizer; a clamped vertex lies far outside the screen */
+        r->pv[2 * r->n_pv] = (float)fmax(fmin(p[i][0], COORD_LIMIT), -COORD_LIMIT);
+        r->pv[2 * r->n_pv + 1] = (float)fmax(fmin(p[i][1], COORD_LIMIT), -COORD_LIMIT);
         r->n_pv++;
     }
 }
@@ -441,6 +444,10 @@ static int scene_ok(const tq_scene *sc)
         return 0;
     if (sc->n_road > 0 && sc->road == NULL)
         return 0;
+    for (int i = 0; i < 4; i++)
+        if (!isfinite(sc->wheels[i].x) || !isfinite(sc->wheels[i].y) ||
+            !isfinite(sc->wheels[i].angle) || !isfinite(sc->wheels[i].phase))
+            return 0;
     if (sc->n_trails < 0 || sc->n_trails > TQ_SCENE_MAX_TRAILS ||
         (sc->n_trails > 0 && sc->trails == NULL))
         return 0;
@@ -608,7 +615,9 @@ static void build_hud(tq_renderer *r, const tq_scene *sc)
         hud_text(r, sc->reward);
 }
 
-/* Box-filters the HUD rectangles into output rows row0..h-1 of a w x h image. */
+/* Box-filters the HUD rectangles into output rows row0..h-1 of a w x h image. Coverage is
+ * summed, not painted over: exact because the bars and glyph rectangles do not overlap, except
+ * a long steering bar meeting a long gyro bar (rare; the overlap then mixes the colours). */
 static void hud_render(tq_renderer *r, uint8_t *rgb, int w, int h, int row0, int bias)
 {
     const double fx = CANVAS_W / w, fy = CANVAS_H / h;
@@ -617,18 +626,21 @@ static void hud_render(tq_renderer *r, uint8_t *rgb, int w, int h, int row0, int
     memset(acc, 0, sizeof(float) * 3 * (size_t)rows * (size_t)w);
     for (int i = 0; i < r->n_hud; i++) {
         const hud_rect *q = &r->hud[i];
-        int c0 = (int)floor(fmax(q->x0, 0.0) / fx), c1 = (int)ceil(fmin(q->x1, CANVAS_W) / fx);
-        int r0 = (int)floor(q->y0 / fy) - row0, r1 = (int)ceil(fmin(q->y1, CANVAS_H) / fy) - row0;
+        /* clamp before converting: bar ends scale with unbounded speeds and angles */
+        double x0 = fmin(fmax(q->x0, 0.0), CANVAS_W), x1 = fmin(fmax(q->x1, 0.0), CANVAS_W);
+        double y0 = fmin(fmax(q->y0, 0.0), CANVAS_H), y1 = fmin(fmax(q->y1, 0.0), CANVAS_H);
+        int c0 = (int)floor(x0 / fx), c1 = (int)ceil(x1 / fx);
+        int r0 = (int)floor(y0 / fy) - row0, r1 = (int)ceil(y1 / fy) - row0;
         if (r0 < 0)
             r0 = 0;
         for (int y = r0; y < r1 && y < rows; y++) {
             double py0 = (y + row0) * fy, py1 = py0 + fy;
-            double oy = fmin(q->y1, py1) - fmax(q->y0, py0);
+            double oy = fmin(y1, py1) - fmax(y0, py0);
             if (oy <= 0.0)
                 continue;
             for (int x = c0; x < c1 && x < w; x++) {
                 double px0 = x * fx, px1 = px0 + fx;
-                double ox = fmin(q->x1, px1) - fmax(q->x0, px0);
+                double ox = fmin(x1, px1) - fmax(x0, px0);
                 if (ox <= 0.0)
                     continue;
                 float a = (float)(ox * oy / (fx * fy));
@@ -639,7 +651,7 @@ static void hud_render(tq_renderer *r, uint8_t *rgb, int w, int h, int row0, int
             }
         }
     }
-    /* smoothscale's truncation: a flat v comes out as v - bias (see bias_for) */
+    /* smoothscale's truncation: a flat v comes out as v - bias (see OBS_BIAS) */
     uint8_t *out = rgb + (size_t)row0 * (size_t)w * 3;
     for (size_t i = 0; i < 3 * (size_t)rows * (size_t)w; i++) {
         float v = ceilf(acc[i] - 1e-3f) - (float)bias;
@@ -771,6 +783,8 @@ static void cpu_fill_poly(uint32_t *fb, int fw, int fh, const float *v, int n, u
                 xr = xi > xr ? xi : xr;
             }
         }
+        if (!(xl <= xr))
+            continue; /* no edge crossed (degenerate polygon) */
         int i0 = (int)ceilf(xl - 0.5f), i1 = (int)ceilf(xr - 0.5f);
         if (i0 < 0)
             i0 = 0;
@@ -839,8 +853,9 @@ static tq_status render(tq_renderer *r, const tq_scene *sc, uint8_t *rgb, int pa
     }
     if (!scene_ok(sc)) {
         snprintf(r->err, sizeof r->err,
-                 "render: invalid scene (non-finite hull pose or t, road/trails pointer "
-                 "missing, or n_trails outside 0..%d)", TQ_SCENE_MAX_TRAILS);
+                 "render: invalid scene (non-finite hull/wheel pose, wheel phase or t, "
+                 "road/trails pointer missing, or n_trails outside 0..%d)",
+                 TQ_SCENE_MAX_TRAILS);
         return TQ_ERR_ARG;
     }
     const int view = pass == PASS_VIEW_GL;
