@@ -20,7 +20,9 @@ SAN      ?=
 WARN     := -Wall -Wextra -Wpedantic -Werror -Wshadow -Wdouble-promotion -Wvla \
             -Wmissing-prototypes -Wstrict-prototypes
 CSTD     := -std=c11
-CFLAGS_CORE := $(CSTD) $(WARN) $(OPT) $(SAN) -Iinclude
+# the core never reads errno (it returns tq_status), so sqrtf need not set it: this lets GCC
+# vectorise the square roots of Adam's update (no change to any result)
+CFLAGS_CORE := $(CSTD) $(WARN) $(OPT) $(SAN) -fno-math-errno -Iinclude
 # host-side code may use POSIX (file I/O, clocks, processes)
 CFLAGS_HOST := $(CSTD) $(WARN) $(OPT) $(SAN) -Iinclude -D_POSIX_C_SOURCE=200809L
 CXXFLAGS_SIM := -std=c++17 -Wall -Wextra -Wpedantic -Werror -Wshadow $(OPT) $(SAN) -Iinclude

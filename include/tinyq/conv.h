@@ -58,7 +58,7 @@ void tq_col2im_f32(float *x,         /* (C_in, H, W), accumulated into */
 
 /* Output positions the layer kernels put through im2col + GEMM at a time: the column
  * block (C_in*K*K, TQ_CONV_CHUNK) stays in cache instead of the sample's whole X_col. */
-#define TQ_CONV_CHUNK 120 /* a multiple of TQ_GEMM_NR */
+#define TQ_CONV_CHUNK 240 /* a multiple of TQ_GEMM_NR */
 
 /* Floats of scratch tq_conv_forward_f32 / tq_conv_backward_f32 need (one column block plus
  * GEMM packing space; independent of the batch size). */

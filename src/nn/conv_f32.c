@@ -21,13 +21,76 @@ static size_t col_floats(const tq_conv_shape *g)
     return zmax(s, (size_t)rows * nc);
 }
 
+/* Space-to-depth: a convolution with stride S, no padding, K and H, W multiples of S equals a
+ * stride-1 convolution with kernel K/S on the (C*S*S, H/S, W/S) image
+ *   xd[(c*S + si)*S + sj][h][w] = x[c][h*S + si][w*S + sj]
+ * with the weights permuted the same way. Its im2col reads runs of consecutive pixels instead
+ * of a stride-S gather (both network layers qualify: 8/4 and 4/2). */
+static int use_s2d(const tq_conv_shape *g)
+{
+    const int S = g->stride;
+    return S > 1 && g->pad == 0 && g->k % S == 0 && g->h_in % S == 0 && g->w_in % S == 0;
+}
+
+static tq_conv_shape s2d_shape(const tq_conv_shape *g)
+{
+    const int S = g->stride;
+    tq_conv_shape d = {g->c_in * S * S, g->h_in / S, g->w_in / S, g->c_out, g->k / S, 1, 0};
+    return d;
+}
+
+static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv_shape *g)
+{
+    const int S = g->stride, H = g->h_in, W = g->w_in, Hd = H / S, Wd = W / S;
+    for (int c = 0; c < g->c_in; c++)
+        for (int si = 0; si < S; si++)
+            for (int sj = 0; sj < S; sj++) {
+                float *dst = xd + (size_t)((c * S + si) * S + sj) * Hd * Wd;
+                const float *src = x + (size_t)c * H * W + (size_t)si * W + sj;
+                for (int h = 0; h < Hd; h++)
+                    for (int w = 0; w < Wd; w++)
+                        dst[h * Wd + w] = src[(size_t)h * S * W + (size_t)w * S];
+            }
+}
+
+/* wd[o][(c*S + si)*S + sj][ki][kj] = w[o][c][ki*S + si][kj*S + sj] */
+static void s2d_weights(float *restrict wd, const float *restrict w, const tq_conv_shape *g)
+{
+    const int S = g->stride, K = g->k, Kd = K / S;
+    for (int o = 0; o < g->c_out; o++)
+        for (int c = 0; c < g->c_in; c++)
+            for (int ki = 0; ki < K; ki++)
+                for (int kj = 0; kj < K; kj++) {
+                    int cd = (c * S + ki % S) * S + kj % S;
+                    wd[(((size_t)o * g->c_in * S * S + cd) * Kd + ki / S) * Kd + kj / S] =
+                        w[(((size_t)o * g->c_in + c) * K + ki) * K + kj];
+                }
+}
+
 size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
 {
     int rows = tq_conv_col_rows(g), nc = chunk_cols(g);
     size_t gs = tq_gemm_scratch_size_f32(g->c_out, nc, rows, TQ_GEMM_B_PACKED);
     gs = zmax(gs, tq_gemm_scratch_size_f32(g->c_out, rows, nc, TQ_GEMM_B_PACKED));
     gs = zmax(gs, tq_gemm_scratch_size_f32(rows, nc, g->c_out, TQ_GEMM_TRANS_A));
-    return col_floats(g) + gs;
+    size_t s = col_floats(g) + gs;
+    if (use_s2d(g)) /* + the permuted weights and one rearranged input sample */
+        s += (size_t)g->c_out * rows + (size_t)g->c_in * g->h_in * g->w_in;
+    return s;
+}
+
+/* one sample, stride as given: y (C_out, P) += W_row * X_col, chunk by chunk */
+static void conv_sample(float *ys, float *col, float *gs, const float *xs, const float *w,
+                        const tq_conv_shape *g)
+{
+    const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
+    const int chunk = chunk_cols(g);
+    for (int p0 = 0; p0 < np; p0 += chunk) {
+        int nc = np - p0 < chunk ? np - p0 : chunk;
+        tq_im2col_packed_f32(col, xs, p0, nc, g);
+        tq_gemm_f32(ys + p0, gs, w, col, g->c_out, nc, rows, rows, 0, np,
+                    TQ_GEMM_ACCUMULATE | TQ_GEMM_B_PACKED);
+    }
 }
 
 void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *w,
@@ -35,10 +98,20 @@ void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *
 {
     TQ_ASSERT(y && scratch && x && w && b && n >= 1);
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
-    const int chunk = chunk_cols(g);
     const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
     const size_t out_size = (size_t)g->c_out * np;
     float *col = scratch, *gs = scratch + col_floats(g);
+    const int s2d = use_s2d(g);
+    const tq_conv_shape gd = s2d ? s2d_shape(g) : *g;
+    float *wd = NULL, *xd = NULL;
+    if (s2d) {
+        /* after the GEMM scratch of the original shape (the s2d shape has the same rows,
+         * positions and chunks, so the same sizes) */
+        wd = gs + (tq_conv_scratch_size_f32(g) - col_floats(g) - (size_t)g->c_out * rows -
+                   in_size);
+        xd = wd + (size_t)g->c_out * rows;
+        s2d_weights(wd, w, g);
+    }
     for (int s = 0; s < n; s++) {
         float *ys = y + (size_t)s * out_size;
         const float *xs = x + (size_t)s * in_size;
@@ -46,11 +119,11 @@ void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *
         for (int o = 0; o < g->c_out; o++)
             for (int p = 0; p < np; p++)
                 ys[(size_t)o * np + p] = b[o];
-        for (int p0 = 0; p0 < np; p0 += chunk) {
-            int nc = np - p0 < chunk ? np - p0 : chunk;
-            tq_im2col_packed_f32(col, xs, p0, nc, g);
-            tq_gemm_f32(ys + p0, gs, w, col, g->c_out, nc, rows, rows, 0, np,
-                        TQ_GEMM_ACCUMULATE | TQ_GEMM_B_PACKED);
+        if (s2d) {
+            s2d_input(xd, xs, g);
+            conv_sample(ys, col, gs, xd, wd, &gd);
+        } else {
+            conv_sample(ys, col, gs, xs, w, g);
         }
     }
 }

@@ -89,6 +89,34 @@ void tq_im2col_packed_f32(float *colp, const float *x, int p0, int n_cols,
             base[jj] = ihb[jj] * W + iwb[jj];
         }
         float *dst = colp + (size_t)q0 * rows;
+        if (S == 1 && P == 0) {
+            /* stride 1: the panel's patches read runs of consecutive pixels, one run per
+             * output row they span; the same runs for every row of the panel */
+            int seg_d[PNR], seg_len[PNR], seg_s[PNR], n_seg = 0;
+            for (int jj = 0; jj < nv;) {
+                int p = p0 + q0 + jj, ow = p % wo;
+                int len = wo - ow < nv - jj ? wo - ow : nv - jj;
+                seg_d[n_seg] = jj;
+                seg_s[n_seg] = (p / wo) * W + ow;
+                seg_len[n_seg++] = len;
+                jj += len;
+            }
+            for (int c = 0; c < g->c_in; c++)
+                for (int ki = 0; ki < K; ki++)
+                    for (int kj = 0; kj < K; kj++) {
+                        const float *xk = x + (size_t)c * H * W + (size_t)ki * W + kj;
+                        for (int u = 0; u < n_seg; u++) {
+                            const float *src = xk + seg_s[u];
+                            float *d = dst + seg_d[u];
+                            for (int t = 0; t < seg_len[u]; t++)
+                                d[t] = src[t];
+                        }
+                        for (int jj = nv; jj < PNR; jj++)
+                            dst[jj] = 0.0f;
+                        dst += PNR;
+                    }
+            continue;
+        }
         for (int c = 0; c < g->c_in; c++) {
             const float *xc = x + (size_t)c * H * W;
             for (int ki = 0; ki < K; ki++)
@@ -130,13 +158,29 @@ void tq_im2col_packed_t_f32(float *colpt, const float *x, int p0, int n_cols,
             kjo[jj] = r % K;
             off[jj] = (size_t)c * H * W + (size_t)kio[jj] * W + (size_t)kjo[jj];
         }
+        /* rows of the panel that read consecutive pixels (kj, kj+1, ...) form runs */
+        int run_d[PNR], run_len[PNR], n_runs = 0;
+        size_t run_s[PNR];
+        for (int jj = 0; jj < nv; jj++) {
+            if (jj > 0 && off[jj] == off[jj - 1] + 1) {
+                run_len[n_runs - 1]++;
+            } else {
+                run_d[n_runs] = jj;
+                run_s[n_runs] = off[jj];
+                run_len[n_runs++] = 1;
+            }
+        }
         float *dst = colpt + (size_t)r0 * n_cols;
         for (int j = 0, p = p0; j < n_cols; j++, p++) {
             int ihb = (p / wo) * S - P, iwb = (p % wo) * S - P;
             if (P == 0) {
                 const float *xp = x + (size_t)ihb * W + iwb;
-                for (int jj = 0; jj < nv; jj++)
-                    dst[jj] = xp[off[jj]];
+                for (int u = 0; u < n_runs; u++) {
+                    const float *src = xp + run_s[u];
+                    float *d = dst + run_d[u];
+                    for (int t = 0; t < run_len[u]; t++)
+                        d[t] = src[t];
+                }
             } else {
                 for (int jj = 0; jj < nv; jj++) {
                     int ih = ihb + kio[jj], iw = iwb + kjo[jj];
