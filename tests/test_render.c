@@ -519,6 +519,31 @@ static void test_bad_input(void **state)
     assert_string_equal(tq_renderer_error(NULL), "");
 }
 
+/* Two renderers in one thread (a training env and an evaluation env): each keeps drawing into
+ * its own picture although both bind GL contexts. */
+static void test_two_renderers(void **state)
+{
+    fixture *f = *state;
+    tq_renderer *other = NULL;
+    char err[256];
+    assert_int_equal(tq_renderer_create(&other, err, sizeof err), TQ_OK);
+    load_scene(f, 1, 50);
+    tq_scene a = f->scene, b = f->scene, c = f->scene;
+    b.hull_angle += 1.0;
+    c.hull_angle -= 1.0;
+    static uint8_t vc[TQ_VIEW_W * TQ_VIEW_H * 3], vb[TQ_VIEW_W * TQ_VIEW_H * 3];
+    assert_int_equal(tq_render_view(f->r, &c, vc), TQ_OK);
+    assert_int_equal(tq_render_view(f->r, &a, f->view), TQ_OK);
+    assert_memory_not_equal(vc, f->view, sizeof vc); /* really drawn, not a stale buffer */
+    assert_int_equal(tq_render_view(other, &b, vb), TQ_OK);
+    assert_int_equal(tq_render_view(f->r, &c, f->view), TQ_OK); /* must rebind its context */
+    assert_memory_equal(vc, f->view, sizeof vc);
+    tq_renderer_destroy(other);
+    assert_int_equal(tq_render_view(f->r, &a, f->view), TQ_OK);
+    assert_int_equal(tq_render_view(f->r, &c, f->view), TQ_OK);
+    assert_memory_equal(vc, f->view, sizeof vc);
+}
+
 static void test_missing_library(void **state)
 {
     (void)state;
@@ -546,6 +571,7 @@ int main(void)
         cmocka_unit_test(test_view_conformance),
         cmocka_unit_test(test_no_allocation_per_frame),
         cmocka_unit_test(test_bad_input),
+        cmocka_unit_test(test_two_renderers),
         cmocka_unit_test(test_missing_library),
     };
     return cmocka_run_group_tests(tests, setup, teardown);

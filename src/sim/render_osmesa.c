@@ -44,6 +44,7 @@ typedef struct gl_api {
     OSMesaContext (*CreateContextExt)(GLenum, GLint, GLint, GLint, OSMesaContext);
     GLboolean (*MakeCurrent)(OSMesaContext, void *, GLenum, GLsizei, GLsizei);
     void (*DestroyContext)(OSMesaContext);
+    OSMesaContext (*GetCurrentContext)(void);
     void (*Viewport)(GLint, GLint, GLsizei, GLsizei);
     void (*MatrixMode)(GLenum);
     void (*LoadIdentity)(void);
@@ -156,6 +157,7 @@ tq_status tq_renderer_create_lib(tq_renderer **out, const char *osmesa_lib, char
     LOAD(CreateContextExt, "OSMesaCreateContextExt");
     LOAD(MakeCurrent, "OSMesaMakeCurrent");
     LOAD(DestroyContext, "OSMesaDestroyContext");
+    LOAD(GetCurrentContext, "OSMesaGetCurrentContext");
     LOAD(Viewport, "glViewport");
     LOAD(MatrixMode, "glMatrixMode");
     LOAD(LoadIdentity, "glLoadIdentity");
@@ -663,7 +665,8 @@ static void hud_render(tq_renderer *r, uint8_t *rgb, int w, int h, int row0, int
 
 static tq_status gl_draw(tq_renderer *r, int which, uint8_t *fb, int fw, int fh)
 {
-    if (r->bound != which) {
+    /* rebind when another renderer (a second env) or another thread made its context current */
+    if (r->bound != which || r->gl.GetCurrentContext() != r->ctx) {
         if (!r->gl.MakeCurrent(r->ctx, fb, GL_UNSIGNED_BYTE, fw, fh)) {
             snprintf(r->err, sizeof r->err, "OSMesaMakeCurrent failed");
             r->bound = 0;
