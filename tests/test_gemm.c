@@ -6,6 +6,7 @@
 #include <setjmp.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 #include <cmocka.h>
 
 #include "tinyq/gemm.h"
@@ -52,10 +53,10 @@ static void check_case(int m, int n, int k, unsigned flags, tq_rng *r)
     tqt_fill_uniform(c, nc, r, -1, 1);
     for (size_t i = 0; i < nc; i++)
         cref[i] = c[i];
-    float *c2 = malloc(nc * sizeof *c2);
-    assert_non_null(c2);
+    float *c2 = malloc(nc * sizeof *c2), *c0 = malloc(nc * sizeof *c0);
+    assert_non_null(c2 && c0);
     for (size_t i = 0; i < nc; i++)
-        c2[i] = c[i];
+        c2[i] = c0[i] = c[i];
     tq_gemm_f32(c, ns ? s : NULL, a, b, m, n, k, lda, ldb, ldc, flags);
     tq_gemm_ref_f32(cref, a, b, m, n, k, lda, ldb, ldc, flags);
     if (k > 0) {
@@ -72,9 +73,20 @@ static void check_case(int m, int n, int k, unsigned flags, tq_rng *r)
             assert_memory_equal(c, c2, nc * sizeof *c);
         else /* the unpacked call took the dot-product path: rounding differs */
             assert_true(tqt_max_rel_err(c2, cref, nc, 1.0) <= 1e-5);
-        free(bp), free(s2);
+        /* B read in place: same bits again */
+        unsigned df = flags | TQ_GEMM_B_DIRECT;
+        size_t nd = tq_gemm_scratch_size_f32(m, n, k, df);
+        float *s3 = malloc((nd + 1) * sizeof *s3);
+        assert_non_null(s3);
+        memcpy(c2, c0, nc * sizeof *c2);
+        tq_gemm_f32(c2, s3, a, b, m, n, k, lda, ldb, ldc, df);
+        if (!(m <= 3 && (flags & TQ_GEMM_TRANS_B) && !(flags & TQ_GEMM_TRANS_A)))
+            assert_memory_equal(c, c2, nc * sizeof *c);
+        else
+            assert_true(tqt_max_rel_err(c2, cref, nc, 1.0) <= 1e-5);
+        free(bp), free(s2), free(s3);
     }
-    free(c2);
+    free(c2), free(c0);
     /* elementwise, against sqrt(k)-sized sums of unit terms: rounding only */
     double worst = 0.0;
     for (int i = 0; i < m; i++) {

@@ -27,6 +27,9 @@ extern "C" {
 #define TQ_GEMM_TRANS_B 2u    /* B is stored (n, k) */
 #define TQ_GEMM_ACCUMULATE 4u /* C += op(A) op(B) instead of C = op(A) op(B) */
 #define TQ_GEMM_B_PACKED 8u   /* b is op(B) already in the packed layout below; ldb unused */
+#define TQ_GEMM_B_DIRECT 16u  /* read B (not transposed) in place instead of packing it, but
+                                 for a partial last panel: for a small, cache-resident B,
+                                 e.g. shifted views of an image; ignored with TRANS_B */
 
 /* Packed layout of op(B) (k, n): column panels of TQ_GEMM_NR columns, the last one padded
  * with zeros; panel q holds rows 0..k-1 of its columns, TQ_GEMM_NR floats per row, and

@@ -24,8 +24,8 @@ static size_t col_floats(const tq_conv_shape *g)
 /* Space-to-depth: a convolution with stride S, no padding, K and H, W multiples of S equals a
  * stride-1 convolution with kernel K/S on the (C*S*S, H/S, W/S) image
  *   xd[(c*S + si)*S + sj][h][w] = x[c][h*S + si][w*S + sj]
- * with the weights permuted the same way. Its im2col reads runs of consecutive pixels instead
- * of a stride-S gather (both network layers qualify: 8/4 and 4/2). */
+ * with the weights permuted the same way, and that one needs no im2col (conv_sample_taps).
+ * Both network layers qualify (8/4 and 4/2). */
 static int use_s2d(const tq_conv_shape *g)
 {
     const int S = g->stride;
@@ -53,18 +53,30 @@ static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv
             }
 }
 
-/* wd[o][(c*S + si)*S + sj][ki][kj] = w[o][c][ki*S + si][kj*S + sj] */
-static void s2d_weights(float *restrict wd, const float *restrict w, const tq_conv_shape *g)
+/* Weights of the space-to-depth convolution, one (C_out, C_in*S*S) matrix per tap of its
+ * K/S x K/S kernel: wk[ki*Kd + kj][o][(c*S + si)*S + sj] = w[o][c][ki*S + si][kj*S + sj] */
+static void s2d_weights(float *restrict wk, const float *restrict w, const tq_conv_shape *g)
 {
-    const int S = g->stride, K = g->k, Kd = K / S;
+    const int S = g->stride, K = g->k, Kd = K / S, Cd = g->c_in * S * S;
     for (int o = 0; o < g->c_out; o++)
         for (int c = 0; c < g->c_in; c++)
             for (int ki = 0; ki < K; ki++)
                 for (int kj = 0; kj < K; kj++) {
-                    int cd = (c * S + ki % S) * S + kj % S;
-                    wd[(((size_t)o * g->c_in * S * S + cd) * Kd + ki / S) * Kd + kj / S] =
+                    int tap = (ki / S) * Kd + kj / S, cd = (c * S + ki % S) * S + kj % S;
+                    wk[((size_t)tap * g->c_out + o) * Cd + cd] =
                         w[(((size_t)o * g->c_in + c) * K + ki) * K + kj];
                 }
+}
+
+/* output columns of the "wide" grid: W_in columns per output row, the last row cut at W_out */
+static int wide_cols(const tq_conv_shape *g)
+{
+    return (tq_conv_h_out(g) - 1) * g->w_in + tq_conv_w_out(g);
+}
+
+static size_t s2d_gemm_floats(const tq_conv_shape *gd)
+{
+    return tq_gemm_scratch_size_f32(gd->c_out, wide_cols(gd), gd->c_in, TQ_GEMM_B_DIRECT);
 }
 
 size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
@@ -74,8 +86,12 @@ size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
     gs = zmax(gs, tq_gemm_scratch_size_f32(g->c_out, rows, nc, TQ_GEMM_B_PACKED));
     gs = zmax(gs, tq_gemm_scratch_size_f32(rows, nc, g->c_out, TQ_GEMM_TRANS_A));
     size_t s = col_floats(g) + gs;
-    if (use_s2d(g)) /* + the permuted weights and one rearranged input sample */
-        s += (size_t)g->c_out * rows + (size_t)g->c_in * g->h_in * g->w_in;
+    if (use_s2d(g)) {
+        /* the tap weights, one rearranged input sample, the wide output, GEMM scratch */
+        tq_conv_shape gd = s2d_shape(g);
+        s = zmax(s, (size_t)g->c_out * rows + (size_t)g->c_in * g->h_in * g->w_in +
+                        (size_t)g->c_out * wide_cols(&gd) + s2d_gemm_floats(&gd));
+    }
     return s;
 }
 
@@ -93,6 +109,28 @@ static void conv_sample(float *ys, float *col, float *gs, const float *xs, const
     }
 }
 
+/* One sample of a stride-1, unpadded convolution without im2col: y = sum over taps (ki, kj)
+ * of W_tap (C_out, C_in) * X shifted by (ki, kj). On the wide grid (W_in columns per output
+ * row) a shifted X is a plain (C_in, cols) matrix with row stride H*W that the GEMM reads in
+ * place; the columns past W_out of each row are computed and dropped. ys = that + b. */
+static void conv_sample_taps(float *ys, float *yw, float *gs, const float *xs, const float *wk,
+                             const float *b, const tq_conv_shape *g)
+{
+    const int H = g->h_in, W = g->w_in, K = g->k, C = g->c_in, nw = wide_cols(g);
+    const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
+    for (int ki = 0; ki < K; ki++)
+        for (int kj = 0; kj < K; kj++) {
+            int tap = ki * K + kj;
+            tq_gemm_f32(yw, gs, wk + (size_t)tap * g->c_out * C, xs + (size_t)ki * W + kj,
+                        g->c_out, nw, C, C, H * W, nw,
+                        TQ_GEMM_B_DIRECT | (tap > 0 ? TQ_GEMM_ACCUMULATE : 0u));
+        }
+    for (int o = 0; o < g->c_out; o++)
+        for (int oh = 0; oh < ho; oh++)
+            for (int ow = 0; ow < wo; ow++)
+                ys[((size_t)o * ho + oh) * wo + ow] = yw[(size_t)o * nw + oh * W + ow] + b[o];
+}
+
 void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *w,
                          const float *b, int n, const tq_conv_shape *g)
 {
@@ -100,31 +138,25 @@ void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
     const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
     const size_t out_size = (size_t)g->c_out * np;
-    float *col = scratch, *gs = scratch + col_floats(g);
-    const int s2d = use_s2d(g);
-    const tq_conv_shape gd = s2d ? s2d_shape(g) : *g;
-    float *wd = NULL, *xd = NULL;
-    if (s2d) {
-        /* after the GEMM scratch of the original shape (the s2d shape has the same rows,
-         * positions and chunks, so the same sizes) */
-        wd = gs + (tq_conv_scratch_size_f32(g) - col_floats(g) - (size_t)g->c_out * rows -
-                   in_size);
-        xd = wd + (size_t)g->c_out * rows;
-        s2d_weights(wd, w, g);
+    if (use_s2d(g)) {
+        const tq_conv_shape gd = s2d_shape(g);
+        float *wk = scratch, *xd = wk + (size_t)g->c_out * rows, *yw = xd + in_size;
+        float *gs = yw + (size_t)g->c_out * wide_cols(&gd);
+        s2d_weights(wk, w, g);
+        for (int s = 0; s < n; s++) {
+            s2d_input(xd, x + (size_t)s * in_size, g);
+            conv_sample_taps(y + (size_t)s * out_size, yw, gs, xd, wk, b, &gd);
+        }
+        return;
     }
+    float *col = scratch, *gs = scratch + col_floats(g);
     for (int s = 0; s < n; s++) {
         float *ys = y + (size_t)s * out_size;
-        const float *xs = x + (size_t)s * in_size;
         /* bias first, then accumulate W_row * X_col onto it */
         for (int o = 0; o < g->c_out; o++)
             for (int p = 0; p < np; p++)
                 ys[(size_t)o * np + p] = b[o];
-        if (s2d) {
-            s2d_input(xd, xs, g);
-            conv_sample(ys, col, gs, xd, wd, &gd);
-        } else {
-            conv_sample(ys, col, gs, xs, w, g);
-        }
+        conv_sample(ys, col, gs, x + (size_t)s * in_size, w, g);
     }
 }
 

@@ -31,10 +31,12 @@ static int use_dot_path(int m, unsigned flags)
 
 size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags)
 {
-    if ((use_dot_path(m, flags) && !(flags & TQ_GEMM_B_PACKED)) || k <= 0)
+    if ((use_dot_path(m, flags) && !(flags & (TQ_GEMM_B_PACKED | TQ_GEMM_B_DIRECT))) || k <= 0)
         return 0;
     size_t kc = (size_t)imin(k, KC);
     size_t nc = (flags & TQ_GEMM_B_PACKED) ? 0 : (size_t)round_up(imin(n, NC), NR);
+    if ((flags & TQ_GEMM_B_DIRECT) && !(flags & (TQ_GEMM_B_PACKED | TQ_GEMM_TRANS_B)))
+        nc = NR; /* only a partial last panel is packed */
     size_t mc = (size_t)round_up(imin(m, MC), MR);
     return kc * (nc + mc);
 }
@@ -141,14 +143,16 @@ static void store_tile(float *restrict c, int ldc, const float *restrict tile, i
 }
 
 #if defined(__GNUC__)
-/* C tile = / += Ap (kc, MR) * Bp (kc, NR) with GCC's generic vectors (not intrinsics: the
+/* C tile = / += Ap (kc, MR) * Bp (kc, NR), rows of Bp bstride floats apart (NR when packed,
+ * ldb when read in place), with GCC's generic vectors (not intrinsics: the
  * same source compiles for any target; without SIMD GCC lowers it to scalar code). The twelve
  * accumulators are named variables so they stay in registers; plain arrays made GCC keep
  * them in memory or vectorise across p instead. Still mul then add, no FMA contraction. */
 typedef float tq_v8f __attribute__((vector_size(32)));
 
 static void micro_kernel(float *restrict c, int ldc, const float *restrict ap,
-                         const float *restrict bp, int kc, int mr, int nr, int accumulate)
+                         const float *restrict bp, int bstride, int kc, int mr, int nr,
+                         int accumulate)
 {
     tq_v8f c00 = {0}, c01 = {0}, c02 = {0}, c10 = {0}, c11 = {0}, c12 = {0}, c20 = {0},
            c21 = {0}, c22 = {0}, c30 = {0}, c31 = {0}, c32 = {0};
@@ -163,7 +167,7 @@ static void micro_kernel(float *restrict c, int ldc, const float *restrict ap,
         c20 += a2 * b0, c21 += a2 * b1, c22 += a2 * b2;
         c30 += a3 * b0, c31 += a3 * b1, c32 += a3 * b2;
         ap += MR;
-        bp += NR;
+        bp += bstride;
     }
     float tile[MR * NR];
     const tq_v8f acc[3 * MR] = {c00, c01, c02, c10, c11, c12, c20, c21, c22, c30, c31, c32};
@@ -173,7 +177,8 @@ static void micro_kernel(float *restrict c, int ldc, const float *restrict ap,
 #else
 /* portable C version of the same tile product */
 static void micro_kernel(float *restrict c, int ldc, const float *restrict ap,
-                         const float *restrict bp, int kc, int mr, int nr, int accumulate)
+                         const float *restrict bp, int bstride, int kc, int mr, int nr,
+                         int accumulate)
 {
     float tile[MR * NR];
     for (int i = 0; i < MR * NR; i++)
@@ -183,7 +188,7 @@ static void micro_kernel(float *restrict c, int ldc, const float *restrict ap,
             for (int j = 0; j < NR; j++)
                 tile[i * NR + j] += ap[i] * bp[j];
         ap += MR;
-        bp += NR;
+        bp += bstride;
     }
     store_tile(c, ldc, tile, mr, nr, accumulate);
 }
@@ -221,7 +226,7 @@ void tq_gemm_f32(float *c, float *scratch, const float *a, const float *b, int m
                     c[(size_t)i * ldc + j] = 0.0f;
         return;
     }
-    if (use_dot_path(m, flags) && !(flags & TQ_GEMM_B_PACKED)) {
+    if (use_dot_path(m, flags) && !(flags & (TQ_GEMM_B_PACKED | TQ_GEMM_B_DIRECT))) {
         for (int i = 0; i < m; i++)
             for (int j = 0; j < n; j++) {
                 float s = dot_f32(a + (size_t)i * lda, b + (size_t)j * ldb, k);
@@ -232,26 +237,36 @@ void tq_gemm_f32(float *c, float *scratch, const float *a, const float *b, int m
     }
     TQ_ASSERT(scratch);
     const int prepacked = (flags & TQ_GEMM_B_PACKED) != 0;
+    const int direct = (flags & TQ_GEMM_B_DIRECT) && !tb && !prepacked;
     float *bpack = scratch;
-    float *apack = scratch + (prepacked ? 0 : (size_t)imin(k, KC) * round_up(imin(n, NC), NR));
+    float *apack = scratch + (size_t)imin(k, KC) * (prepacked ? 0 : direct ? NR
+                                                         : round_up(imin(n, NC), NR));
     for (int jc = 0; jc < n; jc += NC) {
         int nc = imin(NC, n - jc);
         for (int pc = 0; pc < k; pc += KC) {
             int kc = imin(KC, k - pc);
             int acc = accumulate || pc > 0;
-            if (!prepacked)
+            const int nfull = nc / NR * NR;
+            if (direct && nfull < nc) /* the partial last panel only */
+                pack_b(bpack, b, ldb, 0, pc, kc, jc + nfull, nc - nfull);
+            else if (!prepacked && !direct)
                 pack_b(bpack, b, ldb, tb, pc, kc, jc, nc);
             for (int ic = 0; ic < m; ic += MC) {
                 int mc = imin(MC, m - ic);
                 pack_a(apack, a, lda, ta, ic, mc, pc, kc);
                 for (int jr = 0; jr < nc; jr += NR) {
-                    const float *bp = prepacked
-                                          ? b + (size_t)((jc + jr) / NR) * k * NR + (size_t)pc * NR
-                                          : bpack + (size_t)jr * kc;
+                    const float *bp;
+                    int bstride = NR;
+                    if (prepacked)
+                        bp = b + (size_t)((jc + jr) / NR) * k * NR + (size_t)pc * NR;
+                    else if (direct && jr < nfull)
+                        bp = b + (size_t)pc * ldb + jc + jr, bstride = ldb;
+                    else
+                        bp = bpack + (size_t)(direct ? 0 : jr) * kc;
                     for (int ir = 0; ir < mc; ir += MR)
                         micro_kernel(c + (size_t)(ic + ir) * ldc + jc + jr, ldc,
-                                     apack + (size_t)ir * kc, bp, kc, imin(MR, mc - ir),
-                                     imin(NR, nc - jr), acc);
+                                     apack + (size_t)ir * kc, bp, bstride, kc,
+                                     imin(MR, mc - ir), imin(NR, nc - jr), acc);
                 }
             }
         }
