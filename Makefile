@@ -48,7 +48,7 @@ LIB      := $(BUILD)/libtinyq.a
 SIMLIB   := $(BUILD)/libtinyq_sim.a
 TOOL     := $(BUILD)/tinyq
 
-.PHONY: all test asan cross install deps clean run bench check-heap
+.PHONY: all test asan cross install deps clean demo check-heap
 all: $(LIB) $(SIMLIB) $(TOOL)
 
 # deps.stamp records that tools/install-deps.sh ran (it installs only what is missing)
@@ -85,6 +85,11 @@ $(TOOL): $(TOOL_OBJ) $(SIMLIB) $(LIB)
 $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(TEST_UOBJ) $(SIMLIB) $(LIB)
 	@mkdir -p $(dir $@)
 	$(CXX) $(SAN) -o $@ $< $(TEST_UOBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
+
+# The main job (README): a drive with pictures, the memory map, the benchmarks -> out/
+demo: all
+	bash tools/install-deps.sh --demo
+	BUILD=$(BUILD) bash tools/demo.sh
 
 # The core must not touch the heap (DESIGN.md, rules of the core).
 check-heap: $(LIB)

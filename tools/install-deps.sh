@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Installs the Debian packages tinyq needs, only those that are missing.
+# usage: tools/install-deps.sh [--demo]
 set -euo pipefail
 
 pkgs=(build-essential pkg-config libbox2d-dev libosmesa6-dev libcmocka-dev libpng-dev
       libgif-dev zlib1g-dev gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)
+# --demo: also ffmpeg, so the demo's video is an MP4 (without it, an animated GIF)
+[ "${1:-}" = "--demo" ] && pkgs+=(ffmpeg)
 
 missing=()
 for p in "${pkgs[@]}"; do

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# The main job: what works end to end today. A drive through the simulator with pictures
+# (observations as PNG, the 600x400 view as a video), the track, the network's memory map and
+# the benchmarks. Everything lands in OUT (default out/).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=${BUILD:-build}
+OUT=${OUT:-out}
+T=$BUILD/tinyq
+SEED=${SEED:-0}
+ACTIONS=tests/data/conformance/seed_0/actions.txt
+
+mkdir -p "$OUT"
+rm -rf "$OUT/png"; mkdir -p "$OUT/png"
+echo "== track of seed $SEED -> $OUT/track.csv"
+"$T" track --seed "$SEED" > "$OUT/track.csv"
+echo "   $(($(wc -l < "$OUT/track.csv") - 1)) track points"
+
+echo "== drive: seed $SEED, the conformance actions (300 steps) -> $OUT/rollout.csv, $OUT/png/, video"
+video="$OUT/drive.mp4"
+command -v ffmpeg >/dev/null 2>&1 || video="$OUT/drive.gif"
+"$T" rollout --seed "$SEED" --actions "$ACTIONS" --png "$OUT/png" --video "$video" > "$OUT/rollout.csv"
+tail -n 1 "$OUT/rollout.csv" | awk -F, '{printf "   last step %s: hull (%.2f, %.2f), tiles visited %s\n", $1, $3, $4, $9}'
+awk -F, 'NR > 1 {s += $8} END {printf "   episode reward %.2f\n", s}' "$OUT/rollout.csv"
+ls "$OUT"/drive.* | sed 's/^/   video: /'
+echo "   observations: $(ls "$OUT/png" | wc -l) PNG files in $OUT/png"
+
+echo "== memory map of the reference network"
+"$T" report
+
+echo "== benchmarks (one thread; compare ratios, the machine is shared)"
+"$T" bench nn
+"$T" bench env --steps 20000 --no-render
+"$T" bench env --steps 3000
+"$T" bench render
