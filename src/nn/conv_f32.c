@@ -1,6 +1,8 @@
 /* tinyq — float32 convolution forward and backward on im2col + GEMM. */
 #include "tinyq/conv.h"
 
+#include <string.h>
+
 #include "tinyq/config.h"
 #include "tinyq/gemm.h"
 
@@ -87,10 +89,19 @@ size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
     gs = zmax(gs, tq_gemm_scratch_size_f32(rows, nc, g->c_out, TQ_GEMM_TRANS_A));
     size_t s = col_floats(g) + gs;
     if (use_s2d(g)) {
-        /* the tap weights, one rearranged input sample, the wide output, GEMM scratch */
+        /* forward: the tap weights, one rearranged input sample, the wide output, GEMM
+         * scratch; backward: tap weights and their gradients, the wide dY, the input
+         * sample transposed and its gradient, GEMM scratch */
         tq_conv_shape gd = s2d_shape(g);
-        s = zmax(s, (size_t)g->c_out * rows + (size_t)g->c_in * g->h_in * g->w_in +
-                        (size_t)g->c_out * wide_cols(&gd) + s2d_gemm_floats(&gd));
+        size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
+        size_t wide = (size_t)g->c_out * wide_cols(&gd);
+        s = zmax(s, (size_t)g->c_out * rows + in_size + wide + s2d_gemm_floats(&gd));
+        size_t gb = tq_gemm_scratch_size_f32(gd.c_out, rows, wide_cols(&gd),
+                                             TQ_GEMM_B_DIRECT);
+        gb = zmax(gb, tq_gemm_scratch_size_f32(gd.c_in, wide_cols(&gd), gd.c_out,
+                                               TQ_GEMM_TRANS_A | TQ_GEMM_B_DIRECT));
+        s = zmax(s, 2 * (size_t)g->c_out * rows + wide + 2 * in_size +
+                        (size_t)wide_cols(&gd) * rows + gb);
     }
     return s;
 }
@@ -160,6 +171,99 @@ void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *
     }
 }
 
+/* xt[(h*Wd + w)*Cd + (c*S + si)*S + sj] = x[c][h*S + si][w*S + sj]: the space-to-depth
+ * image transposed, so that a tap's shifted X^T is a plain row-major (cols, Cd) matrix */
+static void s2d_input_t(float *restrict xt, const float *restrict x, const tq_conv_shape *g)
+{
+    const int S = g->stride, H = g->h_in, W = g->w_in, Hd = H / S, Wd = W / S;
+    const int Cd = g->c_in * S * S;
+    /* runs of S pixels (sj = 0..S-1) are contiguous on both sides */
+    for (int hd = 0; hd < Hd; hd++)
+        for (int wd = 0; wd < Wd; wd++) {
+            float *dst = xt + ((size_t)hd * Wd + wd) * Cd;
+            for (int c = 0; c < g->c_in; c++)
+                for (int si = 0; si < S; si++) {
+                    const float *src = x + ((size_t)c * H + hd * S + si) * W + (size_t)wd * S;
+                    float *d = dst + (c * S + si) * S;
+                    for (int sj = 0; sj < S; sj++)
+                        d[sj] = src[sj];
+                }
+        }
+}
+
+/* x[c][h*S + si][w*S + sj] = xd[(c*S + si)*S + sj][h][w] (inverse of s2d_input) */
+static void d2s_input(float *restrict x, const float *restrict xd, const tq_conv_shape *g)
+{
+    const int S = g->stride, H = g->h_in, W = g->w_in, Hd = H / S, Wd = W / S;
+    for (int c = 0; c < g->c_in; c++)
+        for (int si = 0; si < S; si++)
+            for (int sj = 0; sj < S; sj++) {
+                const float *src = xd + (size_t)((c * S + si) * S + sj) * Hd * Wd;
+                float *dst = x + (size_t)c * H * W + (size_t)si * W + sj;
+                for (int h = 0; h < Hd; h++)
+                    for (int w = 0; w < Wd; w++)
+                        dst[(size_t)h * S * W + (size_t)w * S] = src[h * Wd + w];
+            }
+}
+
+/* Backward of conv_sample_taps for all samples: dW_taps (C_out, taps*Cd) += dY_wide * XT
+ * where row p of XT (cols, taps*Cd) holds the transposed image at p + each tap's shift (whole
+ * rows of Cd floats copied: cheap), and per tap dX_d += W_tap^T * dY_wide placed at the
+ * tap's shift; the GEMMs read their B operand in place. The columns past W_out of dY_wide are
+ * zero so they add nothing. */
+static void conv_backward_taps(float *dx, float *dw, float *scratch, const float *dy,
+                               const float *x, const float *w, int n, const tq_conv_shape *g)
+{
+    const tq_conv_shape gd = s2d_shape(g);
+    const int rows = tq_conv_col_rows(g), Cd = gd.c_in, Kd = gd.k, Hd = gd.h_in, Wd = gd.w_in;
+    const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g), nw = wide_cols(&gd);
+    const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in, np = (size_t)ho * wo;
+    float *dwk = scratch, *wk = dwk + (size_t)g->c_out * rows;
+    float *dyw = wk + (size_t)g->c_out * rows, *xt = dyw + (size_t)g->c_out * nw;
+    float *dxd = xt + in_size, *xtt = dxd + in_size, *gs = xtt + (size_t)nw * rows;
+    if (dx)
+        s2d_weights(wk, w, g);
+    for (int s = 0; s < n; s++) {
+        const float *dys = dy + (size_t)s * g->c_out * np;
+        for (int o = 0; o < g->c_out; o++)
+            for (int oh = 0; oh < ho; oh++) {
+                float *d = dyw + (size_t)o * nw + (size_t)oh * Wd;
+                const float *src = dys + ((size_t)o * ho + oh) * wo;
+                for (int ow = 0; ow < wo; ow++)
+                    d[ow] = src[ow];
+                for (int ow = wo; ow < Wd && oh * Wd + ow < nw; ow++)
+                    d[ow] = 0.0f;
+            }
+        s2d_input_t(xt, x + (size_t)s * in_size, g);
+        for (int p = 0; p < nw; p++)
+            for (int tap = 0; tap < Kd * Kd; tap++)
+                memcpy(xtt + (size_t)p * rows + (size_t)tap * Cd,
+                       xt + (size_t)(p + (tap / Kd) * Wd + tap % Kd) * Cd,
+                       (size_t)Cd * sizeof *xt);
+        tq_gemm_f32(dwk, gs, dyw, xtt, g->c_out, rows, nw, nw, rows, rows,
+                    TQ_GEMM_B_DIRECT | (s > 0 ? TQ_GEMM_ACCUMULATE : 0u));
+        if (!dx)
+            continue;
+        for (size_t i = 0; i < in_size; i++)
+            dxd[i] = 0.0f;
+        for (int tap = 0; tap < Kd * Kd; tap++)
+            tq_gemm_f32(dxd + (tap / Kd) * Wd + tap % Kd, gs, wk + (size_t)tap * g->c_out * Cd,
+                        dyw, Cd, nw, g->c_out, Cd, nw, Hd * Wd,
+                        TQ_GEMM_TRANS_A | TQ_GEMM_B_DIRECT | TQ_GEMM_ACCUMULATE);
+        d2s_input(dx + (size_t)s * in_size, dxd, g);
+    }
+    /* (C_out, taps*Cd) gradient back to the (C_out, C_in, K, K) layout */
+    const int S = g->stride, K = g->k;
+    for (int o = 0; o < g->c_out; o++)
+        for (int c = 0; c < g->c_in; c++)
+            for (int ki = 0; ki < K; ki++)
+                for (int kj = 0; kj < K; kj++) {
+                    int tap = (ki / S) * Kd + kj / S, cd = (c * S + ki % S) * S + kj % S;
+                    dw[(((size_t)o * g->c_in + c) * K + ki) * K + kj] =
+                        dwk[(size_t)o * rows + (size_t)tap * Cd + cd];
+                }
+}
+
 void tq_conv_backward_f32(float *dx, float *dw, float *db, float *scratch, const float *dy,
                           const float *x, const float *w, int n, const tq_conv_shape *g)
 {
@@ -171,16 +275,22 @@ void tq_conv_backward_f32(float *dx, float *dw, float *db, float *scratch, const
     float *col = scratch, *gs = scratch + col_floats(g);
     for (int o = 0; o < g->c_out; o++)
         db[o] = 0.0f;
+    for (int s = 0; s < n; s++)
+        for (int o = 0; o < g->c_out; o++) {
+            const float *dyo = dy + (size_t)s * out_size + (size_t)o * np;
+            float acc = 0.0f;
+            for (int p = 0; p < np; p++)
+                acc += dyo[p];
+            db[o] += acc;
+        }
+    if (use_s2d(g)) {
+        conv_backward_taps(dx, dw, scratch, dy, x, w, n, g);
+        return;
+    }
     for (int s = 0; s < n; s++) {
         const float *dys = dy + (size_t)s * out_size;
         const float *xs = x + (size_t)s * in_size;
         float *dxs = dx ? dx + (size_t)s * in_size : NULL;
-        for (int o = 0; o < g->c_out; o++) {
-            float acc = 0.0f;
-            for (int p = 0; p < np; p++)
-                acc += dys[(size_t)o * np + p];
-            db[o] += acc;
-        }
         if (dxs)
             for (size_t i = 0; i < in_size; i++)
                 dxs[i] = 0.0f;
