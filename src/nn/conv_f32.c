@@ -44,15 +44,17 @@ static tq_conv_shape s2d_shape(const tq_conv_shape *g)
 static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv_shape *g)
 {
     const int S = g->stride, H = g->h_in, W = g->w_in, Hd = H / S, Wd = W / S;
+    /* one input row at a time (it stays in L1 while its S output rows are gathered) */
     for (int c = 0; c < g->c_in; c++)
-        for (int si = 0; si < S; si++)
+        for (int h = 0; h < H; h++) {
+            const float *src = x + ((size_t)c * H + h) * W;
+            const int si = h % S, hd = h / S;
             for (int sj = 0; sj < S; sj++) {
-                float *dst = xd + (size_t)((c * S + si) * S + sj) * Hd * Wd;
-                const float *src = x + (size_t)c * H * W + (size_t)si * W + sj;
-                for (int h = 0; h < Hd; h++)
-                    for (int w = 0; w < Wd; w++)
-                        dst[h * Wd + w] = src[(size_t)h * S * W + (size_t)w * S];
+                float *dst = xd + ((size_t)((c * S + si) * S + sj) * Hd + hd) * Wd;
+                for (int w = 0; w < Wd; w++)
+                    dst[w] = src[w * S + sj];
             }
+        }
 }
 
 /* Weights of the space-to-depth convolution, one (C_out, C_in*S*S) matrix per tap of its
