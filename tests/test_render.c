@@ -250,8 +250,16 @@ static void test_golden_hash(void **state)
     assert_memory_equal(f->obs, f->obs2, OBS_BYTES);
     printf("golden hash seed 0 step 50: 0x%016llx\n", (unsigned long long)h);
     /* pinned so any change of the picture is seen; update with the printed value when the
-     * renderer is changed on purpose (and the conformance figures are re-measured) */
+     * renderer is changed on purpose (and the conformance figures are re-measured). This value
+     * was first produced by the sample-buffer rasterizer and is now produced by the run path
+     * (few polygons), which shows the two paths agree bit for bit. */
     assert_int_equal(h, 0x757f1b8dc1500690ull);
+    /* the reset frame (~680 visible polygons) goes through the sample path */
+    load_scene(f, 0, 0);
+    assert_int_equal(tq_render_obs(f->r, &f->scene, f->obs), TQ_OK);
+    h = fnv1a(f->obs, OBS_BYTES);
+    printf("golden hash seed 0 step 0: 0x%016llx\n", (unsigned long long)h);
+    assert_int_equal(h, 0xd8158fe050d916e8ull);
 }
 
 /* Orientation and flat colours: the car sits at obs (48, ~72) facing up; flat areas come out

@@ -70,6 +70,20 @@ typedef struct poly_rec {
 #define MAX_POLY_VERTS 8
 #define MAX_GL_VERTS (3 * (MAX_POLY_VERTS - 2) * TQ_RENDER_MAX_POLYS)
 
+typedef struct sw_poly {
+    float elo[MAX_POLY_VERTS], ehi[MAX_POLY_VERTS]; /* edge y range [lo, hi), sample rows */
+    float ex0[MAX_POLY_VERTS], eds[MAX_POLY_VERTS]; /* edge x at y = 0 and dx/dy */
+    int ne, j0, j1;                                 /* edges, covered rows [j0, j1) */
+    uint32_t col;                                   /* RGBA bytes in memory order */
+} sw_poly;
+
+/* Runs of one sample row; a row of OBS_FB_W samples holds at most OBS_FB_W runs. */
+typedef struct sw_runs {
+    int n;
+    uint16_t x[OBS_FB_W + 1];
+    uint32_t c[OBS_FB_W + 1];
+} sw_runs;
+
 typedef struct hud_rect {
     double x0, y0, x1, y1; /* screen pixels (y down), half-open */
     float rgb[3];
@@ -82,7 +96,11 @@ struct tq_renderer {
     int bound;          /* which framebuffer the context is bound to: 0 none, 1 obs, 2 view */
     uint8_t *fb_obs;    /* OBS_FB_W x OBS_FB_H RGBA, row 0 = bottom */
     uint8_t *fb_view;   /* VIEW_FB_W x VIEW_FB_H RGBA */
-    uint32_t *fb_cpu;   /* OBS_FB_W x OBS_FB_H samples (RGBA bytes), software rasterizer */
+    sw_poly *sw;        /* software rasterizer: set-up polygons (TQ_RENDER_MAX_POLYS) */
+    uint16_t *row_list; /* polygon indices per observation row, MAX_POLYS * OBS_PLAY_ROWS */
+    uint32_t *row_start; /* OBS_PLAY_ROWS + 1 offsets into row_list */
+    sw_runs runs;       /* one sample row as runs */
+    uint32_t *fb_cpu;   /* OBS_FB_W x OBS_FB_H samples (RGBA bytes), the sample path */
     poly_rec *polys;    /* the frame's draw list, canvas coordinates, painter's order */
     float *pv;          /* 2 floats per polygon vertex */
     size_t n_poly, n_pv;
@@ -175,14 +193,18 @@ tq_status tq_renderer_create_lib(tq_renderer **out, const char *osmesa_lib, char
 
     r->fb_obs = malloc((size_t)OBS_FB_W * OBS_FB_H * 4);
     r->fb_view = malloc((size_t)VIEW_FB_W * VIEW_FB_H * 4);
+    r->sw = malloc(sizeof(sw_poly) * TQ_RENDER_MAX_POLYS);
+    r->row_list = malloc(sizeof(uint16_t) * TQ_RENDER_MAX_POLYS * OBS_PLAY_ROWS);
+    r->row_start = malloc(sizeof(uint32_t) * (OBS_PLAY_ROWS + 1));
     r->fb_cpu = malloc(sizeof(uint32_t) * OBS_FB_W * OBS_FB_H);
     r->polys = malloc(sizeof(poly_rec) * TQ_RENDER_MAX_POLYS);
     r->pv = malloc(sizeof(float) * 2 * MAX_POLY_VERTS * TQ_RENDER_MAX_POLYS);
     r->xy = malloc(sizeof(float) * 2 * MAX_GL_VERTS);
     r->rgba = malloc(4u * MAX_GL_VERTS);
     r->hud_acc = malloc(sizeof(float) * 3 * HUD_MAX_ROWS * HUD_MAX_COLS);
-    if (!r->fb_obs || !r->fb_view || !r->fb_cpu || !r->polys || !r->pv || !r->xy || !r->rgba ||
-        !r->hud_acc) {
+    if (!r->fb_obs || !r->fb_view || !r->sw || !r->row_list || !r->row_start || !r->fb_cpu ||
+        !r->polys ||
+        !r->pv || !r->xy || !r->rgba || !r->hud_acc) {
         set_err(err, err_len, "renderer: out of memory for frame buffers");
         tq_renderer_destroy(r);
         return TQ_ERR_NOMEM;
@@ -232,6 +254,9 @@ void tq_renderer_destroy(tq_renderer *r)
     /* libOSMesa stays loaded: Mesa registers atexit/TLS state that dlclose would leave dangling */
     free(r->fb_obs);
     free(r->fb_view);
+    free(r->sw);
+    free(r->row_list);
+    free(r->row_start);
     free(r->fb_cpu);
     free(r->polys);
     free(r->pv);
@@ -742,11 +767,24 @@ static void downsample(const uint8_t *fb, int fw, int fh, int ss, uint8_t *rgb, 
 /* ---- software rasterizer (the observation's default path) ------------------------------
  * Same draw list, same sample grid and the same sample-centre rule as the GL pass, so both
  * give the same picture up to GL's 8-bit sub-pixel snapping on edges; it exists because
- * llvmpipe costs ~0.7 ms per frame whatever is drawn (fences, state, copy-out). */
+ * llvmpipe costs ~0.7 ms per frame whatever is drawn (fences, state, copy-out).
+ *
+ * No sample buffer: every sample row is kept as runs of one colour. Polygons are set up once,
+ * listed per observation row (4 sample rows) in draw order, and painted into the runs, which
+ * cost per span instead of per sample; the runs are then box-filtered. The result is the same
+ * as filling 4x4 samples per pixel and averaging them. */
 
-static void cpu_fill_poly(uint32_t *fb, int fw, int fh, const float *v, int n, uint32_t col)
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "the run filter assumes little-endian colour words (R in the low byte)"
+#endif
+_Static_assert(TQ_RENDER_OBS_SS == 4, "the run filter is written for 4x4 samples");
+_Static_assert(TQ_RENDER_MAX_POLYS <= 65535, "row lists hold 16-bit polygon indices");
+
+/* Edges of one polygon in sample space (x right, y = sample row from the bottom). */
+static int sw_setup(sw_poly *sp, const float *v, int n, uint32_t col)
 {
-    const float kx = (float)fw / (float)CANVAS_W, ky = (float)fh / (float)(CANVAS_H - PLAY_Y0);
+    const float kx = (float)OBS_FB_W / (float)CANVAS_W;
+    const float ky = (float)OBS_FB_H / (float)(CANVAS_H - PLAY_Y0);
     float x[MAX_POLY_VERTS], y[MAX_POLY_VERTS];
     float ymin = 1e30f, ymax = -1e30f;
     for (int i = 0; i < n; i++) {
@@ -757,65 +795,127 @@ static void cpu_fill_poly(uint32_t *fb, int fw, int fh, const float *v, int n, u
     }
     /* rows whose centre j + 0.5 lies in [ymin, ymax) */
     int j0 = (int)ceilf(ymin - 0.5f), j1 = (int)ceilf(ymax - 0.5f);
-    if (j0 < 0)
-        j0 = 0;
-    if (j1 > fh)
-        j1 = fh;
-    if (j0 >= j1)
-        return;
+    sp->j0 = j0 < 0 ? 0 : j0;
+    sp->j1 = j1 > OBS_FB_H ? OBS_FB_H : j1;
+    if (sp->j0 >= sp->j1)
+        return 0;
     /* per edge: y range [lo, hi) and x at y = 0 plus slope, so a row costs no division */
-    float elo[MAX_POLY_VERTS], ehi[MAX_POLY_VERTS], ex0[MAX_POLY_VERTS], eds[MAX_POLY_VERTS];
     int ne = 0;
     for (int i = 0, k = n - 1; i < n; k = i++) {
         if (y[k] == y[i])
             continue; /* horizontal edges never cross a row centre half-open-wise */
         float slope = (x[i] - x[k]) / (y[i] - y[k]);
-        elo[ne] = y[k] < y[i] ? y[k] : y[i];
-        ehi[ne] = y[k] < y[i] ? y[i] : y[k];
-        ex0[ne] = x[k] - y[k] * slope;
-        eds[ne] = slope;
+        sp->elo[ne] = y[k] < y[i] ? y[k] : y[i];
+        sp->ehi[ne] = y[k] < y[i] ? y[i] : y[k];
+        sp->ex0[ne] = x[k] - y[k] * slope;
+        sp->eds[ne] = slope;
         ne++;
     }
-    for (int j = j0; j < j1; j++) {
-        const float yc = (float)j + 0.5f;
-        float xl = 1e30f, xr = -1e30f;
-        for (int e = 0; e < ne; e++) {
-            if (elo[e] <= yc && yc < ehi[e]) {
-                float xi = ex0[e] + yc * eds[e];
-                xl = xi < xl ? xi : xl;
-                xr = xi > xr ? xi : xr;
-            }
+    sp->ne = ne;
+    sp->col = col;
+    return 1;
+}
+
+/* Samples [*a, *b) of row j the polygon covers (centre rule); 0 if none. */
+static int sw_span(const sw_poly *sp, int j, int *a, int *b)
+{
+    const float yc = (float)j + 0.5f;
+    float xl = 1e30f, xr = -1e30f;
+    for (int e = 0; e < sp->ne; e++) {
+        if (sp->elo[e] <= yc && yc < sp->ehi[e]) {
+            float xi = sp->ex0[e] + yc * sp->eds[e];
+            xl = xi < xl ? xi : xl;
+            xr = xi > xr ? xi : xr;
         }
-        if (!(xl <= xr))
-            continue; /* no edge crossed (degenerate polygon) */
-        int i0 = (int)ceilf(xl - 0.5f), i1 = (int)ceilf(xr - 0.5f);
-        if (i0 < 0)
-            i0 = 0;
-        if (i1 > fw)
-            i1 = fw;
-        uint32_t *row = fb + (size_t)j * (size_t)fw;
-        for (int i = i0; i < i1; i++)
-            row[i] = col;
+    }
+    if (!(xl <= xr))
+        return 0; /* no edge crossed (degenerate polygon) */
+    int i0 = (int)ceilf(xl - 0.5f), i1 = (int)ceilf(xr - 0.5f);
+    *a = i0 < 0 ? 0 : i0;
+    *b = i1 > OBS_FB_W ? OBS_FB_W : i1;
+    return *a < *b;
+}
+
+/* A sample row as runs: run k covers [x[k], x[k + 1]) (x[n] = OBS_FB_W) in colour c[k]. */
+static void run_reset(sw_runs *rr)
+{
+    rr->n = 1;
+    rr->x[0] = 0;
+    rr->c[0] = 0; /* black: outside the playfield square */
+}
+
+/* Index of the run holding sample s (binary search). */
+static int run_find(const sw_runs *rr, int s)
+{
+    int lo = 0, hi = rr->n - 1;
+    while (lo < hi) {
+        int mid = (lo + hi + 1) / 2;
+        if (rr->x[mid] <= s)
+            lo = mid;
+        else
+            hi = mid - 1;
+    }
+    return lo;
+}
+
+/* Paints [a, b) in colour col over the runs (painter's order). */
+static void run_paint(sw_runs *rr, int a, int b, uint32_t col)
+{
+    int i = run_find(rr, a), j = run_find(rr, b - 1);
+    int end_j = j + 1 < rr->n ? rr->x[j + 1] : OBS_FB_W;
+    int left = rr->x[i] < a ? i + 1 : i;      /* runs kept on the left (run i cut at a) */
+    int right = end_j > b ? j : j + 1;        /* first run kept on the right (run j from b) */
+    int tail = rr->n - right, dst = left + 1; /* the right part moves to just after the span */
+    memmove(rr->x + dst, rr->x + right, sizeof rr->x[0] * (size_t)tail);
+    memmove(rr->c + dst, rr->c + right, sizeof rr->c[0] * (size_t)tail);
+    rr->x[left] = (uint16_t)a;
+    rr->c[left] = col;
+    if (end_j > b)
+        rr->x[dst] = (uint16_t)b;
+    rr->n = dst + tail;
+}
+
+/* Adds the runs of one sample row into per-pixel sums: R and B in the 16-bit lanes of rb,
+ * G in g (16 samples x 255 < 65536). */
+static void run_accumulate(const sw_runs *rr, uint32_t *rb, uint32_t *g)
+{
+    for (int k = 0; k < rr->n; k++) {
+        int s = rr->x[k], e = k + 1 < rr->n ? rr->x[k + 1] : OBS_FB_W;
+        uint32_t crb = rr->c[k] & 0x00FF00FFu, cg = (rr->c[k] >> 8) & 0xFFu;
+        int p0 = s >> 2, p1 = (e - 1) >> 2;
+        if (p0 == p1) {
+            rb[p0] += crb * (uint32_t)(e - s);
+            g[p0] += cg * (uint32_t)(e - s);
+            continue;
+        }
+        rb[p0] += crb * (uint32_t)(4 * (p0 + 1) - s);
+        g[p0] += cg * (uint32_t)(4 * (p0 + 1) - s);
+        for (int p = p0 + 1; p < p1; p++) {
+            rb[p] += crb * 4u;
+            g[p] += cg * 4u;
+        }
+        rb[p1] += crb * (uint32_t)(e - 4 * p1);
+        g[p1] += cg * (uint32_t)(e - 4 * p1);
     }
 }
 
-static void cpu_draw(tq_renderer *r)
+/* Sample path for frames with many small polygons (the zoomed-out first frames), where a
+ * span costs less as samples than as run surgery: fill a 4x4-per-pixel buffer, then filter. */
+static void sw_fill_samples(tq_renderer *r, size_t n)
 {
     memset(r->fb_cpu, 0, sizeof(uint32_t) * OBS_FB_W * OBS_FB_H);
-    for (size_t i = 0; i < r->n_poly; i++) {
-        const poly_rec *pr = &r->polys[i];
-        uint32_t col;
-        memcpy(&col, pr->rgba, 4); /* memory order R, G, B, A like the GL buffer */
-        cpu_fill_poly(r->fb_cpu, OBS_FB_W, OBS_FB_H, r->pv + 2 * (size_t)pr->first, pr->n, col);
+    for (size_t i = 0; i < n; i++) {
+        const sw_poly *sp = &r->sw[i];
+        for (int j = sp->j0; j < sp->j1; j++) {
+            int a, b;
+            if (!sw_span(sp, j, &a, &b))
+                continue;
+            uint32_t *row = r->fb_cpu + (size_t)j * OBS_FB_W;
+            for (int x = a; x < b; x++)
+                row[x] = sp->col;
+        }
     }
 }
-
-/* downsample() for the observation's 4x4 grid on packed samples: R and B (and G alone) are
- * summed in 16-bit lanes of one 32-bit word (16 x 255 < 65536). */
-#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
-#error "downsample_obs4 assumes little-endian sample words"
-#endif
-_Static_assert(TQ_RENDER_OBS_SS == 4, "downsample_obs4 is written for 4x4 samples");
 
 static void downsample_obs4(const uint32_t *fb, uint8_t *rgb)
 {
@@ -840,6 +940,74 @@ static void downsample_obs4(const uint32_t *fb, uint8_t *rgb)
             for (int k = 0; k < 3; k++)
                 dst[3 * x + k] = (uint8_t)(c[k] < 0 ? 0 : c[k]);
         }
+    }
+}
+
+/* Run path: polygons listed per observation row in draw order, painted as runs. */
+static void sw_draw_runs(tq_renderer *r, size_t n, uint8_t *rgb)
+{
+    uint32_t *start = r->row_start; /* OBS_PLAY_ROWS + 1 offsets into row_list */
+    memset(start, 0, sizeof(uint32_t) * (OBS_PLAY_ROWS + 1));
+    for (size_t i = 0; i < n; i++)
+        for (int k = r->sw[i].j0 / 4; k <= (r->sw[i].j1 - 1) / 4; k++)
+            start[k + 1]++;
+    for (int k = 0; k < OBS_PLAY_ROWS; k++)
+        start[k + 1] += start[k];
+    uint32_t fill[OBS_PLAY_ROWS];
+    memcpy(fill, start, sizeof fill);
+    for (size_t i = 0; i < n; i++) /* in draw order, so each row's list keeps painter's order */
+        for (int k = r->sw[i].j0 / 4; k <= (r->sw[i].j1 - 1) / 4; k++)
+            r->row_list[fill[k]++] = (uint16_t)i;
+
+    for (int k = 0; k < OBS_PLAY_ROWS; k++) {
+        /* sample rows 4k..4k+3 counted from the bottom = observation row 83 - k */
+        uint32_t rb[TQ_OBS_W], g[TQ_OBS_W];
+        memset(rb, 0, sizeof rb);
+        memset(g, 0, sizeof g);
+        for (int q = 0; q < 4; q++) {
+            sw_runs *rr = &r->runs;
+            const int j = 4 * k + q;
+            run_reset(rr);
+            for (uint32_t e = start[k]; e < start[k + 1]; e++) {
+                const sw_poly *sp = &r->sw[r->row_list[e]];
+                int a, b;
+                if (j >= sp->j0 && j < sp->j1 && sw_span(sp, j, &a, &b))
+                    run_paint(rr, a, b, sp->col);
+            }
+            run_accumulate(rr, rb, g);
+        }
+        uint8_t *dst = rgb + (size_t)(OBS_PLAY_ROWS - 1 - k) * TQ_OBS_W * 3;
+        for (int x = 0; x < TQ_OBS_W; x++) {
+            /* ceil(mean of 16) - bias, as downsample_obs4() */
+            int c[3] = {(int)((rb[x] & 0xFFFFu) + 15) / 16 - OBS_BIAS,
+                        (int)(g[x] + 15) / 16 - OBS_BIAS, (int)((rb[x] >> 16) + 15) / 16 - OBS_BIAS};
+            for (int m = 0; m < 3; m++)
+                dst[3 * x + m] = (uint8_t)(c[m] < 0 ? 0 : c[m]);
+        }
+    }
+}
+
+/* Both paths decide every sample alike, so their pictures are bit-identical; the threshold
+ * only picks the faster one. Measured on seed 0 (visible polygons: runs / samples ms):
+ * reset 680: 0.44 / 0.30; step 10, 122: 0.21 / 0.18; step 20, 75: 0.17 / 0.17;
+ * step 60, 43: 0.11 / 0.16; step 150, 15: 0.07 / 0.14. */
+#define SW_RUNS_MAX_POLYS 80
+
+static void sw_draw_obs(tq_renderer *r, uint8_t *rgb)
+{
+    size_t n = 0;
+    for (size_t i = 0; i < r->n_poly; i++) {
+        const poly_rec *pr = &r->polys[i];
+        uint32_t col;
+        memcpy(&col, pr->rgba, 4); /* memory order R, G, B, A */
+        if (sw_setup(&r->sw[n], r->pv + 2 * (size_t)pr->first, pr->n, col))
+            n++;
+    }
+    if (n > SW_RUNS_MAX_POLYS) {
+        sw_fill_samples(r, n);
+        downsample_obs4(r->fb_cpu, rgb);
+    } else {
+        sw_draw_runs(r, n, rgb);
     }
 }
 
@@ -882,8 +1050,7 @@ static tq_status render(tq_renderer *r, const tq_scene *sc, uint8_t *rgb, int pa
         downsample(r->fb_obs, OBS_FB_W, OBS_FB_H, TQ_RENDER_OBS_SS, rgb, TQ_OBS_W,
                    OBS_PLAY_ROWS, OBS_BIAS);
     } else {
-        cpu_draw(r);
-        downsample_obs4(r->fb_cpu, rgb);
+        sw_draw_obs(r, rgb);
     }
     build_hud(r, sc);
     if (view)

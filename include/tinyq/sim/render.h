@@ -12,10 +12,10 @@
  * approximate FreeSansBold 42 px (no font file is shipped).
  *
  * Rasterizers: the big view goes through OSMesa. The observation goes through a small software
- * rasterizer of the same draw list and sample grid (tq_render_obs), because llvmpipe has a
- * fixed cost of ~0.7 ms per frame that would dominate the simulator step; tq_render_obs_gl
- * renders the observation through OSMesa for comparison (tests keep the two within a small
- * mean difference).
+ * rasterizer of the same draw list and sample grid (tq_render_obs, ~0.1 ms), because llvmpipe
+ * has a fixed cost of ~0.7 ms per frame that would dominate the simulator step;
+ * tq_render_obs_gl renders the observation through OSMesa for comparison (tests keep the two
+ * within a small mean difference). Identical scenes give bit-identical observations.
  *
  * libOSMesa is loaded with dlopen at creation, so a machine without it gets a clear error from
  * tq_renderer_create instead of failing to start. All memory is allocated at creation;
