@@ -1,10 +1,11 @@
-/* tinyq simulator — OSMesa renderer of the CarRacing scene (spec §9).
+/* tinyq simulator — renderer of the CarRacing scene (spec §9): OSMesa, plus a software
+ * rasterizer of the same draw list for the observation (see sw_*).
  *
  * Coordinates: "canvas" is Gymnasium's 1000x800 pygame surface before its vertical flip, which
  * is exactly GL's y-up window space (GL row j = pygame row j before the flip). pygame fills a
  * pixel when its integer corner is inside a polygon, GL when the pixel centre is, hence the
- * +0.5 shift. Only canvas rows 100..799 (screen rows 0..699, the playfield) go through GL;
- * the HUD below is integrated on the CPU (see hud_*). */
+ * +0.5 shift. Only canvas rows 100..799 (screen rows 0..699, the playfield) are rasterized;
+ * the HUD below is integrated exactly on the CPU (see hud_*). */
 #include "tinyq/sim/render.h"
 
 #include <GL/gl.h>
