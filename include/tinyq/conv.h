@@ -64,7 +64,11 @@ void tq_col2im_f32(float *x,         /* (C_in, H, W), accumulated into */
  * GEMM packing space; independent of the batch size). */
 size_t tq_conv_scratch_size_f32(const tq_conv_shape *g);
 
-/* y = conv(x, w) + b: per sample, im2col + GEMM on TQ_CONV_CHUNK positions at a time. */
+/* y = conv(x, w) + b. Two paths with the same results up to rounding:
+ *  - general: per sample, im2col + GEMM on TQ_CONV_CHUNK positions at a time;
+ *  - stride S > 1, no padding, K, H, W multiples of S (both layers of the network):
+ *    space-to-depth to a stride-1 convolution with kernel K/S, computed as one GEMM per
+ *    kernel tap that reads the shifted image in place (no im2col). */
 void tq_conv_forward_f32(float *y,       /* (N, C_out, H_out, W_out) */
                          float *scratch, /* (tq_conv_scratch_size_f32(g)) */
                          const float *x, /* (N, C_in, H, W) */
@@ -75,6 +79,7 @@ void tq_conv_forward_f32(float *y,       /* (N, C_out, H_out, W_out) */
 /* Backward of tq_conv_forward_f32 for upstream gradient dy (dL/dy):
  *   dw = sum_n dY_n X_col,n^T  (eq. 42)   db = sum over n and positions of dy
  *   dx = col2im(W_row^T dY_n)  (eq. 43, the full correlation with the rotated kernel)
+ * with the same two paths as the forward (the space-to-depth one as per-tap GEMMs).
  * dw and db are overwritten (not accumulated). dx may be NULL (the input layer needs none). */
 void tq_conv_backward_f32(float *dx,       /* (N, C_in, H, W) or NULL */
                           float *dw,       /* (C_out, C_in, K, K) */

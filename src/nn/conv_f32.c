@@ -1,4 +1,5 @@
-/* tinyq — float32 convolution forward and backward on im2col + GEMM. */
+/* tinyq — float32 convolution forward and backward on GEMM: im2col in general, per-tap
+ * GEMMs after space-to-depth for strided unpadded layers. */
 #include "tinyq/conv.h"
 
 #include <string.h>
