@@ -203,7 +203,7 @@ static void test_conformance_scenes(void **state)
                    seeds[i], steps[j], play[0], play[1], play[2], hud[0], hud[1], hud[2]);
             for (int c = 0; c < 3; c++) {
                 assert_true(play[c] <= 1.5); /* issue goal 4; same state measures < 1 */
-                assert_true(hud[c] <= 3.0);
+                assert_true(hud[c] <= 2.0); /* score digits: measured <= 1.4 */
             }
         }
 }
@@ -250,16 +250,16 @@ static void test_golden_hash(void **state)
     assert_memory_equal(f->obs, f->obs2, OBS_BYTES);
     printf("golden hash seed 0 step 50: 0x%016llx\n", (unsigned long long)h);
     /* pinned so any change of the picture is seen; update with the printed value when the
-     * renderer is changed on purpose (and the conformance figures are re-measured). This value
-     * was first produced by the sample-buffer rasterizer and is now produced by the run path
-     * (few polygons), which shows the two paths agree bit for bit. */
-    assert_int_equal(h, 0x757f1b8dc1500690ull);
+     * renderer is changed on purpose (and the conformance figures are re-measured). This frame
+     * (few polygons) takes the run path; building with SW_RUNS_MAX_POLYS 0 (sample path only)
+     * gives the same two values, so the paths agree bit for bit. */
+    assert_int_equal(h, 0x21ea35d4f6a7b831ull);
     /* the reset frame (~680 visible polygons) goes through the sample path */
     load_scene(f, 0, 0);
     assert_int_equal(tq_render_obs(f->r, &f->scene, f->obs), TQ_OK);
     h = fnv1a(f->obs, OBS_BYTES);
     printf("golden hash seed 0 step 0: 0x%016llx\n", (unsigned long long)h);
-    assert_int_equal(h, 0xd8158fe050d916e8ull);
+    assert_int_equal(h, 0x18caa0ce68d6370dull);
 }
 
 /* Orientation and flat colours: the car sits at obs (48, ~72) facing up; flat areas come out

@@ -552,65 +552,68 @@ static void hud_bar(tq_renderer *r, double x0, double y0, double x1, double y1, 
     hud_add(r, lx, fmax(ly, HUD_TOP), hx, fmin(hy, CANVAS_H), cr, cg, cb);
 }
 
-/* Glyph rectangles in a text-box cell (x right, y down, box 42 px high, baseline at 34). */
+/* Score glyphs, designed here as rectangles in a text-box cell (x right, y down, box 42 px
+ * high, baseline at 34) to approximate FreeSansBold at 42 px as pygame lays it out: ink
+ * 1..22 wide, round digits 2..34 high, flat-topped ones (1 2 4 5 7) 4..34, and the pen
+ * advance each digit shows in pygame's output (no kerning pairs). */
 typedef struct glyph {
+    double adv; /* pen advance (px) */
     int n;
     double r[7][4];
 } glyph;
 
-#define SEG_A {2, 2, 21, 6.5}
-#define SEG_B {17.5, 6.5, 22, 18}
-#define SEG_C {17.5, 18, 22, 29.5}
-#define SEG_D {2, 29.5, 21, 34}
-#define SEG_E {1, 18, 5.5, 29.5}
-#define SEG_F {1, 6.5, 5.5, 18}
-#define SEG_G {5.5, 15.75, 17.5, 20.25}
+/* round digits: thick sides (6 px) from 5.5 to 30.5, thinner top and bottom arcs */
+#define SEG_A {4.5, 2, 18.5, 5.5}
+#define SEG_B {16, 5.5, 22, 18}
+#define SEG_C {16, 18, 22, 30.5}
+#define SEG_D {4.5, 30.5, 18.5, 34}
+#define SEG_E {1, 18, 7, 30.5}
+#define SEG_F {1, 5.5, 7, 18}
+#define SEG_G {7, 15.75, 16, 20.25}
 
 static const glyph digit_glyphs[10] = {
-    {6, {SEG_A, SEG_B, SEG_C, SEG_D, SEG_E, SEG_F}},
-    {2, {{10, 4, 14.5, 34}, {5, 7, 10, 11.5}}},
-    {5, {SEG_A, SEG_B, {1, 15.75, 17.5, 20.25}, {1, 20.25, 5.5, 29.5}, SEG_D}},
-    {5, {SEG_A, SEG_B, SEG_G, SEG_C, SEG_D}},
-    {4, {{1, 4, 5.5, 18}, {1, 18, 22, 22.5}, {14, 4, 18.5, 18}, {14, 22.5, 18.5, 34}}},
-    {5, {{2, 4, 21, 8.5}, {1, 8.5, 5.5, 18}, {1, 15.75, 17.5, 20.25}, SEG_C, SEG_D}},
-    {6, {SEG_A, SEG_F, SEG_G, SEG_E, SEG_C, SEG_D}},
-    {4, {{1, 4, 22, 8.5}, {15.5, 8.5, 20.5, 16}, {12.5, 16, 17.5, 24}, {10, 24, 15, 34}}},
-    {7, {SEG_A, SEG_B, SEG_C, SEG_D, SEG_E, SEG_F, SEG_G}},
-    {6, {SEG_A, SEG_B, SEG_C, SEG_D, SEG_F, SEG_G}},
+    {25.3, 6, {SEG_A, SEG_B, SEG_C, SEG_D, SEG_E, SEG_F}},
+    {19.3, 2, {{10.5, 4, 16, 34}, {3, 8, 10.5, 12.5}}},
+    {23.0, 7, {{2, 4, 21, 9.5}, {1, 9.5, 6.5, 13}, {16.5, 9.5, 22, 17}, {9, 16, 18, 20.5},
+               {4, 20.5, 11, 25}, {1.5, 25, 7.5, 29.5}, {1, 29.5, 22, 34}}},
+    {26.3, 7, {SEG_A, SEG_B, {5, 15.75, 16, 20.25}, SEG_C, SEG_D, {1, 5.5, 7, 11},
+               {1, 24, 7, 30.5}}},
+    {23.0, 5, {{13, 4, 18.5, 22}, {1, 22, 22, 26.5}, {13, 26.5, 18.5, 34}, {8, 6, 13, 14},
+               {3, 14, 9, 22}}},
+    {26.0, 5, {{3, 4, 21, 8.5}, {1.5, 8.5, 6, 17}, {1.5, 14, 17, 18.5}, {17, 16, 22, 29.5},
+               {2, 29.5, 20, 34}}},
+    {25.3, 6, {SEG_A, SEG_F, {7, 15.75, 18, 20.25}, SEG_E, SEG_C, SEG_D}},
+    {23.0, 4, {{1, 4, 22, 8.5}, {15.5, 8.5, 20.5, 16}, {12.5, 16, 17.5, 24}, {10, 24, 15, 35}}},
+    {25.7, 7, {SEG_A, SEG_B, SEG_C, SEG_D, SEG_E, SEG_F, SEG_G}},
+    {25.7, 7, {SEG_A, SEG_B, {16, 18, 22, 31}, {4.5, 31, 18.5, 35}, SEG_F,
+               {7, 15.75, 16, 20.25}, {1, 25, 7, 31}}},
 };
-static const glyph minus_glyph = {1, {{1, 19, 12, 24.5}}};
+static const glyph minus_glyph = {14.0, 1, {{1, 19, 12, 24.5}}};
 
 static void hud_text(tq_renderer *r, double reward)
 {
     char text[16];
     /* Gymnasium >= 1.0: f"{reward:04.0f}" (round half to even, as C's %.0f) */
     snprintf(text, sizeof text, "%04.0f", reward);
-    const double adv_digit = 25.0, w_digit = 23.0, adv_minus = 14.0;
-    double width = 0.0, pen = 0.0;
-    for (const char *c = text; *c; c++) {
+    const glyph *gl[sizeof text];
+    size_t n = 0;
+    for (const char *c = text; *c; c++)
         if (*c == '-')
-            pen += adv_minus;
-        else if (*c >= '0' && *c <= '9') {
-            width = pen + w_digit;
-            pen += adv_digit;
-        }
-    }
-    double left = 60.0 - floor(width / 2.0), top = 750.0 - 21.0;
-    pen = 0.0;
-    for (const char *c = text; *c; c++) {
-        const glyph *g = NULL;
-        int n = 0;
-        if (*c == '-') {
-            g = &minus_glyph;
-            n = 1;
-        } else if (*c >= '0' && *c <= '9') {
-            g = &digit_glyphs[*c - '0'];
-            n = g->n;
-        }
-        for (int i = 0; i < n; i++)
-            hud_add(r, left + pen + g->r[i][0], top + g->r[i][1], left + pen + g->r[i][2],
-                    top + g->r[i][3], 255, 255, 255);
-        pen += (*c == '-') ? adv_minus : adv_digit;
+            gl[n++] = &minus_glyph;
+        else if (*c >= '0' && *c <= '9')
+            gl[n++] = &digit_glyphs[*c - '0'];
+    if (n == 0)
+        return;
+    /* text width: the advances up to the last glyph, then the last glyph's 23 px box */
+    double width = 23.0;
+    for (size_t i = 0; i + 1 < n; i++)
+        width += gl[i]->adv;
+    double left = 60.0 - floor(width / 2.0), top = 750.0 - 21.0, pen = 0.0;
+    for (size_t i = 0; i < n; i++) {
+        for (int k = 0; k < gl[i]->n; k++)
+            hud_add(r, left + pen + gl[i]->r[k][0], top + gl[i]->r[k][1],
+                    left + pen + gl[i]->r[k][2], top + gl[i]->r[k][3], 255, 255, 255);
+        pen += gl[i]->adv;
     }
 }
 
