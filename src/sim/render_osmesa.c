@@ -984,7 +984,8 @@ static void sw_draw_runs(tq_renderer *r, size_t n, uint8_t *rgb)
         for (int x = 0; x < TQ_OBS_W; x++) {
             /* ceil(mean of 16) - bias, as downsample_obs4() */
             int c[3] = {(int)((rb[x] & 0xFFFFu) + 15) / 16 - OBS_BIAS,
-                        (int)(g[x] + 15) / 16 - OBS_BIAS, (int)((rb[x] >> 16) + 15) / 16 - OBS_BIAS};
+                        (int)(g[x] + 15) / 16 - OBS_BIAS,
+                        (int)((rb[x] >> 16) + 15) / 16 - OBS_BIAS};
             for (int m = 0; m < 3; m++)
                 dst[3 * x + m] = (uint8_t)(c[m] < 0 ? 0 : c[m]);
         }
