@@ -5,8 +5,10 @@
  *   - the big view: 600x400 RGB with skid marks (Gymnasium's rgb_array), for people.
  * Both emulate Gymnasium's 1000x800 pygame canvas followed by smoothscale (spec §9): the
  * playfield (screen rows 0..699) is one draw list of convex polygons (culled to the screen)
- * rasterized into a supersampled buffer at the output size (TQ_RENDER_OBS_SS^2 samples per
- * observation pixel) and box-averaged with smoothscale's -2 truncation bias; the HUD panel
+ * (terrain and road grown by 0.4 px for gfxdraw's anti-aliased outline) rasterized at the
+ * output size with TQ_RENDER_OBS_SS^2 samples per observation pixel, box-averaged, minus
+ * smoothscale's truncation loss (flat colours 2 levels darker in the observation, 1 in the
+ * view); the HUD panel
  * (screen rows 700..799: bars and score digits, all axis-aligned rectangles) is integrated
  * exactly per output pixel on the CPU. The score digits are rectangle glyphs designed here to
  * approximate FreeSansBold 42 px (no font file is shipped).
