@@ -16,6 +16,13 @@ ARCH     ?= -march=x86-64-v3
 endif
 OPT      ?= -O3 $(ARCH) -ffp-contract=off
 SAN      ?=
+# quiet by default; `make V=1` prints every command
+V        ?= 0
+ifeq ($(V),1)
+Q :=
+else
+Q := @
+endif
 
 WARN     := -Wall -Wextra -Wpedantic -Werror -Wshadow -Wdouble-promotion -Wvla \
             -Wmissing-prototypes -Wstrict-prototypes
@@ -27,7 +34,8 @@ CFLAGS_CORE := $(CSTD) $(WARN) $(OPT) $(SAN) -fno-math-errno -Iinclude
 CFLAGS_HOST := $(CSTD) $(WARN) $(OPT) $(SAN) -Iinclude -D_POSIX_C_SOURCE=200809L
 CXXFLAGS_SIM := -std=c++17 -Wall -Wextra -Wpedantic -Werror -Wshadow $(OPT) $(SAN) -Iinclude
 
-SIM_LIBS := -lbox2d -lOSMesa -lpng -lgif -lz
+# OSMesa is dlopen()ed by the renderer, so a missing library is an error at env creation
+SIM_LIBS := -lbox2d -lpng -lgif -lz -ldl
 LDLIBS   := $(SIM_LIBS) -lstdc++ -lm -lpthread
 
 CORE_SRC := $(sort $(wildcard src/nn/*.c src/rl/*.c))
@@ -48,7 +56,7 @@ LIB      := $(BUILD)/libtinyq.a
 SIMLIB   := $(BUILD)/libtinyq_sim.a
 TOOL     := $(BUILD)/tinyq
 
-.PHONY: all test asan cross install deps clean demo check-heap
+.PHONY: all test asan cross install deps clean demo check-heap check-install
 all: $(LIB) $(SIMLIB) $(TOOL)
 
 # deps.stamp records that tools/install-deps.sh ran (it installs only what is missing)
@@ -65,26 +73,32 @@ $(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
 
 $(BUILD)/obj/%.o: %.c $(HEADERS) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -c $< -o $@
+	@$(if $(Q),echo "  CC      $<")
+	$(Q)$(CC) $(CFLAGS) -c $< -o $@
 
 $(BUILD)/obj/%.o: %.cpp $(HEADERS) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
-	$(CXX) $(CXXFLAGS_SIM) -c $< -o $@
+	@$(if $(Q),echo "  CXX     $<")
+	$(Q)$(CXX) $(CXXFLAGS_SIM) -c $< -o $@
 
 $(LIB): $(CORE_OBJ)
 	@mkdir -p $(dir $@)
-	rm -f $@ && ar rcs $@ $^
+	@$(if $(Q),echo "  AR      $@")
+	$(Q)rm -f $@ && ar rcs $@ $^
 
 $(SIMLIB): $(SIM_OBJ)
 	@mkdir -p $(dir $@)
-	rm -f $@ && ar rcs $@ $^
+	@$(if $(Q),echo "  AR      $@")
+	$(Q)rm -f $@ && ar rcs $@ $^
 
 $(TOOL): $(TOOL_OBJ) $(SIMLIB) $(LIB)
-	$(CXX) $(SAN) -o $@ $(TOOL_OBJ) $(SIMLIB) $(LIB) $(LDLIBS)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CXX) $(SAN) -o $@ $(TOOL_OBJ) $(SIMLIB) $(LIB) $(LDLIBS)
 
 $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(TEST_UOBJ) $(SIMLIB) $(LIB)
 	@mkdir -p $(dir $@)
-	$(CXX) $(SAN) -o $@ $< $(TEST_UOBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CXX) $(SAN) -o $@ $< $(TEST_UOBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
 
 # The main job (README): a drive with pictures, the memory map, the benchmarks -> out/
 demo: all
@@ -96,7 +110,16 @@ check-heap: $(LIB)
 	@if nm -u $(LIB) | grep -wE 'malloc|calloc|realloc|free'; then \
 	    echo "error: $(LIB) references the heap"; exit 1; fi
 
-test: all check-heap $(TEST_BIN)
+# A user program built against a staged `make install` through pkg-config.
+STAGE := $(abspath $(BUILD))/stage
+check-install: $(LIB) $(SIMLIB) $(TOOL)
+	$(Q)rm -rf $(STAGE)
+	$(Q)$(MAKE) --no-print-directory BUILD=$(BUILD) PREFIX=$(STAGE) install >/dev/null
+	$(Q)$(CC) $(CSTD) $(WARN) -Wno-double-promotion -o $(BUILD)/use_tinyq tests/install/use_tinyq.c \
+	    $$(PKG_CONFIG_PATH=$(STAGE)/lib/pkgconfig $(PKG_CONFIG) --cflags --libs tinyq)
+	$(Q)$(BUILD)/use_tinyq
+
+test: all check-heap check-install $(TEST_BIN)
 	@bash tests/run.sh $(BUILD)
 
 asan:
@@ -111,7 +134,8 @@ M4_OBJ     := $(CORE_SRC:%.c=$(BUILD)/cortex-m4/obj/%.o)
 
 $(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
-	$(ARM_CC) $(M4_FLAGS) $(ARM_CFLAGS) -c $< -o $@
+	@$(if $(Q),echo "  ARM-CC  $<")
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(ARM_CFLAGS) -c $< -o $@
 
 $(BUILD)/cortex-m4/libtinyq.a: $(M4_OBJ)
 	rm -f $@ && $(ARM_AR) rcs $@ $^
@@ -129,6 +153,8 @@ install: $(LIB) $(SIMLIB) $(TOOL)
 	install -m 755 $(TOOL) $(DESTDIR)$(PREFIX)/bin/
 	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' tools/tinyq.pc.in \
 	    > $(DESTDIR)$(PREFIX)/lib/pkgconfig/tinyq.pc
+	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' tools/tinyq-sim.pc.in \
+	    > $(DESTDIR)$(PREFIX)/lib/pkgconfig/tinyq-sim.pc
 
 clean:
 	rm -rf $(BUILD)
