@@ -378,6 +378,26 @@ static void test_file_write_atomic(void **state)
     assert_non_null(strstr(err, "no/f: cannot create a temporary file"));
 }
 
+static void test_dir_make(void **state)
+{
+    (void)state;
+    char dir[512], path[700], err[512];
+    path_in_tmp(dir, sizeof dir, "mkdirs");
+    snprintf(path, sizeof path, "%s/a/b/c", dir);
+    assert_int_equal(tq_dir_make(err, path, sizeof err), TQ_OK);
+    struct stat sb;
+    assert_int_equal(stat(path, &sb), 0);
+    assert_true(S_ISDIR(sb.st_mode));
+    assert_int_equal(tq_dir_make(err, path, sizeof err), TQ_OK); /* existing: fine */
+    /* a file in the way is refused, with its name */
+    snprintf(path, sizeof path, "%s/a/file", dir);
+    assert_int_equal(tq_file_write_atomic(err, path, "x", 1, sizeof err), TQ_OK);
+    snprintf(path, sizeof path, "%s/a/file/d", dir);
+    assert_int_equal(tq_dir_make(err, path, sizeof err), TQ_ERR_IO);
+    assert_non_null(strstr(err, "a/file: exists and is not a directory"));
+    assert_int_equal(tq_dir_make(err, "", sizeof err), TQ_ERR_ARG);
+}
+
 int main(int argc, char **argv)
 {
     (void)argc;
@@ -398,6 +418,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_infer_usage_errors),
         cmocka_unit_test(test_file_read_limits),
         cmocka_unit_test(test_file_write_atomic),
+        cmocka_unit_test(test_dir_make),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

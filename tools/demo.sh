@@ -11,7 +11,7 @@ SEED=${SEED:-0}
 ACTIONS=tests/data/conformance/seed_0/actions.txt
 
 mkdir -p "$OUT"
-rm -rf "$OUT/png"; mkdir -p "$OUT/png"
+rm -rf "$OUT/png"
 echo "== track of seed $SEED -> $OUT/track.csv"
 "$T" track --seed "$SEED" > "$OUT/track.csv"
 echo "   $(($(wc -l < "$OUT/track.csv") - 1)) track points"

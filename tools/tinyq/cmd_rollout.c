@@ -11,6 +11,7 @@
 
 #include "cli.h"
 #include "cmds.h"
+#include "fileio.h"
 #include "tinyq/sim/image.h"
 #include "tinyq/sim/racing.h"
 #include "tinyq/sim/render.h"
@@ -126,6 +127,14 @@ static int frames_wanted(const frame_sinks *fs)
 
 static int frames_open(frame_sinks *fs)
 {
+    const char *dirs[2] = {fs->ppm_dir, fs->png_dir};
+    for (int i = 0; i < 2; i++) {
+        char err[4200];
+        if (dirs[i] && tq_dir_make(err, dirs[i], sizeof err) != TQ_OK) {
+            fprintf(stderr, "tinyq rollout: %s\n", err);
+            return 0;
+        }
+    }
     if (!fs->video_path)
         return 1;
     fs->view = malloc((size_t)TQ_VIEW_W * TQ_VIEW_H * 3);

@@ -165,3 +165,29 @@ tq_status tq_file_write_atomic(char *err, const char *path, const void *data, si
     free(tmp);
     return io_fail(TQ_ERR_IO, err, errcap, "%s: %s failed: %s", path, step, strerror(e));
 }
+
+tq_status tq_dir_make(char *err, const char *path, size_t errcap)
+{
+    char buf[4096];
+    size_t n = strlen(path);
+    if (n == 0 || n >= sizeof buf)
+        return io_fail(TQ_ERR_ARG, err, errcap, "%s: invalid directory name", path);
+    memcpy(buf, path, n + 1);
+    /* create each missing parent in turn, like mkdir -p */
+    for (size_t i = 1; i <= n; i++) {
+        if (buf[i] != '/' && buf[i] != '\0')
+            continue;
+        char saved = buf[i];
+        buf[i] = '\0';
+        struct stat sb;
+        if (stat(buf, &sb) != 0) {
+            if (mkdir(buf, 0777) != 0 && errno != EEXIST)
+                return io_fail(TQ_ERR_IO, err, errcap, "%s: cannot create directory: %s", buf,
+                               strerror(errno));
+        } else if (!S_ISDIR(sb.st_mode)) {
+            return io_fail(TQ_ERR_IO, err, errcap, "%s: exists and is not a directory", buf);
+        }
+        buf[i] = saved;
+    }
+    return TQ_OK;
+}

@@ -31,4 +31,8 @@ tq_status tq_file_open(FILE **f, uint64_t *size, char *err, const char *path, si
 tq_status tq_file_write_atomic(char *err, const char *path, const void *data, size_t size,
                                size_t errcap);
 
+/* Creates directory path and any missing parents (mkdir -p); an existing directory is fine,
+ * an existing non-directory is TQ_ERR_IO. */
+tq_status tq_dir_make(char *err, const char *path, size_t errcap);
+
 #endif /* TINYQ_FILEIO_H */
