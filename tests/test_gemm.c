@@ -108,11 +108,11 @@ static void test_blocked_matches_reference(void **state)
     (void)state;
     tq_rng r;
     tq_rng_seed(&r, 11, 0);
-    /* edge tiles (m % 4, n % 24), one k block, k > KC (256), m > MC (128), n > NC (504) */
+    /* edge tiles (m % 4, n % 12), one k block, k > KC (256), m > MC (128), n > NC (504) */
     const int dims[][3] = {{1, 1, 1},   {3, 5, 7},     {4, 16, 8},   {5, 17, 33},
                            {16, 400, 256}, {32, 81, 256}, {7, 300, 513}, {130, 20, 40},
                            {2, 37, 300}, {256, 33, 32},  {33, 2100, 9}, {9, 9, 0},
-                           {4, 24, 1},  {8, 48, 16},  {6, 25, 257}};
+                           {4, 24, 1},  {8, 48, 16},  {6, 25, 257}, {4, 12, 3}, {5, 13, 260}};
     for (size_t d = 0; d < sizeof dims / sizeof dims[0]; d++)
         for (unsigned f = 0; f < 8; f++)
             check_case(dims[d][0], dims[d][1], dims[d][2], f, &r);

@@ -11,7 +11,7 @@
  * Two implementations with the same contract:
  *   tq_gemm_ref_f32  triple loop, the clear reference;
  *   tq_gemm_f32      cache-blocked and register-blocked (panels packed into caller scratch,
- *                    a 4x24 micro-kernel in GCC generic vectors); tested against the reference.
+ *                    a 4x12 micro-kernel in 128-bit GCC generic vectors); tested against the reference.
  * Accumulation order differs between the two, so results agree to rounding, not bit-exactly.
  * Future type variants (_fx, _s8) get their own names and files. */
 #ifndef TINYQ_GEMM_H
@@ -35,7 +35,7 @@ extern "C" {
  * with zeros; panel q holds rows 0..k-1 of its columns, TQ_GEMM_NR floats per row, and
  * starts at float q * k * TQ_GEMM_NR. Producers that can write this layout directly (the
  * convolution's im2col) save the GEMM a copy. */
-#define TQ_GEMM_NR 24
+#define TQ_GEMM_NR 12
 
 /* Floats of a packed op(B) with n columns and depth k. */
 size_t tq_gemm_packed_b_size(int n, int k);

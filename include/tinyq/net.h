@@ -113,7 +113,7 @@ tq_status tq_net_backward_f32(float *grads,        /* (TQ_NET_N_PARAMS) */
                               int n);
 
 /* Q-values of one observation with little memory: the convolutions run im2col + GEMM on
- * TQ_GEMM_NR (24) output positions at a time and fc1 as dot products. Same results as
+ * TQ_GEMM_NR (12) output positions at a time and fc1 as dot products. Same results as
  * tq_net_forward_f32 up to rounding. */
 tq_status tq_net_forward1_f32(float *q,            /* (5) */
                               float *ws1,          /* (tq_net_ws1_floats()) */
