@@ -57,6 +57,8 @@ SIMLIB   := $(BUILD)/libtinyq_sim.a
 TOOL     := $(BUILD)/tinyq
 
 .PHONY: all test asan cross install deps clean demo check-heap check-install
+# keep object files of test programs (make would delete them as intermediates)
+.SECONDARY:
 all: $(LIB) $(SIMLIB) $(TOOL)
 
 # deps.stamp records that tools/install-deps.sh ran (it installs only what is missing)
