@@ -17,6 +17,8 @@
 
 enum { W = 96, H = 64 };
 
+#include "util/tmpdir.h"
+
 typedef struct fixture {
     char dir[64];
     char path[160];
@@ -28,8 +30,7 @@ static int setup(void **state)
     fixture *f = calloc(1, sizeof *f);
     if (f == NULL)
         return -1;
-    strcpy(f->dir, "/tmp/tq_test_video_XXXXXX");
-    if (mkdtemp(f->dir) == NULL) {
+    if (tqt_tmpdir_make(f->dir, sizeof f->dir, "video") != 0) {
         free(f);
         return -1;
     }
@@ -40,10 +41,7 @@ static int setup(void **state)
 static int teardown(void **state)
 {
     fixture *f = *state;
-    char cmd[128];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", f->dir);
-    if (system(cmd) != 0)
-        fprintf(stderr, "could not remove %s\n", f->dir);
+    tqt_tmpdir_remove(f->dir);
     free(f);
     return 0;
 }

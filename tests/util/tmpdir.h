@@ -1,0 +1,12 @@
+/* tinyq tests — a private temporary directory per test group. */
+#ifndef TINYQ_TESTS_TMPDIR_H
+#define TINYQ_TESTS_TMPDIR_H
+
+#include <stddef.h>
+
+/* Creates /tmp/tq_test_<tag>_XXXXXX into dir (cap bytes); 0 on success, -1 on failure. */
+int tqt_tmpdir_make(char *dir, size_t cap, const char *tag);
+/* Removes dir and everything in it (complains on stderr if it cannot). */
+void tqt_tmpdir_remove(const char *dir);
+
+#endif /* TINYQ_TESTS_TMPDIR_H */
