@@ -107,11 +107,22 @@ static void pack_b(float *restrict bp, const float *restrict b, int ldb, int tb,
             }
             continue;
         }
-        for (int p = 0; p < kc; p++) {
+        if (tb) {
+            /* one stored row (a column of op(B)) at a time: contiguous reads */
             for (int j = 0; j < nr; j++) {
-                size_t row = (size_t)(p0 + p), col = (size_t)(j0 + jr + j);
-                bp[j] = tb ? b[col * ldb + row] : b[row * ldb + col];
+                const float *src = b + (size_t)(j0 + jr + j) * ldb + p0;
+                for (int p = 0; p < kc; p++)
+                    bp[(size_t)p * NR + j] = src[p];
             }
+            for (int p = 0; p < kc; p++)
+                for (int j = nr; j < NR; j++)
+                    bp[(size_t)p * NR + j] = 0.0f;
+            bp += (size_t)kc * NR;
+            continue;
+        }
+        for (int p = 0; p < kc; p++) {
+            for (int j = 0; j < nr; j++)
+                bp[j] = b[(size_t)(p0 + p) * ldb + (size_t)(j0 + jr + j)];
             for (int j = nr; j < NR; j++)
                 bp[j] = 0.0f;
             bp += NR;
@@ -172,8 +183,22 @@ static void micro_kernel(float *restrict c, int ldc, const float *restrict ap,
         ap += MR;
         bp += bstride;
     }
-    float tile[MR * NR];
     const tq_v4f acc[3 * MR] = {c00, c01, c02, c10, c11, c12, c20, c21, c22, c30, c31, c32};
+    if (mr == MR && nr == NR) { /* full tile: straight from the registers */
+        for (int i = 0; i < MR; i++)
+            for (int v = 0; v < 3; v++) {
+                float *cv = c + (size_t)i * ldc + 4 * v;
+                tq_v4f t = acc[3 * i + v];
+                if (accumulate) {
+                    tq_v4f old;
+                    memcpy(&old, cv, sizeof old);
+                    t = old + t;
+                }
+                memcpy(cv, &t, sizeof t);
+            }
+        return;
+    }
+    float tile[MR * NR];
     memcpy(tile, acc, sizeof tile);
     store_tile(c, ldc, tile, mr, nr, accumulate);
 }
