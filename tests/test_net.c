@@ -404,7 +404,7 @@ static void test_memory_map_pinned(void **state)
     assert_int_equal(m.grads, 2709716);
     assert_int_equal(m.adam, 5419432);
     assert_int_equal(m.activations, 1183744);
-    assert_int_equal(m.scratch, 1562304);
+    assert_int_equal(m.scratch, 1368064);
     assert_int_equal(m.activations1, 36992);
     assert_int_equal(m.scratch1, 45056);
     assert_int_equal(tq_net_ws_floats() * 4, m.activations + m.scratch);

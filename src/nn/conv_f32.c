@@ -99,12 +99,11 @@ size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
         size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
         size_t wide = (size_t)g->c_out * wide_cols(&gd);
         s = zmax(s, (size_t)g->c_out * rows + in_size + wide + s2d_gemm_floats(&gd));
-        size_t gb = tq_gemm_scratch_size_f32(gd.c_out, rows, wide_cols(&gd),
+        size_t gb = tq_gemm_scratch_size_f32(gd.c_out, gd.k * gd.c_in, wide_cols(&gd),
                                              TQ_GEMM_B_DIRECT);
         gb = zmax(gb, tq_gemm_scratch_size_f32(gd.c_in, wide_cols(&gd), gd.c_out,
                                                TQ_GEMM_TRANS_A | TQ_GEMM_B_DIRECT));
-        s = zmax(s, 2 * (size_t)g->c_out * rows + wide + 2 * in_size +
-                        (size_t)wide_cols(&gd) * rows + gb);
+        s = zmax(s, 2 * (size_t)g->c_out * rows + wide + 2 * in_size + gb);
     }
     return s;
 }
@@ -178,19 +177,26 @@ void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *
  * image transposed, so that a tap's shifted X^T is a plain row-major (cols, Cd) matrix */
 static void s2d_input_t(float *restrict xt, const float *restrict x, const tq_conv_shape *g)
 {
-    const int S = g->stride, H = g->h_in, W = g->w_in, Hd = H / S, Wd = W / S;
+    const int S = g->stride, H = g->h_in, W = g->w_in, Wd = W / S;
     const int Cd = g->c_in * S * S;
-    /* runs of S pixels (sj = 0..S-1) are contiguous on both sides */
-    for (int hd = 0; hd < Hd; hd++)
-        for (int wd = 0; wd < Wd; wd++) {
-            float *dst = xt + ((size_t)hd * Wd + wd) * Cd;
-            for (int c = 0; c < g->c_in; c++)
-                for (int si = 0; si < S; si++) {
-                    const float *src = x + ((size_t)c * H + hd * S + si) * W + (size_t)wd * S;
-                    float *d = dst + (c * S + si) * S;
+    /* runs of S pixels (sj = 0..S-1) are contiguous on both sides; one input row at a time,
+     * its runs copied with a constant-size memcpy for S = 2, 4 (a plain loop became a
+     * library memmove call per run) */
+    for (int c = 0; c < g->c_in; c++)
+        for (int h = 0; h < H; h++) {
+            const int hd = h / S, si = h % S;
+            const float *src = x + ((size_t)c * H + h) * W;
+            float *dst = xt + (size_t)hd * Wd * Cd + (size_t)(c * S + si) * S;
+            if (S == 4)
+                for (int wd = 0; wd < Wd; wd++)
+                    memcpy(dst + (size_t)wd * Cd, src + 4 * wd, 4 * sizeof *src);
+            else if (S == 2)
+                for (int wd = 0; wd < Wd; wd++)
+                    memcpy(dst + (size_t)wd * Cd, src + 2 * wd, 2 * sizeof *src);
+            else
+                for (int wd = 0; wd < Wd; wd++)
                     for (int sj = 0; sj < S; sj++)
-                        d[sj] = src[sj];
-                }
+                        dst[(size_t)wd * Cd + sj] = src[wd * S + sj];
         }
 }
 
@@ -209,11 +215,12 @@ static void d2s_input(float *restrict x, const float *restrict xd, const tq_conv
             }
 }
 
-/* Backward of conv_sample_taps for all samples: dW_taps (C_out, taps*Cd) += dY_wide * XT
- * where row p of XT (cols, taps*Cd) holds the transposed image at p + each tap's shift (whole
- * rows of Cd floats copied: cheap), and per tap dX_d += W_tap^T * dY_wide placed at the
- * tap's shift; the GEMMs read their B operand in place. The columns past W_out of dY_wide are
- * zero so they add nothing. */
+/* Backward of conv_sample_taps for all samples. dW_taps (C_out, taps*Cd) += dY_wide * XT where
+ * row p of XT holds the transposed image xt (Hd*Wd, Cd) at p + each tap's shift: for one
+ * kernel row ki, the taps kj = 0..Kd-1 are the consecutive xt rows p + ki*Wd + kj, i.e. the
+ * Kd*Cd floats from xt row p + ki*Wd on, so one GEMM per kernel row reads them in place
+ * (row stride Cd, rows overlapping), no copy. Per tap dX_d += W_tap^T * dY_wide placed at
+ * the tap's shift. The columns past W_out of dY_wide are zero so they add nothing. */
 static void conv_backward_taps(float *dx, float *dw, float *scratch, const float *dy,
                                const float *x, const float *w, int n, const tq_conv_shape *g)
 {
@@ -223,7 +230,7 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
     const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in, np = (size_t)ho * wo;
     float *dwk = scratch, *wk = dwk + (size_t)g->c_out * rows;
     float *dyw = wk + (size_t)g->c_out * rows, *xt = dyw + (size_t)g->c_out * nw;
-    float *dxd = xt + in_size, *xtt = dxd + in_size, *gs = xtt + (size_t)nw * rows;
+    float *dxd = xt + in_size, *gs = dxd + in_size;
     if (dx)
         s2d_weights(wk, w, g);
     for (int s = 0; s < n; s++) {
@@ -238,13 +245,10 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
                     d[ow] = 0.0f;
             }
         s2d_input_t(xt, x + (size_t)s * in_size, g);
-        for (int p = 0; p < nw; p++)
-            for (int tap = 0; tap < Kd * Kd; tap++)
-                memcpy(xtt + (size_t)p * rows + (size_t)tap * Cd,
-                       xt + (size_t)(p + (tap / Kd) * Wd + tap % Kd) * Cd,
-                       (size_t)Cd * sizeof *xt);
-        tq_gemm_f32(dwk, gs, dyw, xtt, g->c_out, rows, nw, nw, rows, rows,
-                    TQ_GEMM_B_DIRECT | (s > 0 ? TQ_GEMM_ACCUMULATE : 0u));
+        for (int ki = 0; ki < Kd; ki++)
+            tq_gemm_f32(dwk + (size_t)ki * Kd * Cd, gs, dyw, xt + (size_t)ki * Wd * Cd,
+                        g->c_out, Kd * Cd, nw, nw, Cd, rows,
+                        TQ_GEMM_B_DIRECT | (s > 0 ? TQ_GEMM_ACCUMULATE : 0u));
         if (!dx)
             continue;
         for (size_t i = 0; i < in_size; i++)
@@ -267,6 +271,22 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
                 }
 }
 
+/* sum of x[0..n-1] in 8 independent lanes (vectorisable without reassociation) */
+static float sum_f32(const float *x, int n)
+{
+    float lane[8] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+    int p = 0;
+    for (; p + 8 <= n; p += 8)
+        for (int l = 0; l < 8; l++)
+            lane[l] += x[p + l];
+    for (int l = 0; p < n; p++, l++)
+        lane[l] += x[p];
+    for (int w = 4; w >= 1; w /= 2)
+        for (int l = 0; l < w; l++)
+            lane[l] += lane[l + w];
+    return lane[0];
+}
+
 void tq_conv_backward_f32(float *dx, float *dw, float *db, float *scratch, const float *dy,
                           const float *x, const float *w, int n, const tq_conv_shape *g)
 {
@@ -279,13 +299,8 @@ void tq_conv_backward_f32(float *dx, float *dw, float *db, float *scratch, const
     for (int o = 0; o < g->c_out; o++)
         db[o] = 0.0f;
     for (int s = 0; s < n; s++)
-        for (int o = 0; o < g->c_out; o++) {
-            const float *dyo = dy + (size_t)s * out_size + (size_t)o * np;
-            float acc = 0.0f;
-            for (int p = 0; p < np; p++)
-                acc += dyo[p];
-            db[o] += acc;
-        }
+        for (int o = 0; o < g->c_out; o++)
+            db[o] += sum_f32(dy + (size_t)s * out_size + (size_t)o * np, np);
     if (use_s2d(g)) {
         conv_backward_taps(dx, dw, scratch, dy, x, w, n, g);
         return;
