@@ -42,6 +42,11 @@ static tq_conv_shape s2d_shape(const tq_conv_shape *g)
     return d;
 }
 
+#if defined(__GNUC__)
+typedef float s2d_v4f __attribute__((vector_size(16)));
+typedef int s2d_v4i __attribute__((vector_size(16)));
+#endif
+
 static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv_shape *g)
 {
     const int S = g->stride, H = g->h_in, W = g->w_in, Hd = H / S, Wd = W / S;
@@ -50,11 +55,42 @@ static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv
         for (int h = 0; h < H; h++) {
             const float *src = x + ((size_t)c * H + h) * W;
             const int si = h % S, hd = h / S;
-            for (int sj = 0; sj < S; sj++) {
-                float *dst = xd + ((size_t)((c * S + si) * S + sj) * Hd + hd) * Wd;
-                for (int w = 0; w < Wd; w++)
-                    dst[w] = src[w * S + sj];
-            }
+            float *dst = xd + ((size_t)((c * S + si) * S) * Hd + hd) * Wd;
+            const size_t plane = (size_t)Hd * Wd; /* dst + sj * plane: the row of phase sj */
+            int w0 = 0;
+#if defined(__GNUC__)
+            if (S == 4) /* 4 x 4 blocks transposed in registers: vector loads and stores */
+                for (; w0 + 4 <= Wd; w0 += 4) {
+                    s2d_v4f r0, r1, r2, r3;
+                    memcpy(&r0, src + 4 * w0, sizeof r0);
+                    memcpy(&r1, src + 4 * w0 + 4, sizeof r1);
+                    memcpy(&r2, src + 4 * w0 + 8, sizeof r2);
+                    memcpy(&r3, src + 4 * w0 + 12, sizeof r3);
+                    const s2d_v4i lo = {0, 4, 1, 5}, hi = {2, 6, 3, 7};
+                    const s2d_v4i even = {0, 1, 4, 5}, odd = {2, 3, 6, 7};
+                    s2d_v4f t0 = __builtin_shuffle(r0, r1, lo), t1 = __builtin_shuffle(r2, r3, lo);
+                    s2d_v4f t2 = __builtin_shuffle(r0, r1, hi), t3 = __builtin_shuffle(r2, r3, hi);
+                    s2d_v4f o0 = __builtin_shuffle(t0, t1, even), o1 = __builtin_shuffle(t0, t1, odd);
+                    s2d_v4f o2 = __builtin_shuffle(t2, t3, even), o3 = __builtin_shuffle(t2, t3, odd);
+                    memcpy(dst + w0, &o0, sizeof o0);
+                    memcpy(dst + plane + w0, &o1, sizeof o1);
+                    memcpy(dst + 2 * plane + w0, &o2, sizeof o2);
+                    memcpy(dst + 3 * plane + w0, &o3, sizeof o3);
+                }
+            else if (S == 2) /* pairs deinterleaved: even and odd pixels */
+                for (; w0 + 4 <= Wd; w0 += 4) {
+                    s2d_v4f r0, r1;
+                    memcpy(&r0, src + 2 * w0, sizeof r0);
+                    memcpy(&r1, src + 2 * w0 + 4, sizeof r1);
+                    const s2d_v4i ev = {0, 2, 4, 6}, od = {1, 3, 5, 7};
+                    s2d_v4f o0 = __builtin_shuffle(r0, r1, ev), o1 = __builtin_shuffle(r0, r1, od);
+                    memcpy(dst + w0, &o0, sizeof o0);
+                    memcpy(dst + plane + w0, &o1, sizeof o1);
+                }
+#endif
+            for (int sj = 0; sj < S; sj++)
+                for (int w = w0; w < Wd; w++)
+                    dst[sj * plane + w] = src[w * S + sj];
         }
 }
 

@@ -80,6 +80,21 @@ static void pack_a(float *restrict ap, const float *restrict a, int lda, int ta,
 {
     for (int ir = 0; ir < mc; ir += MR) {
         int mr = imin(MR, mc - ir);
+        if (mr == MR) { /* full panel: MR fixed, no bounds tests in the loop */
+            const size_t r0 = (size_t)(i0 + ir);
+            if (ta) {
+                const float *src = a + (size_t)p0 * lda + r0;
+                for (int p = 0; p < kc; p++, src += lda, ap += MR)
+                    for (int i = 0; i < MR; i++)
+                        ap[i] = src[i];
+            } else {
+                const float *src = a + r0 * lda + p0;
+                for (int p = 0; p < kc; p++, ap += MR)
+                    for (int i = 0; i < MR; i++)
+                        ap[i] = src[(size_t)i * lda + p];
+            }
+            continue;
+        }
         for (int p = 0; p < kc; p++) {
             for (int i = 0; i < mr; i++) {
                 size_t row = (size_t)(i0 + ir + i), col = (size_t)(p0 + p);
