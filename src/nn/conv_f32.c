@@ -99,14 +99,18 @@ static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv
 static void s2d_weights(float *restrict wk, const float *restrict w, const tq_conv_shape *g)
 {
     const int S = g->stride, K = g->k, Kd = K / S, Cd = g->c_in * S * S;
+    /* ki = kid*S + si, kj = kjd*S + sj: nested loops instead of a division per weight */
     for (int o = 0; o < g->c_out; o++)
         for (int c = 0; c < g->c_in; c++)
-            for (int ki = 0; ki < K; ki++)
-                for (int kj = 0; kj < K; kj++) {
-                    int tap = (ki / S) * Kd + kj / S, cd = (c * S + ki % S) * S + kj % S;
-                    wk[((size_t)tap * g->c_out + o) * Cd + cd] =
-                        w[(((size_t)o * g->c_in + c) * K + ki) * K + kj];
-                }
+            for (int kid = 0; kid < Kd; kid++)
+                for (int si = 0; si < S; si++)
+                    for (int kjd = 0; kjd < Kd; kjd++)
+                        for (int sj = 0; sj < S; sj++) {
+                            int tap = kid * Kd + kjd, cd = (c * S + si) * S + sj;
+                            int ki = kid * S + si, kj = kjd * S + sj;
+                            wk[((size_t)tap * g->c_out + o) * Cd + cd] =
+                                w[(((size_t)o * g->c_in + c) * K + ki) * K + kj];
+                        }
 }
 
 /* output columns of the "wide" grid: W_in columns per output row, the last row cut at W_out */
@@ -299,12 +303,15 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
     const int S = g->stride, K = g->k;
     for (int o = 0; o < g->c_out; o++)
         for (int c = 0; c < g->c_in; c++)
-            for (int ki = 0; ki < K; ki++)
-                for (int kj = 0; kj < K; kj++) {
-                    int tap = (ki / S) * Kd + kj / S, cd = (c * S + ki % S) * S + kj % S;
-                    dw[(((size_t)o * g->c_in + c) * K + ki) * K + kj] =
-                        dwk[(size_t)o * rows + (size_t)tap * Cd + cd];
-                }
+            for (int kid = 0; kid < Kd; kid++)
+                for (int si = 0; si < S; si++)
+                    for (int kjd = 0; kjd < Kd; kjd++)
+                        for (int sj = 0; sj < S; sj++) {
+                            int tap = kid * Kd + kjd, cd = (c * S + si) * S + sj;
+                            int ki = kid * S + si, kj = kjd * S + sj;
+                            dw[(((size_t)o * g->c_in + c) * K + ki) * K + kj] =
+                                dwk[(size_t)o * rows + (size_t)tap * Cd + cd];
+                        }
 }
 
 /* sum of x[0..n-1] in 8 independent lanes (vectorisable without reassociation) */
