@@ -40,24 +40,41 @@ typedef struct bench_state {
     tq_adam_config cfg;
 } bench_state;
 
-static tq_status train_step(bench_state *b)
+/* phases of the train step, for --profile */
+enum { PH_TARGET, PH_ONLINE, PH_LOSS, PH_BACKWARD, PH_CLIP, PH_ADAM, PH_COUNT };
+static const char *const phase_names[PH_COUNT] = {"target_forward", "online_forward", "loss",
+                                                  "backward", "clip", "adam"};
+
+/* One DQN update; with ph != NULL the seconds of each phase go to ph[PH_*]. */
+static tq_status train_step(bench_state *b, double *ph)
 {
     const int n = TQ_MAX_BATCH;
     float loss;
+    double t[PH_COUNT + 1];
+    t[0] = ph ? now_s() : 0.0;
     tq_status st = tq_net_forward_f32(b->qn, b->ws, b->tparams, b->s2, n);
+    t[1] = ph ? now_s() : 0.0;
     if (st == TQ_OK) {
         tq_td_target_f32(b->y, b->qn, b->r, b->done, 0.99f, n, 5);
         st = tq_net_forward_f32(b->q, b->ws, b->params, b->s, n);
     }
+    t[2] = ph ? now_s() : 0.0;
     if (st == TQ_OK)
         st = tq_td_loss_f32(&loss, b->dq, b->q, b->a, b->y, n, 5, TQ_LOSS_MSE, 0.0f);
+    t[3] = ph ? now_s() : 0.0;
     if (st == TQ_OK)
         st = tq_net_backward_f32(b->grads, b->ws, b->params, b->s, b->dq, n);
-    if (st == TQ_OK) {
+    t[4] = ph ? now_s() : 0.0;
+    if (st == TQ_OK)
         tq_clip_grad_norm_f32(b->grads, TQ_NET_N_PARAMS, 10.0f);
+    t[5] = ph ? now_s() : 0.0;
+    if (st == TQ_OK)
         st = tq_adam_step_f32(b->params, b->m, b->v, &b->step, b->grads, TQ_NET_N_PARAMS,
                               &b->cfg);
-    }
+    t[6] = ph ? now_s() : 0.0;
+    if (ph)
+        for (int i = 0; i < PH_COUNT; i++)
+            ph[i] = t[i + 1] - t[i];
     return st;
 }
 
@@ -69,15 +86,23 @@ static float *falloc(size_t n)
 int tq_bench_nn(int argc, char **argv)
 {
     long iters = 30;
+    int profile = 0;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
-            printf("usage: tinyq bench nn [--iters N]\n\n"
+            printf("usage: tinyq bench nn [--iters N] [--profile]\n\n"
                    "Times the batch-%d DQN train step (target forward, online forward +\n"
                    "backward, clipping, Adam) and the batch-1 forward; prints train_step_ms,\n"
                    "train_gflops, forward_ms, forward_gflops (medians of N runs, default 30;\n"
-                   "the forward runs 10N times). Compare: tools/bench/peer_nn.py.\n",
+                   "the forward runs 10N times). Compare: tools/bench/peer_nn.py.\n"
+                   "--profile also prints profile_<phase>_ms lines: the median of each phase\n"
+                   "of the train step (target_forward, online_forward, loss, backward, clip,\n"
+                   "adam) over N more timed steps.\n",
                    TQ_MAX_BATCH);
             return 0;
+        }
+        if (strcmp(argv[i], "--profile") == 0) {
+            profile = 1;
+            continue;
         }
         if (strcmp(argv[i], "--iters") == 0 && i + 1 < argc) {
             if (!tq_cli_parse_long("bench nn", "--iters", argv[++i], 1, 100000, &iters))
@@ -90,7 +115,8 @@ int tq_bench_nn(int argc, char **argv)
     bench_state *b = calloc(1, sizeof *b);
     const size_t in = (size_t)TQ_MAX_BATCH * TQ_NET_IN_SIZE;
     double *t = calloc((size_t)iters * 10, sizeof *t);
-    if (!b || !t)
+    double *pt = calloc((size_t)iters * PH_COUNT, sizeof *pt);
+    if (!b || !t || !pt)
         return tq_cli_fail("bench nn", "allocation", TQ_ERR_NOMEM);
     b->params = falloc(TQ_NET_N_PARAMS), b->tparams = falloc(TQ_NET_N_PARAMS);
     b->grads = falloc(TQ_NET_N_PARAMS), b->m = falloc(TQ_NET_N_PARAMS);
@@ -116,10 +142,10 @@ int tq_bench_nn(int argc, char **argv)
 
     tq_status st = TQ_OK;
     for (int w = 0; w < 3 && st == TQ_OK; w++)
-        st = train_step(b);
+        st = train_step(b, NULL);
     for (long i = 0; i < iters && st == TQ_OK; i++) {
         double t0 = now_s();
-        st = train_step(b);
+        st = train_step(b, NULL);
         t[i] = now_s() - t0;
     }
     if (st != TQ_OK)
@@ -128,6 +154,21 @@ int tq_bench_nn(int argc, char **argv)
     double ms = 1e3 * t[iters / 2];
     printf("train_step_ms %.3f\n", ms);
     printf("train_gflops %.2f\n", TQ_MAX_BATCH * (2 * FWD_FLOPS + BWD_FLOPS) / (ms * 1e6));
+    if (profile) {
+        double ph[PH_COUNT];
+        for (long i = 0; i < iters && st == TQ_OK; i++) {
+            st = train_step(b, ph);
+            for (int p = 0; p < PH_COUNT; p++)
+                pt[(size_t)p * iters + i] = ph[p];
+        }
+        if (st != TQ_OK)
+            return tq_cli_fail("bench nn", "train step", st);
+        for (int p = 0; p < PH_COUNT; p++) {
+            double *col = pt + (size_t)p * iters;
+            qsort(col, (size_t)iters, sizeof *col, cmp_double);
+            printf("profile_%s_ms %.3f\n", phase_names[p], 1e3 * col[iters / 2]);
+        }
+    }
 
     long iters1 = iters * 10;
     for (int w = 0; w < 10 && st == TQ_OK; w++)
@@ -145,6 +186,6 @@ int tq_bench_nn(int argc, char **argv)
     printf("forward_ms %.4f\n", ms1);
     printf("forward_gflops %.2f\n", FWD_FLOPS / (ms1 * 1e6));
     free(b->params), free(b->tparams), free(b->grads), free(b->m), free(b->v), free(b->ws);
-    free(b->ws1), free(b->s), free(b->s2), free(b), free(t);
+    free(b->ws1), free(b->s), free(b->s2), free(b), free(t), free(pt);
     return 0;
 }
