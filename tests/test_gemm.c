@@ -84,7 +84,31 @@ static void check_case(int m, int n, int k, unsigned flags, tq_rng *r)
             assert_memory_equal(c, c2, nc * sizeof *c);
         else
             assert_true(tqt_max_rel_err(c2, cref, nc, 1.0) <= 1e-5);
-        free(bp), free(s2), free(s3);
+        /* pre-packed A (with or without pre-packed B): same bits again */
+        float *ap = malloc(tq_gemm_packed_a_size(m, k) * sizeof *ap);
+        unsigned af = (flags & ~TQ_GEMM_TRANS_A) | TQ_GEMM_A_PACKED;
+        size_t na2 = tq_gemm_scratch_size_f32(m, n, k, af);
+        size_t nab =
+            tq_gemm_scratch_size_f32(m, n, k, (af & ~TQ_GEMM_TRANS_B) | TQ_GEMM_B_PACKED);
+        float *s4 = malloc((na2 + 1) * sizeof *s4);
+        assert_non_null(ap && s4);
+        int dot = m <= 3 && (flags & TQ_GEMM_TRANS_B) && !(flags & TQ_GEMM_TRANS_A);
+        assert_true(dot || (na2 <= ns && nab <= np)); /* packing A only saves scratch */
+        tq_gemm_pack_a_f32(ap, a, m, k, lda, flags & TQ_GEMM_TRANS_A);
+        memcpy(c2, c0, nc * sizeof *c2);
+        tq_gemm_f32(c2, s4, ap, b, m, n, k, 0, ldb, ldc, af);
+        if (!dot)
+            assert_memory_equal(c, c2, nc * sizeof *c);
+        else
+            assert_true(tqt_max_rel_err(c2, cref, nc, 1.0) <= 1e-5);
+        memcpy(c2, c0, nc * sizeof *c2);
+        tq_gemm_f32(c2, nab ? s4 : NULL, ap, bp, m, n, k, 0, 0, ldc,
+                    (af & ~TQ_GEMM_TRANS_B) | TQ_GEMM_B_PACKED);
+        if (!dot)
+            assert_memory_equal(c, c2, nc * sizeof *c);
+        else
+            assert_true(tqt_max_rel_err(c2, cref, nc, 1.0) <= 1e-5);
+        free(bp), free(s2), free(s3), free(ap), free(s4);
     }
     free(c2), free(c0);
     /* elementwise, against sqrt(k)-sized sums of unit terms: rounding only */

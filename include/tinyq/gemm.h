@@ -30,12 +30,27 @@ extern "C" {
 #define TQ_GEMM_B_DIRECT 16u  /* read B (not transposed) in place instead of packing it, but
                                  for a partial last panel: for a small, cache-resident B,
                                  e.g. shifted views of an image; ignored with TRANS_B */
+#define TQ_GEMM_A_PACKED 32u  /* a is op(A) already in the packed-A layout below; lda and
+                                 TRANS_A unused: for an A shared by many products */
 
 /* Packed layout of op(B) (k, n): column panels of TQ_GEMM_NR columns, the last one padded
  * with zeros; panel q holds rows 0..k-1 of its columns, TQ_GEMM_NR floats per row, and
  * starts at float q * k * TQ_GEMM_NR. Producers that can write this layout directly (the
  * convolution's im2col) save the GEMM a copy. */
 #define TQ_GEMM_NR 12
+
+/* Packed layout of op(A) (m, k): row panels of TQ_GEMM_MR rows, the last one padded with
+ * zeros; panel q holds depths 0..k-1 of its rows, TQ_GEMM_MR floats per depth, and starts at
+ * float q * k * TQ_GEMM_MR. */
+#define TQ_GEMM_MR 4
+
+/* Floats of a packed op(A) with m rows and depth k. */
+size_t tq_gemm_packed_a_size(int m, int k);
+
+/* Packs op(A) (A stored (m, k), or with TQ_GEMM_TRANS_A (k, m)) into the layout above. */
+void tq_gemm_pack_a_f32(float *ap,      /* (tq_gemm_packed_a_size(m, k)) */
+                        const float *a, /* (m, lda) or with TRANS_A (k, lda) */
+                        int m, int k, int lda, unsigned flags);
 
 /* Floats of a packed op(B) with n columns and depth k. */
 size_t tq_gemm_packed_b_size(int n, int k);
@@ -46,7 +61,8 @@ void tq_gemm_pack_b_f32(float *bp,      /* (tq_gemm_packed_b_size(n, k)) */
                         int n, int k, int ldb, unsigned flags);
 
 /* Floats of scratch tq_gemm_f32 needs for these dimensions (0 when none is needed). Never
- * more than tq_gemm_scratch_max_f32(). Less with TQ_GEMM_B_PACKED (only A is packed).
+ * more than tq_gemm_scratch_max_f32(). Less with TQ_GEMM_B_PACKED (only A is packed) and
+ * TQ_GEMM_A_PACKED (only B).
  * Products with m < 4, B transposed and A not (a
  * batch-1 dense layer) run as dot products and need none. */
 size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags);

@@ -121,7 +121,36 @@ static int wide_cols(const tq_conv_shape *g)
 
 static size_t s2d_gemm_floats(const tq_conv_shape *gd)
 {
-    return tq_gemm_scratch_size_f32(gd->c_out, wide_cols(gd), gd->c_in, TQ_GEMM_B_DIRECT);
+    return tq_gemm_scratch_size_f32(gd->c_out, wide_cols(gd), gd->c_in,
+                                    TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT);
+}
+
+/* Floats of the per-tap weight matrices of the space-to-depth convolution gd in the GEMM's
+ * packed-A layout: W_tap (C_out, Cd) for the forward, W_tap^T (Cd, C_out) when transposed. */
+static size_t tap_packed_floats(const tq_conv_shape *gd, int transposed)
+{
+    return transposed ? tq_gemm_packed_a_size(gd->c_in, gd->c_out)
+                      : tq_gemm_packed_a_size(gd->c_out, gd->c_in);
+}
+
+static size_t taps_packed_floats(const tq_conv_shape *gd, int transposed)
+{
+    return (size_t)gd->k * gd->k * tap_packed_floats(gd, transposed);
+}
+
+/* wk (taps, C_out, Cd) from s2d_weights -> each tap packed once (forward: W_tap, backward
+ * dX: W_tap^T), so that the per-sample GEMMs share it */
+static void pack_taps(float *wkp, const float *wk, const tq_conv_shape *gd, int transposed)
+{
+    const int taps = gd->k * gd->k, co = gd->c_out, cd = gd->c_in;
+    const size_t step = tap_packed_floats(gd, transposed);
+    for (int t = 0; t < taps; t++) {
+        const float *wt = wk + (size_t)t * co * cd;
+        if (transposed)
+            tq_gemm_pack_a_f32(wkp + t * step, wt, cd, co, cd, TQ_GEMM_TRANS_A);
+        else
+            tq_gemm_pack_a_f32(wkp + t * step, wt, co, cd, cd, 0);
+    }
 }
 
 size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
@@ -138,12 +167,15 @@ size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
         tq_conv_shape gd = s2d_shape(g);
         size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
         size_t wide = (size_t)g->c_out * wide_cols(&gd);
-        s = zmax(s, (size_t)g->c_out * rows + in_size + wide + s2d_gemm_floats(&gd));
+        s = zmax(s, (size_t)g->c_out * rows + taps_packed_floats(&gd, 0) + in_size + wide +
+                        s2d_gemm_floats(&gd));
         size_t gb = tq_gemm_scratch_size_f32(gd.c_out, gd.k * gd.c_in, wide_cols(&gd),
-                                             TQ_GEMM_B_DIRECT);
+                                             TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT);
         gb = zmax(gb, tq_gemm_scratch_size_f32(gd.c_in, wide_cols(&gd), gd.c_out,
-                                               TQ_GEMM_TRANS_A | TQ_GEMM_B_DIRECT));
-        s = zmax(s, 2 * (size_t)g->c_out * rows + wide + 2 * in_size + gb);
+                                               TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT));
+        s = zmax(s, 2 * (size_t)g->c_out * rows + taps_packed_floats(&gd, 1) +
+                        tq_gemm_packed_a_size(g->c_out, wide_cols(&gd)) + wide + 2 * in_size +
+                        gb);
     }
     return s;
 }
@@ -166,17 +198,19 @@ static void conv_sample(float *ys, float *col, float *gs, const float *xs, const
  * of W_tap (C_out, C_in) * X shifted by (ki, kj). On the wide grid (W_in columns per output
  * row) a shifted X is a plain (C_in, cols) matrix with row stride H*W that the GEMM reads in
  * place; the columns past W_out of each row are computed and dropped. ys = that + b. */
-static void conv_sample_taps(float *ys, float *yw, float *gs, const float *xs, const float *wk,
+static void conv_sample_taps(float *ys, float *yw, float *gs, const float *xs, const float *wkp,
                              const float *b, const tq_conv_shape *g)
 {
     const int H = g->h_in, W = g->w_in, K = g->k, C = g->c_in, nw = wide_cols(g);
     const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
+    const size_t step = tap_packed_floats(g, 0);
     for (int ki = 0; ki < K; ki++)
         for (int kj = 0; kj < K; kj++) {
             int tap = ki * K + kj;
-            tq_gemm_f32(yw, gs, wk + (size_t)tap * g->c_out * C, xs + (size_t)ki * W + kj,
-                        g->c_out, nw, C, C, H * W, nw,
-                        TQ_GEMM_B_DIRECT | (tap > 0 ? TQ_GEMM_ACCUMULATE : 0u));
+            tq_gemm_f32(yw, gs, wkp + tap * step, xs + (size_t)ki * W + kj, g->c_out, nw, C, 0,
+                        H * W, nw,
+                        TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT |
+                            (tap > 0 ? TQ_GEMM_ACCUMULATE : 0u));
         }
     for (int o = 0; o < g->c_out; o++)
         for (int oh = 0; oh < ho; oh++)
@@ -193,12 +227,14 @@ void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *
     const size_t out_size = (size_t)g->c_out * np;
     if (use_s2d(g)) {
         const tq_conv_shape gd = s2d_shape(g);
-        float *wk = scratch, *xd = wk + (size_t)g->c_out * rows, *yw = xd + in_size;
+        float *wk = scratch, *wkp = wk + (size_t)g->c_out * rows;
+        float *xd = wkp + taps_packed_floats(&gd, 0), *yw = xd + in_size;
         float *gs = yw + (size_t)g->c_out * wide_cols(&gd);
         s2d_weights(wk, w, g);
+        pack_taps(wkp, wk, &gd, 0);
         for (int s = 0; s < n; s++) {
             s2d_input(xd, x + (size_t)s * in_size, g);
-            conv_sample_taps(y + (size_t)s * out_size, yw, gs, xd, wk, b, &gd);
+            conv_sample_taps(y + (size_t)s * out_size, yw, gs, xd, wkp, b, &gd);
         }
         return;
     }
@@ -269,10 +305,14 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
     const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g), nw = wide_cols(&gd);
     const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in, np = (size_t)ho * wo;
     float *dwk = scratch, *wk = dwk + (size_t)g->c_out * rows;
-    float *dyw = wk + (size_t)g->c_out * rows, *xt = dyw + (size_t)g->c_out * nw;
+    float *wkt = wk + (size_t)g->c_out * rows, *dyp = wkt + taps_packed_floats(&gd, 1);
+    float *dyw = dyp + tq_gemm_packed_a_size(g->c_out, nw), *xt = dyw + (size_t)g->c_out * nw;
     float *dxd = xt + in_size, *gs = dxd + in_size;
-    if (dx)
+    const size_t tstep = tap_packed_floats(&gd, 1);
+    if (dx) {
         s2d_weights(wk, w, g);
+        pack_taps(wkt, wk, &gd, 1);
+    }
     for (int s = 0; s < n; s++) {
         const float *dys = dy + (size_t)s * g->c_out * np;
         for (int o = 0; o < g->c_out; o++)
@@ -285,18 +325,21 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
                     d[ow] = 0.0f;
             }
         s2d_input_t(xt, x + (size_t)s * in_size, g);
+        /* dY_wide packed once for the Kd GEMMs that share it */
+        tq_gemm_pack_a_f32(dyp, dyw, g->c_out, nw, nw, 0);
         for (int ki = 0; ki < Kd; ki++)
-            tq_gemm_f32(dwk + (size_t)ki * Kd * Cd, gs, dyw, xt + (size_t)ki * Wd * Cd,
-                        g->c_out, Kd * Cd, nw, nw, Cd, rows,
-                        TQ_GEMM_B_DIRECT | (s > 0 ? TQ_GEMM_ACCUMULATE : 0u));
+            tq_gemm_f32(dwk + (size_t)ki * Kd * Cd, gs, dyp, xt + (size_t)ki * Wd * Cd,
+                        g->c_out, Kd * Cd, nw, 0, Cd, rows,
+                        TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT |
+                            (s > 0 ? TQ_GEMM_ACCUMULATE : 0u));
         if (!dx)
             continue;
         for (size_t i = 0; i < in_size; i++)
             dxd[i] = 0.0f;
         for (int tap = 0; tap < Kd * Kd; tap++)
-            tq_gemm_f32(dxd + (tap / Kd) * Wd + tap % Kd, gs, wk + (size_t)tap * g->c_out * Cd,
-                        dyw, Cd, nw, g->c_out, Cd, nw, Hd * Wd,
-                        TQ_GEMM_TRANS_A | TQ_GEMM_B_DIRECT | TQ_GEMM_ACCUMULATE);
+            tq_gemm_f32(dxd + (tap / Kd) * Wd + tap % Kd, gs, wkt + tap * tstep, dyw, Cd, nw,
+                        g->c_out, 0, nw, Hd * Wd,
+                        TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT | TQ_GEMM_ACCUMULATE);
         d2s_input(dx + (size_t)s * in_size, dxd, g);
     }
     /* (C_out, taps*Cd) gradient back to the (C_out, C_in, K, K) layout */

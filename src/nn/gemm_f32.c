@@ -12,7 +12,7 @@
 
 #include "tinyq/config.h"
 
-#define MR 4 /* micro_kernel is written out for 4 rows of 3 x 4 floats */
+#define MR TQ_GEMM_MR /* micro_kernel is written out for 4 rows of 3 x 4 floats */
 #define NR TQ_GEMM_NR
 #define KC 256
 #define MC 128
@@ -26,7 +26,8 @@ static int round_up(int x, int r) { return (x + r - 1) / r * r; }
 #define DOT_MAX_M 3
 static int use_dot_path(int m, unsigned flags)
 {
-    return m <= DOT_MAX_M && !(flags & TQ_GEMM_TRANS_A) && (flags & TQ_GEMM_TRANS_B);
+    return m <= DOT_MAX_M && !(flags & (TQ_GEMM_TRANS_A | TQ_GEMM_A_PACKED)) &&
+           (flags & TQ_GEMM_TRANS_B);
 }
 
 size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags)
@@ -37,8 +38,13 @@ size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags)
     size_t nc = (flags & TQ_GEMM_B_PACKED) ? 0 : (size_t)round_up(imin(n, NC), NR);
     if ((flags & TQ_GEMM_B_DIRECT) && !(flags & (TQ_GEMM_B_PACKED | TQ_GEMM_TRANS_B)))
         nc = NR; /* only a partial last panel is packed */
-    size_t mc = (size_t)round_up(imin(m, MC), MR);
+    size_t mc = (flags & TQ_GEMM_A_PACKED) ? 0 : (size_t)round_up(imin(m, MC), MR);
     return kc * (nc + mc);
+}
+
+size_t tq_gemm_packed_a_size(int m, int k)
+{
+    return (size_t)round_up(m, MR) * (size_t)k;
 }
 
 size_t tq_gemm_packed_b_size(int n, int k)
@@ -187,6 +193,13 @@ static void pack_b(float *restrict bp, const float *restrict b, int ldb, int tb,
     }
 }
 
+void tq_gemm_pack_a_f32(float *ap, const float *a, int m, int k, int lda, unsigned flags)
+{
+    TQ_ASSERT(ap && a && m >= 1 && k >= 1);
+    /* panel q of the whole matrix = panel q of a single block spanning all k depths */
+    pack_a(ap, a, lda, (flags & TQ_GEMM_TRANS_A) != 0, 0, m, 0, k);
+}
+
 void tq_gemm_pack_b_f32(float *bp, const float *b, int n, int k, int ldb, unsigned flags)
 {
     TQ_ASSERT(bp && b && n >= 1 && k >= 1);
@@ -320,8 +333,9 @@ void tq_gemm_f32(float *c, float *scratch, const float *a, const float *b, int m
             }
         return;
     }
-    TQ_ASSERT(scratch);
     const int prepacked = (flags & TQ_GEMM_B_PACKED) != 0;
+    const int a_packed = (flags & TQ_GEMM_A_PACKED) != 0;
+    TQ_ASSERT(scratch || (prepacked && a_packed));
     const int direct = (flags & TQ_GEMM_B_DIRECT) && !tb && !prepacked;
     float *bpack = scratch;
     float *apack = scratch + (size_t)imin(k, KC) * (prepacked ? 0 : direct ? NR
@@ -338,7 +352,15 @@ void tq_gemm_f32(float *c, float *scratch, const float *a, const float *b, int m
                 pack_b(bpack, b, ldb, tb, pc, kc, jc, nc);
             for (int ic = 0; ic < m; ic += MC) {
                 int mc = imin(MC, m - ic);
-                pack_a(apack, a, lda, ta, ic, mc, pc, kc);
+                /* panel ir of this block: packed here (kc deep), or in the caller's
+                 * whole-matrix layout (k deep, from depth pc) */
+                const float *ab = apack;
+                size_t a_panel = (size_t)kc * MR;
+                if (a_packed)
+                    ab = a + (size_t)(ic / MR) * k * MR + (size_t)pc * MR,
+                    a_panel = (size_t)k * MR;
+                else
+                    pack_a(apack, a, lda, ta, ic, mc, pc, kc);
                 for (int jr = 0; jr < nc; jr += NR) {
                     const float *bp;
                     int bstride = NR;
@@ -350,7 +372,7 @@ void tq_gemm_f32(float *c, float *scratch, const float *a, const float *b, int m
                         bp = bpack + (size_t)(direct ? 0 : jr) * kc;
                     for (int ir = 0; ir < mc; ir += MR)
                         micro_kernel(c + (size_t)(ic + ir) * ldc + jc + jr, ldc,
-                                     apack + (size_t)ir * kc, bp, bstride, kc,
+                                     ab + (size_t)(ir / MR) * a_panel, bp, bstride, kc,
                                      imin(MR, mc - ir), imin(NR, nc - jr), acc);
                 }
             }
