@@ -79,7 +79,8 @@ void tq_conv_forward_f32(float *y,       /* (N, C_out, H_out, W_out) */
 /* Backward of tq_conv_forward_f32 for upstream gradient dy (dL/dy):
  *   dw = sum_n dY_n X_col,n^T  (eq. 42)   db = sum over n and positions of dy
  *   dx = col2im(W_row^T dY_n)  (eq. 43, the full correlation with the rotated kernel)
- * with the same two paths as the forward (the space-to-depth one as per-tap GEMMs).
+ * with the same two paths as the forward (the space-to-depth one as GEMMs that read the
+ * image in place: dW one per kernel row, dX one per tap).
  * dw and db are overwritten (not accumulated). dx may be NULL (the input layer needs none). */
 void tq_conv_backward_f32(float *dx,       /* (N, C_in, H, W) or NULL */
                           float *dw,       /* (C_out, C_in, K, K) */
