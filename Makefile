@@ -117,7 +117,7 @@ STAGE := $(abspath $(BUILD))/stage
 check-install: $(LIB) $(SIMLIB) $(TOOL)
 	$(Q)rm -rf $(STAGE)
 	$(Q)$(MAKE) --no-print-directory BUILD=$(BUILD) PREFIX=$(STAGE) install >/dev/null
-	$(Q)$(CC) $(CSTD) $(WARN) -Wno-double-promotion -o $(BUILD)/use_tinyq tests/install/use_tinyq.c \
+	$(Q)$(CC) $(CSTD) $(WARN) $(SAN) -Wno-double-promotion -o $(BUILD)/use_tinyq tests/install/use_tinyq.c \
 	    $$(PKG_CONFIG_PATH=$(STAGE)/lib/pkgconfig $(PKG_CONFIG) --cflags --libs tinyq)
 	$(Q)$(BUILD)/use_tinyq
 
