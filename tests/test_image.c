@@ -9,7 +9,9 @@
 #include <png.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <signal.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include "tinyq/sim/image.h"
@@ -133,6 +135,44 @@ static void test_unwritable_path(void **state)
     assert_int_equal(tq_image_write_ppm("/nonexistent-dir/f.ppm", px, 1, 1), TQ_ERR_IO);
 }
 
+/* A write that fails part-way (here: a 1 KB file size limit, EFBIG) is an error naming the
+ * path, and leaves no truncated file behind. */
+static void test_failed_write_leaves_no_file(void **state)
+{
+    fixture *f = *state;
+    static uint8_t px[96 * 96 * 3];
+    uint32_t x = 2463534242u; /* xorshift noise: the PNG cannot compress below the limit */
+    for (size_t i = 0; i < sizeof px; i++) {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        px[i] = (uint8_t)x;
+    }
+    struct rlimit old;
+    assert_int_equal(getrlimit(RLIMIT_FSIZE, &old), 0);
+    struct rlimit lim = old;
+    lim.rlim_cur = 1024;
+    void (*old_handler)(int) = signal(SIGXFSZ, SIG_IGN);
+    assert_int_equal(setrlimit(RLIMIT_FSIZE, &lim), 0);
+    char err[512];
+    snprintf(f->path, sizeof f->path, "%s/big.ppm", f->dir);
+    tq_status a = tq_image_write_ppm_err(f->path, px, 96, 96, err, sizeof err);
+    int a_left = access(f->path, F_OK) == 0;
+    char err2[512];
+    char path2[sizeof f->path];
+    snprintf(path2, sizeof path2, "%s/big.png", f->dir);
+    tq_status b = tq_image_write_png_err(path2, px, 96, 96, err2, sizeof err2);
+    int b_left = access(path2, F_OK) == 0;
+    assert_int_equal(setrlimit(RLIMIT_FSIZE, &old), 0);
+    signal(SIGXFSZ, old_handler);
+    assert_int_equal(a, TQ_ERR_IO);
+    assert_non_null(strstr(err, "big.ppm"));
+    assert_false(a_left);
+    assert_int_equal(b, TQ_ERR_IO);
+    assert_non_null(strstr(err2, "big.png"));
+    assert_false(b_left);
+}
+
 static void test_bad_arguments(void **state)
 {
     fixture *f = *state;
@@ -152,7 +192,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_ppm_round_trip),     cmocka_unit_test(test_ppm_reader_rejects),
         cmocka_unit_test(test_png_round_trip),     cmocka_unit_test(test_unwritable_path),
-        cmocka_unit_test(test_bad_arguments),
+        cmocka_unit_test(test_bad_arguments),      cmocka_unit_test(test_failed_write_leaves_no_file),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -47,6 +47,7 @@ tq_status tq_image_write_ppm_err(const char *path, const uint8_t *rgb, int w, in
         saved = errno;
     }
     if (!ok) {
+        remove(path); /* no truncated picture left behind */
         set_err(err, err_len, "cannot write", path, strerror(saved));
         return TQ_ERR_IO;
     }
@@ -84,6 +85,7 @@ tq_status tq_image_write_png_err(const char *path, const uint8_t *rgb, int w, in
         saved = errno;
     }
     if (!ok) {
+        remove(path); /* no truncated picture left behind */
         set_err(err, err_len, "cannot write PNG", path,
                 img.message[0] != '\0' ? img.message : strerror(saved));
         png_image_free(&img);
