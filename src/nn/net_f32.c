@@ -6,7 +6,8 @@
  * backward reuses each h as the masked gradient of its layer once that layer's own backward
  * has read it, and one buffer g for the unmasked gradients dh3, dh2, dh1 in turn.
  *
- * Batch-1 workspace: h1 (6400) | h2 (2592) | h3 (256) | col (256, 24) packed | packed A. */
+ * Batch-1 workspace: h1 (6400) | h2 (2592) | h3 (256) | col (256, CHUNK = TQ_GEMM_NR = 12)
+ * in the packed-B layout | GEMM scratch (packed A). */
 #include "tinyq/net.h"
 
 #include "tinyq/act.h"
