@@ -88,7 +88,7 @@ static void test_im2col_packed_layouts(void **state)
     }
 }
 
-/* <im2col(x), c> == <x, col2im(c)>: col2im is the adjoint */
+/* <im2col(x), c> == <x, col2im(c)>: col2im is the adjoint, on all patches and on a range */
 static void test_col2im_is_adjoint(void **state)
 {
     (void)state;
@@ -111,6 +111,20 @@ static void test_col2im_is_adjoint(void **state)
         for (size_t i = 0; i < nx; i++)
             rhs += (double)x[i] * xb[i];
         assert_float_equal(lhs, rhs, 1e-4 * (1.0 + fabs(lhs)));
+        /* the same on a sub-range of patches that starts and ends inside output rows */
+        int np = tq_conv_h_out(g) * tq_conv_w_out(g), p0 = np / 3, n_sub = np - p0 - np / 4;
+        if (n_sub >= 1) {
+            tq_im2col_f32(col, x, p0, n_sub, g);
+            for (size_t i = 0; i < nx; i++)
+                xb[i] = 0.0f;
+            tq_col2im_f32(xb, c, p0, n_sub, g);
+            lhs = rhs = 0;
+            for (size_t i = 0; i < (size_t)tq_conv_col_rows(g) * n_sub; i++)
+                lhs += (double)col[i] * c[i];
+            for (size_t i = 0; i < nx; i++)
+                rhs += (double)x[i] * xb[i];
+            assert_float_equal(lhs, rhs, 1e-4 * (1.0 + fabs(lhs)));
+        }
         free(x), free(c), free(col), free(xb);
     }
 }

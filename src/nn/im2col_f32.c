@@ -46,11 +46,13 @@ void tq_im2col_f32(float *col, const float *x, int p0, int n_cols, const tq_conv
                     int oh = p / wo, ow0 = p % wo;
                     int len = wo - ow0 < n_cols - j ? wo - ow0 : n_cols - j;
                     int ih = oh * S - P + ki;
-                    float *dst = row + j - ow0; /* dst[ow] for ow in ow0 .. ow0+len-1 */
+                    /* dst[ow - ow0] for ow in ow0 .. ow0+len-1 (row + j - ow0 may point
+                     * before the array: undefined behaviour even unused) */
+                    float *dst = row + j;
                     int a = ow0, b = ow0 + len;
                     if (ih < 0 || ih >= H) {
                         for (int ow = a; ow < b; ow++)
-                            dst[ow] = 0.0f;
+                            dst[ow - ow0] = 0.0f;
                     } else {
                         int lo = ow_lo > a ? ow_lo : a, hi = ow_hi < b ? ow_hi : b;
                         if (hi < lo)
@@ -58,11 +60,11 @@ void tq_im2col_f32(float *col, const float *x, int p0, int n_cols, const tq_conv
                         const float *src = xc + (size_t)ih * W;
                         const int off = kj - P;
                         for (int ow = a; ow < lo; ow++)
-                            dst[ow] = 0.0f;
+                            dst[ow - ow0] = 0.0f;
                         for (int ow = lo; ow < hi; ow++)
-                            dst[ow] = src[ow * S + off];
+                            dst[ow - ow0] = src[ow * S + off];
                         for (int ow = hi; ow < b; ow++)
-                            dst[ow] = 0.0f;
+                            dst[ow - ow0] = 0.0f;
                     }
                     j += len;
                     p += len;
@@ -217,13 +219,13 @@ void tq_col2im_f32(float *x, const float *col, int p0, int n_cols, const tq_conv
                     int len = wo - ow0 < n_cols - j ? wo - ow0 : n_cols - j;
                     int ih = oh * S - P + ki;
                     if (ih >= 0 && ih < H) {
-                        const float *srcrow = row + j - ow0;
+                        const float *srcrow = row + j; /* srcrow[ow - ow0], as in im2col */
                         int lo = ow_lo > ow0 ? ow_lo : ow0;
                         int hi = ow_hi < ow0 + len ? ow_hi : ow0 + len;
                         float *dst = xc + (size_t)ih * W;
                         const int off = kj - P;
                         for (int ow = lo; ow < hi; ow++)
-                            dst[ow * S + off] += srcrow[ow];
+                            dst[ow * S + off] += srcrow[ow - ow0];
                     }
                     j += len;
                     p += len;
