@@ -7,9 +7,11 @@
 #include <cmocka.h>
 
 #include <gif_lib.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -196,6 +198,45 @@ static void test_encoder_dies(void **state)
     assert_true(st == TQ_ERR_IO || cl == TQ_ERR_IO);
     assert_int_equal(cl, TQ_ERR_IO);
     assert_non_null(strstr(err, "dead.mp4"));
+    assert_int_equal(access(f->path, F_OK), -1); /* no incomplete file left */
+}
+
+/* A GIF whose writing fails part-way (a 4 KB file size limit: EFBIG) is an error naming the
+ * path at the write or at close, later writes fail too, and the incomplete file is removed. */
+static void test_gif_write_fails(void **state)
+{
+    fixture *f = *state;
+    snprintf(f->path, sizeof f->path, "%s/big.gif", f->dir);
+    tq_video_config cfg = tq_video_default_config(W, H);
+    tq_video *v = NULL;
+    char err[512];
+    struct rlimit old;
+    assert_int_equal(getrlimit(RLIMIT_FSIZE, &old), 0);
+    struct rlimit lim = old;
+    lim.rlim_cur = 4096;
+    void (*old_handler)(int) = signal(SIGXFSZ, SIG_IGN);
+    assert_int_equal(setrlimit(RLIMIT_FSIZE, &lim), 0);
+    tq_status op = tq_video_open(&v, f->path, &cfg, err, sizeof err);
+    tq_status st = TQ_OK, after = TQ_OK, cl = TQ_OK;
+    if (op == TQ_OK) {
+        for (int k = 0; k < 100 && st == TQ_OK; k++) {
+            make_frame(f->frame, k);
+            st = tq_video_write(v, f->frame);
+        }
+        if (st != TQ_OK)
+            after = tq_video_write(v, f->frame);
+        cl = tq_video_close(v, err, sizeof err);
+    }
+    int left = access(f->path, F_OK) == 0;
+    assert_int_equal(setrlimit(RLIMIT_FSIZE, &old), 0);
+    signal(SIGXFSZ, old_handler);
+    assert_int_equal(op, TQ_OK);
+    assert_true(st == TQ_ERR_IO || cl == TQ_ERR_IO);
+    if (st != TQ_OK)
+        assert_int_equal(after, TQ_ERR_IO);
+    assert_int_equal(cl, TQ_ERR_IO);
+    assert_non_null(strstr(err, "big.gif"));
+    assert_false(left);
 }
 
 static void test_bad_config(void **state)
@@ -224,6 +265,7 @@ int main(void)
         cmocka_unit_test(test_gif_round_trip),        cmocka_unit_test(test_mp4_through_ffmpeg),
         cmocka_unit_test(test_fallback_without_ffmpeg), cmocka_unit_test(test_unwritable_path),
         cmocka_unit_test(test_encoder_dies),          cmocka_unit_test(test_bad_config),
+        cmocka_unit_test(test_gif_write_fails),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

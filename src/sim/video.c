@@ -26,6 +26,7 @@ struct tq_video {
     long frames;
     char path[1024];
     char err[4096];
+    int created;   /* we created path: removed again if the file cannot be completed */
     /* MP4 */
     pid_t pid;
     int sock;      /* our end of ffmpeg's stdin */
@@ -159,6 +160,7 @@ static tq_status gif_open(tq_video *v, char *err, size_t err_len)
         put_err(err, err_len, "cannot create '%s': %s", v->path, strerror(errno));
         return TQ_ERR_IO;
     }
+    v->created = 1;
     v->lut = malloc(LUT_SIZE);
     v->line = malloc((size_t)v->w);
     GifColorType pal[256];
@@ -239,6 +241,7 @@ static tq_status ffmpeg_open(tq_video *v, const char *program, char *err, size_t
         put_err(err, err_len, "cannot create '%s': %s", v->path, strerror(errno));
         return TQ_ERR_IO;
     }
+    v->created = 1;
     close(fd);
     int sv[2] = {-1, -1}, ep[2] = {-1, -1};
     if (socketpair(AF_UNIX, SOCK_STREAM, 0, sv) != 0 || pipe(ep) != 0) {
@@ -273,7 +276,6 @@ static tq_status ffmpeg_open(tq_video *v, const char *program, char *err, size_t
         close(sv[0]);
         close(ep[0]);
         v->pid = 0;
-        unlink(v->path); /* the empty file made above */
         put_err(err, err_len, "cannot start '%s': %s", program, strerror(rc));
         return TQ_ERR_BACKEND;
     }
@@ -375,7 +377,9 @@ tq_status tq_video_open(tq_video **out, const char *path, const tq_video_config 
     st = v->kind == TQ_VIDEO_GIF ? gif_open(v, err, err_len)
                                  : ffmpeg_open(v, program, err, err_len);
     if (st != TQ_OK) {
-        tq_video_close(v, NULL, 0);
+        if (v->err[0] == '\0')
+            snprintf(v->err, sizeof v->err, "video '%s': could not be opened", v->path);
+        tq_video_close(v, NULL, 0); /* removes the file it created */
         return st;
     }
     *out = v;
@@ -389,7 +393,7 @@ tq_status tq_video_write(tq_video *v, const uint8_t *rgb)
             snprintf(v->err, sizeof v->err, "video: null frame");
         return TQ_ERR_ARG;
     }
-    if (v->kind == TQ_VIDEO_MP4 && v->sock < 0)
+    if (v->err[0] != '\0' || (v->kind == TQ_VIDEO_MP4 && v->sock < 0))
         return TQ_ERR_IO; /* already failed; v->err says why */
     tq_status st = v->kind == TQ_VIDEO_GIF ? gif_write(v, rgb) : ffmpeg_write(v, rgb);
     if (st == TQ_OK)
@@ -424,12 +428,14 @@ tq_status tq_video_close(tq_video *v, char *err, size_t err_len)
             if (v->err[0] == '\0')
                 ffmpeg_last_words(v, "ffmpeg failed to write");
             st = TQ_ERR_IO;
-        } else if (v->err[0] != '\0') {
-            st = TQ_ERR_IO; /* a write failed earlier */
         }
     }
+    if (v->err[0] != '\0')
+        st = TQ_ERR_IO; /* a write (or the open) failed earlier */
     if (v->err_fd >= 0)
         close(v->err_fd);
+    if (st != TQ_OK && v->created)
+        unlink(v->path); /* an incomplete video is not left behind */
     if (st != TQ_OK && err != NULL && err_len > 0)
         snprintf(err, err_len, "%s", v->err);
     free(v->lut);

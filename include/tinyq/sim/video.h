@@ -55,7 +55,8 @@ tq_status tq_video_open(tq_video **out, const char *path, const tq_video_config 
 tq_status tq_video_write(tq_video *v, const uint8_t *rgb);
 
 /* Finishes the file, waits for ffmpeg and frees v (NULL is fine). TQ_ERR_IO if the file could
- * not be completed (message in err, if err_len > 0). */
+ * not be completed, also after a failed tq_video_write (message in err, if err_len > 0); the
+ * incomplete file is then removed. */
 tq_status tq_video_close(tq_video *v, char *err, size_t err_len);
 
 tq_video_kind tq_video_get_kind(const tq_video *v);
