@@ -285,12 +285,22 @@ static void test_infer_refuses_bad_model(void **state)
 static void test_infer_usage_errors(void **state)
 {
     (void)state;
-    static const char *const bad[] = {"", "--model x", "--input x", "--model x --input y z",
-                                      "--bogus"};
+    /* each refusal names the problem, then shows the usage */
+    static const char *const bad[][2] = {
+        {"", "tinyq infer: missing --model FILE\n"},
+        {"--model x", "tinyq infer: missing --input FILE\n"},
+        {"--input x", "tinyq infer: missing --model FILE\n"},
+        {"--model x --input y z", "tinyq infer: unexpected argument 'z'\n"},
+        {"--bogus", "unrecognized option '--bogus'"},
+        {"--model", "option '--model' requires an argument"},
+    };
     for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
         char *out, *err;
-        assert_int_equal(run_infer(&out, &err, "", bad[k]), 2);
+        assert_int_equal(run_infer(&out, &err, "", bad[k][0]), 2);
+        if (!strstr(err, bad[k][1]))
+            fail_msg("infer %s: stderr \"%s\" lacks \"%s\"", bad[k][0], err, bad[k][1]);
         assert_non_null(strstr(err, "usage: tinyq infer --model FILE --input FILE"));
+        assert_string_equal(out, "");
         free(out);
         free(err);
     }

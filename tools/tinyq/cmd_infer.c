@@ -165,6 +165,10 @@ int tq_cmd_infer(int argc, char **argv)
         }
     }
     if (!model || !input || optind != argc) {
+        if (optind != argc)
+            fprintf(stderr, "tinyq infer: unexpected argument '%s'\n", argv[optind]);
+        else
+            fprintf(stderr, "tinyq infer: missing %s\n", !model ? "--model FILE" : "--input FILE");
         infer_usage(stderr);
         return 2;
     }
