@@ -1,6 +1,7 @@
 /* tinyq tests — CarRacing-v3 environment: rewards, rules, errors, determinism, and agreement
  * with Gymnasium's trajectories (tests/data/conformance/seed_S/, Gymnasium 1.4.0 + pybox2d
- * 2.3.10). Physics only (render off) except the env.h adapter test. */
+ * 2.3.10). Physics only (render off) except the env.h adapter test; `tinyq track`/`rollout` exit
+ * statuses and the rollout video after a failure. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -11,11 +12,14 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "tinyq/env.h"
 #include "tinyq/rng.h"
 #include "tinyq/sim/image.h"
 #include "tinyq/sim/racing.h"
+#include "util/tmpdir.h"
 
 #define MAX_STEPS 1000
 
@@ -660,8 +664,78 @@ static void test_env_adapter_with_render(void **state)
     tq_racing_destroy(p);
 }
 
-int main(void)
+/* ---- the `tinyq track` and `tinyq rollout` commands ------------------------------------ */
+
+static char tinyq_bin[512]; /* BUILD/tinyq, next to BUILD/tests/ */
+
+/* Runs `tinyq ARGS >out 2>DIR/stderr.txt`; returns the exit status, stderr in err. */
+static int run_tinyq(const char *dir, const char *args, const char *out, char *err, size_t cap)
 {
+    char cmd[2048], epath[600];
+    snprintf(epath, sizeof epath, "%s/stderr.txt", dir);
+    snprintf(cmd, sizeof cmd, "'%s' %s >%s 2>'%s'", tinyq_bin, args, out, epath);
+    int rc = system(cmd);
+    assert_true(rc != -1 && WIFEXITED(rc));
+    FILE *f = fopen(epath, "r");
+    assert_non_null(f);
+    size_t n = fread(err, 1, cap - 1, f);
+    err[n] = '\0';
+    fclose(f);
+    return WEXITSTATUS(rc);
+}
+
+static void test_commands(void **state)
+{
+    (void)state;
+    char dir[64], args[1024], err[4096], path[600];
+    assert_int_equal(tqt_tmpdir_make(dir, sizeof dir, "racing_cli"), 0);
+    assert_int_equal(run_tinyq(dir, "track --help", "/dev/null", err, sizeof err), 0);
+    assert_int_equal(run_tinyq(dir, "rollout --help", "/dev/null", err, sizeof err), 0);
+    assert_int_equal(run_tinyq(dir, "track --seed 1 --bogus", "/dev/null", err, sizeof err), 2);
+    assert_non_null(strstr(err, "bogus"));
+    assert_int_equal(run_tinyq(dir, "rollout --bogus", "/dev/null", err, sizeof err), 2);
+    assert_non_null(strstr(err, "bogus"));
+    /* results that cannot be written are a failure, not a silent success */
+    if (access("/dev/full", W_OK) == 0) {
+        assert_int_equal(run_tinyq(dir, "track --seed 1", "/dev/full", err, sizeof err), 1);
+        assert_non_null(strstr(err, "stdout"));
+    }
+    /* a rollout that fails part-way (obs_3.ppm is a directory) does not claim a video and
+     * leaves none behind */
+    snprintf(path, sizeof path, "%s/obs_3.ppm", dir);
+    assert_int_equal(system((snprintf(args, sizeof args, "mkdir '%s'", path), args)), 0);
+    snprintf(args, sizeof args,
+             "rollout --seed 0 --actions tests/data/conformance/seed_0/actions.txt "
+             "--frames '%s' --video '%s/run.gif'",
+             dir, dir);
+    assert_int_equal(run_tinyq(dir, args, "/dev/null", err, sizeof err), 1);
+    assert_non_null(strstr(err, "obs_3.ppm"));
+    assert_null(strstr(err, "wrote"));
+    snprintf(path, sizeof path, "%s/run.gif", dir);
+    assert_int_equal(access(path, F_OK), -1);
+    /* the same without the obstacle: the video is written and reported */
+    snprintf(args, sizeof args,
+             "rollout --seed 0 --actions tests/data/conformance/seed_0/actions.txt "
+             "--max-steps 5 --video '%s/run.gif'",
+             dir);
+    assert_int_equal(run_tinyq(dir, args, "/dev/null", err, sizeof err), 0);
+    assert_non_null(strstr(err, "wrote"));
+    assert_int_equal(access(path, F_OK), 0);
+    tqt_tmpdir_remove(dir);
+}
+
+int main(int argc, char **argv)
+{
+    (void)argc;
+    /* BUILD/tests/test_racing -> BUILD/tinyq */
+    snprintf(tinyq_bin, sizeof tinyq_bin, "%s", argv[0]);
+    char *slash = strrchr(tinyq_bin, '/');
+    if (slash)
+        *slash = '\0';
+    else
+        snprintf(tinyq_bin, sizeof tinyq_bin, ".");
+    size_t len = strlen(tinyq_bin);
+    snprintf(tinyq_bin + len, sizeof tinyq_bin - len, "/../tinyq");
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_first_step_reward),
         cmocka_unit_test(test_trajectories_match_gymnasium),
@@ -680,6 +754,7 @@ int main(void)
         cmocka_unit_test(test_domain_randomize),
         cmocka_unit_test(test_observations_match_gymnasium),
         cmocka_unit_test(test_env_adapter_with_render),
+        cmocka_unit_test(test_commands),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

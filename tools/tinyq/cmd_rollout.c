@@ -155,7 +155,9 @@ static int frames_open(frame_sinks *fs)
     return 1;
 }
 
-static int frames_close(frame_sinks *fs)
+/* failed: the rollout stopped on an error, so the video is incomplete: removed, not reported
+ * as written. */
+static int frames_close(frame_sinks *fs, int failed)
 {
     int ok = 1;
     if (fs->video) {
@@ -166,6 +168,9 @@ static int frames_close(frame_sinks *fs)
         if (tq_video_close(fs->video, err, sizeof err) != TQ_OK) {
             fprintf(stderr, "tinyq rollout: %s\n", err);
             ok = 0;
+        } else if (failed) {
+            remove(path);
+            fprintf(stderr, "tinyq rollout: removed the incomplete video %s\n", path);
         } else {
             fprintf(stderr, "tinyq rollout: wrote %s (%ld frames)\n", path, n);
         }
@@ -340,7 +345,12 @@ int tq_cmd_rollout(int argc, char **argv)
             break;
     }
 done:
-    if (!frames_close(&fs))
+    if (fflush(stdout) != 0 || ferror(stdout)) {
+        fprintf(stderr, "tinyq rollout: writing the trajectory to stdout: %s\n",
+                strerror(errno));
+        rc = 1;
+    }
+    if (!frames_close(&fs, rc != 0))
         rc = 1;
     tq_racing_destroy(env);
     free(al.a);

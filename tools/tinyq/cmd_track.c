@@ -1,6 +1,8 @@
 /* tinyq program — `tinyq track --seed S`: prints Gymnasium's CarRacing track for a seed. */
+#include <errno.h>
 #include <getopt.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "cli.h"
 #include "cmds.h"
@@ -65,5 +67,9 @@ int tq_cmd_track(int argc, char **argv)
         printf("\n");
     }
     free(t);
+    if (fflush(stdout) != 0 || ferror(stdout)) {
+        fprintf(stderr, "tinyq track: writing to stdout: %s\n", strerror(errno));
+        return 1;
+    }
     return 0;
 }
