@@ -1,6 +1,7 @@
 /* tinyq tests — `tinyq infer` end to end (the program next to this test's directory:
- * BUILD/tinyq for BUILD/tests/test_infer) and the program's file helpers (fileio.c, compiled
- * in here since the program's objects are not linked into tests). */
+ * BUILD/tinyq for BUILD/tests/test_infer), `tinyq report`, the usage of every command, and
+ * the program's file helpers (fileio.c, compiled in here since the program's objects are not
+ * linked into tests). */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -54,9 +55,9 @@ static char *slurp(const char *path)
     return s;
 }
 
-/* Runs `tinyq infer ARGS` through the shell; stdout and stderr into *out, *err (free them).
+/* Runs `tinyq ARGS` through the shell; stdout and stderr into *out, *err (free them).
  * prefix goes before the program (e.g. "cat x |"). Returns the exit status. */
-static int run_infer(char **out, char **err, const char *prefix, const char *args)
+static int run_tinyq(char **out, char **err, const char *prefix, const char *args)
 {
     char o[512], e[512];
     path_in_tmp(o, sizeof o, "stdout.txt");
@@ -64,13 +65,25 @@ static int run_infer(char **out, char **err, const char *prefix, const char *arg
     size_t cap = strlen(prefix) + strlen(tinyq_bin) + strlen(args) + strlen(o) + strlen(e) + 32;
     char *cmd = malloc(cap);
     assert_non_null(cmd);
-    snprintf(cmd, cap, "%s '%s' infer %s >'%s' 2>'%s'", prefix, tinyq_bin, args, o, e);
+    snprintf(cmd, cap, "%s '%s' %s >'%s' 2>'%s'", prefix, tinyq_bin, args, o, e);
     int rc = system(cmd);
     free(cmd);
     assert_true(rc != -1 && WIFEXITED(rc));
     *out = slurp(o);
     *err = slurp(e);
     return WEXITSTATUS(rc);
+}
+
+/* `tinyq infer ARGS` */
+static int run_infer(char **out, char **err, const char *prefix, const char *args)
+{
+    size_t cap = strlen(args) + 8;
+    char *a = malloc(cap);
+    assert_non_null(a);
+    snprintf(a, cap, "infer %s", args);
+    int rc = run_tinyq(out, err, prefix, a);
+    free(a);
+    return rc;
 }
 
 /* n samples of uniform [0, 1) gray values, little-endian */
@@ -311,6 +324,67 @@ static void test_infer_usage_errors(void **state)
     free(err);
 }
 
+/* ---- the other non-simulator commands: report, bench (usage only), the dispatcher -------- */
+
+/* `tinyq ARGS` exits with rc; stdout (or stderr when rc != 0) contains want */
+static void expect_run(const char *args, int rc, const char *want)
+{
+    char *out, *err;
+    assert_int_equal(run_tinyq(&out, &err, "", args), rc);
+    const char *where = rc == 0 ? out : err;
+    if (!strstr(where, want))
+        fail_msg("tinyq %s: %s \"%s\" lacks \"%s\"", args, rc == 0 ? "stdout" : "stderr",
+                 where, want);
+    if (rc == 0)
+        assert_string_equal(err, "");
+    else
+        assert_string_equal(out, ""); /* errors go to stderr only */
+    free(out);
+    free(err);
+}
+
+/* tinyq report prints the pinned memory map (tests/test_net.c) and the README's totals */
+static void test_report(void **state)
+{
+    (void)state;
+    static const char *const lines[] = {
+        "network_params 677429\n",          "max_batch 32\n",
+        "params_bytes 2709716\n",           "grads_bytes 2709716\n",
+        "adam_bytes 5419432\n",             "activations_bytes_batch32 1183744\n",
+        "scratch_bytes_batch32 1368064\n",  "activations_bytes_batch1 36992\n",
+        "scratch_bytes_batch1 45056\n",     "train_total_bytes 16100388\n",
+        "infer_total_bytes 2791764\n",      "tensor fc1.weight 256x2592 12336 663552\n",
+    };
+    for (size_t k = 0; k < sizeof lines / sizeof lines[0]; k++)
+        expect_run("report", 0, lines[k]);
+    expect_run("report --help", 0, "usage: tinyq report");
+    expect_run("report --bogus", 2, "tinyq report: unknown option '--bogus'");
+}
+
+/* every subcommand and benchmark has --help; bad usage names the problem and exits 2 (the
+ * benchmarks themselves are not run) */
+static void test_usage_of_every_command(void **state)
+{
+    (void)state;
+    static const char *const cmds[] = {"bench", "infer", "report", "rollout", "track",
+                                       "bench env", "bench render", "bench nn"};
+    for (size_t k = 0; k < sizeof cmds / sizeof cmds[0]; k++) {
+        char args[64], want[64];
+        snprintf(args, sizeof args, "%s --help", cmds[k]);
+        snprintf(want, sizeof want, "usage: tinyq %s", cmds[k]);
+        expect_run(args, 0, want);
+    }
+    expect_run("--help", 0, "usage: tinyq <command>");
+    expect_run("", 2, "usage: tinyq <command>");
+    expect_run("nosuch", 2, "tinyq: unknown command 'nosuch'");
+    expect_run("bench", 2, "usage: tinyq bench <what>");
+    expect_run("bench nosuch", 2, "tinyq bench: unknown benchmark 'nosuch'");
+    expect_run("bench nn --iters", 2, "tinyq bench nn: option '--iters' requires a value");
+    expect_run("bench nn --iters 0", 2, "invalid value for --iters: '0'");
+    expect_run("bench nn --iters 5x", 2, "invalid value for --iters: '5x'");
+    expect_run("bench nn --bogus", 2, "tinyq bench nn: unknown option '--bogus'");
+}
+
 /* ---- fileio ----------------------------------------------------------------------------- */
 
 static int count_entries(const char *dir)
@@ -426,6 +500,8 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_infer_refuses_nonfinite_input),
         cmocka_unit_test(test_infer_refuses_bad_model),
         cmocka_unit_test(test_infer_usage_errors),
+        cmocka_unit_test(test_report),
+        cmocka_unit_test(test_usage_of_every_command),
         cmocka_unit_test(test_file_read_limits),
         cmocka_unit_test(test_file_write_atomic),
         cmocka_unit_test(test_dir_make),

@@ -104,12 +104,16 @@ int tq_bench_nn(int argc, char **argv)
             profile = 1;
             continue;
         }
-        if (strcmp(argv[i], "--iters") == 0 && i + 1 < argc) {
+        if (strcmp(argv[i], "--iters") == 0) {
+            if (i + 1 == argc) {
+                fprintf(stderr, "tinyq bench nn: option '--iters' requires a value\n");
+                return 2;
+            }
             if (!tq_cli_parse_long("bench nn", "--iters", argv[++i], 1, 100000, &iters))
                 return 2;
             continue;
         }
-        fprintf(stderr, "tinyq bench nn: unknown option '%s'\n", argv[i]);
+        fprintf(stderr, "tinyq bench nn: unknown option '%s' (tinyq bench nn --help)\n", argv[i]);
         return 2;
     }
     bench_state *b = calloc(1, sizeof *b);
