@@ -45,6 +45,8 @@ TOOL_SRC := $(sort $(wildcard tools/tinyq/*.c))
 TEST_SRC := $(sort $(wildcard tests/test_*.c))
 TEST_UTIL:= $(sort $(wildcard tests/util/*.c))
 HEADERS  := $(wildcard include/tinyq/*.h include/tinyq/sim/*.h)
+# headers private to the program and the tests (host objects only)
+LOCAL_HDR:= $(wildcard tools/tinyq/*.h tests/util/*.h)
 
 CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
 SIM_OBJ  := $(SIM_SRC:%.c=$(BUILD)/obj/%.o) $(SIM_CXX:%.cpp=$(BUILD)/obj/%.o)
@@ -72,8 +74,10 @@ $(BUILD)/obj/src/nn/%.o $(BUILD)/obj/src/rl/%.o: CFLAGS = $(CFLAGS_CORE)
 $(BUILD)/obj/src/sim/%.o $(BUILD)/obj/tools/%.o: CFLAGS = $(CFLAGS_HOST)
 # cmocka's float asserts trip -Wdouble-promotion inside its own macros
 $(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
+# test_infer.c compiles the program's fileio.c in
+$(BUILD)/obj/tests/test_infer.o: tools/tinyq/fileio.c
 
-$(BUILD)/obj/%.o: %.c $(HEADERS) | $(BUILD)/deps.stamp
+$(BUILD)/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  CC      $<")
 	$(Q)$(CC) $(CFLAGS) -c $< -o $@
