@@ -1,6 +1,6 @@
 /* tinyq tests — renderer (sim/render.h): observations of Gymnasium scene states against
  * Gymnasium's own frames, HUD bars and digits, GL vs software rasterizer, determinism
- * (golden hash), no allocation per frame, bad input and a missing OSMesa library.
+ * (golden hash), no allocation per frame or per env step, bad input and a missing OSMesa library.
  *
  * tests/data/conformance/seed_S/render_scene_<step>.txt are Gymnasium's scene states dumped
  * by tools/conformance/dump_scene.py along the conformance action scripts; obs_<step>.ppm
@@ -491,6 +491,34 @@ static void test_no_allocation_per_frame(void **state)
 #endif
 }
 
+/* Issue 3: no allocation per environment step (car, Box2D step, contacts, rules), with and
+ * without the observation; the actions (gas, steering, braking) make contacts and skids. */
+static void test_no_allocation_per_step(void **state)
+{
+    (void)state;
+#if COUNT_ALLOCS
+    for (int render = 0; render <= 1; render++) {
+        tq_racing_config cfg = tq_racing_default_config();
+        cfg.render = render;
+        tq_racing *env = NULL;
+        assert_int_equal(tq_racing_create(&env, &cfg, NULL, 0), TQ_OK);
+        assert_int_equal(tq_racing_reset(env, 2, 1), TQ_OK);
+        static const int pattern[] = {3, 3, 3, 3, 3, 3, 1, 1, 3, 3, 2, 2, 4, 4, 0, 3};
+        n_allocs = 0;
+        count_allocs = 1;
+        for (int i = 0; i < 600; i++)
+            if (tq_racing_step_discrete(env, pattern[(i / 4) % 16], NULL) != TQ_OK)
+                break;
+        count_allocs = 0;
+        assert_int_equal(tq_racing_elapsed_steps(env), 600);
+        assert_int_equal(n_allocs, 0);
+        tq_racing_destroy(env);
+    }
+#else
+    skip();
+#endif
+}
+
 static void test_bad_input(void **state)
 {
     fixture *f = *state;
@@ -578,6 +606,7 @@ int main(void)
         cmocka_unit_test(test_rollout_conformance),
         cmocka_unit_test(test_view_conformance),
         cmocka_unit_test(test_no_allocation_per_frame),
+        cmocka_unit_test(test_no_allocation_per_step),
         cmocka_unit_test(test_bad_input),
         cmocka_unit_test(test_two_renderers),
         cmocka_unit_test(test_missing_library),
