@@ -74,6 +74,14 @@ static void test_adam_first_step_is_lr_sign(void **state)
     cfg.eps = 0;
     assert_int_equal(tq_adam_step_f32(p, m, v, &step, g, 3, &cfg), TQ_ERR_ARG);
     assert_int_equal(step, 1);
+    /* the step counter would wrap: refused, nothing changes */
+    cfg = tq_adam_default_config();
+    step = UINT32_MAX;
+    const float p_before[3] = {p[0], p[1], p[2]};
+    assert_int_equal(tq_adam_step_f32(p, m, v, &step, g, 3, &cfg), TQ_ERR_RANGE);
+    assert_true(step == UINT32_MAX);
+    assert_memory_equal(p, p_before, sizeof p_before);
+    assert_int_equal(tq_adam_step_f32(NULL, m, v, &step, g, 3, &cfg), TQ_ERR_ARG);
 }
 
 static void test_grad_norm_and_clip(void **state)
