@@ -29,11 +29,9 @@ static void test_loss_by_hand(void **state)
 {
     (void)state;
     /* d = (1.5 - 1, -2 - 1, 0.25 - 0) = (0.5, -3, 0.25) */
-    const float q[6] = {1.5f, 9, -2, 7, 8, 0.25f};
     const uint8_t a[3] = {0, 0, 1};
     const float q3[9] = {1.5f, 9, 9, -2, 9, 9, 9, 0.25f, 9};
     const float t[3] = {1, 1, 0};
-    (void)q;
     float loss, dq[9];
     assert_int_equal(tq_td_loss_f32(&loss, dq, q3, a, t, 3, 3, TQ_LOSS_MSE, 0), TQ_OK);
     assert_float_equal(loss, (0.25 + 9 + 0.0625) / 3, 1e-6);
