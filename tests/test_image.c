@@ -6,6 +6,7 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include <dirent.h>
 #include <png.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -136,7 +137,8 @@ static void test_unwritable_path(void **state)
 }
 
 /* A write that fails part-way (here: a 1 KB file size limit, EFBIG) is an error naming the
- * path, and leaves no truncated file behind. */
+ * path, and leaves no truncated file behind: an earlier picture at the path is kept, no
+ * temporary file remains. */
 static void test_failed_write_leaves_no_file(void **state)
 {
     fixture *f = *state;
@@ -156,8 +158,11 @@ static void test_failed_write_leaves_no_file(void **state)
     assert_int_equal(setrlimit(RLIMIT_FSIZE, &lim), 0);
     char err[512];
     snprintf(f->path, sizeof f->path, "%s/big.ppm", f->dir);
+    assert_int_equal(tq_image_write_ppm(f->path, px, 1, 1), TQ_OK); /* the earlier picture */
     tq_status a = tq_image_write_ppm_err(f->path, px, 96, 96, err, sizeof err);
-    int a_left = access(f->path, F_OK) == 0;
+    uint8_t back[3];
+    int bw = 0, bh = 0;
+    tq_status a_kept = tq_image_read_ppm(f->path, back, sizeof back, &bw, &bh);
     char err2[512];
     char path2[sizeof f->path];
     snprintf(path2, sizeof path2, "%s/big.png", f->dir);
@@ -167,10 +172,19 @@ static void test_failed_write_leaves_no_file(void **state)
     signal(SIGXFSZ, old_handler);
     assert_int_equal(a, TQ_ERR_IO);
     assert_non_null(strstr(err, "big.ppm"));
-    assert_false(a_left);
+    assert_int_equal(a_kept, TQ_OK);
+    assert_int_equal(bw, 1);
+    assert_int_equal(bh, 1);
+    assert_memory_equal(back, px, 3);
     assert_int_equal(b, TQ_ERR_IO);
     assert_non_null(strstr(err2, "big.png"));
     assert_false(b_left);
+    DIR *d = opendir(f->dir);
+    assert_non_null(d);
+    for (struct dirent *de; (de = readdir(d)) != NULL;)
+        if (strstr(de->d_name, ".tmp") != NULL)
+            fail_msg("temporary file left: %s", de->d_name);
+    closedir(d);
 }
 
 static void test_bad_arguments(void **state)

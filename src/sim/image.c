@@ -1,11 +1,14 @@
 /* tinyq simulator — PPM (P6) and PNG still images. PNG goes through libpng's simplified API
- * (png_image_write_to_file), which reports failures in a message instead of longjmp. */
+ * (png_image_write_to_stdio), which reports failures in a message instead of longjmp. */
 #include "tinyq/sim/image.h"
 
 #include <errno.h>
 #include <png.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 static void set_err(char *err, size_t err_len, const char *what, const char *path,
                     const char *why)
@@ -28,30 +31,72 @@ static tq_status check_args(const char *path, const uint8_t *rgb, int w, int h, 
     return TQ_OK;
 }
 
-tq_status tq_image_write_ppm_err(const char *path, const uint8_t *rgb, int w, int h, char *err,
-                                 size_t err_len)
+/* Pictures are written to a temporary file next to path and renamed over it when complete,
+ * so a failure leaves neither a truncated picture nor a lost earlier one. */
+typedef struct out_file {
+    FILE *f;
+    char tmp[4096 + 16];
+} out_file;
+
+static tq_status out_open(out_file *o, const char *path, char *err, size_t err_len)
 {
-    tq_status st = check_args(path, rgb, w, h, err, err_len);
-    if (st != TQ_OK)
-        return st;
-    FILE *f = fopen(path, "wb");
-    if (f == NULL) {
+    o->f = NULL;
+    if (snprintf(o->tmp, sizeof o->tmp, "%s.tmp.XXXXXX", path) >= (int)sizeof o->tmp) {
+        set_err(err, err_len, "cannot create", path, strerror(ENAMETOOLONG));
+        return TQ_ERR_IO;
+    }
+    int fd = mkstemp(o->tmp);
+    if (fd < 0) {
         set_err(err, err_len, "cannot create", path, strerror(errno));
         return TQ_ERR_IO;
     }
-    size_t n = (size_t)w * (size_t)h * 3u;
-    int ok = fprintf(f, "P6\n%d %d\n255\n", w, h) > 0 && fwrite(rgb, 1, n, f) == n;
-    int saved = errno;
-    if (fclose(f) != 0 && ok) {
-        ok = 0;
-        saved = errno;
-    }
-    if (!ok) {
-        remove(path); /* no truncated picture left behind */
-        set_err(err, err_len, "cannot write", path, strerror(saved));
+    /* mkstemp makes 0600; give the picture the permissions fopen would */
+    mode_t mask = umask(0);
+    umask(mask);
+    if (fchmod(fd, 0666 & ~mask) != 0 || (o->f = fdopen(fd, "wb")) == NULL) {
+        set_err(err, err_len, "cannot create", path, strerror(errno));
+        close(fd);
+        unlink(o->tmp);
         return TQ_ERR_IO;
     }
     return TQ_OK;
+}
+
+/* Closes the temporary file and, if ok, renames it to path; otherwise removes it. why: the
+ * writer's message for a failure (NULL: errno's). */
+static tq_status out_finish(out_file *o, int ok, const char *path, const char *what,
+                            const char *why, char *err, size_t err_len)
+{
+    int saved = errno;
+    if (fclose(o->f) != 0 && ok) {
+        ok = 0;
+        saved = errno;
+    }
+    if (ok && rename(o->tmp, path) != 0) {
+        ok = 0;
+        saved = errno;
+        why = NULL;
+    }
+    if (!ok) {
+        unlink(o->tmp);
+        set_err(err, err_len, what, path, why ? why : strerror(saved));
+        return TQ_ERR_IO;
+    }
+    return TQ_OK;
+}
+
+tq_status tq_image_write_ppm_err(const char *path, const uint8_t *rgb, int w, int h, char *err,
+                                 size_t err_len)
+{
+    out_file o;
+    tq_status st = check_args(path, rgb, w, h, err, err_len);
+    if (st == TQ_OK)
+        st = out_open(&o, path, err, err_len);
+    if (st != TQ_OK)
+        return st;
+    size_t n = (size_t)w * (size_t)h * 3u;
+    int ok = fprintf(o.f, "P6\n%d %d\n255\n", w, h) > 0 && fwrite(rgb, 1, n, o.f) == n;
+    return out_finish(&o, ok, path, "cannot write", NULL, err, err_len);
 }
 
 tq_status tq_image_write_ppm(const char *path, const uint8_t *rgb, int w, int h)
@@ -62,37 +107,25 @@ tq_status tq_image_write_ppm(const char *path, const uint8_t *rgb, int w, int h)
 tq_status tq_image_write_png_err(const char *path, const uint8_t *rgb, int w, int h, char *err,
                                  size_t err_len)
 {
-    tq_status st = check_args(path, rgb, w, h, err, err_len);
-    if (st != TQ_OK)
-        return st;
     /* libpng's own message for an unopenable file is a bare "fopen failed"; open it here to
      * report errno against the path, then let libpng write to the stream */
-    FILE *f = fopen(path, "wb");
-    if (f == NULL) {
-        set_err(err, err_len, "cannot create", path, strerror(errno));
-        return TQ_ERR_IO;
-    }
+    out_file o;
+    tq_status st = check_args(path, rgb, w, h, err, err_len);
+    if (st == TQ_OK)
+        st = out_open(&o, path, err, err_len);
+    if (st != TQ_OK)
+        return st;
     png_image img;
     memset(&img, 0, sizeof img);
     img.version = PNG_IMAGE_VERSION;
     img.width = (png_uint_32)w;
     img.height = (png_uint_32)h;
     img.format = PNG_FORMAT_RGB;
-    int ok = png_image_write_to_stdio(&img, f, 0, rgb, (png_int_32)(w * 3), NULL);
-    int saved = errno;
-    if (fclose(f) != 0 && ok) {
-        ok = 0;
-        saved = errno;
-    }
-    if (!ok) {
-        remove(path); /* no truncated picture left behind */
-        set_err(err, err_len, "cannot write PNG", path,
-                img.message[0] != '\0' ? img.message : strerror(saved));
-        png_image_free(&img);
-        return TQ_ERR_IO;
-    }
+    int ok = png_image_write_to_stdio(&img, o.f, 0, rgb, (png_int_32)(w * 3), NULL);
+    st = out_finish(&o, ok, path, "cannot write PNG", img.message[0] != '\0' ? img.message : NULL,
+                    err, err_len);
     png_image_free(&img);
-    return TQ_OK;
+    return st;
 }
 
 tq_status tq_image_write_png(const char *path, const uint8_t *rgb, int w, int h)

@@ -17,8 +17,9 @@ extern "C" {
 
 /* Writes a P6 PPM (maxval 255). TQ_ERR_ARG for a null pointer or a side outside
  * 1..TQ_IMAGE_MAX_SIDE, TQ_ERR_IO if the file cannot be created or written (err, if
- * err_len > 0, then names the path and the reason; a file that could not be written
- * completely is removed). */
+ * err_len > 0, then names the path and the reason). The picture goes to a temporary file
+ * next to path, renamed over path when complete: a failure leaves no partial file and keeps
+ * an earlier file at path. */
 tq_status tq_image_write_ppm(const char *path, const uint8_t *rgb, int w, int h);
 tq_status tq_image_write_ppm_err(const char *path, const uint8_t *rgb, int w, int h, char *err,
                                  size_t err_len);
