@@ -709,13 +709,16 @@ static void env_fill(const tq_racing_step *r, tq_env_step *out)
     out->truncated = r->truncated;
 }
 
-static tq_status env_step_discrete(void *self, int action, uint8_t *obs, tq_env_step *out)
+/* One step through the generic interface: the discrete action, or (continuous = 1) the
+ * continuous values in cont. */
+static tq_status env_step(tq_racing *e, int action, const double *cont, int continuous,
+                          uint8_t *obs, tq_env_step *out)
 {
-    tq_racing *e = self;
     if (obs && !e->renderer)
         return TQ_ERR_UNSUPPORTED;
     tq_racing_step r;
-    tq_status st = tq_racing_step_discrete(e, action, &r);
+    tq_status st = continuous ? tq_racing_step_continuous(e, cont, &r)
+                              : tq_racing_step_discrete(e, action, &r);
     if (st != TQ_OK)
         return st;
     env_fill(&r, out);
@@ -724,20 +727,15 @@ static tq_status env_step_discrete(void *self, int action, uint8_t *obs, tq_env_
     return TQ_OK;
 }
 
+static tq_status env_step_discrete(void *self, int action, uint8_t *obs, tq_env_step *out)
+{
+    return env_step(self, action, NULL, 0, obs, out);
+}
+
 static tq_status env_step_continuous(void *self, const double *action, uint8_t *obs,
                                      tq_env_step *out)
 {
-    tq_racing *e = self;
-    if (obs && !e->renderer)
-        return TQ_ERR_UNSUPPORTED;
-    tq_racing_step r;
-    tq_status st = tq_racing_step_continuous(e, action, &r);
-    if (st != TQ_OK)
-        return st;
-    env_fill(&r, out);
-    if (obs)
-        memcpy(obs, e->obs, sizeof e->obs);
-    return TQ_OK;
+    return env_step(self, 0, action, 1, obs, out);
 }
 
 static const uint8_t *env_observation(const void *self)
