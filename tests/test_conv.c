@@ -54,6 +54,36 @@ static const tq_conv_shape shapes[] = {
 };
 #define N_SHAPES (sizeof shapes / sizeof shapes[0])
 
+/* the shape check accepts the test shapes and refuses every field out of range; the
+ * space-to-depth path (stride > 1, no padding, divisible sizes) checks no shape of its own */
+static void test_shape_valid(void **state)
+{
+    (void)state;
+    for (size_t s = 0; s < N_SHAPES; s++)
+        assert_true(tq_conv_shape_valid(&shapes[s]));
+    static const tq_conv_shape bad[] = {
+        {0, 8, 8, 1, 4, 4, 0}, {1, 0, 8, 1, 4, 4, 0}, {1, 8, 0, 1, 4, 4, 0},
+        {1, 8, 8, 0, 4, 4, 0}, {1, 8, 8, 1, 0, 4, 0}, {1, 8, 8, 1, 4, 0, 0},
+        {1, 8, 8, 1, 4, 4, -1}, {1, 4, 4, 1, 8, 4, 0}, /* K > H: would pass use_s2d */
+        {1, 4, 8, 1, 7, 1, 1}, {1, 8, 4, 1, 7, 1, 1},
+        /* sizes that overflow int: H + 2P, C_in*K*K, H_out*W_out */
+        {1, 8, 8, 1, 4, 1, 2147483647}, {1, 8, 8, 1, 4, 1, 1073741821},
+        {134217728, 8, 8, 1, 4, 1, 0}, {1, 65536, 65536, 1, 1, 1, 0},
+    };
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++)
+        if (tq_conv_shape_valid(&bad[k]))
+            fail_msg("bad shape %zu accepted", k);
+    assert_false(tq_conv_shape_valid(NULL));
+    const tq_conv_shape edge[] = {
+        {1, 4, 8, 1, 6, 1, 1},              /* K = H + 2P exactly */
+        {134217727, 8, 8, 1, 4, 1, 0},      /* C_in*K*K = 2^31 - 16 */
+        {1, 65536, 32767, 1, 1, 1, 0},      /* H_out*W_out = 2^31 - 2^16 */
+    };
+    for (size_t k = 0; k < sizeof edge / sizeof edge[0]; k++)
+        if (!tq_conv_shape_valid(&edge[k]))
+            fail_msg("edge shape %zu refused", k);
+}
+
 /* the packed im2col variants write exactly pack_b of the plain column matrix */
 static void test_im2col_packed_layouts(void **state)
 {
@@ -235,6 +265,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_im2col_by_hand),
+        cmocka_unit_test(test_shape_valid),
         cmocka_unit_test(test_im2col_packed_layouts),
         cmocka_unit_test(test_col2im_is_adjoint),
         cmocka_unit_test(test_forward_matches_direct),

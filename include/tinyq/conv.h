@@ -23,6 +23,11 @@ typedef struct tq_conv_shape {
     int pad;              /* zero padding on every side, >= 0 */
 } tq_conv_shape;
 
+/* 1 if every field of g is in the range given above and the sizes derived from it
+ * (H + 2P, C_in*K*K, H_out*W_out) fit an int, else 0. The functions below require a valid
+ * shape (checked with TQ_ASSERT); a caller with shapes from outside checks them here. */
+int tq_conv_shape_valid(const tq_conv_shape *g);
+
 /* Output size floor((H + 2P - K) / S) + 1 (eq. 24 with padding). */
 int tq_conv_h_out(const tq_conv_shape *g);
 int tq_conv_w_out(const tq_conv_shape *g);

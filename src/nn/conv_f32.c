@@ -155,6 +155,7 @@ static void pack_taps(float *wkp, const float *wk, const tq_conv_shape *gd, int 
 
 size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
 {
+    TQ_ASSERT(tq_conv_shape_valid(g));
     int rows = tq_conv_col_rows(g), nc = chunk_cols(g);
     size_t gs = tq_gemm_scratch_size_f32(g->c_out, nc, rows, TQ_GEMM_B_PACKED);
     gs = zmax(gs, tq_gemm_scratch_size_f32(g->c_out, rows, nc, TQ_GEMM_B_PACKED));
@@ -221,7 +222,7 @@ static void conv_sample_taps(float *ys, float *yw, float *gs, const float *xs, c
 void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *w,
                          const float *b, int n, const tq_conv_shape *g)
 {
-    TQ_ASSERT(y && scratch && x && w && b && n >= 1);
+    TQ_ASSERT(y && scratch && x && w && b && n >= 1 && tq_conv_shape_valid(g));
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
     const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
     const size_t out_size = (size_t)g->c_out * np;
@@ -376,7 +377,7 @@ static float sum_f32(const float *x, int n)
 void tq_conv_backward_f32(float *dx, float *dw, float *db, float *scratch, const float *dy,
                           const float *x, const float *w, int n, const tq_conv_shape *g)
 {
-    TQ_ASSERT(dw && db && scratch && dy && x && w && n >= 1);
+    TQ_ASSERT(dw && db && scratch && dy && x && w && n >= 1 && tq_conv_shape_valid(g));
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
     const int chunk = chunk_cols(g);
     const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
