@@ -12,6 +12,9 @@
 #ifndef TQ_MAX_BATCH
 #define TQ_MAX_BATCH 32
 #endif
+#if TQ_MAX_BATCH < 1 || TQ_MAX_BATCH > 1024
+#error "TQ_MAX_BATCH must be in 1..1024"
+#endif
 
 /* Programmer errors (violated preconditions that a status cannot report) go here.
  * Default: the C library's assert (compiled out with NDEBUG). Firmware may map it to a
