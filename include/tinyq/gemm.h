@@ -6,7 +6,9 @@
  *   op(A) = A   when A is stored (m, k) with row stride lda >= k,
  *   op(A) = A^T when TQ_GEMM_TRANS_A and A is stored (k, m) with row stride lda >= m;
  * likewise B, stored (k, n) or, with TQ_GEMM_TRANS_B, (n, k). C is (m, n) with row stride
- * ldc >= n. The transposes exist because backward needs them: dW = dY X^T, dX = W^T dY.
+ * ldc >= n. A and B are only read, so their rows may overlap (a smaller lda or ldb: the
+ * convolution's backward reads overlapping windows of an image as B this way); C's may not.
+ * The transposes exist because backward needs them: dW = dY X^T, dX = W^T dY.
  *
  * Two implementations with the same contract:
  *   tq_gemm_ref_f32  triple loop, the clear reference;

@@ -18,6 +18,8 @@
 #define MC 128
 #define NC 504 /* a multiple of NR: pre-packed panels are indexed across NC blocks */
 typedef char gemm_nc_is_panel_multiple[(NC % NR == 0 && MC % MR == 0) ? 1 : -1];
+/* micro_kernel names its 4 x 3 accumulators: another tile size needs a new kernel */
+typedef char gemm_tile_is_4x12[(MR == 4 && NR == 12) ? 1 : -1];
 
 static int imin(int a, int b) { return a < b ? a : b; }
 static int round_up(int x, int r) { return (x + r - 1) / r * r; }
