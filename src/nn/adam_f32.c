@@ -26,7 +26,7 @@ tq_status tq_adam_step_f32(float *params, float *m, float *v, uint32_t *step,
     if (*step == UINT32_MAX)
         return TQ_ERR_RANGE;
     uint32_t t = ++*step;
-    /* bias corrections once per step, in float (no double anywhere in the core) */
+    /* bias corrections once per step, in float (no double in the network kernels) */
     const float bc1 = 1.0f - powf(cfg->beta1, (float)t);
     const float bc2_sqrt = sqrtf(1.0f - powf(cfg->beta2, (float)t));
     const float step_size = cfg->lr / bc1;
