@@ -315,7 +315,8 @@ int tq_cmd_rollout(int argc, char **argv)
             st = tq_racing_step_discrete(env, (int)al.a[i][0], &r);
         }
         if (st != TQ_OK) {
-            fprintf(stderr, "tinyq rollout: %s: line %zu: invalid action: %s\n", actions_path,
+            /* the actions were validated on reading: this is the simulator or its renderer */
+            fprintf(stderr, "tinyq rollout: step %zu (%s line %zu): %s\n", i + 1, actions_path,
                     i + 1, tq_status_str(st));
             rc = 1;
             goto done;
