@@ -60,7 +60,11 @@ int tq_bench_env(int argc, char **argv)
             return 2;
         }
     }
-    if (optind != argc || steps == 0) {
+    if (steps == 0) {
+        fprintf(stderr, "tinyq bench env: invalid value for --steps: '0' (expected at least 1)\n");
+        return 2;
+    }
+    if (optind != argc) {
         bench_env_usage(stderr);
         return 2;
     }
@@ -98,7 +102,7 @@ int tq_bench_env(int argc, char **argv)
     }
     tq_racing_destroy(env);
     if (st != TQ_OK)
-        return tq_cli_fail("bench env", "stepping", st);
+        return tq_cli_fail("bench env", need_reset ? "resetting" : "stepping", st);
     printf("env_render %d\n", cfg.render);
     printf("env_steps %llu\n", steps);
     printf("env_steps_per_s %.1f\n", (double)steps / t_step);
