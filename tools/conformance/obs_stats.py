@@ -10,15 +10,33 @@ import numpy as np
 
 
 def read_ppm(path):
+    """P6 with maxval 255; '#' comments in the header; exactly one whitespace byte after
+    maxval (pixel bytes that look like whitespace belong to the image)."""
     with open(path, "rb") as f:
         data = f.read()
-    parts = data.split(maxsplit=4)
-    if parts[0] != b"P6":
+    if data[:2] != b"P6":
         raise SystemExit("%s: not a P6 PPM" % path)
-    w, h, maxval = int(parts[1]), int(parts[2]), int(parts[3])
+    pos, fields = 2, []
+    while len(fields) < 3:
+        while pos < len(data) and data[pos:pos + 1].isspace():
+            pos += 1
+        if data[pos:pos + 1] == b"#":
+            while pos < len(data) and data[pos:pos + 1] != b"\n":
+                pos += 1
+            continue
+        start = pos
+        while pos < len(data) and data[pos:pos + 1].isdigit():
+            pos += 1
+        if start == pos:
+            raise SystemExit("%s: malformed PPM header" % path)
+        fields.append(int(data[start:pos]))
+    w, h, maxval = fields
     if maxval != 255:
         raise SystemExit("%s: maxval %d" % (path, maxval))
-    return np.frombuffer(parts[4][: w * h * 3], np.uint8).reshape(h, w, 3).astype(np.int32)
+    pixels = data[pos + 1:pos + 1 + w * h * 3]
+    if len(pixels) != w * h * 3:
+        raise SystemExit("%s: truncated (%d of %d pixel bytes)" % (path, len(pixels), w * h * 3))
+    return np.frombuffer(pixels, np.uint8).reshape(h, w, 3).astype(np.int32)
 
 
 def main():
