@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Compares `tinyq rollout` with Gymnasium's trajectory.csv for each conformance seed:
-hull position error (m) and tiles visited (ours/Gymnasium's) at steps 10, 50, 100, 200.
+hull position error (m) and tiles visited (ours/Gymnasium's) at steps 10, 50, 100, 200, 300,
+500 and 1000 where both runs have them ("-" otherwise).
 usage: python3 tools/conformance/compare.py [TINYQ] [DATA_DIR] [extra rollout options]
 (from the repository root), e.g. ... build/tinyq tests/data/conformance --box2d24-limit
 Plain Python 3, no dependencies."""
