@@ -239,6 +239,38 @@ static void test_gif_write_fails(void **state)
     assert_false(left);
 }
 
+/* Two encoders at once (e.g. two environments recorded): the second must not inherit our end
+ * of the first one's stdin, or closing the first never gives it EOF and close hangs. The
+ * "encoder" is a script that reads its stdin to the end. */
+static void test_two_encoders(void **state)
+{
+    fixture *f = *state;
+    char prog[200], p1[200], p2[200];
+    snprintf(prog, sizeof prog, "%s/enc.sh", f->dir);
+    FILE *fp = fopen(prog, "w");
+    assert_non_null(fp);
+    fputs("#!/bin/sh\ncat >/dev/null\n", fp);
+    fclose(fp);
+    assert_int_equal(chmod(prog, 0755), 0);
+    if (!tq_video_have_program("cat") || !tq_video_have_program("/bin/sh"))
+        skip();
+    snprintf(p1, sizeof p1, "%s/one.mp4", f->dir);
+    snprintf(p2, sizeof p2, "%s/two.mp4", f->dir);
+    tq_video_config cfg = tq_video_default_config(W, H);
+    cfg.ffmpeg = prog;
+    tq_video *a = NULL, *b = NULL;
+    char err[512];
+    assert_int_equal(tq_video_open(&a, p1, &cfg, err, sizeof err), TQ_OK);
+    assert_int_equal(tq_video_open(&b, p2, &cfg, err, sizeof err), TQ_OK);
+    make_frame(f->frame, 0);
+    assert_int_equal(tq_video_write(a, f->frame), TQ_OK);
+    assert_int_equal(tq_video_write(b, f->frame), TQ_OK);
+    alarm(20); /* a hang here is the failure: SIGALRM ends the test binary */
+    assert_int_equal(tq_video_close(a, err, sizeof err), TQ_OK);
+    assert_int_equal(tq_video_close(b, err, sizeof err), TQ_OK);
+    alarm(0);
+}
+
 static void test_bad_config(void **state)
 {
     fixture *f = *state;
@@ -265,7 +297,7 @@ int main(void)
         cmocka_unit_test(test_gif_round_trip),        cmocka_unit_test(test_mp4_through_ffmpeg),
         cmocka_unit_test(test_fallback_without_ffmpeg), cmocka_unit_test(test_unwritable_path),
         cmocka_unit_test(test_encoder_dies),          cmocka_unit_test(test_bad_config),
-        cmocka_unit_test(test_gif_write_fails),
+        cmocka_unit_test(test_gif_write_fails),       cmocka_unit_test(test_two_encoders),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

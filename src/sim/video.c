@@ -155,7 +155,7 @@ static void build_lut(uint8_t *lut, const GifColorType *pal, int n)
 
 static tq_status gif_open(tq_video *v, char *err, size_t err_len)
 {
-    int fd = open(v->path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    int fd = open(v->path, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
     if (fd < 0) {
         put_err(err, err_len, "cannot create '%s': %s", v->path, strerror(errno));
         return TQ_ERR_IO;
@@ -244,7 +244,12 @@ static tq_status ffmpeg_open(tq_video *v, const char *program, char *err, size_t
     v->created = 1;
     close(fd);
     int sv[2] = {-1, -1}, ep[2] = {-1, -1};
-    if (socketpair(AF_UNIX, SOCK_STREAM, 0, sv) != 0 || pipe(ep) != 0) {
+    /* close-on-exec: a later child (a second video's ffmpeg) must not inherit our end of this
+     * ffmpeg's stdin, or closing it would never give this ffmpeg EOF; dup2 onto the child's
+     * 0 and 2 clears the flag there */
+    if (socketpair(AF_UNIX, SOCK_STREAM, 0, sv) != 0 || pipe(ep) != 0 ||
+        fcntl(sv[0], F_SETFD, FD_CLOEXEC) != 0 || fcntl(sv[1], F_SETFD, FD_CLOEXEC) != 0 ||
+        fcntl(ep[0], F_SETFD, FD_CLOEXEC) != 0 || fcntl(ep[1], F_SETFD, FD_CLOEXEC) != 0) {
         put_err(err, err_len, "video '%s': cannot create pipes: %s", v->path, strerror(errno));
         for (int i = 0; i < 2; i++) {
             if (sv[i] >= 0)
