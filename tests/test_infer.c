@@ -383,6 +383,12 @@ static void test_usage_of_every_command(void **state)
     expect_run("bench nn --iters 0", 2, "invalid value for --iters: '0'");
     expect_run("bench nn --iters 5x", 2, "invalid value for --iters: '5x'");
     expect_run("bench nn --bogus", 2, "tinyq bench nn: unknown option '--bogus'");
+    /* option numbers are parsed strictly (main.c): no sign or space before a u64 */
+    expect_run("track --seed ' -1'", 2, "invalid value for --seed: ' -1'");
+    expect_run("track --seed -1", 2, "invalid value for --seed: '-1'");
+    expect_run("track --seed +1", 2, "invalid value for --seed: '+1'");
+    expect_run("track --seed 18446744073709551616", 2, "invalid value for --seed");
+    expect_run("bench nn --iters ' 5'", 2, "invalid value for --iters: ' 5'");
 }
 
 /* ---- fileio ----------------------------------------------------------------------------- */

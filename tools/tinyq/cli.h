@@ -21,7 +21,8 @@ extern const tq_cmd tq_cmds[];
 /* Prints "tinyq <cmd>: <what>: <tq_status_str(st)>" to stderr; returns 1. */
 int tq_cli_fail(const char *cmd, const char *what, tq_status st);
 
-/* Strict number parsing for option values: the whole string must be a number in range.
+/* Strict number parsing for option values: the whole string must be a number in range, with
+ * no leading space (and for u64 no sign: the first character is a digit).
  * On failure prints "tinyq <cmd>: invalid value for <opt>: '<text>'" and returns 0. */
 int tq_cli_parse_u64(const char *cmd, const char *opt, const char *text, unsigned long long *out);
 int tq_cli_parse_long(const char *cmd, const char *opt, const char *text, long min, long max,

@@ -1,4 +1,5 @@
 /* tinyq program — dispatch to subcommands. */
+#include <ctype.h>
 #include <errno.h>
 #include <math.h>
 #include <stdlib.h>
@@ -23,7 +24,8 @@ int tq_cli_parse_u64(const char *cmd, const char *opt, const char *text, unsigne
 {
     char *end = NULL;
     errno = 0;
-    if (text == NULL || *text == '\0' || *text == '-')
+    /* strtoull would skip leading spaces and negate a '-' after them (" -1" -> 2^64 - 1) */
+    if (text == NULL || *text < '0' || *text > '9')
         goto bad;
     unsigned long long v = strtoull(text, &end, 10);
     if (errno != 0 || *end != '\0')
@@ -42,7 +44,8 @@ int tq_cli_parse_long(const char *cmd, const char *opt, const char *text, long m
     char *end = NULL;
     errno = 0;
     long v = text ? strtol(text, &end, 10) : 0;
-    if (text == NULL || *text == '\0' || errno != 0 || *end != '\0' || v < min || v > max) {
+    if (text == NULL || *text == '\0' || isspace((unsigned char)*text) || errno != 0 ||
+        *end != '\0' || v < min || v > max) {
         fprintf(stderr, "tinyq %s: invalid value for %s: '%s' (expected an integer in %ld..%ld)\n",
                 cmd, opt, text ? text : "", min, max);
         return 0;
@@ -56,7 +59,8 @@ int tq_cli_parse_double(const char *cmd, const char *opt, const char *text, doub
     char *end = NULL;
     errno = 0;
     double v = text ? strtod(text, &end) : 0.0;
-    if (text == NULL || *text == '\0' || errno != 0 || *end != '\0' || !isfinite(v)) {
+    if (text == NULL || *text == '\0' || isspace((unsigned char)*text) || errno != 0 ||
+        *end != '\0' || !isfinite(v)) {
         fprintf(stderr, "tinyq %s: invalid value for %s: '%s' (expected a finite number)\n",
                 cmd, opt, text ? text : "");
         return 0;
