@@ -42,6 +42,12 @@ static void test_forward_matches_loop(void **state)
             }
         tq_dense_forward_f32(y, s, x, w, b, n, in, out);
         assert_true(tqt_max_rel_err(y, yref, (size_t)n * out, 1.0) < 1e-5);
+        if (n < 4) { /* dot products: no scratch needed (dense.h) */
+            for (size_t i = 0; i < (size_t)n * out; i++)
+                y[i] = 0.0f;
+            tq_dense_forward_f32(y, NULL, x, w, b, n, in, out);
+            assert_true(tqt_max_rel_err(y, yref, (size_t)n * out, 1.0) < 1e-5);
+        }
         free(x), free(w), free(b), free(y), free(yref), free(s);
     }
     assert_int_equal(tq_dense_scratch_size_f32(1, 2592, 256) > 0, 1); /* backward needs some */

@@ -8,11 +8,12 @@
 extern "C" {
 #endif
 
-/* Floats of scratch forward and backward need for a batch of n (GEMM packing space; 0 for
- * the forward at n < 4, which runs as dot products). */
+/* Floats of scratch forward and backward need for a batch of n (GEMM packing space; never 0,
+ * as the backward always packs). */
 size_t tq_dense_scratch_size_f32(int n, int in, int out);
 
-/* y = x W^T + b. scratch may be NULL when its size is 0. */
+/* y = x W^T + b. For n < 4 the forward runs as dot products and needs no scratch: it may be
+ * NULL then (the batch-1 network forward does so). */
 void tq_dense_forward_f32(float *y,       /* (N, out) */
                           float *scratch, /* (tq_dense_scratch_size_f32(n, in, out)) */
                           const float *x, /* (N, in) */
