@@ -578,9 +578,10 @@ static void test_domain_randomize(void **state)
 }
 
 /* End to end, env + renderer: observations along the conformance runs vs Gymnasium's frames
- * (obs_<step>.ppm, copied by the renderer's tests). Measured mean absolute difference on
- * the playfield rows 0..83: 0.13-0.41 (anti-aliasing and the score font differ a little);
- * the bound leaves room for that, not for a misplaced car or road (which gives >> 1). */
+ * (obs_<step>.ppm, copied by the renderer's tests). Issue 4 asks for a mean absolute
+ * difference of at most 4 levels per channel on the playfield rows 0..83; measured per
+ * channel: R and B 0.05-0.17, G 0.19-0.87 (anti-aliased edges, largest in the zoomed-out
+ * first frames). The bound of 1 leaves room for that, not for a misplaced car or road. */
 static void test_observations_match_gymnasium(void **state)
 {
     (void)state;
@@ -610,12 +611,17 @@ static void test_observations_match_gymnasium(void **state)
             assert_int_equal(w, 96);
             assert_int_equal(h, 96);
             const uint8_t *obs = tq_racing_obs(e);
-            double mad = 0.0;
+            double mad[3] = {0, 0, 0};
             for (size_t i = 0; i < 84 * 96 * 3; i++)
-                mad += abs((int)obs[i] - (int)frame[i]);
-            mad /= 84 * 96 * 3;
-            if (mad > 1.0)
-                fail_msg("seed %u step %d: playfield MAD %.3f", seeds[si], stp, mad);
+                mad[i % 3] += abs((int)obs[i] - (int)frame[i]);
+            for (int ch = 0; ch < 3; ch++) {
+                mad[ch] /= 84 * 96;
+                if (mad[ch] > 1.0)
+                    fail_msg("seed %u step %d channel %d: playfield MAD %.3f", seeds[si], stp,
+                             ch, mad[ch]);
+            }
+            printf("seed %2u step %3d: playfield MAD R %.2f G %.2f B %.2f\n", seeds[si], stp,
+                   mad[0], mad[1], mad[2]);
         }
     }
     tq_racing_destroy(e);

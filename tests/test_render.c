@@ -385,43 +385,8 @@ static void test_view_and_trails(void **state)
     assert_true(darker > 500);
 }
 
-/* The env (sim/racing.h) renders through this renderer: its rollout frames of the conformance
- * seeds against Gymnasium's, physics drift included (issue 4's goal: <= 4 levels). */
-static void test_rollout_conformance(void **state)
-{
-    fixture *f = *state;
-    tq_racing_config cfg = tq_racing_default_config();
-    cfg.continuous = 0;
-    tq_racing *env = NULL;
-    char err[256];
-    assert_int_equal(tq_racing_create(&env, &cfg, err, sizeof err), TQ_OK);
-    const int rseeds[2] = {0, 36};
-    for (int k = 0; k < 2; k++) {
-        char path[256];
-        snprintf(path, sizeof path, "tests/data/conformance/seed_%d/actions.txt", rseeds[k]);
-        FILE *fp = fopen(path, "r");
-        assert_non_null(fp);
-        assert_int_equal(tq_racing_reset(env, (uint64_t)rseeds[k], 1), TQ_OK);
-        for (int step = 0; step <= 100; step++) {
-            if (step > 0) {
-                int a = -1;
-                assert_int_equal(fscanf(fp, "%d", &a), 1);
-                assert_int_equal(tq_racing_step_discrete(env, a, NULL), TQ_OK);
-            }
-            if (step != 0 && step != 1 && step != 50 && step != 100)
-                continue;
-            load_ref(f, rseeds[k], step);
-            double play[3];
-            mad(tq_racing_obs(env), f->ref, 0, 84, play);
-            printf("rollout seed %2d step %3d: playfield MAD R %.2f G %.2f B %.2f\n", rseeds[k],
-                   step, play[0], play[1], play[2]);
-            for (int c = 0; c < 3; c++)
-                assert_true(play[c] <= 4.0);
-        }
-        fclose(fp);
-    }
-    tq_racing_destroy(env);
-}
+/* The env's own rollout frames against Gymnasium's (physics and renderer together) are
+ * tests/test_racing.c's test_observations_match_gymnasium. */
 
 /* The big view against Gymnasium's rgb_array (render_mode="rgb_array") after 100 steps of
  * seed 0, skid marks included; view_100.png was saved from env.render(). */
@@ -603,7 +568,6 @@ int main(void)
         cmocka_unit_test(test_hud_bars),
         cmocka_unit_test(test_score_digits),
         cmocka_unit_test(test_view_and_trails),
-        cmocka_unit_test(test_rollout_conformance),
         cmocka_unit_test(test_view_conformance),
         cmocka_unit_test(test_no_allocation_per_frame),
         cmocka_unit_test(test_no_allocation_per_step),
