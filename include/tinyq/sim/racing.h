@@ -3,8 +3,10 @@
  * Track: bit-identical to Gymnasium for every seed (sim/track.h). Car, wheels, friction
  * model, tiles, contact rules, rewards, termination and the 1000-step truncation follow
  * car_racing.py / car_dynamics.py line by line, quirks included (spec §12). Physics is Box2D
- * 2.4 where Gymnasium runs pybox2d 2.3, so trajectories agree only approximately (the
- * revolute joint solver was rewritten in 2.4); see tests/test_racing.c for measured bounds.
+ * 2.4 where Gymnasium runs pybox2d 2.3; 2.4 rewrote the revolute joint limit, and with 2.3's
+ * limit activation (box2d23_limit, the default) trajectories agree to float32 rounding (hull
+ * within ~3e-5 m over the conformance runs, tiles and rewards equal; without it 0.1-0.5 m
+ * off within 200 steps); tests/test_racing.c holds the measured bounds.
  *
  * Box2D world: RECREATED at every reset (Gymnasium reuses one world and destroys/recreates
  * the bodies). Consequence: an episode depends only on (seed, actions) — the 5th episode of a
