@@ -62,7 +62,9 @@ static void test_pcg64_integers_in_range(void **state)
     assert_int_equal(tq_pcg64_integers(&g, 1), 0);
 }
 
-/* large seeds use two 32-bit entropy words and must differ from their low word alone */
+/* large seeds use two 32-bit entropy words: numpy 2.4.6's values (
+ * SeedSequence(s).generate_state(4); Generator(PCG64(2**40 + 3)).random(), .integers(0, 1000,
+ * size=5)) */
 static void test_seedseq_two_words(void **state)
 {
     (void)state;
@@ -70,6 +72,30 @@ static void test_seedseq_two_words(void **state)
     tq_seedseq_generate_u32(a, 4, 5);
     tq_seedseq_generate_u32(b, 4, 5 + (1ULL << 32));
     assert_memory_not_equal(a, b, sizeof a);
+    const uint32_t want_b[4] = {3796490668u, 4190198742u, 909250263u, 2986482496u};
+    assert_memory_equal(b, want_b, sizeof want_b);
+    tq_seedseq_generate_u32(a, 4, 12345);
+    const uint32_t want_a[4] = {2688385916u, 3048105090u, 4196366895u, 3152189807u};
+    assert_memory_equal(a, want_a, sizeof want_a);
+    tq_pcg64 g;
+    tq_pcg64_seed(&g, (1ULL << 40) + 3);
+    assert_true(tq_pcg64_double(&g) == 0.7736560850714245);
+    const uint32_t want_i[5] = {444, 995, 380, 473, 336};
+    for (int k = 0; k < 5; k++)
+        assert_int_equal(tq_pcg64_integers(&g, 1000), want_i[k]);
+}
+
+/* PCG32 is O'Neill's pcg32_srandom_r / pcg32_random_r: pcg32-demo's first outputs for
+ * initstate 42, initseq 54 (what another implementation reproduces, tools/golden) */
+static void test_pcg32_reference_values(void **state)
+{
+    (void)state;
+    static const uint32_t want[6] = {0xa15c02b7u, 0x7b47f409u, 0xba1d3330u,
+                                     0x83d2f293u, 0xbfa4784bu, 0xcbed606eu};
+    tq_rng r;
+    tq_rng_seed(&r, 42, 54);
+    for (int k = 0; k < 6; k++)
+        assert_int_equal(tq_rng_u32(&r), want[k]);
 }
 
 static void test_pcg32_reproducible_and_uniform(void **state)
@@ -107,6 +133,7 @@ int main(void)
         cmocka_unit_test(test_pcg64_next32_buffering),
         cmocka_unit_test(test_pcg64_integers_in_range),
         cmocka_unit_test(test_seedseq_two_words),
+        cmocka_unit_test(test_pcg32_reference_values),
         cmocka_unit_test(test_pcg32_reproducible_and_uniform),
     };
     return cmocka_run_group_tests_name("rng", tests, NULL, NULL);
