@@ -6,7 +6,13 @@ set -euo pipefail
 pkgs=(build-essential pkg-config libbox2d-dev libosmesa6-dev libcmocka-dev libpng-dev
       libgif-dev zlib1g-dev gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)
 # --demo: also ffmpeg, so the demo's video is an MP4 (without it, an animated GIF)
-[ "${1:-}" = "--demo" ] && pkgs+=(ffmpeg)
+case "$#:${1:-}" in
+    0:) ;;
+    1:--demo) pkgs+=(ffmpeg) ;;
+    1:-h | 1:--help) echo "usage: tools/install-deps.sh [--demo]"; exit 0 ;;
+    *) echo "install-deps: unknown arguments: $*" >&2
+       echo "usage: tools/install-deps.sh [--demo]" >&2; exit 2 ;;
+esac
 
 missing=()
 for p in "${pkgs[@]}"; do
