@@ -29,6 +29,9 @@ static void test_relu_values(void **state)
     float d[6] = {1, 2, 3, 4, 5, 6};
     tq_relu_backward_f32(d, d, z, 6);
     assert_memory_equal(d, wantd, sizeof wantd);
+    /* over the forward output, as tq_net_backward_f32 does */
+    tq_relu_backward_f32(z, dy, z, 6);
+    assert_memory_equal(z, wantd, sizeof wantd);
 }
 
 typedef struct fd_ctx {

@@ -16,7 +16,8 @@ void tq_relu_forward_f32(float *y,       /* (count) */
                          size_t count);
 
 /* dx = dy where y > 0, else 0 (eq. 44, derivative 0 at x = 0 as PyTorch). Uses the forward
- * OUTPUT y, so the pre-activation need not be kept; dx == dy (in place) is allowed. */
+ * OUTPUT y, so the pre-activation need not be kept; dx == dy or dx == y (in place) is
+ * allowed (the network turns each saved activation into its gradient this way). */
 void tq_relu_backward_f32(float *dx,       /* (count) */
                           const float *dy, /* (count) */
                           const float *y,  /* (count), forward output */
