@@ -15,6 +15,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "tinyq/sim/racing.h"
+#include "tinyq/sim/render.h"
 #include "tinyq/sim/video.h"
 
 enum { W = 96, H = 64 };
@@ -48,16 +50,17 @@ static int teardown(void **state)
     return 0;
 }
 
-/* Left half background green, right half road grey, a red box moving with k. */
+/* Left half background green, right half road grey, a red box moving with k (the colours as
+ * the 600x400 view shows them). */
 static void make_frame(uint8_t *rgb, int k)
 {
     for (int y = 0; y < H; y++)
         for (int x = 0; x < W; x++) {
             uint8_t *p = rgb + (y * W + x) * 3;
             int car = x >= 10 + 4 * k && x < 16 + 4 * k && y >= 20 && y < 40;
-            p[0] = car ? 202 : 100;
-            p[1] = car ? 0 : (x < W / 2 ? 202 : 100);
-            p[2] = car ? 0 : 100;
+            p[0] = car ? 203 : 101;
+            p[1] = car ? 0 : (x < W / 2 ? 203 : 101);
+            p[2] = car ? 0 : 101;
         }
 }
 
@@ -107,6 +110,47 @@ static void test_gif_round_trip(void **state)
         }
     }
     DGifCloseFile(g, &e);
+}
+
+/* What --video records: the env's 600x400 view (seed 0 after 60 gas steps). Its flat areas
+ * (background, grass, road, kerbs, car, black HUD) come back exactly, so nearly every pixel
+ * does; anti-aliased edges and the road shade sharing a bin are off by a little. */
+static void test_gif_of_the_view(void **state)
+{
+    fixture *f = *state;
+    tq_racing_config rc = tq_racing_default_config();
+    tq_racing *env = NULL;
+    char err[512];
+    assert_int_equal(tq_racing_create(&env, &rc, err, sizeof err), TQ_OK);
+    assert_int_equal(tq_racing_reset(env, 0, 1), TQ_OK);
+    for (int i = 0; i < 60; i++)
+        assert_int_equal(tq_racing_step_discrete(env, 3, NULL), TQ_OK);
+    static uint8_t view[TQ_VIEW_W * TQ_VIEW_H * 3];
+    assert_int_equal(tq_racing_render_view(env, view), TQ_OK);
+    tq_racing_destroy(env);
+    snprintf(f->path, sizeof f->path, "%s/view.gif", f->dir);
+    tq_video_config cfg = tq_video_default_config(TQ_VIEW_W, TQ_VIEW_H);
+    tq_video *v = NULL;
+    assert_int_equal(tq_video_open(&v, f->path, &cfg, err, sizeof err), TQ_OK);
+    assert_int_equal(tq_video_write(v, view), TQ_OK);
+    assert_int_equal(tq_video_close(v, err, sizeof err), TQ_OK);
+    int e = 0;
+    GifFileType *g = DGifOpenFileName(f->path, &e);
+    assert_non_null(g);
+    assert_int_equal(DGifSlurp(g), GIF_OK);
+    const GifByteType *px = g->SavedImages[0].RasterBits;
+    long exact = 0, n = (long)TQ_VIEW_W * TQ_VIEW_H, bg = 0;
+    for (long i = 0; i < n; i++) {
+        const GifColorType *c = &g->SColorMap->Colors[px[i]];
+        const uint8_t *p = view + 3 * i;
+        exact += c->Red == p[0] && c->Green == p[1] && c->Blue == p[2];
+        bg += p[0] == 101 && p[1] == 203 && p[2] == 101; /* the view's background */
+    }
+    DGifCloseFile(g, &e);
+    printf("GIF of the view: %.2f %% of the pixels exact\n", 100.0 * (double)exact / (double)n);
+    assert_true(bg > n / 10);          /* the colours assumed above are the view's */
+    assert_true(exact > n * 90 / 100); /* measured 93.5 % (the shade: ~5 %); 12 % with the
+                                          observation's colours in the palette */
 }
 
 static void test_mp4_through_ffmpeg(void **state)
@@ -294,7 +338,7 @@ static void test_bad_config(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_gif_round_trip),        cmocka_unit_test(test_mp4_through_ffmpeg),
+        cmocka_unit_test(test_gif_round_trip),        cmocka_unit_test(test_gif_of_the_view),        cmocka_unit_test(test_mp4_through_ffmpeg),
         cmocka_unit_test(test_fallback_without_ffmpeg), cmocka_unit_test(test_unwritable_path),
         cmocka_unit_test(test_encoder_dies),          cmocka_unit_test(test_bad_config),
         cmocka_unit_test(test_gif_write_fails),       cmocka_unit_test(test_two_encoders),

@@ -98,12 +98,14 @@ static int ends_with(const char *s, const char *suffix)
 
 /* ---- GIF ---------------------------------------------------------------------------------
  * Fixed palette so a frame needs no quantisation pass (and no allocation): a 6x6x6 cube, the
- * flat colours CarRacing frames show (drawn colours minus smoothscale's 2 levels), and a ramp
- * of the greens between background and grass. */
+ * flat colours of the 600x400 view that `--video` records (drawn colours minus the 1 level
+ * smoothscale loses from 1000x800 to 600x400; the 96x96 observation loses 2, and its flat
+ * colours, sharing the bins, come back 1 level lighter), and a ramp of the greens between
+ * background and grass. */
 static const uint8_t flat_colours[][3] = {
-    {0, 0, 0},       {100, 100, 100}, {102, 102, 102}, {105, 105, 105}, {100, 202, 100},
-    {100, 228, 100}, {253, 253, 253}, {253, 0, 0},     {202, 0, 0},     {75, 75, 75},
-    {0, 0, 253},     {49, 0, 253},    {0, 253, 0},     {100, 100, 0},
+    {0, 0, 0},       {101, 101, 101}, {103, 103, 103}, {106, 106, 106}, {101, 203, 101},
+    {101, 229, 101}, {254, 254, 254}, {254, 0, 0},     {203, 0, 0},     {76, 76, 76},
+    {0, 0, 254},     {50, 0, 254},    {0, 254, 0},     {101, 101, 0},
 };
 
 static int build_palette(GifColorType *pal)
@@ -122,9 +124,9 @@ static int build_palette(GifColorType *pal)
         pal[n].Blue = flat_colours[i][2];
     }
     for (int g = 106; g <= 226 && n < 256; g += 6, n++) {
-        pal[n].Red = 100;
+        pal[n].Red = 101;
         pal[n].Green = (GifByteType)g;
-        pal[n].Blue = 100;
+        pal[n].Blue = 101;
     }
     while (n < 256) { /* pad: giflib wants a power-of-two map */
         pal[n] = pal[0];
@@ -173,8 +175,8 @@ static tq_status gif_open(tq_video *v, char *err, size_t err_len)
         return TQ_ERR_NOMEM;
     }
     build_lut(v->lut, pal, n);
-    /* a flat colour owns its bin, so the scene's flat areas come back exact (the first listed
-     * wins where two share a bin, e.g. road shades 100 and 102) */
+    /* a flat colour owns its bin, so the view's flat areas come back exact (the first listed
+     * wins where two share a bin: road shade 103 comes back as the road's 101) */
     for (size_t i = sizeof flat_colours / sizeof flat_colours[0]; i-- > 0;)
         v->lut[((unsigned)(flat_colours[i][0] >> 3) << 10) |
                ((unsigned)(flat_colours[i][1] >> 3) << 5) | (unsigned)(flat_colours[i][2] >> 3)] =

@@ -3,8 +3,9 @@
  * MP4 (H.264, yuv420p) through an ffmpeg child process fed raw RGB on its stdin, when ffmpeg
  * is installed: ffmpeg is Debian's, well kept, and H.264 is small and plays everywhere.
  * Otherwise an animated GIF through giflib (also Debian's): no external program, lossless
- * for CarRacing's flat colours, readable by any browser, at the price of a fixed 256-colour
- * palette (a 6x7x6 cube plus the scene's exact flat colours) and bigger files.
+ * for the flat colours of CarRacing's 600x400 view (but for one road shade, 2 levels off),
+ * readable by any browser, at the price of a fixed 256-colour palette (a 6x6x6 cube plus
+ * those flat colours) and bigger files.
  * A path ending in ".gif" always gives a GIF.
  *
  * Memory: all buffers are allocated at open; writing a frame allocates nothing in tinyq.
