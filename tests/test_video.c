@@ -6,6 +6,7 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include <dirent.h>
 #include <gif_lib.h>
 #include <signal.h>
 #include <stdio.h>
@@ -246,11 +247,16 @@ static void test_encoder_dies(void **state)
 }
 
 /* A GIF whose writing fails part-way (a 4 KB file size limit: EFBIG) is an error naming the
- * path at the write or at close, later writes fail too, and the incomplete file is removed. */
+ * path at the write or at close, later writes fail too, the incomplete file is removed and
+ * an earlier file at the path is kept. */
 static void test_gif_write_fails(void **state)
 {
     fixture *f = *state;
     snprintf(f->path, sizeof f->path, "%s/big.gif", f->dir);
+    FILE *old_file = fopen(f->path, "w");
+    assert_non_null(old_file);
+    fputs("earlier", old_file);
+    fclose(old_file);
     tq_video_config cfg = tq_video_default_config(W, H);
     tq_video *v = NULL;
     char err[512];
@@ -271,7 +277,6 @@ static void test_gif_write_fails(void **state)
             after = tq_video_write(v, f->frame);
         cl = tq_video_close(v, err, sizeof err);
     }
-    int left = access(f->path, F_OK) == 0;
     assert_int_equal(setrlimit(RLIMIT_FSIZE, &old), 0);
     signal(SIGXFSZ, old_handler);
     assert_int_equal(op, TQ_OK);
@@ -280,7 +285,14 @@ static void test_gif_write_fails(void **state)
         assert_int_equal(after, TQ_ERR_IO);
     assert_int_equal(cl, TQ_ERR_IO);
     assert_non_null(strstr(err, "big.gif"));
-    assert_false(left);
+    assert_int_equal(file_size(f->path), 7); /* "earlier" */
+    DIR *d = opendir(f->dir);
+    assert_non_null(d);
+    for (struct dirent *de; (de = readdir(d)) != NULL;)
+        if (strstr(de->d_name, ".tmp") != NULL)
+            fail_msg("temporary file left: %s", de->d_name);
+    closedir(d);
+    unlink(f->path);
 }
 
 /* Two encoders at once (e.g. two environments recorded): the second must not inherit our end

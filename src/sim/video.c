@@ -26,7 +26,9 @@ struct tq_video {
     long frames;
     char path[1024];
     char err[4096];
-    int created;   /* we created path: removed again if the file cannot be completed */
+    char tmp[1024 + 48]; /* what is written: path's temporary sibling, renamed to path when
+                            complete, removed when not (an earlier file at path is kept) */
+    int created;   /* tmp exists */
     /* MP4 */
     pid_t pid;
     int sock;      /* our end of ffmpeg's stdin */
@@ -155,14 +157,29 @@ static void build_lut(uint8_t *lut, const GifColorType *pal, int n)
     }
 }
 
-static tq_status gif_open(tq_video *v, char *err, size_t err_len)
+/* Creates v->tmp next to v->path, keeping the extension (ffmpeg picks the container by it):
+ * "dir/run.mp4" -> "dir/run.tmp-<pid>-<v>.mp4". Returns the open descriptor or -1 (err set). */
+static int create_tmp(tq_video *v, char *err, size_t err_len)
 {
-    int fd = open(v->path, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    const char *dot = strrchr(v->path, '.'), *slash = strrchr(v->path, '/');
+    size_t stem = (dot != NULL && (slash == NULL || dot > slash)) ? (size_t)(dot - v->path)
+                                                                  : strlen(v->path);
+    snprintf(v->tmp, sizeof v->tmp, "%.*s.tmp-%ld-%lx%s", (int)stem, v->path, (long)getpid(),
+             (unsigned long)(uintptr_t)v, v->path + stem);
+    int fd = open(v->tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
     if (fd < 0) {
         put_err(err, err_len, "cannot create '%s': %s", v->path, strerror(errno));
-        return TQ_ERR_IO;
+        return -1;
     }
     v->created = 1;
+    return fd;
+}
+
+static tq_status gif_open(tq_video *v, char *err, size_t err_len)
+{
+    int fd = create_tmp(v, err, err_len);
+    if (fd < 0)
+        return TQ_ERR_IO;
     v->lut = malloc(LUT_SIZE);
     v->line = malloc((size_t)v->w);
     GifColorType pal[256];
@@ -238,12 +255,9 @@ static tq_status ffmpeg_open(tq_video *v, const char *program, char *err, size_t
 {
     /* create the file ourselves first: an unwritable path is reported against the path, not
      * as an ffmpeg exit status */
-    int fd = open(v->path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (fd < 0) {
-        put_err(err, err_len, "cannot create '%s': %s", v->path, strerror(errno));
+    int fd = create_tmp(v, err, err_len);
+    if (fd < 0)
         return TQ_ERR_IO;
-    }
-    v->created = 1;
     close(fd);
     int sv[2] = {-1, -1}, ep[2] = {-1, -1};
     /* close-on-exec: a later child (a second video's ffmpeg) must not inherit our end of this
@@ -268,7 +282,7 @@ static tq_status ffmpeg_open(tq_video *v, const char *program, char *err, size_t
                           "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", size, "-r", fps,
                           "-i", "pipe:0", "-an", "-c:v", "libx264", "-preset", "veryfast",
                           "-crf", "18", "-pix_fmt", "yuv420p", "-movflags", "+faststart",
-                          v->path, NULL};
+                          v->tmp, NULL};
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_adddup2(&fa, sv[1], 0);
@@ -441,8 +455,12 @@ tq_status tq_video_close(tq_video *v, char *err, size_t err_len)
         st = TQ_ERR_IO; /* a write (or the open) failed earlier */
     if (v->err_fd >= 0)
         close(v->err_fd);
+    if (st == TQ_OK && v->created && rename(v->tmp, v->path) != 0) {
+        snprintf(v->err, sizeof v->err, "cannot write '%s': %s", v->path, strerror(errno));
+        st = TQ_ERR_IO;
+    }
     if (st != TQ_OK && v->created)
-        unlink(v->path); /* an incomplete video is not left behind */
+        unlink(v->tmp); /* an incomplete video is not left behind */
     if (st != TQ_OK && err != NULL && err_len > 0)
         snprintf(err, err_len, "%s", v->err);
     free(v->lut);

@@ -6,7 +6,9 @@
  * for the flat colours of CarRacing's 600x400 view (but for one road shade, 2 levels off),
  * readable by any browser, at the price of a fixed 256-colour palette (a 6x6x6 cube plus
  * those flat colours) and bigger files.
- * A path ending in ".gif" always gives a GIF.
+ * A path ending in ".gif" always gives a GIF. The file is written under a temporary name next
+ * to the path and renamed to it when complete: a failure leaves no partial video and keeps an
+ * earlier file at the path.
  *
  * Memory: all buffers are allocated at open; writing a frame allocates nothing in tinyq.
  * Broken pipes do not raise SIGPIPE (the frames go through a socket written with
