@@ -707,7 +707,12 @@ static void test_commands(void **state)
         assert_non_null(strstr(err, "stdout"));
     }
     /* a rollout that fails part-way (obs_3.ppm is a directory) does not claim a video and
-     * leaves none behind */
+     * leaves none behind: an earlier file at the video's path is kept */
+    snprintf(path, sizeof path, "%s/run.gif", dir);
+    FILE *old = fopen(path, "w");
+    assert_non_null(old);
+    fputs("earlier", old);
+    fclose(old);
     snprintf(path, sizeof path, "%s/obs_3.ppm", dir);
     assert_int_equal(system((snprintf(args, sizeof args, "mkdir '%s'", path), args)), 0);
     snprintf(args, sizeof args,
@@ -717,8 +722,14 @@ static void test_commands(void **state)
     assert_int_equal(run_tinyq(dir, args, "/dev/null", err, sizeof err), 1);
     assert_non_null(strstr(err, "obs_3.ppm"));
     assert_null(strstr(err, "wrote"));
+    assert_non_null(strstr(err, "not written"));
     snprintf(path, sizeof path, "%s/run.gif", dir);
-    assert_int_equal(access(path, F_OK), -1);
+    char back[16] = "";
+    old = fopen(path, "r");
+    assert_non_null(old);
+    assert_non_null(fgets(back, sizeof back, old));
+    fclose(old);
+    assert_string_equal(back, "earlier");
     /* the same without the obstacle: the video is written and reported */
     snprintf(args, sizeof args,
              "rollout --seed 0 --actions tests/data/conformance/seed_0/actions.txt "
@@ -726,7 +737,11 @@ static void test_commands(void **state)
              dir);
     assert_int_equal(run_tinyq(dir, args, "/dev/null", err, sizeof err), 0);
     assert_non_null(strstr(err, "wrote"));
-    assert_int_equal(access(path, F_OK), 0);
+    FILE *gif = fopen(path, "rb");
+    assert_non_null(gif);
+    assert_non_null(fgets(back, 4, gif));
+    fclose(gif);
+    assert_string_equal(back, "GIF");
     tqt_tmpdir_remove(dir);
 }
 

@@ -469,6 +469,15 @@ tq_status tq_video_close(tq_video *v, char *err, size_t err_len)
     return st;
 }
 
+void tq_video_discard(tq_video *v)
+{
+    if (v == NULL)
+        return;
+    if (v->err[0] == '\0')
+        snprintf(v->err, sizeof v->err, "video '%s': discarded", v->path);
+    tq_video_close(v, NULL, 0); /* an error state: the temporary file is removed */
+}
+
 tq_video_kind tq_video_get_kind(const tq_video *v)
 {
     return v ? v->kind : (tq_video_kind)0;

@@ -155,8 +155,8 @@ static int frames_open(frame_sinks *fs)
     return 1;
 }
 
-/* failed: the rollout stopped on an error, so the video is incomplete: removed, not reported
- * as written. */
+/* failed: the rollout stopped on an error, so the video is incomplete: discarded (an earlier
+ * file at its path is kept), not reported as written. */
 static int frames_close(frame_sinks *fs, int failed)
 {
     int ok = 1;
@@ -165,12 +165,12 @@ static int frames_close(frame_sinks *fs, int failed)
         long n = tq_video_frames(fs->video);
         char path[1024];
         snprintf(path, sizeof path, "%s", tq_video_path(fs->video));
-        if (tq_video_close(fs->video, err, sizeof err) != TQ_OK) {
+        if (failed) {
+            tq_video_discard(fs->video);
+            fprintf(stderr, "tinyq rollout: incomplete video not written: %s\n", path);
+        } else if (tq_video_close(fs->video, err, sizeof err) != TQ_OK) {
             fprintf(stderr, "tinyq rollout: %s\n", err);
             ok = 0;
-        } else if (failed) {
-            remove(path);
-            fprintf(stderr, "tinyq rollout: removed the incomplete video %s\n", path);
         } else {
             fprintf(stderr, "tinyq rollout: wrote %s (%ld frames)\n", path, n);
         }

@@ -62,6 +62,10 @@ tq_status tq_video_write(tq_video *v, const uint8_t *rgb);
  * incomplete file is then removed. */
 tq_status tq_video_close(tq_video *v, char *err, size_t err_len);
 
+/* Stops the encoder and frees v without producing the file (path keeps what it held before),
+ * e.g. after the run being recorded failed. NULL is fine. */
+void tq_video_discard(tq_video *v);
+
 tq_video_kind tq_video_get_kind(const tq_video *v);
 const char *tq_video_path(const tq_video *v);  /* the file being written */
 const char *tq_video_error(const tq_video *v); /* "" if none; never NULL */
