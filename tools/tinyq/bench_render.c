@@ -89,7 +89,12 @@ int tq_bench_render(int argc, char **argv)
             return 2;
         }
     }
-    if (optind < argc || steps == 0 || repeat == 0) {
+    if (steps == 0 || repeat == 0) {
+        fprintf(stderr, "tinyq bench render: invalid value for %s: '0' (expected at least 1)\n",
+                steps == 0 ? "--steps" : "--repeat");
+        return 2;
+    }
+    if (optind < argc) {
         bench_render_usage(stderr);
         return 2;
     }
