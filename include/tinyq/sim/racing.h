@@ -17,7 +17,7 @@
  * Memory: everything is allocated at create (env, track, draw list, observation, renderer)
  * or at reset (the Box2D world and its bodies, ~40 mallocs). step allocates nothing in this
  * code, and Box2D serves contacts from the small-block pool it allocated with the world
- * (measured with an interposed malloc: 0 calls in 2000 random-action steps per episode).
+ * (tests/test_render.c counts the calls of an interposed malloc over 600 steps: 0).
  *
  * Never-seeded env: reset with use_seed = 0 before any seeded reset is TQ_ERR_STATE
  * (Gymnasium would take OS entropy; we keep every run reproducible). */
