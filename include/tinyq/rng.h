@@ -44,7 +44,8 @@ typedef struct tq_pcg64 {
 
 /* numpy SeedSequence(seed).generate_state(n_words, uint32) into out[n_words], for a
  * non-negative integer seed up to 2^64-1 (no spawn key, pool size 4). */
-void tq_seedseq_generate_u32(uint32_t *out, size_t n_words, uint64_t seed);
+void tq_seedseq_generate_u32(uint32_t *out, /* (n_words) */
+                             size_t n_words, uint64_t seed);
 
 /* Equivalent of numpy.random.Generator(PCG64(SeedSequence(seed))). */
 void tq_pcg64_seed(tq_pcg64 *g, uint64_t seed);

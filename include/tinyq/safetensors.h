@@ -145,7 +145,9 @@ tq_status tq_st_save(uint8_t *buf,                 /* (cap) out */
  *   tensor 'fc1.weight': shape [256, 2591] expected [256, 2592]
  * Writes at most cap bytes including the NUL (cap 0 writes nothing); returns the full length,
  * so a return >= cap means it was cut short. */
-size_t tq_st_error_message(char *buf, const tq_st_error *err, size_t cap);
+size_t tq_st_error_message(char *buf,               /* (cap) out, or NULL with cap 0 */
+                           const tq_st_error *err,  /* scalar */
+                           size_t cap);
 
 /* ---- the network (names and PyTorch layouts from tq_net_tensors()) ---------------------- */
 
