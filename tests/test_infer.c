@@ -359,6 +359,7 @@ static void test_report(void **state)
         expect_run("report", 0, lines[k]);
     expect_run("report --help", 0, "usage: tinyq report");
     expect_run("report --bogus", 2, "tinyq report: unknown option '--bogus'");
+    expect_run("report extra", 2, "tinyq report: unexpected argument 'extra'");
 }
 
 /* every subcommand and benchmark has --help; bad usage names the problem and exits 2 (the
@@ -383,6 +384,7 @@ static void test_usage_of_every_command(void **state)
     expect_run("bench nn --iters 0", 2, "invalid value for --iters: '0'");
     expect_run("bench nn --iters 5x", 2, "invalid value for --iters: '5x'");
     expect_run("bench nn --bogus", 2, "tinyq bench nn: unknown option '--bogus'");
+    expect_run("bench nn 5", 2, "tinyq bench nn: unexpected argument '5'");
     /* option numbers are parsed strictly (main.c): no sign or space before a u64 */
     expect_run("track --seed ' -1'", 2, "invalid value for --seed: ' -1'");
     expect_run("track --seed -1", 2, "invalid value for --seed: '-1'");

@@ -113,7 +113,8 @@ int tq_bench_nn(int argc, char **argv)
                 return 2;
             continue;
         }
-        fprintf(stderr, "tinyq bench nn: unknown option '%s' (tinyq bench nn --help)\n", argv[i]);
+        fprintf(stderr, "tinyq bench nn: %s '%s' (tinyq bench nn --help)\n",
+                argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
         return 2;
     }
     bench_state *b = calloc(1, sizeof *b);

@@ -21,7 +21,8 @@ int tq_cmd_report(int argc, char **argv)
             usage(stdout);
             return 0;
         }
-        fprintf(stderr, "tinyq report: unknown option '%s'\n", argv[i]);
+        fprintf(stderr, "tinyq report: %s '%s'\n",
+                argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
         usage(stderr);
         return 2;
     }
