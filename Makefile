@@ -111,10 +111,14 @@ demo: all
 	bash tools/install-deps.sh --demo
 	BUILD=$(BUILD) bash tools/demo.sh
 
-# The core must not touch the heap (DESIGN.md, rules of the core).
+# The core must not touch the heap, print, do file I/O or exit (DESIGN.md, rules of the core).
+# (TQ_ASSERT's default, assert(), is the one allowed way out: it is overridable.)
+CORE_BANNED := malloc|calloc|realloc|free|aligned_alloc|posix_memalign|exit|_Exit|_exit|abort|\
+               printf|fprintf|vfprintf|puts|putchar|fputs|fputc|fwrite|fopen|fclose|fread|perror|\
+               stdout|stderr|getenv
 check-heap: $(LIB)
-	@if nm -u $(LIB) | grep -wE 'malloc|calloc|realloc|free'; then \
-	    echo "error: $(LIB) references the heap"; exit 1; fi
+	@if nm -u $(LIB) | grep -wE '$(CORE_BANNED)'; then \
+	    echo "error: $(LIB) references the heap, stdio or exit"; exit 1; fi
 
 # A user program built against a staged `make install` through pkg-config.
 STAGE := $(abspath $(BUILD))/stage
