@@ -111,7 +111,8 @@ demo: all
 	bash tools/install-deps.sh --demo
 	BUILD=$(BUILD) bash tools/demo.sh
 
-# The core must not touch the heap, print, do file I/O or exit (DESIGN.md, rules of the core).
+# The core must not touch the heap, print, do file I/O, exit or keep mutable global state
+# (DESIGN.md, rules of the core).
 # (TQ_ASSERT's default, assert(), is the one allowed way out: it is overridable.)
 CORE_BANNED := malloc|calloc|realloc|free|aligned_alloc|posix_memalign|exit|_Exit|_exit|abort|\
                printf|fprintf|vfprintf|puts|putchar|fputs|fputc|fwrite|fopen|fclose|fread|perror|\
@@ -119,6 +120,10 @@ CORE_BANNED := malloc|calloc|realloc|free|aligned_alloc|posix_memalign|exit|_Exi
 check-heap: $(LIB)
 	@if nm -u $(LIB) | grep -wE '$(CORE_BANNED)'; then \
 	    echo "error: $(LIB) references the heap, stdio or exit"; exit 1; fi
+	@# no mutable global or static state: no object in .data/.bss (const tables with pointers
+	@# sit in .data.rel.ro)
+	@if objdump -t $(LIB) | grep -E ' O (\.t?data|\.t?bss|\*COM\*)' | grep -v '\.data\.rel\.ro'; then \
+	    echo "error: $(LIB) has mutable global or static data"; exit 1; fi
 
 # A user program built against a staged `make install` through pkg-config.
 STAGE := $(abspath $(BUILD))/stage
