@@ -674,12 +674,20 @@ static void test_env_adapter_with_render(void **state)
 
 static char tinyq_bin[512]; /* BUILD/tinyq, next to BUILD/tests/ */
 
-/* Runs `tinyq ARGS >out 2>DIR/stderr.txt`; returns the exit status, stderr in err. */
+/* Runs `tinyq ARGS >out 2>DIR/stderr.txt`; returns the exit status, stderr in err. Under
+ * LeakSanitizer (make asan) the program gets the tests' Mesa suppression (util/lsan_osmesa.c):
+ * libOSMesa keeps its framebuffers to the end. */
 static int run_tinyq(const char *dir, const char *args, const char *out, char *err, size_t cap)
 {
-    char cmd[2048], epath[600];
+    char cmd[2048], epath[600], supp[600];
+    snprintf(supp, sizeof supp, "%s/lsan.supp", dir);
+    FILE *sf = fopen(supp, "w");
+    assert_non_null(sf);
+    fputs("leak:libOSMesa.so\n", sf);
+    fclose(sf);
     snprintf(epath, sizeof epath, "%s/stderr.txt", dir);
-    snprintf(cmd, sizeof cmd, "'%s' %s >%s 2>'%s'", tinyq_bin, args, out, epath);
+    snprintf(cmd, sizeof cmd, "LSAN_OPTIONS=suppressions='%s' '%s' %s >%s 2>'%s'", supp,
+             tinyq_bin, args, out, epath);
     int rc = system(cmd);
     assert_true(rc != -1 && WIFEXITED(rc));
     FILE *f = fopen(epath, "r");
