@@ -709,6 +709,38 @@ static void test_commands(void **state)
     assert_non_null(strstr(err, "bogus"));
     assert_int_equal(run_tinyq(dir, "rollout --bogus", "/dev/null", err, sizeof err), 2);
     assert_non_null(strstr(err, "bogus"));
+    /* `tinyq track` prints Gymnasium's track: same header, same numbers (ours %.17g, theirs
+     * repr, so compared as doubles), seed 36 (first attempt fails) */
+    snprintf(path, sizeof path, "'%s/track.csv'", dir);
+    assert_int_equal(run_tinyq(dir, "track --seed 36", path, err, sizeof err), 0);
+    snprintf(path, sizeof path, "%s/track.csv", dir);
+    FILE *ours = fopen(path, "r");
+    FILE *theirs = fopen("tests/data/conformance/seed_36/track.csv", "r");
+    assert_non_null(ours);
+    assert_non_null(theirs);
+    char la[512], lb[512];
+    size_t lines = 0;
+    while (fgets(lb, sizeof lb, theirs)) {
+        assert_non_null(fgets(la, sizeof la, ours));
+        if (lines++ == 0) {
+            assert_string_equal(la, lb);
+            continue;
+        }
+        char *pa = la, *pb = lb;
+        for (int k = 0; k < 5; k++) {
+            char *ea, *eb;
+            double va = strtod(pa, &ea), vb = strtod(pb, &eb);
+            assert_true(ea != pa && eb != pb);
+            if (va != vb)
+                fail_msg("track line %zu field %d: %.17g, Gymnasium %.17g", lines, k, va, vb);
+            pa = ea + (*ea == ',');
+            pb = eb + (*eb == ',');
+        }
+    }
+    assert_null(fgets(la, sizeof la, ours));
+    assert_int_equal(lines, 291); /* header + N = 290 */
+    fclose(ours);
+    fclose(theirs);
     /* results that cannot be written are a failure, not a silent success */
     if (access("/dev/full", W_OK) == 0) {
         assert_int_equal(run_tinyq(dir, "track --seed 1", "/dev/full", err, sizeof err), 1);
