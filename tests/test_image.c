@@ -204,9 +204,12 @@ static void test_bad_arguments(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_ppm_round_trip),     cmocka_unit_test(test_ppm_reader_rejects),
-        cmocka_unit_test(test_png_round_trip),     cmocka_unit_test(test_unwritable_path),
-        cmocka_unit_test(test_bad_arguments),      cmocka_unit_test(test_failed_write_leaves_no_file),
+        cmocka_unit_test(test_ppm_round_trip),
+        cmocka_unit_test(test_ppm_reader_rejects),
+        cmocka_unit_test(test_png_round_trip),
+        cmocka_unit_test(test_unwritable_path),
+        cmocka_unit_test(test_bad_arguments),
+        cmocka_unit_test(test_failed_write_leaves_no_file),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

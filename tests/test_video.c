@@ -350,10 +350,15 @@ static void test_bad_config(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_gif_round_trip),        cmocka_unit_test(test_gif_of_the_view),        cmocka_unit_test(test_mp4_through_ffmpeg),
-        cmocka_unit_test(test_fallback_without_ffmpeg), cmocka_unit_test(test_unwritable_path),
-        cmocka_unit_test(test_encoder_dies),          cmocka_unit_test(test_bad_config),
-        cmocka_unit_test(test_gif_write_fails),       cmocka_unit_test(test_two_encoders),
+        cmocka_unit_test(test_gif_round_trip),
+        cmocka_unit_test(test_gif_of_the_view),
+        cmocka_unit_test(test_mp4_through_ffmpeg),
+        cmocka_unit_test(test_fallback_without_ffmpeg),
+        cmocka_unit_test(test_unwritable_path),
+        cmocka_unit_test(test_encoder_dies),
+        cmocka_unit_test(test_bad_config),
+        cmocka_unit_test(test_gif_write_fails),
+        cmocka_unit_test(test_two_encoders),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
