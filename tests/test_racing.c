@@ -770,7 +770,25 @@ static void test_commands(void **state)
     assert_non_null(fgets(back, sizeof back, old));
     fclose(old);
     assert_string_equal(back, "earlier");
+    /* stdout closed early (`| head`): no SIGPIPE death mid-video, the video is discarded */
+    snprintf(args, sizeof args,
+             "LSAN_OPTIONS=suppressions='%s/lsan.supp' '%s' rollout --seed 0 --actions "
+             "tests/data/conformance/seed_0/actions.txt --video '%s/piped.gif' 2>'%s/piped.txt' "
+             "| head -c 10 >/dev/null",
+             dir, tinyq_bin, dir, dir);
+    assert_int_equal(system(args), 0);
+    snprintf(path, sizeof path, "%s/piped.gif", dir);
+    assert_int_equal(access(path, F_OK), -1);
+    snprintf(path, sizeof path, "%s/piped.txt", dir);
+    FILE *pf = fopen(path, "r");
+    assert_non_null(pf);
+    size_t pn = fread(err, 1, sizeof err - 1, pf);
+    err[pn] = '\0';
+    fclose(pf);
+    assert_non_null(strstr(err, "stdout"));
+    assert_non_null(strstr(err, "not written"));
     /* the same without the obstacle: the video is written and reported */
+    snprintf(path, sizeof path, "%s/run.gif", dir);
     snprintf(args, sizeof args,
              "rollout --seed 0 --actions tests/data/conformance/seed_0/actions.txt "
              "--max-steps 5 --video '%s/run.gif'",

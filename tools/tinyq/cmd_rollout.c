@@ -6,6 +6,7 @@
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
+#include <signal.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -281,6 +282,10 @@ int tq_cmd_rollout(int argc, char **argv)
     }
     cfg.max_episode_steps = (int)max_steps;
     cfg.render = frames_wanted(&fs);
+    /* with a video being recorded, a closed stdout (`| head`) must not kill the program
+     * mid-file: it becomes a write error, the run stops and the video is discarded */
+    if (fs.video_path)
+        signal(SIGPIPE, SIG_IGN);
 
     action_list al = {0};
     if (!read_actions(actions_path, cfg.continuous, &al)) {
@@ -338,8 +343,8 @@ int tq_cmd_rollout(int argc, char **argv)
             putchar(',');
         }
         printf("%zu,%d,%d\n", tq_racing_tiles_visited(env), r.terminated, r.truncated);
-        if (!frames_emit(&fs, env, (int)(i + 1))) {
-            rc = 1;
+        if (ferror(stdout) || !frames_emit(&fs, env, (int)(i + 1))) {
+            rc = 1; /* a stdout error is reported below */
             goto done;
         }
         if (r.terminated || r.truncated)
