@@ -1,5 +1,6 @@
-/* tinyq program — `tinyq rollout --seed S --actions FILE [--frames DIR]`: replays actions in
- * CarRacing and prints the trajectory in the format of ../shared/conformance/ trajectory.csv:
+/* tinyq program — `tinyq rollout --seed S --actions FILE [--frames DIR] ...`: replays
+ * actions in CarRacing and prints the trajectory in the format of ../shared/conformance/
+ * trajectory.csv:
  *   step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated
  * (hull position, angle, linear velocity after each step; floats in the shortest form that
  * reads back exactly, like Python's repr). */
@@ -111,8 +112,8 @@ static int read_actions(const char *path, int continuous, action_list *out)
     return ok;
 }
 
-/* Per-step frame outputs. --video FILE and --png go here: add a field, open it in
- * frames_open, write in frames_emit, finish in frames_close. */
+/* Per-step frame outputs (--frames, --png, --video): opened in frames_open, written in
+ * frames_emit, finished in frames_close. */
 typedef struct frame_sinks {
     const char *ppm_dir;    /* --frames DIR, or NULL */
     const char *png_dir;    /* --png DIR, or NULL */
