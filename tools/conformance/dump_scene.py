@@ -4,8 +4,9 @@
 Development helper for the renderer tests: replays a conformance seed's actions in Gymnasium
 and writes, for each requested step, OUT/scene_<step>.txt (hull/wheel poses, phases, omegas,
 joint angle, t, reward, colours, every road_poly colour) and OUT/gym_obs_<step>.ppm (the
-observation Gymnasium returned, to check it equals the conformance frame). Rendering tinyq's
-scene from these states compares the renderer alone, without physics drift.
+observation Gymnasium returned, to check it equals the conformance frame); the scene files are
+kept as tests/data/conformance/seed_S/render_scene_<step>.txt. Rendering tinyq's scene from
+these states compares the renderer alone, without physics drift. Skid trails are not dumped.
 
 usage: dump_scene.py --seed S --actions FILE --steps 0,1,50,100 --out DIR
 """
