@@ -110,6 +110,12 @@ static void test_grad_norm_and_clip(void **state)
     tq_clip_grad_norm_f32(g, N, 1000.0f);
     assert_memory_equal(g, g0, sizeof g);
     assert_true(tq_grad_norm_f32(g, 0) == 0.0f);
+    /* a NaN gradient: the norm says so, grad is left as it is */
+    g[7] = NAN;
+    for (int i = 0; i < N; i++)
+        g0[i] = g[i];
+    assert_true(isnan(tq_clip_grad_norm_f32(g, N, 1.0f)));
+    assert_memory_equal(g, g0, sizeof g);
 }
 
 int main(void)

@@ -41,7 +41,8 @@ float tq_grad_norm_f32(const float *grad, /* (count) */
 
 /* Global norm clipping as torch.nn.utils.clip_grad_norm_: with norm = ||grad||_2, scales
  * grad by max_norm / (norm + 1e-6) when that is below 1. Returns the norm before clipping.
- * max_norm > 0. */
+ * max_norm > 0. A NaN norm leaves grad as it is (PyTorch would scale it by NaN): check the
+ * returned norm before an optimizer step. */
 float tq_clip_grad_norm_f32(float *grad, /* (count) */
                             size_t count, float max_norm);
 
