@@ -658,6 +658,8 @@ static void test_env_adapter_with_render(void **state)
     assert_true(r.reward == 2000.0 / 319.0 - 0.1);
     assert_int_equal(r.terminated, 0);
     assert_int_equal(r.truncated, 0);
+    assert_string_equal(tq_racing_error(e), ""); /* no renderer failure */
+    assert_string_equal(tq_racing_error(NULL), "");
     tq_racing_destroy(e);
 
     /* physics-only env: no observation to hand out */

@@ -657,6 +657,11 @@ tq_status tq_racing_wheel_state(const tq_racing *e, int k, tq_racing_wheel *out)
     return TQ_OK;
 }
 
+const char *tq_racing_error(const tq_racing *e)
+{
+    return tq_renderer_error(e ? e->renderer : NULL);
+}
+
 size_t tq_racing_tiles_visited(const tq_racing *e)
 {
     return e ? e->visited_count : 0;

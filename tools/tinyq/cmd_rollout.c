@@ -305,7 +305,10 @@ int tq_cmd_rollout(int argc, char **argv)
     int rc = 0;
     st = tq_racing_reset(env, seed, 1);
     if (st != TQ_OK) {
-        rc = tq_cli_fail("rollout", "reset", st);
+        const char *detail = tq_racing_error(env);
+        fprintf(stderr, "tinyq rollout: reset: %s%s%s\n", tq_status_str(st),
+                detail[0] ? ": " : "", detail);
+        rc = 1;
         goto done;
     }
     if (!frames_open(&fs) || !frames_emit(&fs, env, 0)) {
@@ -322,8 +325,9 @@ int tq_cmd_rollout(int argc, char **argv)
         }
         if (st != TQ_OK) {
             /* the actions were validated on reading: this is the simulator or its renderer */
-            fprintf(stderr, "tinyq rollout: step %zu (%s line %zu): %s\n", i + 1, actions_path,
-                    i + 1, tq_status_str(st));
+            const char *detail = tq_racing_error(env);
+            fprintf(stderr, "tinyq rollout: step %zu (%s line %zu): %s%s%s\n", i + 1,
+                    actions_path, i + 1, tq_status_str(st), detail[0] ? ": " : "", detail);
             rc = 1;
             goto done;
         }

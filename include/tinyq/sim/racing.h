@@ -109,6 +109,10 @@ tq_status tq_racing_step_discrete(tq_racing *env, int action, tq_racing_step *ou
 tq_status tq_racing_step_continuous(tq_racing *env, const double action[3],
                                     tq_racing_step *out);
 
+/* Detail of the last renderer failure of a reset or step (TQ_ERR_BACKEND, TQ_ERR_SIZE), ""
+ * if none; never NULL. */
+const char *tq_racing_error(const tq_racing *env);
+
 /* The last observation, (96, 96, 3) RGB row 0 = top, or NULL when render is off. */
 const uint8_t *tq_racing_obs(const tq_racing *env);
 tq_status tq_racing_hull_state(const tq_racing *env, tq_racing_hull *out);
