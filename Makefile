@@ -8,11 +8,13 @@ CXX      ?= c++
 PREFIX   ?= /usr/local
 PKG_CONFIG ?= pkg-config
 
-# Host code generation. x86-64-v3 = AVX2 + FMA; no -ffast-math and no FP contraction, so the
-# f32 kernels compute the same bits on the host and on the microcontroller.
+# Host code generation: x86-64-v3 (AVX2) when the build machine has AVX2, else the baseline,
+# so the binaries run where they are built (override with ARCH=...). No -ffast-math and no FP
+# contraction, so the f32 kernels compute the same bits on the host and on the microcontroller
+# whatever the vector width.
 UNAME_M  := $(shell uname -m)
 ifeq ($(UNAME_M),x86_64)
-ARCH     ?= -march=x86-64-v3
+ARCH     ?= $(if $(shell grep -m1 -ow avx2 /proc/cpuinfo 2>/dev/null),-march=x86-64-v3,)
 endif
 OPT      ?= -O3 $(ARCH) -ffp-contract=off
 SAN      ?=
