@@ -5,8 +5,9 @@
  *
  * Tolerance against PyTorch: every compared tensor t must satisfy
  *   max_i |c_i - t_i| <= 1e-4 * max_i |t_i|  (error relative to the tensor's scale),
- * scalars (losses, norms) |c - t| <= 1e-4 |t|; parameter changes after the Adam steps are
- * compared against the size of one update, see test_golden_adam. */
+ * scalars (losses, norms) |c - t| <= 1e-4 |t|; parameter changes after the three end-to-end
+ * Adam steps are compared against the size of one update, see test_golden_adam; Adam on
+ * PyTorch's own gradients, per element to 2e-5, see test_golden_adam_exact. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -34,7 +35,7 @@
 
 /* ---- golden file ------------------------------------------------------------------------- */
 
-#define MAX_ENTRIES 64
+#define MAX_ENTRIES 128
 typedef struct golden {
     float *data;
     size_t n_data;
@@ -262,6 +263,7 @@ static void test_golden_stamp(void **state)
     assert_true((float)atof(gmeta("max_norm")) == MAX_NORM);
     assert_true((float)atof(gmeta("lr")) == tq_adam_default_config().lr);
     assert_int_equal(atoi(gmeta("fc1_stride")), FC1_STRIDE);
+    assert_int_equal(atoi(gmeta("version")), 2); /* has the exact Adam vectors */
     assert_true(strlen(gmeta("torch")) > 0);
 }
 
@@ -324,12 +326,13 @@ static void test_golden_adam(void **state)
     }
     assert_int_equal(tq_net_forward_f32(f->q, f->ws, f->params, f->s, BATCH), TQ_OK);
     expect_close("adam3.q", f->q, garray("adam3.q", BATCH * 5), BATCH * 5);
-    /* Parameter changes. Each Adam update is about lr in size whatever the gradient's size
-     * (it is scale-free), so an element whose gradient is tiny compared with its tensor's
-     * scale inherits the relative rounding error of that gradient in full. Hence:
+    /* End to end: parameter changes (Adam alone, per element: test_golden_adam_exact). Each
+     * Adam update is about lr in size whatever the gradient's size (it is scale-free), so an
+     * element whose gradient is tiny compared with its tensor's scale inherits the relative
+     * rounding error of that gradient in full. Hence:
      *   at least 99.5% of the changes within 1e-4 * (3 lr), 3 lr being the largest change,
      *   every change within 0.1 * (3 lr)  (the odd element with a near-zero gradient).
-     * Observed: 24674 of 24755 within 1e-4, max 0.045 (torch 2.15, this generator). */
+     * Observed: 24678 of 24755 within 1e-4, max 0.043 (torch 2.15, this generator). */
     float *delta = f->grads;
     for (size_t i = 0; i < TQ_NET_N_PARAMS; i++)
         delta[i] = f->params[i] - f->params0[i];
@@ -356,6 +359,107 @@ static void test_golden_adam(void **state)
     assert_true(within >= compared - compared / 200);
     assert_true(worst <= 0.1);
     fixture_free(f);
+}
+
+/* Adam alone, per element. PyTorch's Adam consumed, at each of the three steps of the end-to-end
+ * test, the clipped gradients the generator stored for a subset of elements (all of the small
+ * tensors, every 4th/8th/244th element of conv1/conv2/fc1.weight and the 32 of each with the
+ * smallest nonzero gradient at any step); it also stored each step's update before it was
+ * rounded into the parameter. Feeding those gradients to tq_adam_step_f32 (on small arrays of
+ * just those elements: Adam is element-wise, and the step counter runs 1, 2, 3 as in the
+ * network) must give, for every element and step,
+ *   the update u (kernel run on parameters zeroed before each step, so it returns u itself):
+ *       |u - u_torch| <= ADAM_TOL * max(scale, ADAM_UPD_FLOOR),
+ *       scale = lr / bc1 * (beta1 |m_prev| + (1 - beta1) |g|) / (sqrt(v / bc2) + eps),
+ *   i.e. relative to the update's own size, taken as the sizes of the two terms of
+ *   m = beta1 m_prev + (1 - beta1) g (the scale is |u| whenever they have the same sign; where
+ *   they cancel, rounding of order ulp(terms) is all that is left and |u| would overstate it);
+ *   the parameter p (kernel run on PyTorch's initial values, chained over the three steps):
+ *       |p - p_torch| <= ADAM_TOL * max(|p_torch|, ADAM_P_FLOOR),
+ *   relative to its own magnitude because it is rounded to float there (one ulp of a 0.25
+ *   bias is 3e-4 of an update); the floor lr covers parameters that start at zero.
+ * With exact inputs the one systematic difference is that tinyq forms 1 - beta and the bias
+ * corrections in float from 0.9f / 0.999f, PyTorch in double from 0.9 / 0.999 (1 - 0.999f is
+ * 1.3e-5 below 0.001 relatively; in v and in bc2 it mostly cancels). ADAM_UPD_FLOOR only
+ * guards 0 / 0 (g and m_prev both zero).
+ * Observed (torch 2.15, generator version 2): 19359 element-steps, update at most 3.7e-6 of
+ * its scale (5.5e-4 of |u| itself, at a cancelling m), parameter at most 3.9e-6. */
+#define ADAM_TOL 2e-5
+#define ADAM_UPD_FLOOR 1e-30
+#define ADAM_P_FLOOR 1e-4
+
+static void test_golden_adam_exact(void **state)
+{
+    (void)state;
+    tq_adam_config cfg = tq_adam_default_config();
+    float *p0 = alloc_f(TQ_NET_N_PARAMS);
+    golden_params(p0);
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    double worst_u = 0, worst_p = 0, worst_u_self = 0;
+    size_t compared = 0, shown = 0;
+    for (size_t i = 0; i < nt; i++) {
+        char name[64];
+        size_t n = 0;
+        snprintf(name, sizeof name, "adam.idx.%s", t[i].name);
+        for (int e = 0; e < G.n_arrays; e++)
+            if (strcmp(G.array_name[e], name) == 0)
+                n = G.array_count[e];
+        assert_true(n > 0);
+        const float *idx = garray(name, n);
+        snprintf(name, sizeof name, "adam.p0.%s", t[i].name);
+        const float *want_p0 = garray(name, n);
+        float *p = alloc_f(n), *pt = alloc_f(n), *u = alloc_f(n);
+        float *mp = alloc_f(n), *vp = alloc_f(n); /* state of the parameter run */
+        float *mu = alloc_f(n), *vu = alloc_f(n); /* state of the update run (the same) */
+        float *m = alloc_f(n);
+        double *scale = calloc(n, sizeof *scale);
+        assert_non_null(scale);
+        for (size_t j = 0; j < n; j++) {
+            size_t k = (size_t)idx[j];
+            assert_true((float)k == idx[j] && k < t[i].count);
+            p[j] = p0[t[i].offset + k];
+            pt[j] = want_p0[j];
+        }
+        /* the generator's initial values are the ones tinyq rebuilds, bit for bit */
+        assert_memory_equal(p, pt, n * sizeof(float));
+        uint32_t step = 0, step_u = 0;
+        for (int s = 1; s <= 3; s++) {
+            snprintf(name, sizeof name, "adam%d.grad.%s", s, t[i].name);
+            const float *g = garray(name, n);
+            snprintf(name, sizeof name, "adam%d.upd.%s", s, t[i].name);
+            const float *want_u = garray(name, n);
+            memset(u, 0, n * sizeof(float));
+            memcpy(m, mu, n * sizeof(float)); /* m before the step, for the scale */
+            assert_int_equal(tq_adam_step_f32(u, mu, vu, &step_u, g, n, &cfg), TQ_OK);
+            const double bc1 = 1 - pow(cfg.beta1, s), bc2 = 1 - pow(cfg.beta2, s);
+            for (size_t j = 0; j < n; j++)
+                scale[j] = cfg.lr / bc1 *
+                           (cfg.beta1 * fabs((double)m[j]) + (1 - cfg.beta1) * fabs((double)g[j])) /
+                           (sqrt(vu[j] / bc2) + cfg.eps);
+            assert_int_equal(tq_adam_step_f32(p, mp, vp, &step, g, n, &cfg), TQ_OK);
+            for (size_t j = 0; j < n; j++) {
+                pt[j] += want_u[j]; /* PyTorch's parameter after the step (generator-checked) */
+                double eu = fabs((double)u[j] - want_u[j]) / fmax(scale[j], ADAM_UPD_FLOOR);
+                worst_u_self = fmax(worst_u_self, fabs((double)u[j] - want_u[j]) /
+                                                      fmax(fabs((double)want_u[j]), 1e-30));
+                double ep = fabs((double)p[j] - pt[j]) / fmax(fabs((double)pt[j]), ADAM_P_FLOOR);
+                if ((!(eu <= ADAM_TOL) || !(ep <= ADAM_TOL)) && ++shown <= 10)
+                    print_error("%s[%zu] step %d: update %.9g want %.9g, param %.9g want %.9g "
+                                "(grad %.9g)\n", t[i].name, (size_t)idx[j], s, u[j], want_u[j],
+                                p[j], pt[j], g[j]);
+                worst_u = fmax(worst_u, eu), worst_p = fmax(worst_p, ep);
+                compared++;
+            }
+        }
+        free(p), free(pt), free(u), free(m), free(mp), free(vp), free(mu), free(vu), free(scale);
+    }
+    print_message("adam exact: %zu element-steps, max error update %.3g of its scale (%.3g of "
+                  "|u|), param %.3g (tolerance %g)\n",
+                  compared, worst_u, worst_u_self, worst_p, ADAM_TOL);
+    assert_true(worst_u <= ADAM_TOL);
+    assert_true(worst_p <= ADAM_TOL);
+    free(p0);
 }
 
 static void test_forward1_matches_batch(void **state)
@@ -424,6 +528,7 @@ int main(void)
         cmocka_unit_test(test_golden_stamp),
         cmocka_unit_test(test_golden_forward_backward),
         cmocka_unit_test(test_golden_adam),
+        cmocka_unit_test(test_golden_adam_exact),
         cmocka_unit_test(test_forward1_matches_batch),
         cmocka_unit_test(test_argument_errors),
         cmocka_unit_test(test_memory_map_pinned),

@@ -17,7 +17,17 @@ Stored: Q(s), the TD targets (target network = initial weights, gamma 0.99), MSE
 losses with dL/dQ, every parameter gradient of the MSE loss (fc1.weight as every 61st element
 plus its L2 norm; all tensors' L2 norms), then three Adam steps (lr 1e-4, betas 0.9/0.999,
 eps 1e-8, clip_grad_norm_ to MAX_NORM before each step): losses, pre-clip norms, Q(s) after
-the steps and the parameter changes (fc1.weight sampled as above).
+the steps and the parameter changes (fc1.weight sampled as above) -- the end-to-end check.
+Exact Adam check (generator version 2): Adam is element-wise, so for a subset of elements per
+tensor (every ADAM_STRIDE[name]-th element, all of the small tensors, plus the ADAM_SMALLEST
+elements not already taken whose smallest |gradient| over the three steps is least and nonzero)
+it stores the flat index within the tensor ("adam.idx.NAME", float32, exact below 2^24), the
+initial value ("adam.p0.NAME"), and for each step k the clipped gradient Adam consumed
+("adamK.grad.NAME") and the update it added to the parameter before rounding into it
+("adamK.upd.NAME"), taken from a second torch.optim.Adam over zero-valued copies of the
+parameters fed the same gradients and zeroed before each step (0 + update is exact). The
+generator asserts that the copy's m and v equal the real optimizer's bit for bit and that
+p_k = float(p_(k-1) + upd_k).
 Usage: tools/golden/gen_net_golden.py [OUTDIR]   (default tests/data)
 """
 import datetime
@@ -36,6 +46,9 @@ GAMMA = 0.99
 LR = 1e-4
 MAX_NORM = 1.0
 FC1_STRIDE = 61
+VERSION = 2
+ADAM_STRIDE = {"conv1.weight": 4, "conv2.weight": 8, "fc1.weight": 4 * FC1_STRIDE}  # others: 1
+ADAM_SMALLEST = 32
 M64 = (1 << 64) - 1
 PCG_MULT = 6364136223846793005
 
@@ -148,15 +161,34 @@ def main():
                 add("grad." + name, sampled(name, g))
                 values.append(("gradnorm." + name, float(np.linalg.norm(g.astype(np.float64)))))
 
-    # three Adam steps with clipping
-    opt = torch.optim.Adam(online.parameters(), lr=LR, betas=(0.9, 0.999), eps=1e-8)
+    # three Adam steps with clipping; a shadow Adam over zeros gives each step's exact update
+    params = list(online.parameters())
+    shadow = [torch.zeros_like(p, requires_grad=True) for p in params]
+    opt = torch.optim.Adam(params, lr=LR, betas=(0.9, 0.999), eps=1e-8)
+    sopt = torch.optim.Adam(shadow, lr=LR, betas=(0.9, 0.999), eps=1e-8)
+    grads, upds = [], []  # per step: per tensor, flat float32 arrays
     for step in range(1, 4):
         q = online(s)
         loss = nn.functional.mse_loss(q.gather(1, a[:, None]).squeeze(1), y)
         opt.zero_grad()
         loss.backward()
-        norm = nn.utils.clip_grad_norm_(online.parameters(), MAX_NORM)
+        norm = nn.utils.clip_grad_norm_(params, MAX_NORM)
+        before = [p.detach().numpy().reshape(-1).copy() for p in params]
+        with torch.no_grad():
+            for p, z in zip(params, shadow):
+                z.zero_()
+                z.grad = p.grad.detach().clone()
         opt.step()
+        sopt.step()
+        g_k = [p.grad.detach().numpy().reshape(-1).copy() for p in params]
+        u_k = [z.detach().numpy().reshape(-1).copy() for z in shadow]
+        for p, z, b, u in zip(params, shadow, before, u_k):
+            st, sst = opt.state[p], sopt.state[z]
+            assert torch.equal(st["exp_avg"], sst["exp_avg"])
+            assert torch.equal(st["exp_avg_sq"], sst["exp_avg_sq"])
+            assert np.array_equal(p.detach().numpy().reshape(-1), b + u)  # float32 add
+        grads.append(g_k)
+        upds.append(u_k)
         values.append(("adam%d.loss" % step, loss.item()))
         values.append(("adam%d.gradnorm" % step, norm.item()))
     with torch.no_grad():
@@ -164,6 +196,20 @@ def main():
         for (name, _), p, p0 in zip(TENSORS, online.parameters(), params0):
             delta = p.detach().numpy().reshape(-1) - p0  # float32 - float32, exact here
             add("adam3.delta." + name, sampled(name, delta))
+    for t, ((name, _), p0) in enumerate(zip(TENSORS, params0)):
+        count = p0.size
+        idx = np.arange(0, count, ADAM_STRIDE.get(name, 1))
+        if idx.size < count:  # the smallest nonzero gradients, where end to end is hardest
+            gmin = np.min(np.abs(np.stack([grads[k][t] for k in range(3)])), axis=0)
+            cand = np.setdiff1d(np.nonzero(gmin > 0)[0], idx)
+            pick = cand[np.argsort(gmin[cand], kind="stable")[:ADAM_SMALLEST]]
+            idx = np.sort(np.concatenate([idx, pick]))
+        assert count < (1 << 24)
+        add("adam.idx." + name, idx.astype(np.float32))
+        add("adam.p0." + name, p0[idx])
+        for k in range(3):
+            add("adam%d.grad.%s" % (k + 1, name), grads[k][t][idx])
+            add("adam%d.upd.%s" % (k + 1, name), upds[k][t][idx])
 
     os.makedirs(outdir, exist_ok=True)
     with open(os.path.join(outdir, "net_golden.f32"), "wb") as f:
@@ -171,11 +217,13 @@ def main():
             f.write(arr.astype("<f4").tobytes())
     with open(os.path.join(outdir, "net_golden.txt"), "w") as f:
         f.write("# tinyq network golden vectors; regenerate with tools/golden/gen_net_golden.py\n")
-        meta = [("generator", "tools/golden/gen_net_golden.py"), ("torch", torch.__version__),
-                ("numpy", np.__version__), ("python", platform.python_version()),
+        meta = [("generator", "tools/golden/gen_net_golden.py"), ("version", VERSION),
+                ("torch", torch.__version__), ("numpy", np.__version__),
+                ("python", platform.python_version()),
                 ("date", datetime.date.today().isoformat()), ("seed", SEED), ("stream", STREAM),
                 ("salt2", SALT2), ("batch", N), ("gamma", GAMMA), ("lr", LR),
-                ("max_norm", MAX_NORM), ("fc1_stride", FC1_STRIDE)]
+                ("max_norm", MAX_NORM), ("fc1_stride", FC1_STRIDE),
+                ("adam_smallest", ADAM_SMALLEST)]
         for k, v in meta:
             f.write("meta %s %s\n" % (k, v))
         for k, v in values:
