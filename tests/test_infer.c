@@ -19,6 +19,7 @@
 #include "tinyq/net.h"
 #include "tinyq/rng.h"
 #include "tinyq/safetensors.h"
+#include "util/program.h"
 
 #define SAMPLE_BYTES ((size_t)TQ_NET_IN_SIZE * 4)
 
@@ -493,15 +494,7 @@ static void test_dir_make(void **state)
 int main(int argc, char **argv)
 {
     (void)argc;
-    /* BUILD/tests/test_infer -> BUILD/tinyq */
-    snprintf(tinyq_bin, sizeof tinyq_bin, "%s", argv[0]);
-    char *slash = strrchr(tinyq_bin, '/');
-    if (slash)
-        *slash = '\0';
-    else
-        snprintf(tinyq_bin, sizeof tinyq_bin, ".");
-    size_t len = strlen(tinyq_bin);
-    snprintf(tinyq_bin + len, sizeof tinyq_bin - len, "/../tinyq");
+    tqt_tinyq_path(tinyq_bin, sizeof tinyq_bin, argv[0]);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_infer_matches_forward),
         cmocka_unit_test(test_infer_refuses_bad_input_size),

@@ -20,6 +20,7 @@
 #include "tinyq/sim/image.h"
 #include "tinyq/sim/racing.h"
 #include "util/tmpdir.h"
+#include "util/program.h"
 
 #define MAX_STEPS 1000
 
@@ -808,15 +809,7 @@ static void test_commands(void **state)
 int main(int argc, char **argv)
 {
     (void)argc;
-    /* BUILD/tests/test_racing -> BUILD/tinyq */
-    snprintf(tinyq_bin, sizeof tinyq_bin, "%s", argv[0]);
-    char *slash = strrchr(tinyq_bin, '/');
-    if (slash)
-        *slash = '\0';
-    else
-        snprintf(tinyq_bin, sizeof tinyq_bin, ".");
-    size_t len = strlen(tinyq_bin);
-    snprintf(tinyq_bin + len, sizeof tinyq_bin - len, "/../tinyq");
+    tqt_tinyq_path(tinyq_bin, sizeof tinyq_bin, argv[0]);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_first_step_reward),
         cmocka_unit_test(test_trajectories_match_gymnasium),
