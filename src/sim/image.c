@@ -2,13 +2,13 @@
  * (png_image_write_to_stdio), which reports failures in a message instead of longjmp. */
 #include "tinyq/sim/image.h"
 
+#include "tinyq/sim/outfile.h"
+
 #include <errno.h>
 #include <png.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 static void set_err(char *err, size_t err_len, const char *what, const char *path,
                     const char *why)
@@ -31,64 +31,38 @@ static tq_status check_args(const char *path, const uint8_t *rgb, int w, int h, 
     return TQ_OK;
 }
 
-/* Pictures are written to a temporary file next to path and renamed over it when complete,
- * so a failure leaves neither a truncated picture nor a lost earlier one. */
-typedef struct out_file {
-    FILE *f;
-    char tmp[4096 + 16];
-} out_file;
-
-static tq_status out_open(out_file *o, const char *path, char *err, size_t err_len)
+/* Opens the picture's temporary file (sim/outfile.h: a failure leaves neither a truncated
+ * picture nor a lost earlier one). */
+static tq_status out_open(tq_outfile *o, const char *path, char *err, size_t err_len)
 {
-    o->f = NULL;
-    if (snprintf(o->tmp, sizeof o->tmp, "%s.tmp.XXXXXX", path) >= (int)sizeof o->tmp) {
-        set_err(err, err_len, "cannot create", path, strerror(ENAMETOOLONG));
-        return TQ_ERR_IO;
-    }
-    int fd = mkstemp(o->tmp);
-    if (fd < 0) {
-        set_err(err, err_len, "cannot create", path, strerror(errno));
-        return TQ_ERR_IO;
-    }
-    /* mkstemp makes 0600; give the picture the permissions fopen would */
-    mode_t mask = umask(0);
-    umask(mask);
-    if (fchmod(fd, 0666 & ~mask) != 0 || (o->f = fdopen(fd, "wb")) == NULL) {
-        set_err(err, err_len, "cannot create", path, strerror(errno));
-        close(fd);
-        unlink(o->tmp);
+    int e = tq_outfile_open(o, path);
+    if (e != 0) {
+        set_err(err, err_len, "cannot create", path, strerror(e));
         return TQ_ERR_IO;
     }
     return TQ_OK;
 }
 
-/* Closes the temporary file and, if ok, renames it to path; otherwise removes it. why: the
- * writer's message for a failure (NULL: errno's). */
-static tq_status out_finish(out_file *o, int ok, const char *path, const char *what,
+/* Renames the finished picture into place, or removes it if !ok. why: the writer's message
+ * for a failure (NULL: errno's). */
+static tq_status out_finish(tq_outfile *o, int ok, const char *path, const char *what,
                             const char *why, char *err, size_t err_len)
 {
     int saved = errno;
-    if (fclose(o->f) != 0 && ok) {
-        ok = 0;
-        saved = errno;
-    }
-    if (ok && rename(o->tmp, path) != 0) {
-        ok = 0;
-        saved = errno;
-        why = NULL;
-    }
-    if (!ok) {
-        unlink(o->tmp);
-        set_err(err, err_len, what, path, why ? why : strerror(saved));
-        return TQ_ERR_IO;
-    }
-    return TQ_OK;
+    const char *step = NULL;
+    int e = tq_outfile_close(o, path, ok, 0, &step);
+    if (ok && e == 0)
+        return TQ_OK;
+    if (step != NULL) /* the write succeeded, closing or renaming failed */
+        why = NULL, saved = e;
+    set_err(err, err_len, what, path, why ? why : strerror(saved));
+    return TQ_ERR_IO;
 }
 
 tq_status tq_image_write_ppm_err(const char *path, const uint8_t *rgb, int w, int h, char *err,
                                  size_t err_len)
 {
-    out_file o;
+    tq_outfile o;
     tq_status st = check_args(path, rgb, w, h, err, err_len);
     if (st == TQ_OK)
         st = out_open(&o, path, err, err_len);
@@ -109,7 +83,7 @@ tq_status tq_image_write_png_err(const char *path, const uint8_t *rgb, int w, in
 {
     /* libpng's own message for an unopenable file is a bare "fopen failed"; open it here to
      * report errno against the path, then let libpng write to the stream */
-    out_file o;
+    tq_outfile o;
     tq_status st = check_args(path, rgb, w, h, err, err_len);
     if (st == TQ_OK)
         st = out_open(&o, path, err, err_len);

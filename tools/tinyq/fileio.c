@@ -1,13 +1,13 @@
 /* tinyq program — bounded whole-file reads and atomic writes (see fileio.h). */
 #include "fileio.h"
 
+#include "tinyq/sim/outfile.h"
+
 #include <errno.h>
-#include <fcntl.h>
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
-#include <unistd.h>
 
 static tq_status io_fail(tq_status st, char *err, size_t errcap, const char *fmt, ...)
 {
@@ -105,65 +105,24 @@ tq_status tq_file_read(uint8_t **data, size_t *size, char *err, const char *path
     return TQ_OK;
 }
 
-static int write_all(int fd, const uint8_t *p, size_t n)
-{
-    while (n) {
-        ssize_t w = write(fd, p, n);
-        if (w < 0) {
-            if (errno == EINTR)
-                continue;
-            return -1;
-        }
-        p += w;
-        n -= (size_t)w;
-    }
-    return 0;
-}
-
 tq_status tq_file_write_atomic(char *err, const char *path, const void *data, size_t size,
                                size_t errcap)
 {
-    size_t len = strlen(path);
-    char *tmp = malloc(len + sizeof ".tmp.XXXXXX");
-    if (!tmp)
-        return io_fail(TQ_ERR_NOMEM, err, errcap, "%s: out of memory", path);
-    memcpy(tmp, path, len);
-    memcpy(tmp + len, ".tmp.XXXXXX", sizeof ".tmp.XXXXXX");
-    int fd = mkstemp(tmp);
-    if (fd < 0) {
-        int e = errno;
-        free(tmp);
+    tq_outfile o;
+    int e = tq_outfile_open(&o, path);
+    if (e != 0)
         return io_fail(TQ_ERR_IO, err, errcap, "%s: cannot create a temporary file: %s", path,
-                    strerror(e));
-    }
-    /* mkstemp makes 0600; give the file the permissions open() would */
-    mode_t mask = umask(0);
-    umask(mask);
+                       strerror(e));
+    int ok = fwrite(data, 1, size, o.f) == size;
+    e = ok ? 0 : errno;
     const char *step = NULL;
-    int e = 0;
-    if (fchmod(fd, 0666 & ~mask) != 0)
-        step = "chmod";
-    else if (write_all(fd, data, size) != 0)
-        step = "write";
-    else if (fsync(fd) != 0) /* the data is on disk before the name points at it */
-        step = "fsync";
-    if (step)
-        e = errno;
-    if (close(fd) != 0 && !step) {
-        step = "close";
-        e = errno;
-    }
-    if (!step && rename(tmp, path) != 0) {
-        step = "rename";
-        e = errno;
-    }
-    if (!step) {
-        free(tmp);
+    int ce = tq_outfile_close(&o, path, ok, 1, &step);
+    if (ok && ce == 0)
         return TQ_OK;
-    }
-    unlink(tmp);
-    free(tmp);
-    return io_fail(TQ_ERR_IO, err, errcap, "%s: %s failed: %s", path, step, strerror(e));
+    if (step)
+        e = ce;
+    return io_fail(TQ_ERR_IO, err, errcap, "%s: %s failed: %s", path, step ? step : "write",
+                   strerror(e));
 }
 
 tq_status tq_dir_make(char *err, const char *path, size_t errcap)

@@ -27,7 +27,7 @@ tq_status tq_file_open(FILE **f, uint64_t *size, char *err, const char *path, si
 /* Writes size bytes to path so that it either holds all of them or is left as it was: the
  * data goes to a temporary file in the same directory (PATH.tmp.XXXXXX, permissions 0666 less
  * the umask), is flushed to disk, then renamed over path. The temporary file is removed on
- * failure. Returns TQ_ERR_IO or TQ_ERR_NOMEM. */
+ * failure (sim/outfile.h). Returns TQ_ERR_IO. */
 tq_status tq_file_write_atomic(char *err, const char *path, const void *data, size_t size,
                                size_t errcap);
 
