@@ -21,6 +21,7 @@
 #include "tinyq/sim/racing.h"
 #include "util/tmpdir.h"
 #include "util/program.h"
+#include "util/pixels.h"
 
 #define MAX_STEPS 1000
 
@@ -612,11 +613,9 @@ static void test_observations_match_gymnasium(void **state)
             assert_int_equal(w, 96);
             assert_int_equal(h, 96);
             const uint8_t *obs = tq_racing_obs(e);
-            double mad[3] = {0, 0, 0};
-            for (size_t i = 0; i < 84 * 96 * 3; i++)
-                mad[i % 3] += abs((int)obs[i] - (int)frame[i]);
+            double mad[3];
+            tqt_mad_rows(mad, obs, frame, 96, 0, 84);
             for (int ch = 0; ch < 3; ch++) {
-                mad[ch] /= 84 * 96;
                 if (mad[ch] > 1.0)
                     fail_msg("seed %u step %d channel %d: playfield MAD %.3f", seeds[si], stp,
                              ch, mad[ch]);

@@ -22,6 +22,7 @@
 #include "tinyq/sim/racing.h"
 #include "tinyq/sim/render.h"
 #include "tinyq/sim/track.h"
+#include "util/pixels.h"
 
 /* Allocation counter for test_no_allocation_per_frame: the test binary interposes malloc and
  * friends (glibc's __libc_* do the work). Not under ASan, which owns the allocator there. */
@@ -169,20 +170,6 @@ static void load_ref(fixture *f, int seed, int step)
     assert_int_equal(h, TQ_OBS_H);
 }
 
-/* Mean absolute difference per channel over rows [r0, r1). */
-static void mad(const uint8_t *a, const uint8_t *b, int r0, int r1, double out[3])
-{
-    double s[3] = {0, 0, 0};
-    for (int y = r0; y < r1; y++)
-        for (int x = 0; x < TQ_OBS_W; x++)
-            for (int c = 0; c < 3; c++) {
-                size_t i = ((size_t)y * TQ_OBS_W + (size_t)x) * 3 + (size_t)c;
-                s[c] += fabs((double)a[i] - (double)b[i]);
-            }
-    for (int c = 0; c < 3; c++)
-        out[c] = s[c] / ((double)(r1 - r0) * TQ_OBS_W);
-}
-
 static const int seeds[] = {0, 1, 2, 36};
 static const int steps[] = {0, 1, 50, 100};
 
@@ -197,8 +184,8 @@ static void test_conformance_scenes(void **state)
             load_ref(f, seeds[i], steps[j]);
             assert_int_equal(tq_render_obs(f->r, &f->scene, f->obs), TQ_OK);
             double play[3], hud[3];
-            mad(f->obs, f->ref, 0, 84, play);
-            mad(f->obs, f->ref, 84, 96, hud);
+            tqt_mad_rows(play, f->obs, f->ref, TQ_OBS_W, 0, 84);
+            tqt_mad_rows(hud, f->obs, f->ref, TQ_OBS_W, 84, 96);
             printf("seed %2d step %3d: playfield MAD R %.2f G %.2f B %.2f | HUD %.2f %.2f %.2f\n",
                    seeds[i], steps[j], play[0], play[1], play[2], hud[0], hud[1], hud[2]);
             for (int c = 0; c < 3; c++) {
@@ -217,7 +204,7 @@ static void test_gl_matches_software(void **state)
         assert_int_equal(tq_render_obs(f->r, &f->scene, f->obs), TQ_OK);
         assert_int_equal(tq_render_obs_gl(f->r, &f->scene, f->obs2), TQ_OK);
         double d[3];
-        mad(f->obs, f->obs2, 0, 96, d);
+        tqt_mad_rows(d, f->obs, f->obs2, TQ_OBS_W, 0, 96);
         for (int c = 0; c < 3; c++)
             assert_true(d[c] <= 0.25);
     }
@@ -417,17 +404,10 @@ static void test_view_conformance(void **state)
     fclose(fp);
     assert_int_equal(tq_racing_render_view(env, f->view), TQ_OK);
     tq_racing_destroy(env);
-    double play[3] = {0, 0, 0}, hud = 0.0;
-    for (int y = 0; y < TQ_VIEW_H; y++)
-        for (int x = 0; x < TQ_VIEW_W; x++)
-            for (int c = 0; c < 3; c++) {
-                size_t i = ((size_t)y * TQ_VIEW_W + (size_t)x) * 3 + (size_t)c;
-                double d = fabs((double)f->view[i] - (double)ref[i]);
-                if (y < 350)
-                    play[c] += d / (350.0 * TQ_VIEW_W);
-                else
-                    hud += d / (50.0 * TQ_VIEW_W * 3);
-            }
+    double play[3], hud3[3];
+    tqt_mad_rows(play, f->view, ref, TQ_VIEW_W, 0, 350);
+    tqt_mad_rows(hud3, f->view, ref, TQ_VIEW_W, 350, TQ_VIEW_H);
+    double hud = (hud3[0] + hud3[1] + hud3[2]) / 3.0;
     printf("view seed 0 step 100: playfield MAD R %.2f G %.2f B %.2f | HUD %.2f\n", play[0],
            play[1], play[2], hud);
     for (int c = 0; c < 3; c++)
