@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """Mean absolute difference between two 96x96 P6 observations, per channel, over the
-playfield rows 0..83 and the HUD rows 84..95.
+playfield rows 0..83 and the HUD rows 84..95, and the share of the playfield's error that sits
+on edges of B (pixels whose RGB sum differs from a 4-neighbour's by more than 8 levels).
 
-usage: obs_stats.py A.ppm B.ppm [more pairs ...]   prints one line per pair
+usage: obs_stats.py A.ppm B.ppm [more pairs ...]   prints one line per pair, then the edge
+share over all pairs
 """
 import sys
 
@@ -43,13 +45,23 @@ def main():
     args = sys.argv[1:]
     if len(args) < 2 or len(args) % 2:
         raise SystemExit(__doc__)
+    err_all = err_edges = 0
     for a, b in zip(args[0::2], args[1::2]):
         x, y = read_ppm(a), read_ppm(b)
         d = np.abs(x - y)
         play = d[:84].reshape(-1, 3).mean(axis=0)
         hud = d[84:].reshape(-1, 3).mean(axis=0)
+        g = y[:84].sum(axis=2)
+        edge = np.zeros(g.shape, bool)
+        for dy, dx in ((0, 1), (1, 0), (0, -1), (-1, 0)):
+            edge |= np.abs(np.roll(g, (dy, dx), axis=(0, 1)) - g) > 8
+        e = d[:84].sum(axis=2)
+        err_all += int(e.sum())
+        err_edges += int(e[edge].sum())
         print("%s vs %s: play MAD R %.2f G %.2f B %.2f mean %.2f | hud mean %.2f | max %d"
               % (a, b, play[0], play[1], play[2], play.mean(), hud.mean(), d.max()))
+    if err_all:
+        print("playfield error on edges of the reference: %.1f %%" % (100.0 * err_edges / err_all))
 
 
 if __name__ == "__main__":
