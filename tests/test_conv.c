@@ -103,7 +103,7 @@ static void test_im2col_packed_layouts(void **state)
             if (nc < 1)
                 continue;
             float *col = alloc_f((size_t)rows * nc);
-            size_t n1 = tq_gemm_packed_b_size(nc, rows), n2 = tq_gemm_packed_b_size(rows, nc);
+            size_t n1 = tq_gemm_packed_b_size_f32(nc, rows), n2 = tq_gemm_packed_b_size_f32(rows, nc);
             float *want = alloc_f(n1 > n2 ? n1 : n2), *got = alloc_f(n1 > n2 ? n1 : n2);
             tq_im2col_f32(col, x, p0, nc, g);
             tq_gemm_pack_b_f32(want, col, nc, rows, nc, 0);

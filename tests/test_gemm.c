@@ -61,7 +61,7 @@ static void check_case(int m, int n, int k, unsigned flags, tq_rng *r)
     tq_gemm_ref_f32(cref, a, b, m, n, k, lda, ldb, ldc, flags);
     if (k > 0) {
         /* pre-packed B: the same products in the same order, so the same bits */
-        float *bp = malloc(tq_gemm_packed_b_size(n, k) * sizeof *bp);
+        float *bp = malloc(tq_gemm_packed_b_size_f32(n, k) * sizeof *bp);
         unsigned pf = (flags & ~TQ_GEMM_TRANS_B) | TQ_GEMM_B_PACKED;
         size_t np = tq_gemm_scratch_size_f32(m, n, k, pf);
         float *s2 = malloc((np + 1) * sizeof *s2);
@@ -85,7 +85,7 @@ static void check_case(int m, int n, int k, unsigned flags, tq_rng *r)
         else
             assert_true(tqt_max_rel_err(c2, cref, nc, 1.0) <= 1e-5);
         /* pre-packed A (with or without pre-packed B): same bits again */
-        float *ap = malloc(tq_gemm_packed_a_size(m, k) * sizeof *ap);
+        float *ap = malloc(tq_gemm_packed_a_size_f32(m, k) * sizeof *ap);
         unsigned af = (flags & ~TQ_GEMM_TRANS_A) | TQ_GEMM_A_PACKED;
         size_t na2 = tq_gemm_scratch_size_f32(m, n, k, af);
         size_t nab =

@@ -160,14 +160,14 @@ static void test_infer_matches_forward(void **state)
              tmp_dir);
     assert_int_equal(run_infer(&out, &err, "", args), 0);
     assert_string_equal(err, "");
-    float *ws1 = malloc(tq_net_ws1_floats() * sizeof *ws1);
+    float *infer_ws = malloc(tq_net_infer_ws_size_f32() * sizeof *infer_ws);
     float *x = malloc(SAMPLE_BYTES);
-    assert_non_null(ws1);
+    assert_non_null(infer_ws);
     assert_non_null(x);
     for (size_t s = 0; s < n; s++) {
         memcpy(x, in + s * SAMPLE_BYTES, SAMPLE_BYTES); /* little-endian host assumed here */
         float q[TQ_NET_N_ACTIONS];
-        assert_int_equal(tq_net_forward1_f32(q, ws1, params, x), TQ_OK);
+        assert_int_equal(tq_net_infer_f32(q, infer_ws, params, x), TQ_OK);
         int best = 0;
         size_t len = strlen(want);
         for (int a = 0; a < TQ_NET_N_ACTIONS; a++) {
@@ -188,7 +188,7 @@ static void test_infer_matches_forward(void **state)
     assert_string_equal(out, want);
     free(out);
     free(err);
-    free(ws1);
+    free(infer_ws);
     free(x);
     free(in);
 }
@@ -352,8 +352,8 @@ static void test_report(void **state)
         "network_params 677429\n",          "max_batch 32\n",
         "params_bytes 2709716\n",           "grads_bytes 2709716\n",
         "adam_bytes 5419432\n",             "activations_bytes_batch32 1183744\n",
-        "scratch_bytes_batch32 1368064\n",  "activations_bytes_batch1 36992\n",
-        "scratch_bytes_batch1 45056\n",     "train_total_bytes 16100388\n",
+        "scratch_bytes_batch32 1368096\n",  "activations_bytes_batch1 36992\n",
+        "scratch_bytes_batch1 45056\n",     "train_total_bytes 16100420\n",
         "infer_total_bytes 2791764\n",      "tensor fc1.weight 256x2592 12336 663552\n",
     };
     for (size_t k = 0; k < sizeof lines / sizeof lines[0]; k++)

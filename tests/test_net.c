@@ -171,7 +171,7 @@ static fixture *fixture_new(void)
     f->params = alloc_f(TQ_NET_N_PARAMS), f->params0 = alloc_f(TQ_NET_N_PARAMS);
     f->tparams = alloc_f(TQ_NET_N_PARAMS), f->grads = alloc_f(TQ_NET_N_PARAMS);
     f->m = alloc_f(TQ_NET_N_PARAMS), f->v = alloc_f(TQ_NET_N_PARAMS);
-    f->ws = alloc_f(tq_net_ws_floats());
+    f->ws = alloc_f(tq_net_train_ws_size_f32());
     f->s = alloc_f((size_t)BATCH * TQ_NET_IN_SIZE), f->s2 = alloc_f((size_t)BATCH * TQ_NET_IN_SIZE);
     golden_params(f->params);
     memcpy(f->params0, f->params, TQ_NET_N_PARAMS * sizeof(float));
@@ -462,15 +462,15 @@ static void test_golden_adam_exact(void **state)
     free(p0);
 }
 
-static void test_forward1_matches_batch(void **state)
+static void test_infer_matches_batch(void **state)
 {
     (void)state;
     fixture *f = fixture_new();
-    float *ws1 = alloc_f(tq_net_ws1_floats());
+    float *infer_ws = alloc_f(tq_net_infer_ws_size_f32());
     assert_int_equal(tq_net_forward_f32(f->q, f->ws, f->params, f->s, 7), TQ_OK);
     for (int i = 0; i < 7; i++) {
         float q1[5];
-        assert_int_equal(tq_net_forward1_f32(q1, ws1, f->params, f->s + (size_t)i * TQ_NET_IN_SIZE),
+        assert_int_equal(tq_net_infer_f32(q1, infer_ws, f->params, f->s + (size_t)i * TQ_NET_IN_SIZE),
                          TQ_OK);
         assert_true(tqt_max_err_vs_scale(q1, f->q + i * 5, 5) < 1e-5);
     }
@@ -478,9 +478,28 @@ static void test_forward1_matches_batch(void **state)
     assert_int_equal(tq_net_forward_f32(f->q, f->ws, f->params, f->s + 3 * TQ_NET_IN_SIZE, 1),
                      TQ_OK);
     float q1[5];
-    assert_int_equal(tq_net_forward1_f32(q1, ws1, f->params, f->s + 3 * TQ_NET_IN_SIZE), TQ_OK);
+    assert_int_equal(tq_net_infer_f32(q1, infer_ws, f->params, f->s + 3 * TQ_NET_IN_SIZE), TQ_OK);
     assert_true(tqt_max_err_vs_scale(q1, f->q, 5) < 1e-5);
-    free(ws1);
+    free(infer_ws);
+    fixture_free(f);
+}
+
+/* The backward refuses activations that are not its forward's: a target-network forward in
+ * the same workspace, another input or batch size, or a second backward (issue 13). */
+static void test_backward_needs_its_forward(void **state)
+{
+    (void)state;
+    fixture *f = fixture_new();
+    float dq[2 * 5] = {0.5f, -1.0f, 0.25f, 0.0f, 2.0f, 1.0f, 0.0f, -0.5f, 0.0f, 0.125f};
+    assert_int_equal(tq_net_backward_f32(f->grads, f->ws, f->params, f->s, dq, 2), TQ_ERR_STATE);
+    assert_int_equal(tq_net_forward_f32(f->q, f->ws, f->params, f->s, 2), TQ_OK);
+    assert_int_equal(tq_net_forward_f32(f->q, f->ws, f->tparams, f->s2, 2), TQ_OK); /* target */
+    assert_int_equal(tq_net_backward_f32(f->grads, f->ws, f->params, f->s, dq, 2), TQ_ERR_STATE);
+    assert_int_equal(tq_net_forward_f32(f->q, f->ws, f->params, f->s, 2), TQ_OK);
+    assert_int_equal(tq_net_backward_f32(f->grads, f->ws, f->params, f->s2, dq, 2), TQ_ERR_STATE);
+    assert_int_equal(tq_net_backward_f32(f->grads, f->ws, f->params, f->s, dq, 1), TQ_ERR_STATE);
+    assert_int_equal(tq_net_backward_f32(f->grads, f->ws, f->params, f->s, dq, 2), TQ_OK);
+    assert_int_equal(tq_net_backward_f32(f->grads, f->ws, f->params, f->s, dq, 2), TQ_ERR_STATE);
     fixture_free(f);
 }
 
@@ -493,7 +512,7 @@ static void test_argument_errors(void **state)
     assert_int_equal(tq_net_forward_f32(NULL, dummy, dummy, dummy, 1), TQ_ERR_ARG);
     assert_int_equal(tq_net_backward_f32(dummy, dummy, dummy, dummy, dummy, 0), TQ_ERR_ARG);
     assert_int_equal(tq_net_backward_f32(dummy, dummy, dummy, dummy, NULL, 1), TQ_ERR_ARG);
-    assert_int_equal(tq_net_forward1_f32(q, NULL, dummy, dummy), TQ_ERR_ARG);
+    assert_int_equal(tq_net_infer_f32(q, NULL, dummy, dummy), TQ_ERR_ARG);
 }
 
 /* The memory map of the reference network at TQ_MAX_BATCH = 32. A change here is a change in
@@ -508,11 +527,11 @@ static void test_memory_map_pinned(void **state)
     assert_int_equal(m.grads, 2709716);
     assert_int_equal(m.adam, 5419432);
     assert_int_equal(m.activations, 1183744);
-    assert_int_equal(m.scratch, 1368064);
-    assert_int_equal(m.activations1, 36992);
-    assert_int_equal(m.scratch1, 45056);
-    assert_int_equal(tq_net_ws_floats() * 4, m.activations + m.scratch);
-    assert_int_equal(tq_net_ws1_floats() * 4, m.activations1 + m.scratch1);
+    assert_int_equal(m.scratch, 1368096); /* incl. the 32-byte stamp */
+    assert_int_equal(m.infer_activations, 36992);
+    assert_int_equal(m.infer_scratch, 45056);
+    assert_int_equal(tq_net_train_ws_size_f32() * 4, m.activations + m.scratch);
+    assert_int_equal(tq_net_infer_ws_size_f32() * 4, m.infer_activations + m.infer_scratch);
 }
 
 static int setup(void **state)
@@ -529,7 +548,8 @@ int main(void)
         cmocka_unit_test(test_golden_forward_backward),
         cmocka_unit_test(test_golden_adam),
         cmocka_unit_test(test_golden_adam_exact),
-        cmocka_unit_test(test_forward1_matches_batch),
+        cmocka_unit_test(test_infer_matches_batch),
+        cmocka_unit_test(test_backward_needs_its_forward),
         cmocka_unit_test(test_argument_errors),
         cmocka_unit_test(test_memory_map_pinned),
     };

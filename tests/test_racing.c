@@ -89,7 +89,7 @@ static void test_first_step_reward(void **state)
         assert_int_equal(tq_racing_tiles_visited(e), 2);
         size_t n = tq_racing_get_track(e)->n;
         assert_true(tq_racing_total_reward(e) == 2000.0 / (double)n);
-        tq_racing_step r;
+        tq_racing_outcome r;
         assert_int_equal(tq_racing_step_discrete(e, ref[0].action, &r), TQ_OK);
         assert_true(r.reward == 2000.0 / (double)n - 0.1);
         assert_true(r.reward == ref[0].reward); /* bit-equal to Gymnasium */
@@ -110,7 +110,7 @@ static void test_trajectories_match_gymnasium(void **state)
         assert_int_equal(n, 300);
         assert_int_equal(tq_racing_reset(e, seeds[s], 1), TQ_OK);
         for (size_t i = 0; i < n; i++) {
-            tq_racing_step r;
+            tq_racing_outcome r;
             tq_racing_hull h;
             assert_int_equal(tq_racing_step_discrete(e, ref[i].action, &r), TQ_OK);
             assert_int_equal(tq_racing_hull_state(e, &h), TQ_OK);
@@ -140,7 +140,7 @@ static void test_full_episode_matches_gymnasium(void **state)
     tq_racing *e = make_env(0, 0, 1);
     assert_int_equal(tq_racing_reset(e, 0, 1), TQ_OK);
     for (size_t i = 0; i < n; i++) {
-        tq_racing_step r;
+        tq_racing_outcome r;
         tq_racing_hull h;
         assert_int_equal(tq_racing_step_discrete(e, ref[i].action, &r), TQ_OK);
         assert_int_equal(tq_racing_hull_state(e, &h), TQ_OK);
@@ -166,7 +166,7 @@ static void test_native_24_limit_drifts(void **state)
     read_trajectory(0);
     assert_int_equal(tq_racing_reset(e, 0, 1), TQ_OK);
     for (size_t i = 0; i < 200; i++) {
-        tq_racing_step r;
+        tq_racing_outcome r;
         tq_racing_hull h;
         assert_int_equal(tq_racing_step_discrete(e, ref[i].action, &r), TQ_OK);
         assert_int_equal(tq_racing_hull_state(e, &h), TQ_OK);
@@ -193,7 +193,7 @@ static void test_continuous_full_gas_spec_values(void **state)
     const double a[3] = {0.0, 1.0, 0.0};
     double cum = 0.0;
     for (int i = 1; i <= 100; i++) {
-        tq_racing_step r;
+        tq_racing_outcome r;
         tq_racing_hull h;
         tq_racing_wheel w0, w2;
         assert_int_equal(tq_racing_step_continuous(e, a, &r), TQ_OK);
@@ -242,7 +242,7 @@ static void test_discrete_equals_continuous_mapping(void **state)
     assert_int_equal(tq_racing_reset(c, 2, 1), TQ_OK);
     for (int i = 0; i < 120; i++) {
         int a = (i / 6 * 3 + 1) % 5; /* cycles through all actions, 6 steps each */
-        tq_racing_step rd, rc;
+        tq_racing_outcome rd, rc;
         tq_racing_hull hd, hc;
         assert_int_equal(tq_racing_step_discrete(d, a, &rd), TQ_OK);
         assert_int_equal(tq_racing_step_continuous(c, cont[a], &rc), TQ_OK);
@@ -263,7 +263,7 @@ static void test_idle_rewards_and_truncation(void **state)
     assert_int_equal(tq_racing_reset(e, 0, 1), TQ_OK);
     double sum = 0.0;
     for (int i = 1; i <= 1000; i++) {
-        tq_racing_step r;
+        tq_racing_outcome r;
         assert_int_equal(tq_racing_step_discrete(e, 0, &r), TQ_OK);
         sum += r.reward;
         if (i > 1)
@@ -283,7 +283,7 @@ static void test_idle_rewards_and_truncation(void **state)
     c.max_episode_steps = 7;
     assert_int_equal(tq_racing_create(&e, &c, NULL, 0), TQ_OK);
     assert_int_equal(tq_racing_reset(e, 1, 1), TQ_OK);
-    tq_racing_step r;
+    tq_racing_outcome r;
     for (int i = 1; i <= 7; i++) {
         assert_int_equal(tq_racing_step_discrete(e, 3, &r), TQ_OK);
         assert_int_equal(r.truncated, i == 7);
@@ -298,7 +298,7 @@ static void test_out_of_playfield(void **state)
     (void)state;
     tq_racing *e = make_env(0, 0, 1);
     assert_int_equal(tq_racing_reset(e, 0, 1), TQ_OK);
-    tq_racing_step r = {0};
+    tq_racing_outcome r = {0};
     double sum = 0.0;
     int i;
     for (i = 1; i <= 1000; i++) {
@@ -348,7 +348,7 @@ static void test_lap_rules(void **state)
                 a[0] = -1.0;
                 a[1] = 0.1;
             }
-            tq_racing_step r;
+            tq_racing_outcome r;
             assert_int_equal(tq_racing_step_continuous(e, a, &r), TQ_OK);
             if (r.terminated) {
                 assert_int_equal(r.lap_finished, 1);
@@ -368,7 +368,7 @@ static void test_lap_rules(void **state)
     tq_racing *e = NULL;
     assert_int_equal(tq_racing_create(&e, &c, NULL, 0), TQ_OK);
     assert_int_equal(tq_racing_reset(e, 0, 1), TQ_OK);
-    tq_racing_step r;
+    tq_racing_outcome r;
     assert_int_equal(tq_racing_step_discrete(e, 0, &r), TQ_OK);
     assert_int_equal(r.terminated, 1);
     assert_int_equal(r.lap_finished, 1);
@@ -429,7 +429,7 @@ static void test_invalid_actions(void **state)
 {
     (void)state;
     tq_racing *d = make_env(0, 0, 1), *c = make_env(1, 0, 1);
-    tq_racing_step r;
+    tq_racing_outcome r;
     const double ok[3] = {0, 0, 0};
     assert_int_equal(tq_racing_step_discrete(d, 0, &r), TQ_ERR_STATE); /* before reset */
     assert_int_equal(tq_racing_step_continuous(c, ok, &r), TQ_ERR_STATE);
@@ -494,7 +494,7 @@ static uint64_t run_hash(tq_racing *e, unsigned s)
     uint64_t h = 0xcbf29ce484222325ULL;
     assert_int_equal(tq_racing_reset(e, s, 1), TQ_OK);
     for (int i = 0; i < 400; i++) {
-        tq_racing_step r;
+        tq_racing_outcome r;
         tq_racing_hull hs;
         assert_int_equal(tq_racing_step_discrete(e, (int)tq_rng_below(&rng, 5), &r), TQ_OK);
         tq_racing_hull_state(e, &hs);

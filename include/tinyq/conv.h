@@ -44,13 +44,13 @@ void tq_im2col_f32(float *col,     /* (C_in*K*K, n_cols) */
 /* The same column matrix for patches p0 .. p0+n_cols-1 written straight into the GEMM's
  * packed-B layout (gemm.h, TQ_GEMM_B_PACKED) as op(B) (C_in*K*K, n_cols): the operand of
  * the forward product W_row * X_col without a separate packing copy. */
-void tq_im2col_packed_f32(float *colp,   /* (tq_gemm_packed_b_size(n_cols, C_in*K*K)) */
+void tq_im2col_packed_f32(float *colp,   /* (tq_gemm_packed_b_size_f32(n_cols, C_in*K*K)) */
                           const float *x, /* (C_in, H, W) */
                           int p0, int n_cols, const tq_conv_shape *g);
 
 /* Its transpose X_col^T (n_cols, C_in*K*K) in the packed-B layout: op(B) of the weight
  * gradient dW = dY * X_col^T (depth = patches, columns = C_in*K*K). */
-void tq_im2col_packed_t_f32(float *colpt,  /* (tq_gemm_packed_b_size(C_in*K*K, n_cols)) */
+void tq_im2col_packed_t_f32(float *colpt,  /* (tq_gemm_packed_b_size_f32(C_in*K*K, n_cols)) */
                             const float *x, /* (C_in, H, W) */
                             int p0, int n_cols, const tq_conv_shape *g);
 

@@ -47,18 +47,18 @@ extern "C" {
 #define TQ_GEMM_MR 4
 
 /* Floats of a packed op(A) with m rows and depth k. */
-size_t tq_gemm_packed_a_size(int m, int k);
+size_t tq_gemm_packed_a_size_f32(int m, int k);
 
 /* Packs op(A) (A stored (m, k), or with TQ_GEMM_TRANS_A (k, m)) into the layout above. */
-void tq_gemm_pack_a_f32(float *ap,      /* (tq_gemm_packed_a_size(m, k)) */
+void tq_gemm_pack_a_f32(float *ap,      /* (tq_gemm_packed_a_size_f32(m, k)) */
                         const float *a, /* (m, lda) or with TRANS_A (k, lda) */
                         int m, int k, int lda, unsigned flags);
 
 /* Floats of a packed op(B) with n columns and depth k. */
-size_t tq_gemm_packed_b_size(int n, int k);
+size_t tq_gemm_packed_b_size_f32(int n, int k);
 
 /* Packs op(B) (B stored (k, n), or with TQ_GEMM_TRANS_B (n, k)) into the layout above. */
-void tq_gemm_pack_b_f32(float *bp,      /* (tq_gemm_packed_b_size(n, k)) */
+void tq_gemm_pack_b_f32(float *bp,      /* (tq_gemm_packed_b_size_f32(n, k)) */
                         const float *b, /* (k, ldb) or with TRANS_B (n, ldb) */
                         int n, int k, int ldb, unsigned flags);
 

@@ -11,13 +11,13 @@
  * Memory (the caller owns all of it; sizes are fixed at compile time by TQ_MAX_BATCH):
  *   parameters  TQ_NET_N_PARAMS floats per network (online, target)
  *   gradients   TQ_NET_N_PARAMS floats; Adam m, v: TQ_NET_N_PARAMS floats each
- *   workspace   tq_net_ws_floats(): activations saved by the batch forward for the backward,
+ *   workspace   tq_net_train_ws_size_f32(): activations saved by the batch forward for the backward,
  *               activation gradients and kernel scratch, for batches up to TQ_MAX_BATCH
- *   workspace1  tq_net_ws1_floats(): the batch-1 forward (acting), much smaller
+ *   infer ws    tq_net_infer_ws_size_f32(): the batch-1 forward (acting), much smaller
  * tq_net_mem_map() reports them in bytes (tinyq report prints it; a test pins it).
  *
  * One training step of a DQN agent with these calls:
- *   tq_net_forward_f32(q_next, ws, target_params, s_next, n)   (target network, eq. 8 theta^-)
+ *   tq_net_forward_f32(q_next, ws_target, target_params, s_next, n)  (eq. 8 theta^-; its own ws)
  *   tq_td_target_f32(y, q_next, r, done, gamma, n, A)
  *   tq_net_forward_f32(q, ws, params, s, n)        (overwrites the activations in ws)
  *   tq_td_loss_f32(&loss, dq, q, a, y, n, A, kind, delta)
@@ -70,9 +70,9 @@ const tq_net_tensor *tq_net_tensors(size_t *n);
 /* ---- memory --------------------------------------------------------------------------- */
 
 /* Floats of the training workspace (batch forward + backward at n <= TQ_MAX_BATCH). */
-size_t tq_net_ws_floats(void);
+size_t tq_net_train_ws_size_f32(void);
 /* Floats of the batch-1 forward workspace. */
-size_t tq_net_ws1_floats(void);
+size_t tq_net_infer_ws_size_f32(void);
 
 /* The memory map of the network, in bytes. */
 typedef struct tq_net_mem_map {
@@ -82,8 +82,8 @@ typedef struct tq_net_mem_map {
     size_t adam;            /* Adam m + v */
     size_t activations;     /* saved for backward at max_batch: h1, h2, h3 */
     size_t scratch;         /* activation gradients + kernel scratch at max_batch */
-    size_t activations1;    /* batch-1 forward: h1, h2, h3 of one sample */
-    size_t scratch1;        /* batch-1 forward: im2col chunk + GEMM packing */
+    size_t infer_activations;    /* batch-1 forward: h1, h2, h3 of one sample */
+    size_t infer_scratch;        /* batch-1 forward: im2col chunk + GEMM packing */
 } tq_net_mem_map;
 void tq_net_mem_map_get(tq_net_mem_map *map);
 
@@ -97,16 +97,19 @@ void tq_net_init_f32(float *params, /* (TQ_NET_N_PARAMS) */
 /* Q-values of a batch (eq. 28-34), keeping the activations in ws for tq_net_backward_f32.
  * n in 1..TQ_MAX_BATCH, else TQ_ERR_ARG. */
 tq_status tq_net_forward_f32(float *q,            /* (N, 5) */
-                             float *ws,           /* (tq_net_ws_floats()) */
+                             float *ws,           /* (tq_net_train_ws_size_f32()) */
                              const float *params, /* (TQ_NET_N_PARAMS) */
                              const float *x,      /* (N, 4, 84, 84), gray / 255 */
                              int n);
 
 /* Gradient of the loss w.r.t. every parameter, given dq = dL/dq, from the activations the
- * last tq_net_forward_f32 with the same params, x and n left in ws. grads is overwritten.
- * No gradient is formed for the input x. ws's activations are used up (overwritten). */
+ * last tq_net_forward_f32 left in ws. grads is overwritten. No gradient is formed for the
+ * input x. ws's activations are used up (overwritten). TQ_ERR_STATE, with nothing computed,
+ * unless the last call on ws was a tq_net_forward_f32 with the same params, x and n (ws
+ * carries a stamp of them): a target-network forward in between, or a second backward,
+ * is refused. Run the target network in a workspace of its own. */
 tq_status tq_net_backward_f32(float *grads,        /* (TQ_NET_N_PARAMS) */
-                              float *ws,           /* (tq_net_ws_floats()) */
+                              float *ws,           /* (tq_net_train_ws_size_f32()) */
                               const float *params, /* (TQ_NET_N_PARAMS) */
                               const float *x,      /* (N, 4, 84, 84), as given to forward */
                               const float *dq,     /* (N, 5) */
@@ -115,8 +118,8 @@ tq_status tq_net_backward_f32(float *grads,        /* (TQ_NET_N_PARAMS) */
 /* Q-values of one observation with little memory: the convolutions run im2col + GEMM on
  * TQ_GEMM_NR (12) output positions at a time and fc1 as dot products. Same results as
  * tq_net_forward_f32 up to rounding. */
-tq_status tq_net_forward1_f32(float *q,            /* (5) */
-                              float *ws1,          /* (tq_net_ws1_floats()) */
+tq_status tq_net_infer_f32(float *q,            /* (5) */
+                              float *infer_ws,          /* (tq_net_infer_ws_size_f32()) */
                               const float *params, /* (TQ_NET_N_PARAMS) */
                               const float *x);     /* (4, 84, 84) */
 

@@ -19,8 +19,8 @@ static int chunk_cols(const tq_conv_shape *g)
 static size_t col_floats(const tq_conv_shape *g)
 {
     int rows = tq_conv_col_rows(g), nc = chunk_cols(g);
-    size_t s = tq_gemm_packed_b_size(nc, rows);
-    s = zmax(s, tq_gemm_packed_b_size(rows, nc));
+    size_t s = tq_gemm_packed_b_size_f32(nc, rows);
+    s = zmax(s, tq_gemm_packed_b_size_f32(rows, nc));
     return zmax(s, (size_t)rows * nc);
 }
 
@@ -129,8 +129,8 @@ static size_t s2d_gemm_floats(const tq_conv_shape *gd)
  * packed-A layout: W_tap (C_out, Cd) for the forward, W_tap^T (Cd, C_out) when transposed. */
 static size_t tap_packed_floats(const tq_conv_shape *gd, int transposed)
 {
-    return transposed ? tq_gemm_packed_a_size(gd->c_in, gd->c_out)
-                      : tq_gemm_packed_a_size(gd->c_out, gd->c_in);
+    return transposed ? tq_gemm_packed_a_size_f32(gd->c_in, gd->c_out)
+                      : tq_gemm_packed_a_size_f32(gd->c_out, gd->c_in);
 }
 
 static size_t taps_packed_floats(const tq_conv_shape *gd, int transposed)
@@ -175,7 +175,7 @@ size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
         gb = zmax(gb, tq_gemm_scratch_size_f32(gd.c_in, wide_cols(&gd), gd.c_out,
                                                TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT));
         s = zmax(s, 2 * (size_t)g->c_out * rows + taps_packed_floats(&gd, 1) +
-                        tq_gemm_packed_a_size(g->c_out, wide_cols(&gd)) + wide + 2 * in_size +
+                        tq_gemm_packed_a_size_f32(g->c_out, wide_cols(&gd)) + wide + 2 * in_size +
                         gb);
     }
     return s;
@@ -307,7 +307,7 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
     const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in, np = (size_t)ho * wo;
     float *dwk = scratch, *wk = dwk + (size_t)g->c_out * rows;
     float *wkt = wk + (size_t)g->c_out * rows, *dyp = wkt + taps_packed_floats(&gd, 1);
-    float *dyw = dyp + tq_gemm_packed_a_size(g->c_out, nw), *xt = dyw + (size_t)g->c_out * nw;
+    float *dyw = dyp + tq_gemm_packed_a_size_f32(g->c_out, nw), *xt = dyw + (size_t)g->c_out * nw;
     float *dxd = xt + in_size, *gs = dxd + in_size;
     const size_t tstep = tap_packed_floats(&gd, 1);
     if (dx) {

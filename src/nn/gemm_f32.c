@@ -44,12 +44,12 @@ size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags)
     return kc * (nc + mc);
 }
 
-size_t tq_gemm_packed_a_size(int m, int k)
+size_t tq_gemm_packed_a_size_f32(int m, int k)
 {
     return (size_t)round_up(m, MR) * (size_t)k;
 }
 
-size_t tq_gemm_packed_b_size(int n, int k)
+size_t tq_gemm_packed_b_size_f32(int n, int k)
 {
     return (size_t)round_up(n, NR) * (size_t)k;
 }

@@ -1,7 +1,10 @@
 /* tinyq — the paper's network (§IV-A) in float32 as a static plan on the layer kernels.
  *
  * Training workspace layout (floats, B = TQ_MAX_BATCH):
- *   h1 (B, 16, 20, 20) | h2 (B, 32, 9, 9) | h3 (B, 256) | g (B, 6400) | scratch
+ *   stamp (8) | h1 (B, 16, 20, 20) | h2 (B, 32, 9, 9) | h3 (B, 256) | g (B, 6400) | scratch
+ * The stamp records which (params, x, n) the saved activations belong to, so a backward after
+ * a forward of other parameters (a target network sharing the workspace) or a second backward
+ * is refused (TQ_ERR_STATE) instead of computing wrong gradients.
  * h1..h3 are the post-ReLU activations (ReLU's derivative needs only its output). The
  * backward reuses each h as the masked gradient of its layer once that layer's own backward
  * has read it, and one buffer g for the unmasked gradients dh3, dh2, dh1 in turn.
@@ -15,6 +18,8 @@
 #include "tinyq/dense.h"
 #include "tinyq/gemm.h"
 #include "tinyq/init.h"
+
+#include <string.h>
 
 /* parameter block offsets: same order as the tensor table (net_tensors.c) */
 #define OFF_C1W 0
@@ -47,13 +52,24 @@ static size_t ws_scratch_floats(void)
 
 #define ACT_FLOATS ((size_t)TQ_NET_H1_SIZE + TQ_NET_H2_SIZE + TQ_NET_H3_SIZE)
 
-size_t tq_net_ws_floats(void)
+/* The forward's record of what the saved activations belong to; kept in the first
+ * STAMP_FLOATS floats of the training workspace (memcpy, the workspace has float alignment). */
+typedef struct ws_stamp {
+    uint32_t magic; /* STAMP_VALID after a forward, 0 once a backward used the activations */
+    int32_t n;
+    const float *params, *x;
+} ws_stamp;
+#define STAMP_FLOATS 8
+#define STAMP_VALID 0x7451ac7fu
+typedef char ws_stamp_fits[(sizeof(ws_stamp) <= STAMP_FLOATS * sizeof(float)) ? 1 : -1];
+
+size_t tq_net_train_ws_size_f32(void)
 {
-    return ACT_FLOATS * TQ_MAX_BATCH + (size_t)TQ_NET_H1_SIZE * TQ_MAX_BATCH +
+    return STAMP_FLOATS + ACT_FLOATS * TQ_MAX_BATCH + (size_t)TQ_NET_H1_SIZE * TQ_MAX_BATCH +
            ws_scratch_floats();
 }
 
-static size_t ws1_scratch_floats(void)
+static size_t infer_scratch_floats(void)
 {
     size_t col = (size_t)zmax((size_t)tq_conv_col_rows(&conv1), (size_t)tq_conv_col_rows(&conv2));
     size_t g = tq_gemm_scratch_size_f32(16, CHUNK, tq_conv_col_rows(&conv1), TQ_GEMM_B_PACKED);
@@ -63,9 +79,9 @@ static size_t ws1_scratch_floats(void)
     return col * CHUNK + g;
 }
 
-size_t tq_net_ws1_floats(void)
+size_t tq_net_infer_ws_size_f32(void)
 {
-    return ACT_FLOATS + ws1_scratch_floats();
+    return ACT_FLOATS + infer_scratch_floats();
 }
 
 void tq_net_mem_map_get(tq_net_mem_map *map)
@@ -77,9 +93,9 @@ void tq_net_mem_map_get(tq_net_mem_map *map)
     map->grads = (size_t)TQ_NET_N_PARAMS * f;
     map->adam = 2 * (size_t)TQ_NET_N_PARAMS * f;
     map->activations = ACT_FLOATS * TQ_MAX_BATCH * f;
-    map->scratch = ((size_t)TQ_NET_H1_SIZE * TQ_MAX_BATCH + ws_scratch_floats()) * f;
-    map->activations1 = ACT_FLOATS * f;
-    map->scratch1 = ws1_scratch_floats() * f;
+    map->scratch = (STAMP_FLOATS + (size_t)TQ_NET_H1_SIZE * TQ_MAX_BATCH + ws_scratch_floats()) * f;
+    map->infer_activations = ACT_FLOATS * f;
+    map->infer_scratch = infer_scratch_floats() * f;
 }
 
 void tq_net_init_f32(float *params, tq_rng *rng)
@@ -108,7 +124,7 @@ typedef struct ws_parts {
 static ws_parts split_ws(float *ws)
 {
     ws_parts w;
-    w.h1 = ws;
+    w.h1 = ws + STAMP_FLOATS;
     w.h2 = w.h1 + (size_t)TQ_NET_H1_SIZE * TQ_MAX_BATCH;
     w.h3 = w.h2 + (size_t)TQ_NET_H2_SIZE * TQ_MAX_BATCH;
     w.g = w.h3 + (size_t)TQ_NET_H3_SIZE * TQ_MAX_BATCH;
@@ -130,6 +146,8 @@ tq_status tq_net_forward_f32(float *q, float *ws, const float *params, const flo
     tq_relu_forward_f32(w.h3, w.h3, (size_t)n * TQ_NET_H3_SIZE);
     tq_dense_forward_f32(q, w.scratch, w.h3, params + OFF_F2W, params + OFF_F2B, n, FC1_OUT,
                          FC2_OUT);
+    ws_stamp st = {STAMP_VALID, n, params, x};
+    memcpy(ws, &st, sizeof st);
     return TQ_OK;
 }
 
@@ -138,6 +156,12 @@ tq_status tq_net_backward_f32(float *grads, float *ws, const float *params, cons
 {
     if (!grads || !ws || !params || !x || !dq || n < 1 || n > TQ_MAX_BATCH)
         return TQ_ERR_ARG;
+    ws_stamp st;
+    memcpy(&st, ws, sizeof st);
+    if (st.magic != STAMP_VALID || st.n != n || st.params != params || st.x != x)
+        return TQ_ERR_STATE;
+    st.magic = 0; /* the backward overwrites the activations it reads */
+    memcpy(ws, &st, sizeof st);
     ws_parts w = split_ws(ws);
     /* fc2: dh3 into g, then the ReLU mask turns h3 into dz3 */
     tq_dense_backward_f32(w.g, grads + OFF_F2W, grads + OFF_F2B, w.scratch, dq, w.h3,
@@ -174,11 +198,11 @@ static void conv_relu_chunked(float *y, float *col, float *gs, const float *x, c
     tq_relu_forward_f32(y, y, (size_t)g->c_out * np);
 }
 
-tq_status tq_net_forward1_f32(float *q, float *ws1, const float *params, const float *x)
+tq_status tq_net_infer_f32(float *q, float *infer_ws, const float *params, const float *x)
 {
-    if (!q || !ws1 || !params || !x)
+    if (!q || !infer_ws || !params || !x)
         return TQ_ERR_ARG;
-    float *h1 = ws1, *h2 = h1 + TQ_NET_H1_SIZE, *h3 = h2 + TQ_NET_H2_SIZE;
+    float *h1 = infer_ws, *h2 = h1 + TQ_NET_H1_SIZE, *h3 = h2 + TQ_NET_H2_SIZE;
     float *col = h3 + TQ_NET_H3_SIZE;
     float *gs = col + (size_t)CHUNK * (size_t)zmax((size_t)tq_conv_col_rows(&conv1),
                                                    (size_t)tq_conv_col_rows(&conv2));

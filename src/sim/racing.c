@@ -537,7 +537,7 @@ tq_status tq_racing_reset(tq_racing *e, uint64_t seed, int use_seed)
 }
 
 static tq_status agent_step(tq_racing *e, double steer, double gas, double brake,
-                            tq_racing_step *out)
+                            tq_racing_outcome *out)
 {
     /* controls: steer(s), gas(g), brake(b) */
     e->wheels[0].steer = steer;
@@ -582,7 +582,7 @@ static tq_status agent_step(tq_racing *e, double steer, double gas, double brake
     return TQ_OK;
 }
 
-tq_status tq_racing_step_discrete(tq_racing *e, int a, tq_racing_step *out)
+tq_status tq_racing_step_discrete(tq_racing *e, int a, tq_racing_outcome *out)
 {
     if (!e)
         return TQ_ERR_ARG;
@@ -597,7 +597,7 @@ tq_status tq_racing_step_discrete(tq_racing *e, int a, tq_racing_step *out)
     return agent_step(e, steer, 0.2 * (a == 3), 0.8 * (a == 4), out);
 }
 
-tq_status tq_racing_step_continuous(tq_racing *e, const double action[3], tq_racing_step *out)
+tq_status tq_racing_step_continuous(tq_racing *e, const double action[3], tq_racing_outcome *out)
 {
     if (!e || !action)
         return TQ_ERR_ARG;
@@ -705,7 +705,7 @@ static tq_status env_reset(void *self, uint64_t seed, int use_seed, uint8_t *obs
     return st;
 }
 
-static void env_fill(const tq_racing_step *r, tq_env_step *out)
+static void env_fill(const tq_racing_outcome *r, tq_env_step *out)
 {
     if (!out)
         return;
@@ -721,7 +721,7 @@ static tq_status env_step(tq_racing *e, int action, const double *cont, int cont
 {
     if (obs && !e->renderer)
         return TQ_ERR_UNSUPPORTED;
-    tq_racing_step r;
+    tq_racing_outcome r;
     tq_status st = continuous ? tq_racing_step_continuous(e, cont, &r)
                               : tq_racing_step_discrete(e, action, &r);
     if (st != TQ_OK)

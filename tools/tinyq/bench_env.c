@@ -92,7 +92,7 @@ int tq_bench_env(int argc, char **argv)
             need_reset = 0;
         }
         int a = (int)tq_rng_below(&rng, TQ_RACING_N_ACTIONS);
-        tq_racing_step r;
+        tq_racing_outcome r;
         double t0 = now_s();
         st = tq_racing_step_discrete(env, a, &r);
         t_step += now_s() - t0;

@@ -32,7 +32,7 @@ static int cmp_double(const void *a, const void *b)
 }
 
 typedef struct bench_state {
-    float *params, *tparams, *grads, *m, *v, *ws, *ws1, *s, *s2;
+    float *params, *tparams, *grads, *m, *v, *ws, *infer_ws, *s, *s2;
     float q[TQ_MAX_BATCH * 5], qn[TQ_MAX_BATCH * 5], y[TQ_MAX_BATCH], dq[TQ_MAX_BATCH * 5];
     float r[TQ_MAX_BATCH];
     uint8_t a[TQ_MAX_BATCH], done[TQ_MAX_BATCH];
@@ -125,9 +125,9 @@ int tq_bench_nn(int argc, char **argv)
         return tq_cli_fail("bench nn", "allocation", TQ_ERR_NOMEM);
     b->params = falloc(TQ_NET_N_PARAMS), b->tparams = falloc(TQ_NET_N_PARAMS);
     b->grads = falloc(TQ_NET_N_PARAMS), b->m = falloc(TQ_NET_N_PARAMS);
-    b->v = falloc(TQ_NET_N_PARAMS), b->ws = falloc(tq_net_ws_floats());
-    b->ws1 = falloc(tq_net_ws1_floats()), b->s = falloc(in), b->s2 = falloc(in);
-    if (!b->params || !b->tparams || !b->grads || !b->m || !b->v || !b->ws || !b->ws1 ||
+    b->v = falloc(TQ_NET_N_PARAMS), b->ws = falloc(tq_net_train_ws_size_f32());
+    b->infer_ws = falloc(tq_net_infer_ws_size_f32()), b->s = falloc(in), b->s2 = falloc(in);
+    if (!b->params || !b->tparams || !b->grads || !b->m || !b->v || !b->ws || !b->infer_ws ||
         !b->s || !b->s2)
         return tq_cli_fail("bench nn", "allocation", TQ_ERR_NOMEM);
     tq_rng rng;
@@ -177,10 +177,10 @@ int tq_bench_nn(int argc, char **argv)
 
     long iters1 = iters * 10;
     for (int w = 0; w < 10 && st == TQ_OK; w++)
-        st = tq_net_forward1_f32(b->q, b->ws1, b->params, b->s);
+        st = tq_net_infer_f32(b->q, b->infer_ws, b->params, b->s);
     for (long i = 0; i < iters1 && st == TQ_OK; i++) {
         double t0 = now_s();
-        st = tq_net_forward1_f32(b->q, b->ws1, b->params, b->s + (size_t)(i % TQ_MAX_BATCH) *
+        st = tq_net_infer_f32(b->q, b->infer_ws, b->params, b->s + (size_t)(i % TQ_MAX_BATCH) *
                                                                      TQ_NET_IN_SIZE);
         t[i] = now_s() - t0;
     }
@@ -191,6 +191,6 @@ int tq_bench_nn(int argc, char **argv)
     printf("forward_ms %.4f\n", ms1);
     printf("forward_gflops %.2f\n", FWD_FLOPS / (ms1 * 1e6));
     free(b->params), free(b->tparams), free(b->grads), free(b->m), free(b->v), free(b->ws);
-    free(b->ws1), free(b->s), free(b->s2), free(b), free(t), free(pt);
+    free(b->infer_ws), free(b->s), free(b->s2), free(b), free(t), free(pt);
     return 0;
 }

@@ -67,7 +67,7 @@ static int decode_sample(float *x, const uint8_t *b, size_t *bad)
     return 0;
 }
 
-static int run(float *params, float *ws1, float *x, uint8_t *raw, const char *input)
+static int run(float *params, float *infer_ws, float *x, uint8_t *raw, const char *input)
 {
     char err[512];
     FILE *in;
@@ -107,7 +107,7 @@ static int run(float *params, float *ws1, float *x, uint8_t *raw, const char *in
             break;
         }
         float q[TQ_NET_N_ACTIONS];
-        tq_status st = tq_net_forward1_f32(q, ws1, params, x);
+        tq_status st = tq_net_infer_f32(q, infer_ws, params, x);
         if (st != TQ_OK) {
             rc = tq_cli_fail("infer", "forward", st);
             break;
@@ -173,19 +173,19 @@ int tq_cmd_infer(int argc, char **argv)
         return 2;
     }
     float *params = malloc((size_t)TQ_NET_N_PARAMS * sizeof *params);
-    float *ws1 = malloc(tq_net_ws1_floats() * sizeof *ws1);
+    float *infer_ws = malloc(tq_net_infer_ws_size_f32() * sizeof *infer_ws);
     float *x = malloc((size_t)TQ_NET_IN_SIZE * sizeof *x);
     uint8_t *raw = malloc(SAMPLE_BYTES);
     int rc;
-    if (!params || !ws1 || !x || !raw)
+    if (!params || !infer_ws || !x || !raw)
         rc = tq_cli_fail("infer", "allocating the network", TQ_ERR_NOMEM);
     else {
         rc = load_model(params, model);
         if (rc == 0)
-            rc = run(params, ws1, x, raw, input);
+            rc = run(params, infer_ws, x, raw, input);
     }
     free(params);
-    free(ws1);
+    free(infer_ws);
     free(x);
     free(raw);
     return rc;

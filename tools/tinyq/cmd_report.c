@@ -36,12 +36,12 @@ int tq_cmd_report(int argc, char **argv)
     printf("adam_bytes %zu\n", m.adam);
     printf("activations_bytes_batch%d %zu\n", b, m.activations);
     printf("scratch_bytes_batch%d %zu\n", b, m.scratch);
-    printf("activations_bytes_batch1 %zu\n", m.activations1);
-    printf("scratch_bytes_batch1 %zu\n", m.scratch1);
+    printf("activations_bytes_batch1 %zu\n", m.infer_activations);
+    printf("scratch_bytes_batch1 %zu\n", m.infer_scratch);
     /* an agent: online + target parameters, gradients, Adam, training workspace */
     printf("train_total_bytes %zu\n",
            2 * m.params + m.grads + m.adam + m.activations + m.scratch);
-    printf("infer_total_bytes %zu\n", m.params + m.activations1 + m.scratch1);
+    printf("infer_total_bytes %zu\n", m.params + m.infer_activations + m.infer_scratch);
     size_t nt;
     const tq_net_tensor *t = tq_net_tensors(&nt);
     for (size_t i = 0; i < nt; i++) {

@@ -317,7 +317,7 @@ int tq_cmd_rollout(int argc, char **argv)
     }
     printf("step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated\n");
     for (size_t i = 0; i < al.n; i++) {
-        tq_racing_step r;
+        tq_racing_outcome r;
         if (cfg.continuous) {
             st = tq_racing_step_continuous(env, al.a[i], &r);
         } else {

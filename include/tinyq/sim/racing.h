@@ -63,12 +63,12 @@ typedef struct tq_racing_config {
 typedef struct tq_racing tq_racing; /* opaque */
 
 /* Outcome of one agent step; the generic part is in tq_env_step. */
-typedef struct tq_racing_step {
+typedef struct tq_racing_outcome {
     double reward;    /* step reward: tile rewards - 0.1, or -100 when leaving the playfield */
     int terminated;   /* all tiles visited, lap rule, or off the playfield */
     int truncated;    /* max_episode_steps reached */
     int lap_finished; /* terminated by finishing (1) or by leaving the playfield (0) */
-} tq_racing_step;
+} tq_racing_outcome;
 
 typedef struct tq_racing_hull {
     double x, y, angle; /* hull body origin (m), angle (rad, CCW) */
@@ -105,9 +105,9 @@ tq_status tq_racing_reset_ex(tq_racing *env, uint64_t seed, int use_seed, int ra
  * TQ_ERR_STATE. Stepping on after terminated/truncated is allowed, as in Gymnasium. On an
  * invalid action nothing changes; a renderer failure during the step (TQ_ERR_BACKEND) leaves
  * the env needing a reset. out may be NULL. */
-tq_status tq_racing_step_discrete(tq_racing *env, int action, tq_racing_step *out);
+tq_status tq_racing_step_discrete(tq_racing *env, int action, tq_racing_outcome *out);
 tq_status tq_racing_step_continuous(tq_racing *env, const double action[3],
-                                    tq_racing_step *out);
+                                    tq_racing_outcome *out);
 
 /* Detail of the last renderer failure of a reset or step (TQ_ERR_BACKEND, TQ_ERR_SIZE), ""
  * if none; never NULL. */
