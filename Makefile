@@ -99,6 +99,16 @@ $(SIMLIB): $(SIM_OBJ)
 	@$(if $(Q),echo "  AR      $@")
 	$(Q)rm -f $@ && ar rcs $@ $^
 
+# ---- tinyq plot: PLplot (libplplot-dev; plplot-driver-cairo at run time) -----------------
+# Its header is included as a system header (it trips -Wstrict-prototypes); only cmd_plot.o
+# and the program link need it. plot_data.c (the log reader) does not.
+PLPLOT_CFLAGS := $(patsubst -I%,-isystem %,$(shell $(PKG_CONFIG) --cflags plplot 2>/dev/null))
+PLPLOT_LIBS   := $(or $(shell $(PKG_CONFIG) --libs plplot 2>/dev/null),-lplplot)
+$(BUILD)/obj/tools/tinyq/cmd_plot.o: CFLAGS += $(PLPLOT_CFLAGS)
+# test_plot.c compiles the program's plot_data.c and fileio.c in
+$(BUILD)/obj/tests/test_plot.o: tools/tinyq/plot_data.c tools/tinyq/fileio.c
+
+$(TOOL): LDLIBS += $(PLPLOT_LIBS)
 $(TOOL): $(TOOL_OBJ) $(SIMLIB) $(LIB)
 	@$(if $(Q),echo "  LD      $@")
 	$(Q)$(CXX) $(SAN) -o $@ $(TOOL_OBJ) $(SIMLIB) $(LIB) $(LDLIBS)

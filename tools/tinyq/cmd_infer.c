@@ -7,6 +7,7 @@
 #include "cli.h"
 #include "cmds.h"
 #include "fileio.h"
+#include "netfile.h"
 #include "tinyq/net.h"
 #include "tinyq/safetensors.h"
 
@@ -34,21 +35,9 @@ static int fail_msg(const char *msg)
 /* params <- the network in path; 0 on success, else prints why and returns 1 */
 static int load_model(float *params, const char *path)
 {
-    char err[512];
-    uint8_t *file;
-    size_t size;
-    /* the largest valid file: the data plus a header at its limit */
-    size_t max = 8 + (size_t)TQ_ST_MAX_HEADER + 4 * (size_t)TQ_NET_N_PARAMS;
-    if (tq_file_read(&file, &size, err, path, max, sizeof err) != TQ_OK)
+    char err[4400];
+    if (tq_file_read_net(params, err, path, sizeof err) != TQ_OK)
         return fail_msg(err);
-    tq_st_error e;
-    tq_status st = tq_st_net_load(params, &e, file, size);
-    free(file);
-    if (st != TQ_OK) {
-        tq_st_error_message(err, &e, sizeof err);
-        fprintf(stderr, "tinyq infer: %s: %s\n", path, err);
-        return 1;
-    }
     return 0;
 }
 

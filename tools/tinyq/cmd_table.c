@@ -8,6 +8,7 @@ const tq_cmd tq_cmds[] = {
     {"bench", tq_cmd_bench, "run a benchmark (nn, env, ...)"},
     {"infer", tq_cmd_infer, "print Q-values and greedy actions of a network (safetensors)"},
     {"rollout", tq_cmd_rollout, "replay CarRacing actions, print the trajectory (CSV)"},
+    {"plot", tq_cmd_plot, "draw the score, loss and filter pictures of a training run (PNG)"},
     {"report", tq_cmd_report, "print the memory map of the reference network"},
     {"track", tq_cmd_track, "print the CarRacing track of a seed (CSV)"},
     {0, 0, 0},
