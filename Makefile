@@ -108,6 +108,61 @@ $(BUILD)/obj/tools/tinyq/cmd_plot.o: CFLAGS += $(PLPLOT_CFLAGS)
 # test_plot.c compiles the program's plot_data.c and fileio.c in
 $(BUILD)/obj/tests/test_plot.o: tools/tinyq/plot_data.c tools/tinyq/fileio.c
 
+# ---- fuzzing (issue 12): libFuzzer targets -------------------------------------------------
+# A target is tests/fuzz/fuzz_<name>.c (it #includes the program files it tests), its seed
+# corpus tests/fuzz/corpus/<name>/ and its findings tests/fuzz/regress/<name>/. `make fuzz`
+# builds each with clang -fsanitize=fuzzer,address,undefined in build/fuzz/ and runs it for
+# FUZZ_SECONDS (new inputs go to build/fuzz/corpus/<name>/, crashes to
+# build/fuzz/artifacts/<name>/); `make test` replays every committed input through the same code
+# (BUILD/tests/test_fuzz_<name>, tests/fuzz/replay.c). A new target needs no Makefile line, only
+# one FUZZ_OPTS_<name> line below if it wants libFuzzer options.
+FUZZ_NAMES   := $(patsubst tests/fuzz/fuzz_%.c,%,$(wildcard tests/fuzz/fuzz_*.c))
+FUZZ_SECONDS ?= 180
+FUZZ_CC      ?= clang
+FUZZ_DIR     := build/fuzz
+FUZZ_SAN     := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
+FUZZ_OPTS_st_net  := -max_len=16384
+FUZZ_OPTS_obsfile := -max_len=240000
+FUZZ_REPLAY  := $(FUZZ_NAMES:%=$(BUILD)/tests/test_fuzz_%)
+TEST_BIN     += $(FUZZ_REPLAY)
+
+$(BUILD)/obj/tests/fuzz/replay_%.o: tests/fuzz/replay.c tests/fuzz/fuzz_%.c tests/fuzz/fuzz.h \
+        $(HEADERS) $(LOCAL_HDR) $(TOOL_SRC) | $(BUILD)/deps.stamp
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  CC      $< ($*)")
+	$(Q)$(CC) $(CFLAGS_HOST) -Wno-double-promotion -DFUZZ_NAME='"$*"' -DFUZZ_FILE='"fuzz_$*.c"' \
+	    -c $< -o $@
+$(BUILD)/tests/test_fuzz_%: $(BUILD)/obj/tests/fuzz/replay_%.o $(LIB)
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CXX) $(SAN) -o $@ $< $(LIB) -lcmocka -lm
+
+.PHONY: fuzz fuzz-build
+# the core built with clang and instrumented for coverage, less the files written with GCC's
+# vector extensions (clang has no __builtin_shuffle); no target needs those kernels
+FUZZ_CORE_SRC := $(filter-out src/nn/conv_f32.c src/nn/gemm_f32.c,$(CORE_SRC))
+FUZZ_CORE_OBJ := $(FUZZ_CORE_SRC:%.c=$(FUZZ_DIR)/obj/%.o)
+$(FUZZ_DIR)/obj/%.o: %.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  FUZZ-CC $<")
+	$(Q)$(FUZZ_CC) $(CSTD) $(WARN) -O2 -g -fno-math-errno -Iinclude $(FUZZ_SAN) \
+	    -fsanitize=fuzzer-no-link -c $< -o $@
+$(FUZZ_DIR)/libtinyq_fuzz.a: $(FUZZ_CORE_OBJ)
+	$(Q)rm -f $@ && ar rcs $@ $^
+$(FUZZ_DIR)/fuzz_%: tests/fuzz/fuzz_%.c tests/fuzz/fuzz.h $(HEADERS) $(LOCAL_HDR) $(TOOL_SRC) \
+        $(FUZZ_DIR)/libtinyq_fuzz.a
+	@$(if $(Q),echo "  FUZZ-LD $@")
+	$(Q)$(FUZZ_CC) $(CFLAGS_HOST) -g $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $< \
+	    $(FUZZ_DIR)/libtinyq_fuzz.a -lm
+fuzz-build: $(FUZZ_NAMES:%=$(FUZZ_DIR)/fuzz_%)
+fuzz-run-%: $(FUZZ_DIR)/fuzz_%
+	@mkdir -p $(FUZZ_DIR)/corpus/$* $(FUZZ_DIR)/artifacts/$*
+	$(FUZZ_DIR)/fuzz_$* -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 $(FUZZ_OPTS_$*) \
+	    -artifact_prefix=$(FUZZ_DIR)/artifacts/$*/ $(FUZZ_DIR)/corpus/$* tests/fuzz/corpus/$*
+# one target after the other (each for FUZZ_SECONDS), whatever -j says
+fuzz: fuzz-build
+	$(Q)for n in $(FUZZ_NAMES); do $(MAKE) --no-print-directory -j1 fuzz-run-$$n || exit 1; done
+
 $(TOOL): LDLIBS += $(PLPLOT_LIBS)
 $(TOOL): $(TOOL_OBJ) $(SIMLIB) $(LIB)
 	@$(if $(Q),echo "  LD      $@")

@@ -8,10 +8,11 @@
 #include "cmds.h"
 #include "fileio.h"
 #include "netfile.h"
+#include "obsfile.h"
 #include "tinyq/net.h"
 #include "tinyq/safetensors.h"
 
-#define SAMPLE_BYTES ((size_t)TQ_NET_IN_SIZE * 4)
+#define SAMPLE_BYTES TQ_OBS_SAMPLE_BYTES
 
 static void infer_usage(FILE *f)
 {
@@ -41,60 +42,27 @@ static int load_model(float *params, const char *path)
     return 0;
 }
 
-/* x <- one sample decoded from little-endian bytes (any host byte order); 0 if finite */
-static int decode_sample(float *x, const uint8_t *b, size_t *bad)
-{
-    for (size_t i = 0; i < (size_t)TQ_NET_IN_SIZE; i++, b += 4) {
-        uint32_t u = (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 |
-                     (uint32_t)b[3] << 24;
-        if ((u & 0x7f800000u) == 0x7f800000u) {
-            *bad = i;
-            return 1;
-        }
-        memcpy(&x[i], &u, 4);
-    }
-    return 0;
-}
-
 static int run(float *params, float *infer_ws, float *x, uint8_t *raw, const char *input)
 {
-    char err[512];
+    char err[4400];
     FILE *in;
     uint64_t size;
     if (tq_file_open(&in, &size, err, input, sizeof err) != TQ_OK)
         return fail_msg(err);
-    if (size != UINT64_MAX && (size == 0 || size % SAMPLE_BYTES != 0)) {
+    tq_obs_reader rd;
+    if (!tq_obs_begin(&rd, err, in, size, input, raw, sizeof err)) {
         fclose(in);
-        fprintf(stderr,
-                "tinyq infer: %s: %llu bytes is not a positive multiple of one sample "
-                "(4x84x84 float32 = %zu bytes)\n",
-                input, (unsigned long long)size, SAMPLE_BYTES);
-        return 1;
+        return fail_msg(err);
     }
     int rc = 0;
-    unsigned long long n = 0;
-    for (;; n++) {
-        size_t got = fread(raw, 1, SAMPLE_BYTES, in);
-        if (got != SAMPLE_BYTES) {
-            if (ferror(in)) {
-                fprintf(stderr, "tinyq infer: %s: read error\n", input);
-                rc = 1;
-            } else if (got != 0 || n == 0) { /* a stream of unknown size ended badly */
-                fprintf(stderr,
-                        "tinyq infer: %s: %llu bytes is not a positive multiple of one sample "
-                        "(4x84x84 float32 = %zu bytes)\n",
-                        input, n * (unsigned long long)SAMPLE_BYTES + got, SAMPLE_BYTES);
-                rc = 1;
-            }
+    for (;;) {
+        int got = tq_obs_next(&rd, x, err, sizeof err);
+        if (got <= 0) {
+            if (got < 0)
+                rc = fail_msg(err);
             break;
         }
-        size_t bad;
-        if (decode_sample(x, raw, &bad)) {
-            fprintf(stderr, "tinyq infer: %s: sample %llu, element %zu is not finite\n", input,
-                    n, bad);
-            rc = 1;
-            break;
-        }
+        unsigned long long n = rd.n - 1;
         float q[TQ_NET_N_ACTIONS];
         tq_status st = tq_net_infer_f32(q, infer_ws, params, x);
         if (st != TQ_OK) {

@@ -11,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "actions.h"
 #include "cli.h"
 #include "cmds.h"
 #include "fileio.h"
@@ -53,12 +54,9 @@ static void put_double(double v)
     fputs(buf, stdout);
 }
 
-typedef struct action_list {
-    double (*a)[3]; /* steer, gas, brake (continuous) or a[i][0] = discrete action */
-    size_t n, cap;
-} action_list;
+typedef tq_action_list action_list;
 
-/* One action per line; blank lines are errors too (a line is a step). */
+/* One action per line (actions.h). */
 static int read_actions(const char *path, int continuous, action_list *out)
 {
     FILE *f = fopen(path, "r");
@@ -66,49 +64,11 @@ static int read_actions(const char *path, int continuous, action_list *out)
         fprintf(stderr, "tinyq rollout: cannot open %s: %s\n", path, strerror(errno));
         return 0;
     }
-    char line[256];
-    size_t lineno = 0;
-    int ok = 1;
-    while (ok && fgets(line, sizeof line, f)) {
-        lineno++;
-        if (out->n == out->cap) {
-            size_t cap = out->cap ? 2 * out->cap : 1024;
-            double(*a)[3] = realloc(out->a, cap * sizeof *a);
-            if (!a) {
-                fprintf(stderr, "tinyq rollout: out of memory\n");
-                ok = 0;
-                break;
-            }
-            out->a = a;
-            out->cap = cap;
-        }
-        char *s = line, *end = NULL;
-        double *dst = out->a[out->n];
-        if (continuous) {
-            for (int k = 0; k < 3 && ok; k++) {
-                errno = 0;
-                dst[k] = strtod(s, &end);
-                ok = end != s && errno == 0 && isfinite(dst[k]);
-                s = end;
-            }
-        } else {
-            errno = 0;
-            long v = strtol(s, &end, 10);
-            ok = end != s && errno == 0 && v >= 0 && v < TQ_RACING_N_ACTIONS;
-            dst[0] = (double)v;
-            dst[1] = dst[2] = 0.0;
-            s = end;
-        }
-        while (ok && (*s == ' ' || *s == '\t' || *s == '\r' || *s == '\n'))
-            s++;
-        if (!ok || *s != '\0') {
-            fprintf(stderr, "tinyq rollout: %s:%zu: expected %s\n", path, lineno,
-                    continuous ? "'steer gas brake' (finite numbers)" : "one action 0..4");
-            ok = 0;
-        }
-        out->n++;
-    }
+    char err[4400];
+    int ok = tq_actions_read(out, err, f, path, continuous, sizeof err);
     fclose(f);
+    if (!ok)
+        fprintf(stderr, "tinyq rollout: %s\n", err);
     return ok;
 }
 
