@@ -207,6 +207,12 @@ test: all check-heap check-install $(TEST_BIN)
 asan:
 	$(MAKE) BUILD=build/asan SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" test
 
+# ---- valgrind (issue 12): the whole suite under memcheck, the tinyq runs of the tests included
+# (tests/valgrind.sh; suppressions in tests/valgrind.supp: leaks inside PLplot, fontconfig, Mesa)
+.PHONY: valgrind
+valgrind: all $(TEST_BIN)
+	@TQ_TEST_WRAPPER=tests/valgrind.sh bash tests/run.sh $(BUILD)
+
 # ---- Cortex-M4F cross build of the portable core -------------------------------------------
 ARM_CC     ?= arm-none-eabi-gcc
 ARM_AR     ?= arm-none-eabi-ar
