@@ -48,7 +48,7 @@ TEST_SRC := $(sort $(wildcard tests/test_*.c))
 TEST_UTIL:= $(sort $(wildcard tests/util/*.c))
 HEADERS  := $(wildcard include/tinyq/*.h include/tinyq/sim/*.h)
 # headers private to the program and the tests (host objects only)
-LOCAL_HDR:= $(wildcard tools/tinyq/*.h tests/util/*.h)
+LOCAL_HDR:= $(wildcard tools/tinyq/*.h tests/util/*.h src/nn/*.h src/rl/*.h src/sim/*.h)
 
 CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
 SIM_OBJ  := $(SIM_SRC:%.c=$(BUILD)/obj/%.o) $(SIM_CXX:%.cpp=$(BUILD)/obj/%.o)
@@ -149,7 +149,7 @@ M4_FLAGS   := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 ARM_CFLAGS := $(CSTD) $(WARN) -O2 -ffp-contract=off -ffunction-sections -fdata-sections -Iinclude
 M4_OBJ     := $(CORE_SRC:%.c=$(BUILD)/cortex-m4/obj/%.o)
 
-$(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) | $(BUILD)/deps.stamp
+$(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  ARM-CC  $<")
 	$(Q)$(ARM_CC) $(M4_FLAGS) $(ARM_CFLAGS) -c $< -o $@

@@ -517,6 +517,25 @@ static void test_argument_errors(void **state)
 
 /* The memory map of the reference network at TQ_MAX_BATCH = 32. A change here is a change in
  * the footprint: update the numbers (and the README) deliberately. */
+/* The tensor table and the block agree: each count is its shape's product and the tensors
+ * tile the block in order, without gap or overlap. */
+static void test_tensor_table_tiles_block(void **state)
+{
+    (void)state;
+    size_t nt, next = 0;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    assert_int_equal(nt, TQ_NET_N_TENSORS);
+    for (size_t i = 0; i < nt; i++) {
+        size_t prod = 1;
+        for (int d = 0; d < t[i].ndim; d++)
+            prod *= (size_t)t[i].shape[d];
+        assert_int_equal(t[i].count, prod);
+        assert_int_equal(t[i].offset, next);
+        next += t[i].count;
+    }
+    assert_int_equal(next, TQ_NET_N_PARAMS);
+}
+
 static void test_memory_map_pinned(void **state)
 {
     (void)state;
@@ -551,6 +570,7 @@ int main(void)
         cmocka_unit_test(test_infer_matches_batch),
         cmocka_unit_test(test_backward_needs_its_forward),
         cmocka_unit_test(test_argument_errors),
+        cmocka_unit_test(test_tensor_table_tiles_block),
         cmocka_unit_test(test_memory_map_pinned),
     };
     return cmocka_run_group_tests_name("net", tests, setup, NULL);
