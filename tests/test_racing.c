@@ -583,7 +583,9 @@ static void test_domain_randomize(void **state)
  * (obs_<step>.ppm, copied by the renderer's tests). Issue 4 asks for a mean absolute
  * difference of at most 4 levels per channel on the playfield rows 0..83; measured per
  * channel: R and B 0.05-0.17, G 0.19-0.87 (anti-aliased edges, largest in the zoomed-out
- * first frames). The bound of 1 leaves room for that, not for a misplaced car or road. */
+ * first frames). The bound of 1 leaves room for that, not for a misplaced car or road; and
+ * per frame at most 4 playfield pixels may be more than 40 levels off (measured 0 to 3, on the
+ * car's outline), which a missing object exceeds. */
 static void test_observations_match_gymnasium(void **state)
 {
     (void)state;
@@ -594,12 +596,16 @@ static void test_observations_match_gymnasium(void **state)
     if (st != TQ_OK)
         fail_msg("renderer unavailable: %s: %s", tq_status_str(st), err);
     static uint8_t frame[TQ_RACING_OBS_BYTES];
-    const int check[4] = {0, 1, 50, 100};
+    tqt_obj_counts objs;
+    memset(&objs, 0, sizeof objs);
+    static const int car[4] = {42, 60, 55, 80}; /* the car's window once fully zoomed */
+    char far_msg[160] = "";
+    const int check[6] = {0, 1, 50, 100, 200, 299};
     for (size_t si = 0; si < 4; si++) {
         read_trajectory(seeds[si]);
         assert_int_equal(tq_racing_reset(e, seeds[si], 1), TQ_OK);
         int next = 0;
-        for (int stp = 0; stp <= 100; stp++) {
+        for (int stp = 0; stp <= 299; stp++) {
             if (stp > 0)
                 assert_int_equal(tq_racing_step_discrete(e, ref[stp - 1].action, NULL), TQ_OK);
             if (stp != check[next])
@@ -620,11 +626,23 @@ static void test_observations_match_gymnasium(void **state)
                     fail_msg("seed %u step %d channel %d: playfield MAD %.3f", seeds[si], stp,
                              ch, mad[ch]);
             }
-            printf("seed %2u step %3d: playfield MAD R %.2f G %.2f B %.2f\n", seeds[si], stp,
-                   mad[0], mad[1], mad[2]);
+            long far = tqt_far_pixels(obs, frame, 96, 0, 84, 40);
+            tqt_obj_count(&objs, obs, frame, 96, 0, 84, tq_racing_time(e) >= 1.0 ? car : NULL);
+            printf("seed %2u step %3d: playfield MAD R %.2f G %.2f B %.2f, %ld px > 40 off\n",
+                   seeds[si], stp, mad[0], mad[1], mad[2], far);
+            if (far > 4 && far_msg[0] == '\0')
+                snprintf(far_msg, sizeof far_msg, "seed %u step %d: %ld playfield pixels more "
+                         "than 40 levels off (bound 4)", seeds[si], stp, far);
         }
     }
     tq_racing_destroy(e);
+    /* each kind of object where Gymnasium draws it (tests/test_render.c has the details;
+     * measured 0.87 to 1.00) */
+    static const long min_ref[TQT_OBJ_N] = {0, 10000, 10000, 10000, 20, 20, 50, 20};
+    char msg[256];
+    int bad_objs = tqt_obj_check(&objs, "rollout", min_ref, 0.8, msg, sizeof msg);
+    if (far_msg[0] != '\0' || bad_objs)
+        fail_msg("%s%s%s", far_msg, far_msg[0] && bad_objs ? "; " : "", bad_objs ? msg : "");
 }
 
 /* The generic env.h view with the renderer: same rewards as the direct API, observation. */

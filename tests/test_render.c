@@ -171,28 +171,73 @@ static void load_ref(fixture *f, int seed, int step)
 }
 
 static const int seeds[] = {0, 1, 2, 36};
-static const int steps[] = {0, 1, 50, 100};
+static const int steps[] = {0, 1, 50, 100, 200, 299};
+#define N_SEEDS (sizeof seeds / sizeof seeds[0])
+#define N_STEPS (sizeof steps / sizeof steps[0])
+
+/* Window of the observation around the car (x0, y0, x1, y1) once the zoom is complete
+ * (t >= 1 s): the car sits at columns 45..51, rows 65..77. */
+static const int obs_car[4] = {42, 60, 55, 80};
+
+/* Per frame: at most this many playfield pixels more than 40 levels off in some channel
+ * (measured 0 to 3 on the 24 frames, on the car's outline). */
+#define MAX_FAR_PIXELS 4
+
+/* Each kind of object is present where Gymnasium draws it: of the reference's pixels of a
+ * kind (flat colour, tqt_obj_count), at least MIN_FOUND of them are of that kind in ours, and
+ * of ours at least MIN_FOUND are of that kind in the reference too, over all frames. Measured
+ * 0.87 (hull found, red kerb right) to 1.00. */
+#define MIN_FOUND 0.8
+
+static void check_objects(const tqt_obj_counts *c, const char *what, const long min_ref[],
+                          double min_found)
+{
+    char msg[256];
+    if (tqt_obj_check(c, what, min_ref, min_found, msg, sizeof msg) != 0)
+        fail_msg("%s", msg);
+}
 
 /* Issue 4 asks for at most 4 levels per channel on the playfield rows (rollouts, with physics
- * drift); on Gymnasium's own states the renderer alone must stay well below that. */
+ * drift); on Gymnasium's own states the renderer alone must stay well below that. A mean
+ * hides a missing object, so the far pixels are counted per frame and every kind of object
+ * is looked for where Gymnasium draws it. */
 static void test_conformance_scenes(void **state)
 {
     fixture *f = *state;
-    for (size_t i = 0; i < sizeof seeds / sizeof seeds[0]; i++)
-        for (size_t j = 0; j < sizeof steps / sizeof steps[0]; j++) {
+    tqt_obj_counts objs;
+    memset(&objs, 0, sizeof objs);
+    char far_msg[160] = "";
+    for (size_t i = 0; i < N_SEEDS; i++)
+        for (size_t j = 0; j < N_STEPS; j++) {
             load_scene(f, seeds[i], steps[j]);
             load_ref(f, seeds[i], steps[j]);
             assert_int_equal(tq_render_obs(f->r, &f->scene, f->obs), TQ_OK);
             double play[3], hud[3];
             tqt_mad_rows(play, f->obs, f->ref, TQ_OBS_W, 0, 84);
             tqt_mad_rows(hud, f->obs, f->ref, TQ_OBS_W, 84, 96);
-            printf("seed %2d step %3d: playfield MAD R %.2f G %.2f B %.2f | HUD %.2f %.2f %.2f\n",
-                   seeds[i], steps[j], play[0], play[1], play[2], hud[0], hud[1], hud[2]);
+            long far = tqt_far_pixels(f->obs, f->ref, TQ_OBS_W, 0, 84, 40);
+            tqt_obj_count(&objs, f->obs, f->ref, TQ_OBS_W, 0, 84,
+                          f->scene.t >= 1.0 ? obs_car : NULL);
+            printf("seed %2d step %3d: playfield MAD R %.2f G %.2f B %.2f, %ld px > 40 off | "
+                   "HUD %.2f %.2f %.2f\n",
+                   seeds[i], steps[j], play[0], play[1], play[2], far, hud[0], hud[1], hud[2]);
             for (int c = 0; c < 3; c++) {
                 assert_true(play[c] <= 1.5); /* issue goal 4; same state measures < 1 */
                 assert_true(hud[c] <= 2.0); /* score digits: measured <= 1.4 */
             }
+            if (far > MAX_FAR_PIXELS && far_msg[0] == '\0')
+                snprintf(far_msg, sizeof far_msg, "seed %d step %d: %ld playfield pixels more "
+                         "than 40 levels off (bound %d)", seeds[i], steps[j], far,
+                         MAX_FAR_PIXELS);
         }
+    /* every kind is seen in thousands of pixels, the car and the kerbs in tens */
+    static const long min_ref[TQT_OBJ_N] = {0, 10000, 10000, 10000, 20, 20, 50, 20};
+    char obj_msg[256];
+    int bad_objs = tqt_obj_check(&objs, "observations", min_ref, MIN_FOUND, obj_msg,
+                                 sizeof obj_msg);
+    /* both checks report before either fails */
+    if (far_msg[0] != '\0' || bad_objs)
+        fail_msg("%s%s%s", far_msg, far_msg[0] && bad_objs ? "; " : "", bad_objs ? obj_msg : "");
 }
 
 /* The OSMesa pass and the software rasterizer draw the same list on the same sample grid. */
@@ -377,6 +422,10 @@ static void test_view_and_trails(void **state)
 
 /* The big view against Gymnasium's rgb_array (render_mode="rgb_array") after 100 steps of
  * seed 0, skid marks included; view_100.png was saved from env.render(). */
+/* measured 497, nearly all on the road's edges: at view scale an anti-aliased edge placed
+ * a fraction of a pixel apart differs by ~50 levels along its whole length; a wheel covers
+ * ~50 view pixels */
+#define MAX_VIEW_FAR_PIXELS 600
 static void test_view_conformance(void **state)
 {
     fixture *f = *state;
@@ -408,11 +457,23 @@ static void test_view_conformance(void **state)
     tqt_mad_rows(play, f->view, ref, TQ_VIEW_W, 0, 350);
     tqt_mad_rows(hud3, f->view, ref, TQ_VIEW_W, 350, TQ_VIEW_H);
     double hud = (hud3[0] + hud3[1] + hud3[2]) / 3.0;
-    printf("view seed 0 step 100: playfield MAD R %.2f G %.2f B %.2f | HUD %.2f\n", play[0],
-           play[1], play[2], hud);
+    long far = tqt_far_pixels(f->view, ref, TQ_VIEW_W, 0, 350, 40);
+    printf("view seed 0 step 100: playfield MAD R %.2f G %.2f B %.2f, %ld px > 40 off | "
+           "HUD %.2f\n", play[0], play[1], play[2], far, hud);
     for (int c = 0; c < 3; c++)
         assert_true(play[c] <= 1.0);
     assert_true(hud <= 3.0);
+    /* the car's parts at view scale (~10 px/m): hull and wheels where Gymnasium draws them */
+    static const int view_car[4] = {280, 270, 320, 325};
+    tqt_obj_counts objs;
+    memset(&objs, 0, sizeof objs);
+    tqt_obj_count(&objs, f->view, ref, TQ_VIEW_W, 0, 350, view_car);
+    static const long min_ref[TQT_OBJ_N] = {0, 10000, 10000, 10000, 0, 0, 300, 100};
+    /* measured 0.79 (wheel right: its stripe and outline pixels) to 1.00 */
+    check_objects(&objs, "view", min_ref, 0.7);
+    if (far > MAX_VIEW_FAR_PIXELS)
+        fail_msg("view: %ld playfield pixels more than 40 levels off (bound %d)", far,
+                 MAX_VIEW_FAR_PIXELS);
 }
 
 /* Rendering allocates nothing in tinyq or (for the software observation path) in Mesa. */
