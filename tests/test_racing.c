@@ -183,7 +183,8 @@ static void test_native_24_limit_drifts(void **state)
     tq_racing_destroy(e);
 }
 
-/* Spec §14, continuous (0,1,0) on seed 0 (Gymnasium's own run). */
+/* Spec §14, continuous (0,1,0) on seed 0 (Gymnasium's own run; the numbers are printed by
+ * `tools/conformance/dump_scene.py --full-gas`). */
 static void test_continuous_full_gas_spec_values(void **state)
 {
     (void)state;
@@ -378,7 +379,7 @@ static void test_lap_rules(void **state)
 /* Skid trails against Gymnasium's car.particles after a scripted brake/steer run (4 x gas 60,
  * brake 15, right 10, gas 30, brake 15, left 12 on seed 0): 30 trails kept, point counts,
  * all on grass (mud colour), and a trail starts with the current position twice (pybox2d's
- * live w.position). */
+ * live w.position). Numbers printed by `tools/conformance/dump_scene.py --trails`. */
 static void test_skid_trails_match_gymnasium(void **state)
 {
     (void)state;
@@ -527,7 +528,8 @@ static void test_determinism(void **state)
     assert_true(first == 0xd605148567802be3ULL);
 }
 
-/* reset() without a seed continues the stream: same tracks as Gymnasium (319, 281, 323). */
+/* reset() without a seed continues the stream: same tracks as Gymnasium (319, 281, 323;
+ * `tools/conformance/dump_scene.py --unseeded`). */
 static void test_unseeded_reset_continues_stream(void **state)
 {
     (void)state;
@@ -542,7 +544,8 @@ static void test_unseeded_reset_continues_stream(void **state)
 }
 
 /* domain_randomize: 3+3 uniforms and integers(3) before the track, values from Gymnasium
- * (make("CarRacing-v3", domain_randomize=True), reset(seed=0), then reset() twice). */
+ * (make("CarRacing-v3", domain_randomize=True), reset(seed=0), then reset() twice; printed
+ * by `tools/conformance/dump_scene.py --randomize`). */
 static void test_domain_randomize(void **state)
 {
     (void)state;

@@ -421,7 +421,8 @@ static void test_view_and_trails(void **state)
  * tests/test_racing.c's test_observations_match_gymnasium. */
 
 /* The big view against Gymnasium's rgb_array (render_mode="rgb_array") after 100 steps of
- * seed 0, skid marks included; view_100.png was saved from env.render(). */
+ * seed 0, skid marks included; view_100.png was saved from env.render() (`dump_scene.py
+ * --seed 0 ... --steps 100` writes the same picture as gym_view_100.ppm). */
 /* measured 497, nearly all on the road's edges: at view scale an anti-aliased edge placed
  * a fraction of a pixel apart differs by ~50 levels along its whole length; a wheel covers
  * ~50 view pixels */
