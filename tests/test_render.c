@@ -23,6 +23,7 @@
 #include "tinyq/sim/render.h"
 #include "tinyq/sim/track.h"
 #include "util/pixels.h"
+#include "util/skip.h"
 
 /* Allocation counter for test_no_allocation_per_frame: the test binary interposes malloc and
  * friends (glibc's __libc_* do the work). Not under ASan, which owns the allocator there. */
@@ -494,7 +495,7 @@ static void test_no_allocation_per_frame(void **state)
     assert_int_equal(n_allocs, 0);
 #else
     (void)state;
-    skip();
+    tqt_skip("under ASan, which owns the allocator, malloc cannot be counted");
 #endif
 }
 
@@ -522,7 +523,7 @@ static void test_no_allocation_per_step(void **state)
         tq_racing_destroy(env);
     }
 #else
-    skip();
+    tqt_skip("under ASan, which owns the allocator, malloc cannot be counted");
 #endif
 }
 

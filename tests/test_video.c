@@ -22,6 +22,7 @@
 
 enum { W = 96, H = 64 };
 
+#include "util/skip.h"
 #include "util/tmpdir.h"
 
 typedef struct fixture {
@@ -158,7 +159,7 @@ static void test_mp4_through_ffmpeg(void **state)
 {
     fixture *f = *state;
     if (!tq_video_have_program("ffmpeg"))
-        skip();
+        tqt_skip("ffmpeg is not installed (tools/install-deps.sh demo)");
     snprintf(f->path, sizeof f->path, "%s/run.mp4", f->dir);
     tq_video_config cfg = tq_video_default_config(W, H);
     tq_video *v = NULL;
@@ -228,7 +229,7 @@ static void test_encoder_dies(void **state)
 {
     fixture *f = *state;
     if (!tq_video_have_program("false"))
-        skip();
+        tqt_skip("no `false` program in PATH to stand in for a dying encoder");
     snprintf(f->path, sizeof f->path, "%s/dead.mp4", f->dir);
     tq_video_config cfg = tq_video_default_config(W, H);
     cfg.ffmpeg = "false";
@@ -309,7 +310,7 @@ static void test_two_encoders(void **state)
     fclose(fp);
     assert_int_equal(chmod(prog, 0755), 0);
     if (!tq_video_have_program("cat") || !tq_video_have_program("/bin/sh"))
-        skip();
+        tqt_skip("no `cat` or /bin/sh to stand in for an encoder");
     snprintf(p1, sizeof p1, "%s/one.mp4", f->dir);
     snprintf(p2, sizeof p2, "%s/two.mp4", f->dir);
     tq_video_config cfg = tq_video_default_config(W, H);
