@@ -594,16 +594,19 @@ static void test_every_truncation_refused(void **state)
     }
 }
 
-/* every single-byte change of the header loads or is refused with a message; never crashes */
+/* Every single-byte change of the length field or the header (12 replacement bytes at each
+ * of the 8 + strlen(OK_HDR) positions) is refused with a message, and never crashes; a
+ * "change" to the byte already there loads as the original file does. */
 static void test_header_byte_mutations(void **state)
 {
     (void)state;
     static const uint8_t repl[] = {0, '"', '\\', '{', '}', '[', ']', ',', ':', '9', ' ', 0xff};
     size_t h = strlen(OK_HDR);
-    int refused = 0;
+    int real = 0, refused = 0, same = 0;
     for (size_t pos = 0; pos < 8 + h; pos++)
         for (size_t r = 0; r < sizeof repl; r++) {
             size_t size = mkfile(OK_HDR, 36, UINT64_MAX);
+            const int changed = file_buf[pos] != repl[r];
             file_buf[pos] = repl[r];
             uint8_t *copy = malloc(size);
             assert_non_null(copy);
@@ -616,14 +619,23 @@ static void test_header_byte_mutations(void **state)
             spec[0].dst = w;
             spec[1].dst = b;
             tq_status st = tq_st_load(spans, &e, spec, copy, 2, size);
-            if (st != TQ_OK) {
+            if (changed) {
+                real++;
+                if (st == TQ_OK)
+                    fail_msg("byte %zu set to 0x%02x: the changed file loads", pos, repl[r]);
                 char msg[256];
                 assert_true(tq_st_error_message(msg, &e, sizeof msg) > 0);
                 refused++;
+            } else {
+                assert_int_equal(st, TQ_OK);
+                same++;
             }
             free(copy);
         }
-    assert_true(refused > (int)(8 + h) * 6); /* most mutations break the file */
+    printf("header mutations: %d changed the file, %d refused; %d left it as it was\n", real,
+           refused, same);
+    assert_int_equal(real + same, (int)((8 + h) * sizeof repl));
+    assert_int_equal(refused, real);
 }
 
 static void test_nonfinite_values_refused(void **state)
