@@ -13,6 +13,7 @@
 #include <signal.h>
 #include <string.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "tinyq/sim/image.h"
@@ -187,6 +188,28 @@ static void test_failed_write_leaves_no_file(void **state)
     closedir(d);
 }
 
+/* Pictures get fopen's permissions (0666 less the umask) and the umask is left as it was:
+ * the temporary file is created with O_EXCL and a mode, the umask never read by changing it. */
+static void test_permissions_follow_umask(void **state)
+{
+    fixture *f = *state;
+    const uint8_t px[3] = {1, 2, 3};
+    mode_t old = umask(027);
+    tq_status st = tq_image_write_png(f->path, px, 1, 1);
+    mode_t now = umask(old);
+    assert_int_equal(st, TQ_OK);
+    assert_int_equal(now, 027);
+    struct stat sb;
+    assert_int_equal(stat(f->path, &sb), 0);
+    assert_int_equal(sb.st_mode & 0777, 0640);
+    umask(0);
+    st = tq_image_write_ppm(f->path, px, 1, 1);
+    umask(old);
+    assert_int_equal(st, TQ_OK);
+    assert_int_equal(stat(f->path, &sb), 0);
+    assert_int_equal(sb.st_mode & 0777, 0666);
+}
+
 static void test_bad_arguments(void **state)
 {
     fixture *f = *state;
@@ -210,6 +233,7 @@ int main(void)
         cmocka_unit_test(test_unwritable_path),
         cmocka_unit_test(test_bad_arguments),
         cmocka_unit_test(test_failed_write_leaves_no_file),
+        cmocka_unit_test(test_permissions_follow_umask),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

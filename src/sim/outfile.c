@@ -2,9 +2,10 @@
 #include "tinyq/sim/outfile.h"
 
 #include <errno.h>
-#include <stdlib.h>
+#include <fcntl.h>
+#include <stdint.h>
 #include <string.h>
-#include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 int tq_outfile_open(tq_outfile *o, const char *path)
@@ -12,14 +13,30 @@ int tq_outfile_open(tq_outfile *o, const char *path)
     o->f = NULL;
     if (strlen(path) >= TQ_OUTFILE_PATH_MAX)
         return ENAMETOOLONG;
-    snprintf(o->tmp, sizeof o->tmp, "%s.tmp.XXXXXX", path);
-    int fd = mkstemp(o->tmp);
+    /* A fresh name, created exclusively with mode 0666: the kernel applies the umask, so the
+     * file gets fopen's permissions without reading the umask (umask() would change it for
+     * every thread meanwhile). The name mixes the pid, this call's stack address and the
+     * clock; a name that exists already is never opened, the next one is tried. */
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    uint64_t seed = (uint64_t)ts.tv_sec * 1000000007u + (uint64_t)ts.tv_nsec;
+    seed ^= (uint64_t)(uintptr_t)&ts * 0x9e3779b97f4a7c15u;
+    seed ^= (uint64_t)getpid() << 40;
+    int fd = -1;
+    for (int attempt = 0; attempt < 100 && fd < 0; attempt++) {
+        uint64_t x = seed + (uint64_t)attempt * 0x9e3779b97f4a7c15u;
+        x ^= x >> 31;
+        x *= 0xbf58476d1ce4e5b9u;
+        x ^= x >> 29;
+        snprintf(o->tmp, sizeof o->tmp, "%s.tmp.%06llx", path,
+                 (unsigned long long)(x & 0xffffffu));
+        fd = open(o->tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+        if (fd < 0 && errno != EEXIST)
+            return errno;
+    }
     if (fd < 0)
-        return errno;
-    /* mkstemp makes 0600; give the file the permissions fopen would */
-    mode_t mask = umask(0);
-    umask(mask);
-    if (fchmod(fd, 0666 & ~mask) != 0 || (o->f = fdopen(fd, "wb")) == NULL) {
+        return EEXIST;
+    if ((o->f = fdopen(fd, "wb")) == NULL) {
         int e = errno;
         close(fd);
         unlink(o->tmp);

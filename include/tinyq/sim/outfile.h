@@ -1,5 +1,6 @@
 /* tinyq host — files that appear whole or not at all. Data goes to a temporary sibling of the
- * target (PATH.tmp.XXXXXX, permissions 0666 less the umask, as fopen would give), which is
+ * target (PATH.tmp.XXXXXX, created with O_CREAT | O_EXCL and mode 0666, so the umask applies
+ * as with fopen; the process umask is never touched), which is
  * renamed over the target only when everything was written; on any failure it is removed, so
  * a failed write never leaves a partial file nor loses an earlier one. Host only (POSIX). */
 #ifndef TINYQ_SIM_OUTFILE_H
