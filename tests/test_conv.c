@@ -66,9 +66,10 @@ static void test_shape_valid(void **state)
         {1, 8, 8, 0, 4, 4, 0}, {1, 8, 8, 1, 0, 4, 0}, {1, 8, 8, 1, 4, 0, 0},
         {1, 8, 8, 1, 4, 4, -1}, {1, 4, 4, 1, 8, 4, 0}, /* K > H: would pass use_s2d */
         {1, 4, 8, 1, 7, 1, 1}, {1, 8, 4, 1, 7, 1, 1},
-        /* sizes that overflow int: H + 2P, C_in*K*K, H_out*W_out */
+        /* sizes that overflow int: H + 2P, C_in*K*K, H_out*W_out, H x W (with one output) */
         {1, 8, 8, 1, 4, 1, 2147483647}, {1, 8, 8, 1, 4, 1, 1073741821},
         {134217728, 8, 8, 1, 4, 1, 0}, {1, 65536, 65536, 1, 1, 1, 0},
+        {1, 65536, 32768, 1, 32768, 65536, 0}, {1, 46340, 46341, 1, 4, 46340, 2},
     };
     for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++)
         if (tq_conv_shape_valid(&bad[k]))
@@ -78,6 +79,7 @@ static void test_shape_valid(void **state)
         {1, 4, 8, 1, 6, 1, 1},              /* K = H + 2P exactly */
         {134217727, 8, 8, 1, 4, 1, 0},      /* C_in*K*K = 2^31 - 16 */
         {1, 65536, 32767, 1, 1, 1, 0},      /* H_out*W_out = 2^31 - 2^16 */
+        {1, 46340, 46340, 1, 4, 46340, 0},  /* H x W = 2^31 - 9124 */
     };
     for (size_t k = 0; k < sizeof edge / sizeof edge[0]; k++)
         if (!tq_conv_shape_valid(&edge[k]))

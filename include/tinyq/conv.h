@@ -24,7 +24,7 @@ typedef struct tq_conv_shape {
 } tq_conv_shape;
 
 /* 1 if every field of g is in the range given above and the sizes derived from it
- * (H + 2P, C_in*K*K, H_out*W_out) fit an int, else 0. The functions below require a valid
+ * ((H + 2P) x (W + 2P), C_in*K*K, H_out*W_out) fit an int, else 0. The functions below require a valid
  * shape (checked with TQ_ASSERT); a caller with shapes from outside checks them here. */
 int tq_conv_shape_valid(const tq_conv_shape *g);
 
