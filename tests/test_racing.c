@@ -574,11 +574,18 @@ static void test_domain_randomize(void **state)
         }
     }
     /* options["randomize"] = False: colours kept, no draws, so seed 0's usual track */
-    assert_int_equal(tq_racing_reset_ex(e, 0, 1, 0), TQ_OK);
+    tq_racing_reset_options opt = tq_racing_reset_default_options();
+    assert_int_equal(opt.randomize, 1);
+    assert_int_equal(opt.use_seed, 0);
+    opt.use_seed = 1;
+    opt.seed = 0;
+    opt.randomize = 0;
+    assert_int_equal(tq_racing_reset_opt(e, &opt), TQ_OK);
     assert_int_equal(tq_racing_get_track(e)->n, 319);
     tq_scene s;
     assert_int_equal(tq_racing_scene(e, &s), TQ_OK);
     assert_true(s.grass_rgb[2] == grass_b[1]);
+    assert_int_equal(tq_racing_reset_opt(e, NULL), TQ_ERR_ARG);
     tq_racing_destroy(e);
 }
 

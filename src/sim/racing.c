@@ -478,10 +478,18 @@ static tq_status physics_step(tq_racing *e)
     return render_obs(e);
 }
 
-tq_status tq_racing_reset_ex(tq_racing *e, uint64_t seed, int use_seed, int randomize)
+tq_racing_reset_options tq_racing_reset_default_options(void)
 {
-    if (!e)
+    tq_racing_reset_options o = {0, 0, 1};
+    return o;
+}
+
+tq_status tq_racing_reset_opt(tq_racing *e, const tq_racing_reset_options *opt)
+{
+    if (!e || !opt)
         return TQ_ERR_ARG;
+    const uint64_t seed = opt->seed;
+    const int use_seed = opt->use_seed != 0, randomize = opt->randomize != 0;
     if (!use_seed && !e->seeded)
         return TQ_ERR_STATE;
     if (use_seed) {
@@ -533,7 +541,10 @@ tq_status tq_racing_reset_ex(tq_racing *e, uint64_t seed, int use_seed, int rand
 
 tq_status tq_racing_reset(tq_racing *e, uint64_t seed, int use_seed)
 {
-    return tq_racing_reset_ex(e, seed, use_seed, 1);
+    tq_racing_reset_options o = tq_racing_reset_default_options();
+    o.use_seed = use_seed;
+    o.seed = seed;
+    return tq_racing_reset_opt(e, &o);
 }
 
 static tq_status agent_step(tq_racing *e, double steer, double gas, double brake,

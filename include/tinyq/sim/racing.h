@@ -95,9 +95,23 @@ void tq_racing_destroy(tq_racing *env);
 
 /* Gymnasium reset(seed=seed if use_seed else None): new track (with retries), new world and
  * car, one internal step without action (its 2000/N start-tile reward is paid with the first
- * agent step). reset_ex's randomize is options["randomize"] (only with domain_randomize). */
+ * agent step). */
 tq_status tq_racing_reset(tq_racing *env, uint64_t seed, int use_seed);
-tq_status tq_racing_reset_ex(tq_racing *env, uint64_t seed, int use_seed, int randomize);
+
+/* Gymnasium's reset(seed=..., options=...) spelled out; start from
+ * tq_racing_reset_default_options() and set what differs. */
+typedef struct tq_racing_reset_options {
+    int use_seed;  /* 1: reseed the track RNG with seed (reset(seed=seed)); 0: continue its
+                      stream (reset(); TQ_ERR_STATE before any seeded reset). Default 0 */
+    uint64_t seed; /* the seed, used when use_seed is 1. Default 0 */
+    int randomize; /* options["randomize"]: with domain_randomize, 1 draws new road, background
+                      and grass colours, 0 keeps the current ones (and draws nothing from the
+                      RNG); no effect without domain_randomize. Default 1 */
+} tq_racing_reset_options;
+
+tq_racing_reset_options tq_racing_reset_default_options(void);
+/* tq_racing_reset with options (TQ_ERR_ARG for a NULL env or opt). */
+tq_status tq_racing_reset_opt(tq_racing *env, const tq_racing_reset_options *opt);
 
 /* Discrete action 0..4 (TQ_ERR_ARG otherwise) in a discrete env; continuous (steer, gas,
  * brake), each finite (TQ_ERR_RANGE otherwise; not clipped beyond what Gymnasium clips: gas
