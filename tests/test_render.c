@@ -588,16 +588,33 @@ static void test_two_renderers(void **state)
     assert_memory_equal(vc, f->view, sizeof vc);
 }
 
+/* Without libOSMesa the software observation still works; the GL passes name the library. */
 static void test_missing_library(void **state)
 {
-    (void)state;
-    tq_renderer *r = (tq_renderer *)&r; /* must be reset to NULL */
+    fixture *f = *state;
+    tq_renderer *r = NULL;
     char err[256];
-    tq_status st = tq_renderer_create_lib(&r, "/nonexistent/libOSMesa.so.8", err, sizeof err);
-    assert_int_equal(st, TQ_ERR_BACKEND);
-    assert_null(r);
-    assert_non_null(strstr(err, "/nonexistent/libOSMesa.so.8"));
+    const char *lib = "/nonexistent/libOSMesa.so.8";
+    assert_int_equal(tq_renderer_create_lib(&r, lib, err, sizeof err), TQ_OK);
+    load_scene(f, 0, 50);
+    assert_int_equal(tq_render_obs(r, &f->scene, f->obs), TQ_OK);
+    assert_int_equal(tq_render_obs(f->r, &f->scene, f->obs2), TQ_OK);
+    assert_memory_equal(f->obs, f->obs2, OBS_BYTES); /* the same picture as with OSMesa */
+    assert_int_equal(tq_render_view(r, &f->scene, f->view), TQ_ERR_BACKEND);
+    assert_non_null(strstr(tq_renderer_error(r), lib));
+    assert_non_null(strstr(tq_renderer_error(r), "libosmesa6"));
+    assert_int_equal(tq_render_obs_gl(r, &f->scene, f->obs2), TQ_ERR_BACKEND);
+    assert_non_null(strstr(tq_renderer_error(r), lib));
+    err[0] = '\0';
+    assert_int_equal(tq_renderer_load_gl(r, err, sizeof err), TQ_ERR_BACKEND);
+    assert_non_null(strstr(err, lib));
+    assert_int_equal(tq_render_obs(r, &f->scene, f->obs2), TQ_OK); /* still usable */
+    tq_renderer_destroy(r);
+    assert_int_equal(tq_renderer_load_gl(f->r, err, sizeof err), TQ_OK);
+    assert_int_equal(tq_renderer_load_gl(NULL, err, sizeof err), TQ_ERR_ARG);
+    r = (tq_renderer *)&r; /* must be reset to NULL */
     assert_int_equal(tq_renderer_create_lib(&r, "", err, sizeof err), TQ_ERR_ARG);
+    assert_null(r);
     assert_int_equal(tq_renderer_create(NULL, err, sizeof err), TQ_ERR_ARG);
 }
 

@@ -9,16 +9,17 @@
 #include <string.h>
 
 #include "box2d_shim.h"
+#include "car_geometry.h"
 #include "tinyq/sim/render.h"
 
 /* car_dynamics.py constants, same expressions (left to right in double) */
-#define SIZE 0.02
+#define SIZE TQ_CAR_SIZE
 #define ENGINE_POWER (100000000 * SIZE * SIZE)
 #define WHEEL_MOMENT_OF_INERTIA (4000 * SIZE * SIZE)
 #define FRICTION_LIMIT (1000000 * SIZE * SIZE)
 #define FORCE_GAIN (205000 * SIZE * SIZE)
-#define WHEEL_R 27
-#define WHEEL_W 14
+#define WHEEL_R TQ_CAR_WHEEL_R
+#define WHEEL_W TQ_CAR_WHEEL_W
 #define MAX_MOTOR_TORQUE (180 * 900 * SIZE * SIZE)
 #define BRAKE_FORCE 15
 #define FPS 50
@@ -32,11 +33,6 @@
 #define TAG_TILE0 16u
 
 static const double wheel_pos[N_WHEELS][2] = {{-55, +80}, {+55, +80}, {-55, -82}, {+55, -82}};
-static const double hull_poly1[] = {-60, +130, +60, +130, +60, +110, -60, +110};
-static const double hull_poly2[] = {-15, +120, +15, +120, +20, +20, -20, 20};
-static const double hull_poly3[] = {+25, +20, +50, -10, +50, -40, +20, -90,
-                                    -20, -90, -50, -40, -50, -10, -25, +20};
-static const double hull_poly4[] = {-50, -120, +50, -120, +50, -90, -50, -90};
 
 typedef struct wheel {
     tq_b2_body *body;
@@ -244,14 +240,8 @@ static tq_status build_car(tq_racing *e, double init_angle, double init_x, doubl
     tq_b2_fixture_def hf = tq_b2_default_fixture();
     hf.density = 1.0;
     tq_status st = tq_b2_body_create(e->world, 1, init_x, init_y, init_angle, TAG_HULL, &e->hull);
-    if (st == TQ_OK)
-        st = add_scaled_polygon(e->hull, hull_poly1, 4, &hf);
-    if (st == TQ_OK)
-        st = add_scaled_polygon(e->hull, hull_poly2, 4, &hf);
-    if (st == TQ_OK)
-        st = add_scaled_polygon(e->hull, hull_poly3, 8, &hf);
-    if (st == TQ_OK)
-        st = add_scaled_polygon(e->hull, hull_poly4, 4, &hf);
+    for (int k = 0; k < TQ_CAR_HULL_PARTS && st == TQ_OK; k++) /* car_geometry.h */
+        st = add_scaled_polygon(e->hull, &tq_car_hull[k].v[0][0], tq_car_hull[k].n, &hf);
     if (st != TQ_OK)
         return st;
     const double front_k = 1.0;

@@ -19,8 +19,11 @@
  * tq_render_obs_gl renders the observation through OSMesa for comparison (tests keep the two
  * within a small mean difference). Identical scenes give bit-identical observations.
  *
- * libOSMesa is loaded with dlopen at creation, so a machine without it gets a clear error from
- * tq_renderer_create instead of failing to start. All memory is allocated at creation;
+ * libOSMesa is loaded with dlopen when a GL pass is first needed (tq_render_view,
+ * tq_render_obs_gl, or tq_renderer_load_gl to check early), so the software observation runs
+ * on a machine without it, and a machine without it gets a clear error naming the library
+ * (TQ_ERR_BACKEND) from that call instead of failing to start. The software path's memory is
+ * allocated at creation, the GL buffers and context when OSMesa is loaded; after that,
  * rendering a frame allocates nothing in tinyq (Mesa manages its own internals).
  * A renderer is single-threaded: one thread at a time may use it. */
 #ifndef TINYQ_SIM_RENDER_H
@@ -48,23 +51,30 @@ extern "C" {
 
 typedef struct tq_renderer tq_renderer; /* opaque */
 
-/* Creates the off-screen GL context and buffers, loading TQ_RENDER_DEFAULT_LIB.
- * On failure returns TQ_ERR_BACKEND (library missing, no context) or TQ_ERR_NOMEM, sets *out
- * to NULL and writes a message naming the problem to err (if err != NULL and err_len > 0). */
+/* Creates a renderer whose GL passes will load TQ_RENDER_DEFAULT_LIB (not loaded yet). On
+ * failure returns TQ_ERR_NOMEM or TQ_ERR_ARG (out NULL), sets *out to NULL and writes a
+ * message naming the problem to err (if err != NULL and err_len > 0). */
 tq_status tq_renderer_create(tq_renderer **out, char *err, size_t err_len);
-/* Same, with the OSMesa shared library named explicitly (a path or a soname). */
+/* Same, with the OSMesa shared library named explicitly (a path or a soname, under 256
+ * bytes; TQ_ERR_ARG if empty or longer). */
 tq_status tq_renderer_create_lib(tq_renderer **out, const char *osmesa_lib, char *err,
                                  size_t err_len);
+/* Loads OSMesa and makes the GL context now (otherwise the first GL pass does): TQ_OK, or
+ * TQ_ERR_BACKEND (library missing, no context) / TQ_ERR_NOMEM with the reason in err; a
+ * failure is final for this renderer (later GL passes return it again). */
+tq_status tq_renderer_load_gl(tq_renderer *r, char *err, size_t err_len);
 void tq_renderer_destroy(tq_renderer *r); /* NULL is fine */
 
-/* Observation, (96, 96, 3) uint8, row 0 = top. TQ_ERR_ARG for null pointers or a scene with
- * non-finite pose/zoom values or n_road > 0 with road == NULL; TQ_ERR_SIZE if the visible
- * geometry exceeds TQ_RENDER_MAX_POLYS; TQ_ERR_BACKEND if GL reports an error. */
+/* Observation, (96, 96, 3) uint8, row 0 = top, by the software rasterizer (no OSMesa).
+ * TQ_ERR_ARG for null pointers or a scene with non-finite pose/zoom values or n_road > 0 with
+ * road == NULL; TQ_ERR_SIZE if the visible geometry exceeds TQ_RENDER_MAX_POLYS. */
 tq_status tq_render_obs(tq_renderer *r, const tq_scene *scene, uint8_t *rgb);
 /* The observation through OSMesa instead of the software rasterizer (slower, same picture up
- * to edge sampling). Same errors. */
+ * to edge sampling). Same errors, and TQ_ERR_BACKEND when OSMesa cannot be loaded or GL
+ * reports an error (tq_renderer_error says which). */
 tq_status tq_render_obs_gl(tq_renderer *r, const tq_scene *scene, uint8_t *rgb);
-/* Big view, (400, 600, 3) uint8, row 0 = top, skid marks included. Same errors. */
+/* Big view, (400, 600, 3) uint8, row 0 = top, skid marks included, through OSMesa. Same
+ * errors as tq_render_obs_gl. */
 tq_status tq_render_view(tq_renderer *r, const tq_scene *scene, uint8_t *rgb);
 
 /* Detail of the last failure of this renderer ("" if none); never NULL (also for r == NULL). */
