@@ -65,10 +65,15 @@ TOOL     := $(BUILD)/tinyq
 .SECONDARY:
 all: $(LIB) $(SIMLIB) $(TOOL)
 
-# deps.stamp records that tools/install-deps.sh ran (it installs only what is missing)
+# deps.stamp records that `tools/install-deps.sh build` ran (it installs only what is
+# missing); deps-TARGET.stamp the same for another of its targets (test, cross, ...).
 $(BUILD)/deps.stamp: tools/install-deps.sh
 	@mkdir -p $(BUILD)
-	bash tools/install-deps.sh
+	bash tools/install-deps.sh build
+	@touch $@
+$(BUILD)/deps-%.stamp: tools/install-deps.sh
+	@mkdir -p $(BUILD)
+	bash tools/install-deps.sh $*
 	@touch $@
 deps: $(BUILD)/deps.stamp
 
@@ -76,6 +81,8 @@ $(BUILD)/obj/src/nn/%.o $(BUILD)/obj/src/rl/%.o: CFLAGS = $(CFLAGS_CORE)
 $(BUILD)/obj/src/sim/%.o $(BUILD)/obj/tools/%.o: CFLAGS = $(CFLAGS_HOST)
 # cmocka's float asserts trip -Wdouble-promotion inside its own macros
 $(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
+# the tests need the test set (CMocka, ...), the rest of the build only the build set
+$(BUILD)/obj/tests/%.o: | $(BUILD)/deps-test.stamp
 # test_infer.c compiles the program's fileio.c in
 $(BUILD)/obj/tests/test_infer.o: tools/tinyq/fileio.c
 
@@ -110,7 +117,7 @@ $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(TEST_UOBJ) $(SIMLIB) $(LIB)
 
 # The main job (README): a drive with pictures, the memory map, the benchmarks -> out/
 demo: all
-	bash tools/install-deps.sh --demo
+	bash tools/install-deps.sh demo
 	BUILD=$(BUILD) bash tools/demo.sh
 
 # The core must not touch the heap, print, do file I/O, exit or keep mutable global state
@@ -136,7 +143,7 @@ check-install: $(LIB) $(SIMLIB) $(TOOL)
 	    $$(PKG_CONFIG_PATH=$(STAGE)/lib/pkgconfig $(PKG_CONFIG) --cflags --libs tinyq)
 	$(Q)$(BUILD)/use_tinyq
 
-test: all check-heap check-install $(TEST_BIN)
+test: $(BUILD)/deps-test.stamp all check-heap check-install $(TEST_BIN)
 	@bash tests/run.sh $(BUILD)
 
 asan:
@@ -149,7 +156,7 @@ M4_FLAGS   := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 ARM_CFLAGS := $(CSTD) $(WARN) -O2 -ffp-contract=off -ffunction-sections -fdata-sections -Iinclude
 M4_OBJ     := $(CORE_SRC:%.c=$(BUILD)/cortex-m4/obj/%.o)
 
-$(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
+$(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps-cross.stamp
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  ARM-CC  $<")
 	$(Q)$(ARM_CC) $(M4_FLAGS) $(ARM_CFLAGS) -c $< -o $@

@@ -27,7 +27,9 @@ int tq_conv_shape_valid(const tq_conv_shape *g)
         return 0;
     /* in 64 bits, so that the check itself cannot overflow */
     const long long hp = g->h_in + 2LL * g->pad, wp = g->w_in + 2LL * g->pad;
-    if (g->k > hp || g->k > wp || hp * wp > INT_MAX) /* one padded plane's index fits */
+    if (g->k > hp || g->k > wp || hp > INT_MAX || wp > INT_MAX)
+        return 0;
+    if (hp * wp > INT_MAX) /* an index into one padded plane fits (no overflow: both < 2^31) */
         return 0;
     const long long kk = (long long)g->k * g->k, ho = (hp - g->k) / g->stride + 1,
                     wo = (wp - g->k) / g->stride + 1;
