@@ -6,9 +6,11 @@
 #include <setjmp.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <math.h>
 #include <string.h>
 #include <cmocka.h>
 
+#include "tinyq/exec.h"
 #include "tinyq/gemm.h"
 #include "util/nn_check.h"
 
@@ -151,12 +153,205 @@ static void test_dot_path_needs_no_scratch(void **state)
     assert_true(tq_gemm_scratch_size_f32(4, 256, 2592, TQ_GEMM_TRANS_B) > 0);
 }
 
+
+/* ---- fast kernels (tq_gemm_ex_f32) ------------------------------------------------------ */
+
+/* The arithmetic gemm.h promises for the fast kernels, in scalar fmaf: dot products in 16
+ * lanes reduced by a fixed tree (B transposed, A not), else per element a chain of fmaf over
+ * each TQ_GEMM_FAST_KC-deep block added to C. Products with no fast kernel (A and B both
+ * transposed) are tq_gemm_f32's. */
+static void fast_model(float *c, const float *a, const float *b, int m, int n, int k, int lda,
+                       int ldb, int ldc, unsigned flags, float *scratch)
+{
+    const int ta = (flags & TQ_GEMM_TRANS_A) != 0, tb = (flags & TQ_GEMM_TRANS_B) != 0;
+    const int acc = (flags & TQ_GEMM_ACCUMULATE) != 0;
+    if (k == 0 || (ta && tb)) {
+        tq_gemm_f32(c, scratch, a, b, m, n, k, lda, ldb, ldc, flags);
+        return;
+    }
+    for (int i = 0; i < m; i++)
+        for (int j = 0; j < n; j++) {
+            float *cij = &c[(size_t)i * ldc + j];
+            if (tb) {
+                float lane[16] = {0};
+                int p = 0;
+                for (; p < k; p++)
+                    lane[p % 16] = fmaf(a[(size_t)i * lda + p], b[(size_t)j * ldb + p],
+                                        lane[p % 16]);
+                for (; p % 16; p++)
+                    lane[p % 16] = fmaf(0.0f, 0.0f, lane[p % 16]);
+                for (int w = 8; w >= 1; w /= 2)
+                    for (int l = 0; l < w; l++)
+                        lane[l] += lane[l + w];
+                *cij = acc ? *cij + lane[0] : lane[0];
+                continue;
+            }
+            for (int p0 = 0; p0 < k; p0 += TQ_GEMM_FAST_KC) {
+                float s = 0.0f;
+                for (int p = p0; p < k && p < p0 + TQ_GEMM_FAST_KC; p++)
+                    s = fmaf(ta ? a[(size_t)p * lda + i] : a[(size_t)i * lda + p],
+                             b[(size_t)p * ldb + j], s);
+                *cij = (acc || p0 > 0) ? *cij + s : s;
+            }
+        }
+}
+
+/* a "parallel-for" that runs the tasks in reverse order on this thread and counts calls */
+static void reverse_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
+{
+    for (int t = ntasks - 1; t >= 0; t--)
+        fn(arg, t);
+    ++*(int *)pool;
+}
+
+/* tq_gemm_ex_f32 with the given ISA and threads on one case against the model (bit-exact),
+ * the reference (rounding) and itself with B or A pre-packed / B read in place */
+static void check_fast_case(int m, int n, int k, unsigned flags, int isa, int threads,
+                            int *pool, tq_rng *r)
+{
+    const int ta = (flags & TQ_GEMM_TRANS_A) != 0, tb = (flags & TQ_GEMM_TRANS_B) != 0;
+    const int lda = (ta ? m : k) + 3, ldb = (tb ? k : n) + 5, ldc = n + 2;
+    const size_t na = (size_t)(ta ? k : m) * lda, nb = (size_t)(tb ? n : k) * ldb;
+    const size_t nc = (size_t)m * ldc;
+    float *a = malloc((na + 1) * sizeof *a), *b = malloc((nb + 1) * sizeof *b);
+    float *c0 = malloc(nc * sizeof *c0), *c = malloc(nc * sizeof *c);
+    float *cm = malloc(nc * sizeof *cm), *cref = malloc(nc * sizeof *cref);
+    const size_t ns = tq_gemm_scratch_size_f32(m, n, k, flags);
+    float *s = malloc((ns + 1) * sizeof *s);
+    assert_non_null(a && b && c0 && c && cm && cref && s);
+    tqt_fill_uniform(a, na, r, -1, 1);
+    tqt_fill_uniform(b, nb, r, -1, 1);
+    tqt_fill_uniform(c0, nc, r, -1, 1);
+    tq_exec ex;
+    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, reverse_for, pool), TQ_OK);
+    ex.isa = isa;
+    memcpy(c, c0, nc * sizeof *c), memcpy(cm, c0, nc * sizeof *c), memcpy(cref, c0, nc * sizeof *c);
+    tq_gemm_ex_f32(c, ns ? s : NULL, a, b, m, n, k, lda, ldb, ldc, flags, &ex);
+    fast_model(cm, a, b, m, n, k, lda, ldb, ldc, flags, s);
+    tq_gemm_ref_f32(cref, a, b, m, n, k, lda, ldb, ldc, flags);
+    if (memcmp(c, cm, nc * sizeof *c) != 0)
+        print_error("fast %s m=%d n=%d k=%d flags=%u threads=%d differs from the model\n",
+                    tq_exec_isa_name(isa), m, n, k, flags, threads);
+    assert_memory_equal(c, cm, nc * sizeof *c);
+    /* rounding: |error| <= k * 2^-24 * sum_p |a_ip b_pj| per product for either order; the
+     * unit-size terms here sum to about k / 4, the results to about sqrt(k) */
+    const double tol = 1e-5 * (k > 256 ? k / 256.0 : 1.0);
+    for (int i = 0; i < m; i++) {
+        double e = tqt_max_rel_err(c + (size_t)i * ldc, cref + (size_t)i * ldc, (size_t)n, 1.0);
+        if (e > tol)
+            print_error("fast m=%d n=%d k=%d flags=%u: error %g vs reference\n", m, n, k,
+                        flags, e);
+        assert_true(e <= tol);
+    }
+    if (k > 0 && !tb) {
+        /* B read in place and A pre-packed give the same bits; B pre-packed too */
+        float *ap = malloc(tq_gemm_packed_a_size_f32(m, k) * sizeof *ap);
+        float *bp = malloc(tq_gemm_packed_b_size_f32(n, k) * sizeof *bp);
+        const unsigned keep = flags & TQ_GEMM_ACCUMULATE;
+        const unsigned variants[3] = {flags | TQ_GEMM_B_DIRECT, keep | TQ_GEMM_A_PACKED,
+                                      keep | TQ_GEMM_A_PACKED | TQ_GEMM_B_PACKED};
+        assert_non_null(ap && bp);
+        tq_gemm_pack_a_f32(ap, a, m, k, lda, flags & TQ_GEMM_TRANS_A);
+        tq_gemm_pack_b_f32(bp, b, n, k, ldb, 0);
+        for (int v = 0; v < 3; v++) {
+            const size_t nv = tq_gemm_scratch_size_f32(m, n, k, variants[v]);
+            float *sv = malloc((nv + 1) * sizeof *sv);
+            assert_non_null(sv);
+            memcpy(cm, c0, nc * sizeof *cm);
+            tq_gemm_ex_f32(cm, sv, v ? ap : a, v == 2 ? bp : b, m, n, k, lda, ldb, ldc,
+                           variants[v], &ex);
+            assert_memory_equal(c, cm, nc * sizeof *c);
+            free(sv);
+        }
+        free(ap), free(bp);
+    }
+    free(a), free(b), free(c0), free(c), free(cm), free(cref), free(s);
+}
+
+/* the ISAs of the fast kernels this CPU runs (each tested explicitly) */
+static int fast_isas(int *isas)
+{
+    int n = 0, best = tq_exec_detect_isa();
+    if (best >= TQ_ISA_AVX2)
+        isas[n++] = TQ_ISA_AVX2;
+    if (best >= TQ_ISA_AVX512)
+        isas[n++] = TQ_ISA_AVX512;
+    return n;
+}
+
+static void test_fast_matches_model_and_reference(void **state)
+{
+    (void)state;
+    int isas[2];
+    const int n_isa = fast_isas(isas);
+    if (n_isa == 0) {
+        print_message("no fast kernel on this CPU (%s): skipped\n",
+                      tq_exec_isa_name(tq_exec_detect_isa()));
+        skip();
+    }
+    /* edge tiles of both ISAs (m % 8, m % 4, n % 48, n % 24, n % 12), k across the depth
+     * block (128) and not a multiple of 16 (dot lanes), m > 128 (row blocks), the network's
+     * shapes (conv taps 16 x 419 x 64, fc1 32 x 256 x 2592) */
+    const int dims[][3] = {{1, 1, 1},      {3, 5, 7},     {8, 48, 16},    {9, 49, 129},
+                           {5, 23, 17},    {16, 419, 64}, {32, 256, 2592}, {130, 30, 40},
+                           {2, 100, 300},  {7, 12, 0},    {64, 89, 32},   {33, 25, 256}};
+    tq_rng r;
+    tq_rng_seed(&r, 21, 0);
+    for (int i = 0; i < n_isa; i++)
+        for (size_t d = 0; d < sizeof dims / sizeof dims[0]; d++)
+            for (unsigned f = 0; f < 8; f++) {
+                int calls = 0;
+                check_fast_case(dims[d][0], dims[d][1], dims[d][2], f, isas[i], 1, &calls, &r);
+                assert_int_equal(calls, 0);
+            }
+}
+
+/* threads split the outputs, never a sum: 1 and 3 tasks give the same bits, and the big
+ * cases do go through the parallel-for */
+static void test_fast_threads_same_bits(void **state)
+{
+    (void)state;
+    int isas[2];
+    const int n_isa = fast_isas(isas);
+    if (n_isa == 0)
+        skip();
+    const int dims[][3] = {{32, 256, 2592}, {16, 419, 256}, {256, 2592, 32}, {5, 1000, 300}};
+    for (int i = 0; i < n_isa; i++)
+        for (size_t d = 0; d < sizeof dims / sizeof dims[0]; d++)
+            for (unsigned f = 0; f < 4; f++) {
+                tq_rng r;
+                int calls = 0;
+                tq_rng_seed(&r, 5, d); /* same data: check_fast_case compares to the model */
+                check_fast_case(dims[d][0], dims[d][1], dims[d][2], f, isas[i], 3, &calls, &r);
+                /* A and B both transposed has no fast kernel (reference, serial) */
+                assert_true(f == (TQ_GEMM_TRANS_A | TQ_GEMM_TRANS_B) ? calls == 0 : calls > 0);
+            }
+}
+
+static void test_exec_init_checks(void **state)
+{
+    (void)state;
+    tq_exec ex;
+    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_REF, 1, NULL, NULL), TQ_OK);
+    assert_int_equal(ex.isa, TQ_ISA_GENERIC);
+    assert_int_equal(tq_exec_init(&ex, 7, 1, NULL, NULL), TQ_ERR_ARG);
+    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, 0, NULL, NULL), TQ_ERR_ARG);
+    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, TQ_MAX_THREADS + 1, reverse_for, &ex),
+                     TQ_ERR_ARG);
+    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, 2, NULL, NULL), TQ_ERR_ARG);
+    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, 1, NULL, NULL), TQ_OK);
+    assert_int_equal(ex.isa, tq_exec_detect_isa());
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_ref_small_by_hand),
         cmocka_unit_test(test_blocked_matches_reference),
         cmocka_unit_test(test_dot_path_needs_no_scratch),
+        cmocka_unit_test(test_fast_matches_model_and_reference),
+        cmocka_unit_test(test_fast_threads_same_bits),
+        cmocka_unit_test(test_exec_init_checks),
     };
     return cmocka_run_group_tests_name("gemm", tests, NULL, NULL);
 }

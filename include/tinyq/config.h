@@ -16,6 +16,15 @@
 #error "TQ_MAX_BATCH must be in 1..1024"
 #endif
 
+/* Most tasks the fast kernels split work into (tq_exec.threads, exec.h), 1..64. The
+ * workspace size queries hold for any thread count up to this. */
+#ifndef TQ_MAX_THREADS
+#define TQ_MAX_THREADS 8
+#endif
+#if TQ_MAX_THREADS < 1 || TQ_MAX_THREADS > 64
+#error "TQ_MAX_THREADS must be in 1..64"
+#endif
+
 /* Programmer errors (violated preconditions that a status cannot report) go here.
  * Default: the C library's assert (compiled out with NDEBUG). Firmware may map it to a
  * breakpoint or a fault handler. It must not return if it fires. */

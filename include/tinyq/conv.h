@@ -96,6 +96,23 @@ void tq_conv_backward_f32(float *dx,       /* (N, C_in, H, W) or NULL */
                           const float *w,  /* (C_out, C_in, K, K) */
                           int n, const tq_conv_shape *g);
 
+/* The same two calls with the kernels and threads of an execution context (exec.h; NULL =
+ * the calls above). Same scratch. */
+void tq_conv_forward_ex_f32(float *y,       /* (N, C_out, H_out, W_out) */
+                            float *scratch, /* (tq_conv_scratch_size_f32(g)) */
+                            const float *x, /* (N, C_in, H, W) */
+                            const float *w, /* (C_out, C_in, K, K) */
+                            const float *b, /* (C_out) */
+                            int n, const tq_conv_shape *g, const tq_exec *ex);
+void tq_conv_backward_ex_f32(float *dx,       /* (N, C_in, H, W) or NULL */
+                             float *dw,       /* (C_out, C_in, K, K) */
+                             float *db,       /* (C_out) */
+                             float *scratch,  /* (tq_conv_scratch_size_f32(g)) */
+                             const float *dy, /* (N, C_out, H_out, W_out) */
+                             const float *x,  /* (N, C_in, H, W), the forward input */
+                             const float *w,  /* (C_out, C_in, K, K) */
+                             int n, const tq_conv_shape *g, const tq_exec *ex);
+
 #ifdef __cplusplus
 }
 #endif

@@ -4,6 +4,8 @@
 
 #include <stddef.h>
 
+#include "tinyq/exec.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -31,6 +33,23 @@ void tq_dense_backward_f32(float *dx,       /* (N, in) or NULL */
                            const float *x,  /* (N, in), the forward input */
                            const float *w,  /* (out, in) */
                            int n, int in, int out);
+
+/* The same two calls with the kernels and threads of an execution context (exec.h; NULL =
+ * the calls above). Same scratch (the fast forward needs none at any n). */
+void tq_dense_forward_ex_f32(float *y,       /* (N, out) */
+                             float *scratch, /* (tq_dense_scratch_size_f32(n, in, out)) */
+                             const float *x, /* (N, in) */
+                             const float *w, /* (out, in) */
+                             const float *b, /* (out) */
+                             int n, int in, int out, const tq_exec *ex);
+void tq_dense_backward_ex_f32(float *dx,       /* (N, in) or NULL */
+                              float *dw,       /* (out, in) */
+                              float *db,       /* (out) */
+                              float *scratch,  /* (tq_dense_scratch_size_f32(n, in, out)) */
+                              const float *dy, /* (N, out) */
+                              const float *x,  /* (N, in), the forward input */
+                              const float *w,  /* (out, in) */
+                              int n, int in, int out, const tq_exec *ex);
 
 #ifdef __cplusplus
 }

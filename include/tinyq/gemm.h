@@ -13,13 +13,17 @@
  * Two implementations with the same contract:
  *   tq_gemm_ref_f32  triple loop, the clear reference;
  *   tq_gemm_f32      cache-blocked and register-blocked (panels packed into caller scratch,
- *                    a 4x12 micro-kernel in 128-bit GCC generic vectors); tested against the reference.
+ *                    a 4x12 micro-kernel in 128-bit GCC generic vectors, or plain C with
+ *                    TQ_GEMM_PORTABLE: the same bits); tested against the reference;
+ *   tq_gemm_ex_f32   either that or FMA kernels (AVX2, AVX-512) chosen at run time, threads.
  * Accumulation order differs between the two, so results agree to rounding, not bit-exactly.
  * Future type variants (_fx, _s8) get their own names and files. */
 #ifndef TINYQ_GEMM_H
 #define TINYQ_GEMM_H
 
 #include <stddef.h>
+
+#include "tinyq/exec.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -78,6 +82,23 @@ void tq_gemm_f32(float *c,       /* (m, ldc) */
                  const float *a, /* (m, lda) or with TRANS_A (k, lda) */
                  const float *b, /* (k, ldb) or with TRANS_B (n, ldb) */
                  int m, int n, int k, int lda, int ldb, int ldc, unsigned flags);
+
+/* The same product with the kernels and threads of an execution context (exec.h): ex NULL
+ * or ref kernels = tq_gemm_f32; fast kernels = FMA tiles of the CPU's instruction set, split
+ * into ex->threads tasks. Same scratch (tq_gemm_scratch_size_f32 covers both). Agrees with
+ * tq_gemm_f32 to rounding; identical bits for any thread count and for AVX2 and AVX-512. */
+void tq_gemm_ex_f32(float *c,       /* (m, ldc) */
+                    float *scratch, /* (tq_gemm_scratch_size_f32(m, n, k, flags)) */
+                    const float *a, /* (m, lda) or with TRANS_A (k, lda) */
+                    const float *b, /* (k, ldb) or with TRANS_B (n, ldb) */
+                    int m, int n, int k, int lda, int ldb, int ldc, unsigned flags,
+                    const tq_exec *ex);
+
+/* Depth block of the fast kernels: each element of C is a chain of FMAs over each block of
+ * this many depths, added to C block by block (with B transposed and A not: a dot product
+ * in 16 lanes, reduced lane[l] += lane[l + w] for w = 8, 4, 2, 1). tests/test_gemm.c checks
+ * the kernels bit for bit against that description in scalar fmaf. */
+#define TQ_GEMM_FAST_KC 128
 
 /* Reference GEMM: same contract, no scratch. */
 void tq_gemm_ref_f32(float *c,       /* (m, ldc) */

@@ -32,6 +32,7 @@
 #include <stdint.h>
 
 #include "tinyq/config.h"
+#include "tinyq/exec.h"
 #include "tinyq/rng.h"
 #include "tinyq/status.h"
 
@@ -122,6 +123,28 @@ tq_status tq_net_infer_f32(float *q,            /* (5) */
                               float *infer_ws,          /* (tq_net_infer_ws_size_f32()) */
                               const float *params, /* (TQ_NET_N_PARAMS) */
                               const float *x);     /* (4, 84, 84) */
+
+/* The three calls with the kernels and threads of an execution context (exec.h): ex NULL =
+ * the calls above (portable reference kernels, serial), which are exactly these with NULL.
+ * Same workspaces. With fast kernels the results agree with the reference to rounding and
+ * are bit-identical for the same build, CPU and ex->threads (tests/test_net.c). A backward
+ * must use the ex its forward used for the gradients to belong to that forward's rounding. */
+tq_status tq_net_forward_ex_f32(float *q,            /* (N, 5) */
+                                float *ws,           /* (tq_net_train_ws_size_f32()) */
+                                const float *params, /* (TQ_NET_N_PARAMS) */
+                                const float *x,      /* (N, 4, 84, 84), gray / 255 */
+                                int n, const tq_exec *ex);
+tq_status tq_net_backward_ex_f32(float *grads,        /* (TQ_NET_N_PARAMS) */
+                                 float *ws,           /* (tq_net_train_ws_size_f32()) */
+                                 const float *params, /* (TQ_NET_N_PARAMS) */
+                                 const float *x,      /* (N, 4, 84, 84), as given to forward */
+                                 const float *dq,     /* (N, 5) */
+                                 int n, const tq_exec *ex);
+tq_status tq_net_infer_ex_f32(float *q,            /* (5) */
+                              float *infer_ws,     /* (tq_net_infer_ws_size_f32()) */
+                              const float *params, /* (TQ_NET_N_PARAMS) */
+                              const float *x,      /* (4, 84, 84) */
+                              const tq_exec *ex);
 
 #ifdef __cplusplus
 }

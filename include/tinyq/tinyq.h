@@ -6,6 +6,7 @@
 #include "tinyq/config.h"
 #include "tinyq/status.h"
 #include "tinyq/rng.h"
+#include "tinyq/exec.h"
 
 #include "tinyq/gemm.h"
 #include "tinyq/conv.h"

@@ -183,15 +183,15 @@ size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
 
 /* one sample, stride as given: y (C_out, P) += W_row * X_col, chunk by chunk */
 static void conv_sample(float *ys, float *col, float *gs, const float *xs, const float *w,
-                        const tq_conv_shape *g)
+                        const tq_conv_shape *g, const tq_exec *ex)
 {
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
     const int chunk = chunk_cols(g);
     for (int p0 = 0; p0 < np; p0 += chunk) {
         int nc = np - p0 < chunk ? np - p0 : chunk;
         tq_im2col_packed_f32(col, xs, p0, nc, g);
-        tq_gemm_f32(ys + p0, gs, w, col, g->c_out, nc, rows, rows, 0, np,
-                    TQ_GEMM_ACCUMULATE | TQ_GEMM_B_PACKED);
+        tq_gemm_ex_f32(ys + p0, gs, w, col, g->c_out, nc, rows, rows, 0, np,
+                    TQ_GEMM_ACCUMULATE | TQ_GEMM_B_PACKED, ex);
     }
 }
 
@@ -200,7 +200,7 @@ static void conv_sample(float *ys, float *col, float *gs, const float *xs, const
  * row) a shifted X is a plain (C_in, cols) matrix with row stride H*W that the GEMM reads in
  * place; the columns past W_out of each row are computed and dropped. ys = that + b. */
 static void conv_sample_taps(float *ys, float *yw, float *gs, const float *xs, const float *wkp,
-                             const float *b, const tq_conv_shape *g)
+                             const float *b, const tq_conv_shape *g, const tq_exec *ex)
 {
     const int H = g->h_in, W = g->w_in, K = g->k, C = g->c_in, nw = wide_cols(g);
     const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
@@ -208,10 +208,10 @@ static void conv_sample_taps(float *ys, float *yw, float *gs, const float *xs, c
     for (int ki = 0; ki < K; ki++)
         for (int kj = 0; kj < K; kj++) {
             int tap = ki * K + kj;
-            tq_gemm_f32(yw, gs, wkp + tap * step, xs + (size_t)ki * W + kj, g->c_out, nw, C, 0,
+            tq_gemm_ex_f32(yw, gs, wkp + tap * step, xs + (size_t)ki * W + kj, g->c_out, nw, C, 0,
                         H * W, nw,
                         TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT |
-                            (tap > 0 ? TQ_GEMM_ACCUMULATE : 0u));
+                            (tap > 0 ? TQ_GEMM_ACCUMULATE : 0u), ex);
         }
     for (int o = 0; o < g->c_out; o++)
         for (int oh = 0; oh < ho; oh++)
@@ -221,6 +221,12 @@ static void conv_sample_taps(float *ys, float *yw, float *gs, const float *xs, c
 
 void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *w,
                          const float *b, int n, const tq_conv_shape *g)
+{
+    tq_conv_forward_ex_f32(y, scratch, x, w, b, n, g, NULL);
+}
+
+void tq_conv_forward_ex_f32(float *y, float *scratch, const float *x, const float *w,
+                            const float *b, int n, const tq_conv_shape *g, const tq_exec *ex)
 {
     TQ_ASSERT(y && scratch && x && w && b && n >= 1 && tq_conv_shape_valid(g));
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
@@ -235,7 +241,7 @@ void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *
         pack_taps(wkp, wk, &gd, 0);
         for (int s = 0; s < n; s++) {
             s2d_input(xd, x + (size_t)s * in_size, g);
-            conv_sample_taps(y + (size_t)s * out_size, yw, gs, xd, wkp, b, &gd);
+            conv_sample_taps(y + (size_t)s * out_size, yw, gs, xd, wkp, b, &gd, ex);
         }
         return;
     }
@@ -246,7 +252,7 @@ void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *
         for (int o = 0; o < g->c_out; o++)
             for (int p = 0; p < np; p++)
                 ys[(size_t)o * np + p] = b[o];
-        conv_sample(ys, col, gs, x + (size_t)s * in_size, w, g);
+        conv_sample(ys, col, gs, x + (size_t)s * in_size, w, g, ex);
     }
 }
 
@@ -299,7 +305,8 @@ static void d2s_input(float *restrict x, const float *restrict xd, const tq_conv
  * (row stride Cd, rows overlapping), no copy. Per tap dX_d += W_tap^T * dY_wide placed at
  * the tap's shift. The columns past W_out of dY_wide are zero so they add nothing. */
 static void conv_backward_taps(float *dx, float *dw, float *scratch, const float *dy,
-                               const float *x, const float *w, int n, const tq_conv_shape *g)
+                               const float *x, const float *w, int n, const tq_conv_shape *g,
+                               const tq_exec *ex)
 {
     const tq_conv_shape gd = s2d_shape(g);
     const int rows = tq_conv_col_rows(g), Cd = gd.c_in, Kd = gd.k, Hd = gd.h_in, Wd = gd.w_in;
@@ -329,18 +336,18 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
         /* dY_wide packed once for the Kd GEMMs that share it */
         tq_gemm_pack_a_f32(dyp, dyw, g->c_out, nw, nw, 0);
         for (int ki = 0; ki < Kd; ki++)
-            tq_gemm_f32(dwk + (size_t)ki * Kd * Cd, gs, dyp, xt + (size_t)ki * Wd * Cd,
+            tq_gemm_ex_f32(dwk + (size_t)ki * Kd * Cd, gs, dyp, xt + (size_t)ki * Wd * Cd,
                         g->c_out, Kd * Cd, nw, 0, Cd, rows,
                         TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT |
-                            (s > 0 ? TQ_GEMM_ACCUMULATE : 0u));
+                            (s > 0 ? TQ_GEMM_ACCUMULATE : 0u), ex);
         if (!dx)
             continue;
         for (size_t i = 0; i < in_size; i++)
             dxd[i] = 0.0f;
         for (int tap = 0; tap < Kd * Kd; tap++)
-            tq_gemm_f32(dxd + (tap / Kd) * Wd + tap % Kd, gs, wkt + tap * tstep, dyw, Cd, nw,
+            tq_gemm_ex_f32(dxd + (tap / Kd) * Wd + tap % Kd, gs, wkt + tap * tstep, dyw, Cd, nw,
                         g->c_out, 0, nw, Hd * Wd,
-                        TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT | TQ_GEMM_ACCUMULATE);
+                        TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT | TQ_GEMM_ACCUMULATE, ex);
         d2s_input(dx + (size_t)s * in_size, dxd, g);
     }
     /* (C_out, taps*Cd) gradient back to the (C_out, C_in, K, K) layout */
@@ -377,6 +384,13 @@ static float sum_f32(const float *x, int n)
 void tq_conv_backward_f32(float *dx, float *dw, float *db, float *scratch, const float *dy,
                           const float *x, const float *w, int n, const tq_conv_shape *g)
 {
+    tq_conv_backward_ex_f32(dx, dw, db, scratch, dy, x, w, n, g, NULL);
+}
+
+void tq_conv_backward_ex_f32(float *dx, float *dw, float *db, float *scratch, const float *dy,
+                             const float *x, const float *w, int n, const tq_conv_shape *g,
+                             const tq_exec *ex)
+{
     TQ_ASSERT(dw && db && scratch && dy && x && w && n >= 1 && tq_conv_shape_valid(g));
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
     const int chunk = chunk_cols(g);
@@ -389,7 +403,7 @@ void tq_conv_backward_f32(float *dx, float *dw, float *db, float *scratch, const
         for (int o = 0; o < g->c_out; o++)
             db[o] += sum_f32(dy + (size_t)s * out_size + (size_t)o * np, np);
     if (use_s2d(g)) {
-        conv_backward_taps(dx, dw, scratch, dy, x, w, n, g);
+        conv_backward_taps(dx, dw, scratch, dy, x, w, n, g, ex);
         return;
     }
     for (int s = 0; s < n; s++) {
@@ -404,12 +418,12 @@ void tq_conv_backward_f32(float *dx, float *dw, float *db, float *scratch, const
             /* dW (C_out, CKK) (+)= dY (C_out, nc) * X_col^T, X_col^T packed straight from x.
              * The first chunk of the first sample overwrites. */
             tq_im2col_packed_t_f32(col, xs, p0, nc, g);
-            tq_gemm_f32(dw, gs, dys + p0, col, g->c_out, rows, nc, np, 0, rows,
-                        TQ_GEMM_B_PACKED | (s > 0 || p0 > 0 ? TQ_GEMM_ACCUMULATE : 0u));
+            tq_gemm_ex_f32(dw, gs, dys + p0, col, g->c_out, rows, nc, np, 0, rows,
+                        TQ_GEMM_B_PACKED | (s > 0 || p0 > 0 ? TQ_GEMM_ACCUMULATE : 0u), ex);
             if (dxs) {
                 /* dX_col (CKK, nc) = W_row^T * dY, reusing the column buffer, then col2im */
-                tq_gemm_f32(col, gs, w, dys + p0, rows, nc, g->c_out, rows, np, nc,
-                            TQ_GEMM_TRANS_A);
+                tq_gemm_ex_f32(col, gs, w, dys + p0, rows, nc, g->c_out, rows, np, nc,
+                            TQ_GEMM_TRANS_A, ex);
                 tq_col2im_f32(dxs, col, p0, nc, g);
             }
         }

@@ -12,6 +12,14 @@
 
 #include "tinyq/config.h"
 
+#include "gemm_fast.h"
+
+/* TQ_GEMM_PORTABLE builds the plain-C kernels instead of the GCC generic-vector ones (what a
+ * compiler without vector extensions gets); `make test` builds and tests it once */
+#if defined(__GNUC__) && !defined(TQ_GEMM_PORTABLE)
+#define GEMM_VECTORS 1
+#endif
+
 #define MR TQ_GEMM_MR /* micro_kernel is written out for 4 rows of 3 x 4 floats */
 #define NR TQ_GEMM_NR
 #define KC 256
@@ -32,7 +40,7 @@ static int use_dot_path(int m, unsigned flags)
            (flags & TQ_GEMM_TRANS_B);
 }
 
-size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags)
+static size_t ref_scratch_size(int m, int n, int k, unsigned flags)
 {
     if ((use_dot_path(m, flags) && !(flags & (TQ_GEMM_B_PACKED | TQ_GEMM_B_DIRECT))) || k <= 0)
         return 0;
@@ -42,6 +50,13 @@ size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags)
         nc = NR; /* only a partial last panel is packed */
     size_t mc = (flags & TQ_GEMM_A_PACKED) ? 0 : (size_t)round_up(imin(m, MC), MR);
     return kc * (nc + mc);
+}
+
+size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags)
+{
+    /* enough for either kernel family (tq_gemm_ex_f32) */
+    size_t r = ref_scratch_size(m, n, k, flags), f = tq_gemm_fast_scratch_size_f32(m, k, flags);
+    return r > f ? r : f;
 }
 
 size_t tq_gemm_packed_a_size_f32(int m, int k)
@@ -56,6 +71,7 @@ size_t tq_gemm_packed_b_size_f32(int n, int k)
 
 size_t tq_gemm_scratch_max_f32(void)
 {
+    /* the fast path's largest block (gemm_fast_f32.c: 128 x 128) is smaller */
     return (size_t)KC * (NC + MC);
 }
 
@@ -115,7 +131,7 @@ static void pack_a(float *restrict ap, const float *restrict a, int lda, int ta,
     }
 }
 
-#if defined(__GNUC__)
+#ifdef GEMM_VECTORS
 typedef float pack_v4f __attribute__((vector_size(16)));
 typedef int pack_v4i __attribute__((vector_size(16)));
 
@@ -158,7 +174,7 @@ static void pack_b(float *restrict bp, const float *restrict b, int ldb, int tb,
         }
         if (tb) {
             int j_done = 0;
-#if defined(__GNUC__)
+#ifdef GEMM_VECTORS
             /* 4 stored rows x 4 depths at a time, transposed in registers */
             if (nr == NR) {
                 const int kc4 = kc / 4 * 4;
@@ -225,7 +241,7 @@ static void store_tile(float *restrict c, int ldc, const float *restrict tile, i
     }
 }
 
-#if defined(__GNUC__)
+#ifdef GEMM_VECTORS
 /* C tile = / += Ap (kc, MR) * Bp (kc, NR), rows of Bp bstride floats apart (NR when packed,
  * ldb when read in place), with GCC's generic vectors (not intrinsics: the
  * same source compiles for any target; without SIMD GCC lowers it to scalar code). The twelve

@@ -134,18 +134,26 @@ static ws_parts split_ws(float *ws)
 
 tq_status tq_net_forward_f32(float *q, float *ws, const float *params, const float *x, int n)
 {
+    return tq_net_forward_ex_f32(q, ws, params, x, n, NULL);
+}
+
+tq_status tq_net_forward_ex_f32(float *q, float *ws, const float *params, const float *x, int n,
+                                const tq_exec *ex)
+{
     if (!q || !ws || !params || !x || n < 1 || n > TQ_MAX_BATCH)
         return TQ_ERR_ARG;
     ws_parts w = split_ws(ws);
-    tq_conv_forward_f32(w.h1, w.scratch, x, params + OFF_C1W, params + OFF_C1B, n, &conv1);
+    tq_conv_forward_ex_f32(w.h1, w.scratch, x, params + OFF_C1W, params + OFF_C1B, n, &conv1,
+                           ex);
     tq_relu_forward_f32(w.h1, w.h1, (size_t)n * TQ_NET_H1_SIZE);
-    tq_conv_forward_f32(w.h2, w.scratch, w.h1, params + OFF_C2W, params + OFF_C2B, n, &conv2);
+    tq_conv_forward_ex_f32(w.h2, w.scratch, w.h1, params + OFF_C2W, params + OFF_C2B, n, &conv2,
+                           ex);
     tq_relu_forward_f32(w.h2, w.h2, (size_t)n * TQ_NET_H2_SIZE);
-    tq_dense_forward_f32(w.h3, w.scratch, w.h2, params + OFF_F1W, params + OFF_F1B, n, FC1_IN,
-                         FC1_OUT);
+    tq_dense_forward_ex_f32(w.h3, w.scratch, w.h2, params + OFF_F1W, params + OFF_F1B, n, FC1_IN,
+                            FC1_OUT, ex);
     tq_relu_forward_f32(w.h3, w.h3, (size_t)n * TQ_NET_H3_SIZE);
-    tq_dense_forward_f32(q, w.scratch, w.h3, params + OFF_F2W, params + OFF_F2B, n, FC1_OUT,
-                         FC2_OUT);
+    tq_dense_forward_ex_f32(q, w.scratch, w.h3, params + OFF_F2W, params + OFF_F2B, n, FC1_OUT,
+                            FC2_OUT, ex);
     ws_stamp st = {STAMP_VALID, n, params, x};
     memcpy(ws, &st, sizeof st);
     return TQ_OK;
@@ -153,6 +161,12 @@ tq_status tq_net_forward_f32(float *q, float *ws, const float *params, const flo
 
 tq_status tq_net_backward_f32(float *grads, float *ws, const float *params, const float *x,
                               const float *dq, int n)
+{
+    return tq_net_backward_ex_f32(grads, ws, params, x, dq, n, NULL);
+}
+
+tq_status tq_net_backward_ex_f32(float *grads, float *ws, const float *params, const float *x,
+                                 const float *dq, int n, const tq_exec *ex)
 {
     if (!grads || !ws || !params || !x || !dq || n < 1 || n > TQ_MAX_BATCH)
         return TQ_ERR_ARG;
@@ -164,26 +178,26 @@ tq_status tq_net_backward_f32(float *grads, float *ws, const float *params, cons
     memcpy(ws, &st, sizeof st);
     ws_parts w = split_ws(ws);
     /* fc2: dh3 into g, then the ReLU mask turns h3 into dz3 */
-    tq_dense_backward_f32(w.g, grads + OFF_F2W, grads + OFF_F2B, w.scratch, dq, w.h3,
-                          params + OFF_F2W, n, FC1_OUT, FC2_OUT);
+    tq_dense_backward_ex_f32(w.g, grads + OFF_F2W, grads + OFF_F2B, w.scratch, dq, w.h3,
+                             params + OFF_F2W, n, FC1_OUT, FC2_OUT, ex);
     tq_relu_backward_f32(w.h3, w.g, w.h3, (size_t)n * TQ_NET_H3_SIZE);
     /* fc1 (its input h2 is still intact): dh2 into g, h2 becomes dz2 */
-    tq_dense_backward_f32(w.g, grads + OFF_F1W, grads + OFF_F1B, w.scratch, w.h3, w.h2,
-                          params + OFF_F1W, n, FC1_IN, FC1_OUT);
+    tq_dense_backward_ex_f32(w.g, grads + OFF_F1W, grads + OFF_F1B, w.scratch, w.h3, w.h2,
+                             params + OFF_F1W, n, FC1_IN, FC1_OUT, ex);
     tq_relu_backward_f32(w.h2, w.g, w.h2, (size_t)n * TQ_NET_H2_SIZE);
     /* conv2: dh1 into g, h1 becomes dz1 */
-    tq_conv_backward_f32(w.g, grads + OFF_C2W, grads + OFF_C2B, w.scratch, w.h2, w.h1,
-                         params + OFF_C2W, n, &conv2);
+    tq_conv_backward_ex_f32(w.g, grads + OFF_C2W, grads + OFF_C2B, w.scratch, w.h2, w.h1,
+                            params + OFF_C2W, n, &conv2, ex);
     tq_relu_backward_f32(w.h1, w.g, w.h1, (size_t)n * TQ_NET_H1_SIZE);
     /* conv1: the input needs no gradient */
-    tq_conv_backward_f32(NULL, grads + OFF_C1W, grads + OFF_C1B, w.scratch, w.h1, x,
-                         params + OFF_C1W, n, &conv1);
+    tq_conv_backward_ex_f32(NULL, grads + OFF_C1W, grads + OFF_C1B, w.scratch, w.h1, x,
+                            params + OFF_C1W, n, &conv1, ex);
     return TQ_OK;
 }
 
 /* conv + bias + ReLU of one sample, CHUNK output positions at a time */
 static void conv_relu_chunked(float *y, float *col, float *gs, const float *x, const float *wt,
-                              const float *b, const tq_conv_shape *g)
+                              const float *b, const tq_conv_shape *g, const tq_exec *ex)
 {
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
     for (int p0 = 0; p0 < np; p0 += CHUNK) {
@@ -192,13 +206,19 @@ static void conv_relu_chunked(float *y, float *col, float *gs, const float *x, c
         for (int o = 0; o < g->c_out; o++)
             for (int j = 0; j < nc; j++)
                 y[(size_t)o * np + p0 + j] = b[o];
-        tq_gemm_f32(y + p0, gs, wt, col, g->c_out, nc, rows, rows, 0, np,
-                    TQ_GEMM_ACCUMULATE | TQ_GEMM_B_PACKED);
+        tq_gemm_ex_f32(y + p0, gs, wt, col, g->c_out, nc, rows, rows, 0, np,
+                       TQ_GEMM_ACCUMULATE | TQ_GEMM_B_PACKED, ex);
     }
     tq_relu_forward_f32(y, y, (size_t)g->c_out * np);
 }
 
 tq_status tq_net_infer_f32(float *q, float *infer_ws, const float *params, const float *x)
+{
+    return tq_net_infer_ex_f32(q, infer_ws, params, x, NULL);
+}
+
+tq_status tq_net_infer_ex_f32(float *q, float *infer_ws, const float *params, const float *x,
+                              const tq_exec *ex)
 {
     if (!q || !infer_ws || !params || !x)
         return TQ_ERR_ARG;
@@ -206,11 +226,13 @@ tq_status tq_net_infer_f32(float *q, float *infer_ws, const float *params, const
     float *col = h3 + TQ_NET_H3_SIZE;
     float *gs = col + (size_t)CHUNK * (size_t)zmax((size_t)tq_conv_col_rows(&conv1),
                                                    (size_t)tq_conv_col_rows(&conv2));
-    conv_relu_chunked(h1, col, gs, x, params + OFF_C1W, params + OFF_C1B, &conv1);
-    conv_relu_chunked(h2, col, gs, h1, params + OFF_C2W, params + OFF_C2B, &conv2);
+    conv_relu_chunked(h1, col, gs, x, params + OFF_C1W, params + OFF_C1B, &conv1, ex);
+    conv_relu_chunked(h2, col, gs, h1, params + OFF_C2W, params + OFF_C2B, &conv2, ex);
     /* batch 1 dense layers run as dot products: no scratch */
-    tq_dense_forward_f32(h3, NULL, h2, params + OFF_F1W, params + OFF_F1B, 1, FC1_IN, FC1_OUT);
+    tq_dense_forward_ex_f32(h3, NULL, h2, params + OFF_F1W, params + OFF_F1B, 1, FC1_IN, FC1_OUT,
+                            ex);
     tq_relu_forward_f32(h3, h3, TQ_NET_H3_SIZE);
-    tq_dense_forward_f32(q, NULL, h3, params + OFF_F2W, params + OFF_F2B, 1, FC1_OUT, FC2_OUT);
+    tq_dense_forward_ex_f32(q, NULL, h3, params + OFF_F2W, params + OFF_F2B, 1, FC1_OUT, FC2_OUT,
+                            ex);
     return TQ_OK;
 }

@@ -1,8 +1,10 @@
 /* tinyq program — `tinyq bench nn`: speed of the float32 network.
- * train_step_ms: batch TQ_MAX_BATCH: target forward on s', TD targets, online forward, MSE
- * loss, backward, gradient clipping, Adam (the DQN update). forward_ms: one observation
- * through the batch-1 path. GFLOP/s count multiply-adds as 2 FLOPs (the same formula as
- * tools/bench/peer_nn.py, the PyTorch peer). Median of --iters runs after warm-up. */
+ * train_step_ms: one DQN update at batch N (default TQ_MAX_BATCH): target forward on s', TD
+ * targets, online forward, MSE loss, backward, gradient clipping, Adam. forward_ms: one
+ * observation through the batch-1 path. GFLOP/s count multiply-adds as 2 FLOPs (the same
+ * formula as tools/bench/peer_nn.py, the PyTorch peer). Median of --iters runs after warm-up.
+ * --kernels and --threads choose the execution context (exec.h); the peak lines come from an
+ * FMA-chain microbenchmark (peak.c) so the figures read as a share of what this CPU can do. */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -10,7 +12,12 @@
 
 #include "cli.h"
 #include "cmds.h"
+#include "peak.h"
+#include "threads.h"
 #include "tinyq/adam.h"
+#include "tinyq/conv.h"
+#include "tinyq/dense.h"
+#include "tinyq/exec.h"
 #include "tinyq/loss.h"
 #include "tinyq/net.h"
 
@@ -31,13 +38,21 @@ static int cmp_double(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
+static double median(double *t, long n)
+{
+    qsort(t, (size_t)n, sizeof *t, cmp_double);
+    return t[n / 2];
+}
+
 typedef struct bench_state {
     float *params, *tparams, *grads, *m, *v, *ws, *infer_ws, *s, *s2;
     float q[TQ_MAX_BATCH * 5], qn[TQ_MAX_BATCH * 5], y[TQ_MAX_BATCH], dq[TQ_MAX_BATCH * 5];
     float r[TQ_MAX_BATCH];
     uint8_t a[TQ_MAX_BATCH], done[TQ_MAX_BATCH];
     uint32_t step;
+    int n;
     tq_adam_config cfg;
+    const tq_exec *ex;
 } bench_state;
 
 /* phases of the train step, for --profile */
@@ -48,22 +63,22 @@ static const char *const phase_names[PH_COUNT] = {"target_forward", "online_forw
 /* One DQN update; with ph != NULL the seconds of each phase go to ph[PH_*]. */
 static tq_status train_step(bench_state *b, double *ph)
 {
-    const int n = TQ_MAX_BATCH;
+    const int n = b->n;
     float loss;
     double t[PH_COUNT + 1];
     t[0] = ph ? now_s() : 0.0;
-    tq_status st = tq_net_forward_f32(b->qn, b->ws, b->tparams, b->s2, n);
+    tq_status st = tq_net_forward_ex_f32(b->qn, b->ws, b->tparams, b->s2, n, b->ex);
     t[1] = ph ? now_s() : 0.0;
     if (st == TQ_OK) {
         tq_td_target_f32(b->y, b->qn, b->r, b->done, 0.99f, n, 5);
-        st = tq_net_forward_f32(b->q, b->ws, b->params, b->s, n);
+        st = tq_net_forward_ex_f32(b->q, b->ws, b->params, b->s, n, b->ex);
     }
     t[2] = ph ? now_s() : 0.0;
     if (st == TQ_OK)
         st = tq_td_loss_f32(&loss, b->dq, b->q, b->a, b->y, n, 5, TQ_LOSS_MSE, 0.0f);
     t[3] = ph ? now_s() : 0.0;
     if (st == TQ_OK)
-        st = tq_net_backward_f32(b->grads, b->ws, b->params, b->s, b->dq, n);
+        st = tq_net_backward_ex_f32(b->grads, b->ws, b->params, b->s, b->dq, n, b->ex);
     t[4] = ph ? now_s() : 0.0;
     if (st == TQ_OK)
         tq_clip_grad_norm_f32(b->grads, TQ_NET_N_PARAMS, 10.0f);
@@ -78,26 +93,99 @@ static tq_status train_step(bench_state *b, double *ph)
     return st;
 }
 
+/* the layer kernels of the train step one by one, in the network's order (the shapes of
+ * net.h; ReLU and the loss left out), for --profile */
+enum { LY_C1F, LY_C2F, LY_F1F, LY_F2F, LY_F2B, LY_F1B, LY_C2B, LY_C1B, LY_COUNT };
+static const char *const layer_names[LY_COUNT] = {
+    "conv1_forward", "conv2_forward", "fc1_forward", "fc2_forward",
+    "fc2_backward",  "fc1_backward",  "conv2_backward", "conv1_backward"};
+
+typedef struct layer_bufs {
+    float *h1, *h2, *h3, *d1, *d2, *d3, *scratch;
+} layer_bufs;
+
+static void layer_pass(bench_state *b, const layer_bufs *l, double *ly)
+{
+    static const tq_conv_shape c1 = {4, 84, 84, 16, 8, 4, 0}, c2 = {16, 20, 20, 32, 4, 2, 0};
+    const int n = b->n;
+    const float *p = b->params;
+    float *g = b->grads;
+    /* block offsets of conv1.weight .. fc2.bias (tq_net_tensors) */
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    double t0 = now_s(), t1;
+#define LAP(i) (t1 = now_s(), ly[i] = t1 - t0, t0 = t1)
+    tq_conv_forward_ex_f32(l->h1, l->scratch, b->s, p + t[0].offset, p + t[1].offset, n, &c1,
+                           b->ex);
+    LAP(LY_C1F);
+    tq_conv_forward_ex_f32(l->h2, l->scratch, l->h1, p + t[2].offset, p + t[3].offset, n, &c2,
+                           b->ex);
+    LAP(LY_C2F);
+    tq_dense_forward_ex_f32(l->h3, l->scratch, l->h2, p + t[4].offset, p + t[5].offset, n,
+                            2592, 256, b->ex);
+    LAP(LY_F1F);
+    tq_dense_forward_ex_f32(b->q, l->scratch, l->h3, p + t[6].offset, p + t[7].offset, n, 256,
+                            5, b->ex);
+    LAP(LY_F2F);
+    tq_dense_backward_ex_f32(l->d3, g + t[6].offset, g + t[7].offset, l->scratch, b->dq, l->h3,
+                             p + t[6].offset, n, 256, 5, b->ex);
+    LAP(LY_F2B);
+    tq_dense_backward_ex_f32(l->d2, g + t[4].offset, g + t[5].offset, l->scratch, l->d3, l->h2,
+                             p + t[4].offset, n, 2592, 256, b->ex);
+    LAP(LY_F1B);
+    tq_conv_backward_ex_f32(l->d1, g + t[2].offset, g + t[3].offset, l->scratch, l->d2, l->h1,
+                            p + t[2].offset, n, &c2, b->ex);
+    LAP(LY_C2B);
+    tq_conv_backward_ex_f32(NULL, g + t[0].offset, g + t[1].offset, l->scratch, l->d1, b->s,
+                            p + t[0].offset, n, &c1, b->ex);
+    LAP(LY_C1B);
+#undef LAP
+}
+
 static float *falloc(size_t n)
 {
     return calloc(n ? n : 1, sizeof(float));
 }
 
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: tinyq bench nn [--iters N] [--kernels ref|fast] [--threads T] [--batch B]\n"
+            "                      [--profile]\n\n"
+            "Times the DQN train step (target forward, online forward + backward, clipping,\n"
+            "Adam) at batch B (default and most %d) and the batch-1 forward; prints\n"
+            "train_step_ms, train_gflops, forward_ms, forward_gflops (medians of N runs,\n"
+            "default 30; the forward runs 10N times), then peak_gflops_<mix> for each\n"
+            "instruction mix this CPU runs (one core, independent FMA chains) and\n"
+            "train_peak_share / forward_peak_share: the GFLOP/s over the peak of the mix the\n"
+            "kernels use times the threads. Compare: tools/bench/peer_nn.py, tools/bench/vs_torch.sh.\n"
+            "  --kernels K  ref: the portable reference kernels (serial); fast (default): FMA\n"
+            "               kernels for this CPU (AVX-512 or AVX2), threads\n"
+            "  --threads T  tasks for the fast kernels, 1..%d (default 1)\n"
+            "  --profile    also profile_<phase>_ms (target_forward, online_forward, loss,\n"
+            "               backward, clip, adam) and profile_<layer>_ms (each layer's forward\n"
+            "               and backward kernel alone): medians over N more runs\n",
+            TQ_MAX_BATCH, TQ_MAX_THREADS);
+}
+
+/* parses "--opt VALUE" at argv[*i]; 0 and a message when the value is missing or bad */
+static int long_opt(int argc, char **argv, int *i, long lo, long hi, long *out)
+{
+    if (*i + 1 == argc) {
+        fprintf(stderr, "tinyq bench nn: option '%s' requires a value\n", argv[*i]);
+        return 0;
+    }
+    const char *opt = argv[*i];
+    return tq_cli_parse_long("bench nn", opt, argv[++*i], lo, hi, out);
+}
+
 int tq_bench_nn(int argc, char **argv)
 {
-    long iters = 30;
-    int profile = 0;
+    long iters = 30, threads = 1, batch = TQ_MAX_BATCH;
+    int profile = 0, kernels = TQ_KERNELS_FAST;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
-            printf("usage: tinyq bench nn [--iters N] [--profile]\n\n"
-                   "Times the batch-%d DQN train step (target forward, online forward +\n"
-                   "backward, clipping, Adam) and the batch-1 forward; prints train_step_ms,\n"
-                   "train_gflops, forward_ms, forward_gflops (medians of N runs, default 30;\n"
-                   "the forward runs 10N times). Compare: tools/bench/peer_nn.py.\n"
-                   "--profile also prints profile_<phase>_ms lines: the median of each phase\n"
-                   "of the train step (target_forward, online_forward, loss, backward, clip,\n"
-                   "adam) over N more timed steps.\n",
-                   TQ_MAX_BATCH);
+            usage(stdout);
             return 0;
         }
         if (strcmp(argv[i], "--profile") == 0) {
@@ -105,22 +193,58 @@ int tq_bench_nn(int argc, char **argv)
             continue;
         }
         if (strcmp(argv[i], "--iters") == 0) {
+            if (!long_opt(argc, argv, &i, 1, 100000, &iters))
+                return 2;
+            continue;
+        }
+        if (strcmp(argv[i], "--threads") == 0) {
+            if (!long_opt(argc, argv, &i, 1, TQ_MAX_THREADS, &threads))
+                return 2;
+            continue;
+        }
+        if (strcmp(argv[i], "--batch") == 0) {
+            if (!long_opt(argc, argv, &i, 1, TQ_MAX_BATCH, &batch))
+                return 2;
+            continue;
+        }
+        if (strcmp(argv[i], "--kernels") == 0) {
             if (i + 1 == argc) {
-                fprintf(stderr, "tinyq bench nn: option '--iters' requires a value\n");
+                fprintf(stderr, "tinyq bench nn: option '--kernels' requires a value\n");
                 return 2;
             }
-            if (!tq_cli_parse_long("bench nn", "--iters", argv[++i], 1, 100000, &iters))
+            const char *k = argv[++i];
+            if (strcmp(k, "ref") == 0)
+                kernels = TQ_KERNELS_REF;
+            else if (strcmp(k, "fast") == 0)
+                kernels = TQ_KERNELS_FAST;
+            else {
+                fprintf(stderr, "tinyq bench nn: invalid value for --kernels: '%s' (ref or fast)\n",
+                        k);
                 return 2;
+            }
             continue;
         }
         fprintf(stderr, "tinyq bench nn: %s '%s' (tinyq bench nn --help)\n",
                 argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
         return 2;
     }
+    if (kernels == TQ_KERNELS_REF && threads > 1) {
+        fprintf(stderr, "tinyq bench nn: --threads %ld needs --kernels fast (the reference "
+                        "kernels are serial)\n", threads);
+        return 2;
+    }
+    tq_pool *pool = NULL;
+    if (threads > 1 && !(pool = tq_pool_create((int)threads)))
+        return tq_cli_fail("bench nn", "starting threads", TQ_ERR_NOMEM);
+    tq_exec ex;
+    tq_status st = tq_exec_init(&ex, kernels, (int)threads, tq_pool_parallel_for, pool);
+    if (st != TQ_OK)
+        return tq_cli_fail("bench nn", "execution context", st);
+
     bench_state *b = calloc(1, sizeof *b);
     const size_t in = (size_t)TQ_MAX_BATCH * TQ_NET_IN_SIZE;
     double *t = calloc((size_t)iters * 10, sizeof *t);
-    double *pt = calloc((size_t)iters * PH_COUNT, sizeof *pt);
+    double *pt = calloc((size_t)iters * (PH_COUNT + LY_COUNT), sizeof *pt);
     if (!b || !t || !pt)
         return tq_cli_fail("bench nn", "allocation", TQ_ERR_NOMEM);
     b->params = falloc(TQ_NET_N_PARAMS), b->tparams = falloc(TQ_NET_N_PARAMS);
@@ -130,6 +254,8 @@ int tq_bench_nn(int argc, char **argv)
     if (!b->params || !b->tparams || !b->grads || !b->m || !b->v || !b->ws || !b->infer_ws ||
         !b->s || !b->s2)
         return tq_cli_fail("bench nn", "allocation", TQ_ERR_NOMEM);
+    b->n = (int)batch;
+    b->ex = &ex;
     tq_rng rng;
     tq_rng_seed(&rng, 1, 0);
     tq_net_init_f32(b->params, &rng);
@@ -144,8 +270,11 @@ int tq_bench_nn(int argc, char **argv)
         b->done[i] = 0;
     }
     b->cfg = tq_adam_default_config();
+    printf("kernels %s\n", kernels == TQ_KERNELS_FAST ? "fast" : "ref");
+    printf("isa %s\n", tq_exec_isa_name(ex.isa));
+    printf("threads %ld\n", threads);
+    printf("batch %ld\n", batch);
 
-    tq_status st = TQ_OK;
     for (int w = 0; w < 3 && st == TQ_OK; w++)
         st = train_step(b, NULL);
     for (long i = 0; i < iters && st == TQ_OK; i++) {
@@ -155,42 +284,74 @@ int tq_bench_nn(int argc, char **argv)
     }
     if (st != TQ_OK)
         return tq_cli_fail("bench nn", "train step", st);
-    qsort(t, (size_t)iters, sizeof *t, cmp_double);
-    double ms = 1e3 * t[iters / 2];
+    const double ms = 1e3 * median(t, iters);
+    const double train_gflops = batch * (2 * FWD_FLOPS + BWD_FLOPS) / (ms * 1e6);
     printf("train_step_ms %.3f\n", ms);
-    printf("train_gflops %.2f\n", TQ_MAX_BATCH * (2 * FWD_FLOPS + BWD_FLOPS) / (ms * 1e6));
+    printf("train_gflops %.2f\n", train_gflops);
     if (profile) {
-        double ph[PH_COUNT];
+        double ph[PH_COUNT], ly[LY_COUNT];
+        layer_bufs l;
+        const size_t nb = (size_t)TQ_MAX_BATCH;
+        float *lb = falloc(nb * (2 * (TQ_NET_H1_SIZE + TQ_NET_H2_SIZE + TQ_NET_H3_SIZE)) +
+                           tq_net_train_ws_size_f32());
+        if (!lb)
+            return tq_cli_fail("bench nn", "allocation", TQ_ERR_NOMEM);
+        l.h1 = lb, l.h2 = l.h1 + nb * TQ_NET_H1_SIZE, l.h3 = l.h2 + nb * TQ_NET_H2_SIZE;
+        l.d1 = l.h3 + nb * TQ_NET_H3_SIZE, l.d2 = l.d1 + nb * TQ_NET_H1_SIZE;
+        l.d3 = l.d2 + nb * TQ_NET_H2_SIZE, l.scratch = l.d3 + nb * TQ_NET_H3_SIZE;
         for (long i = 0; i < iters && st == TQ_OK; i++) {
             st = train_step(b, ph);
+            layer_pass(b, &l, ly);
             for (int p = 0; p < PH_COUNT; p++)
                 pt[(size_t)p * iters + i] = ph[p];
+            for (int p = 0; p < LY_COUNT; p++)
+                pt[(size_t)(PH_COUNT + p) * iters + i] = ly[p];
         }
         if (st != TQ_OK)
             return tq_cli_fail("bench nn", "train step", st);
-        for (int p = 0; p < PH_COUNT; p++) {
-            double *col = pt + (size_t)p * iters;
-            qsort(col, (size_t)iters, sizeof *col, cmp_double);
-            printf("profile_%s_ms %.3f\n", phase_names[p], 1e3 * col[iters / 2]);
-        }
+        for (int p = 0; p < PH_COUNT; p++)
+            printf("profile_%s_ms %.3f\n", phase_names[p],
+                   1e3 * median(pt + (size_t)p * iters, iters));
+        for (int p = 0; p < LY_COUNT; p++)
+            printf("profile_%s_ms %.3f\n", layer_names[p],
+                   1e3 * median(pt + (size_t)(PH_COUNT + p) * iters, iters));
+        free(lb);
     }
 
     long iters1 = iters * 10;
     for (int w = 0; w < 10 && st == TQ_OK; w++)
-        st = tq_net_infer_f32(b->q, b->infer_ws, b->params, b->s);
+        st = tq_net_infer_ex_f32(b->q, b->infer_ws, b->params, b->s, &ex);
     for (long i = 0; i < iters1 && st == TQ_OK; i++) {
         double t0 = now_s();
-        st = tq_net_infer_f32(b->q, b->infer_ws, b->params, b->s + (size_t)(i % TQ_MAX_BATCH) *
-                                                                     TQ_NET_IN_SIZE);
+        st = tq_net_infer_ex_f32(b->q, b->infer_ws, b->params,
+                                 b->s + (size_t)(i % TQ_MAX_BATCH) * TQ_NET_IN_SIZE, &ex);
         t[i] = now_s() - t0;
     }
     if (st != TQ_OK)
         return tq_cli_fail("bench nn", "forward", st);
-    qsort(t, (size_t)iters1, sizeof *t, cmp_double);
-    double ms1 = 1e3 * t[iters1 / 2];
+    const double ms1 = 1e3 * median(t, iters1);
+    const double fwd_gflops = FWD_FLOPS / (ms1 * 1e6);
     printf("forward_ms %.4f\n", ms1);
-    printf("forward_gflops %.2f\n", FWD_FLOPS / (ms1 * 1e6));
+    printf("forward_gflops %.2f\n", fwd_gflops);
+
+    double peak[TQ_PEAK_COUNT];
+    for (int p = 0; p < TQ_PEAK_COUNT; p++) {
+        peak[p] = tq_peak_gflops(p);
+        if (peak[p] > 0.0)
+            printf("peak_gflops_%s %.1f\n", tq_peak_name(p), peak[p]);
+    }
+    /* the mix the kernels in use issue: fast = AVX-512 / AVX2 FMA; ref = 4-float multiply
+     * then add (GCC generic vectors, no contraction) */
+    const int mix = ex.isa == TQ_ISA_AVX512 ? TQ_PEAK_AVX512_FMA
+                    : ex.isa == TQ_ISA_AVX2 ? TQ_PEAK_AVX2_FMA
+                                            : TQ_PEAK_SSE_MULADD;
+    if (peak[mix] > 0.0) {
+        printf("peak_mix %s\n", tq_peak_name(mix));
+        printf("train_peak_share %.3f\n", train_gflops / (peak[mix] * (double)threads));
+        printf("forward_peak_share %.3f\n", fwd_gflops / (peak[mix] * (double)threads));
+    }
     free(b->params), free(b->tparams), free(b->grads), free(b->m), free(b->v), free(b->ws);
     free(b->infer_ws), free(b->s), free(b->s2), free(b), free(t), free(pt);
+    tq_pool_destroy(pool);
     return 0;
 }

@@ -1,0 +1,156 @@
+/* tinyq — fast GEMM kernels for AVX2 + FMA (x86-64 only; chosen at run time, exec.h).
+ * The arithmetic of each element is fixed in gemm_fast.h (the same as the AVX-512 kernels,
+ * so the two give identical bits); this file only picks the tile: 4 rows x 24 columns
+ * (3 x 8-float vectors, 12 accumulators of the 16 registers). */
+#include "gemm_fast.h"
+
+#ifdef TQ_HAVE_X86_KERNELS
+#include <immintrin.h>
+
+#define TGT __attribute__((target("avx2,fma")))
+#define MR TQ_AVX2_MR
+#define NR TQ_AVX2_NR
+
+/* lanes 0..left-1 of an 8-float vector */
+static TGT inline __m256i lane_mask(int left)
+{
+    const __m256i idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    return _mm256_cmpgt_epi32(_mm256_set1_epi32(left), idx);
+}
+
+/* one 4 x 24 tile, nr <= 24 columns and mr <= 4 rows valid; full: nr == 24 (plain loads) */
+static TGT inline __attribute__((always_inline)) void
+tile_body(float *c, int ldc, const float *ap, const float *b, int ldb, int kc, int mr, int nr,
+          int accumulate, const int full)
+{
+    const __m256i k0 = lane_mask(nr), k1 = lane_mask(nr - 8), k2 = lane_mask(nr - 16);
+    __m256 c00 = _mm256_setzero_ps(), c01 = c00, c02 = c00, c10 = c00, c11 = c00, c12 = c00;
+    __m256 c20 = c00, c21 = c00, c22 = c00, c30 = c00, c31 = c00, c32 = c00;
+    for (int p = 0; p < kc; p++, ap += MR, b += ldb) {
+        __m256 b0, b1, b2;
+        if (full) {
+            b0 = _mm256_loadu_ps(b);
+            b1 = _mm256_loadu_ps(b + 8);
+            b2 = _mm256_loadu_ps(b + 16);
+        } else {
+            b0 = _mm256_maskload_ps(b, k0);
+            b1 = _mm256_maskload_ps(b + 8, k1);
+            b2 = _mm256_maskload_ps(b + 16, k2);
+        }
+        __m256 a;
+#define ROW(i)                                                                                     \
+    a = _mm256_broadcast_ss(ap + i);                                                               \
+    c##i##0 = _mm256_fmadd_ps(a, b0, c##i##0);                                                     \
+    c##i##1 = _mm256_fmadd_ps(a, b1, c##i##1);                                                     \
+    c##i##2 = _mm256_fmadd_ps(a, b2, c##i##2);
+        ROW(0) ROW(1) ROW(2) ROW(3)
+#undef ROW
+    }
+    const __m256 acc[MR][3] = {{c00, c01, c02}, {c10, c11, c12}, {c20, c21, c22},
+                               {c30, c31, c32}};
+    const __m256i km[3] = {k0, k1, k2};
+    for (int i = 0; i < mr; i++)
+        for (int v = 0; v < 3 && 8 * v < nr; v++) {
+            float *cv = c + (long)i * ldc + 8 * v;
+            __m256 t = acc[i][v];
+            if (full) {
+                if (accumulate)
+                    t = _mm256_add_ps(_mm256_loadu_ps(cv), t);
+                _mm256_storeu_ps(cv, t);
+            } else {
+                if (accumulate)
+                    t = _mm256_add_ps(_mm256_maskload_ps(cv, km[v]), t);
+                _mm256_maskstore_ps(cv, km[v], t);
+            }
+        }
+}
+
+static TGT void tile_full(float *c, int ldc, const float *ap, const float *b, int ldb, int kc,
+                          int mr, int accumulate)
+{
+    tile_body(c, ldc, ap, b, ldb, kc, mr, NR, accumulate, 1);
+}
+
+static TGT void tile_part(float *c, int ldc, const float *ap, const float *b, int ldb, int kc,
+                          int mr, int nr, int accumulate)
+{
+    tile_body(c, ldc, ap, b, ldb, kc, mr, nr, accumulate, 0);
+}
+
+TGT void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, int m, const float *b, int ldb,
+                            int j0, int j1, int kc, int accumulate)
+{
+    for (int jr = j0; jr < j1; jr += NR) {
+        const int nr = j1 - jr < NR ? j1 - jr : NR;
+        for (int ir = 0; ir < m; ir += MR) {
+            const int mr = m - ir < MR ? m - ir : MR;
+            float *ct = c + (long)ir * ldc + jr;
+            if (nr == NR)
+                tile_full(ct, ldc, ap + (long)ir * kc, b + jr, ldb, kc, mr, accumulate);
+            else
+                tile_part(ct, ldc, ap + (long)ir * kc, b + jr, ldb, kc, mr, nr, accumulate);
+        }
+    }
+}
+
+/* 16 lanes (lo = 0..7, hi = 8..15) reduced by the fixed tree of gemm_fast.h */
+static TGT float reduce16(__m256 lo, __m256 hi)
+{
+    float l[16];
+    _mm256_storeu_ps(l, lo);
+    _mm256_storeu_ps(l + 8, hi);
+    for (int w = 8; w >= 1; w /= 2)
+        for (int i = 0; i < w; i++)
+            l[i] += l[i + w];
+    return l[0];
+}
+
+TGT void tq_gemm_dots_avx2(float *c, int ldc, const float *a, int lda, const float *b, int ldb,
+                           int i0, int i1, int j0, int j1, int k, int accumulate)
+{
+    const int k16 = k / 16 * 16, t = k - k16;
+    const __m256i klo = lane_mask(t), khi = lane_mask(t - 8);
+    /* blocks of 2 B rows x 2 A rows, 16 lanes as two 8-float halves; edge blocks repeat
+     * their last row and store only the valid results */
+    for (int j = j0; j < j1; j += 2)
+        for (int i = i0; i < i1; i += 2) {
+            const float *a0 = a + (long)i * lda, *a1 = a + (long)(i + 1 < i1 ? i + 1 : i) * lda;
+            const float *b0 = b + (long)j * ldb, *b1 = b + (long)(j + 1 < j1 ? j + 1 : j) * ldb;
+            __m256 s00l = _mm256_setzero_ps(), s00h = s00l, s01l = s00l, s01h = s00l;
+            __m256 s10l = s00l, s10h = s00l, s11l = s00l, s11h = s00l;
+            for (int p = 0; p < k16; p += 16) {
+                const __m256 a0l = _mm256_loadu_ps(a0 + p), a0h = _mm256_loadu_ps(a0 + p + 8);
+                const __m256 a1l = _mm256_loadu_ps(a1 + p), a1h = _mm256_loadu_ps(a1 + p + 8);
+                const __m256 b0l = _mm256_loadu_ps(b0 + p), b0h = _mm256_loadu_ps(b0 + p + 8);
+                const __m256 b1l = _mm256_loadu_ps(b1 + p), b1h = _mm256_loadu_ps(b1 + p + 8);
+                s00l = _mm256_fmadd_ps(a0l, b0l, s00l), s00h = _mm256_fmadd_ps(a0h, b0h, s00h);
+                s01l = _mm256_fmadd_ps(a0l, b1l, s01l), s01h = _mm256_fmadd_ps(a0h, b1h, s01h);
+                s10l = _mm256_fmadd_ps(a1l, b0l, s10l), s10h = _mm256_fmadd_ps(a1h, b0h, s10h);
+                s11l = _mm256_fmadd_ps(a1l, b1l, s11l), s11h = _mm256_fmadd_ps(a1h, b1h, s11h);
+            }
+            if (t) {
+                const __m256 a0l = _mm256_maskload_ps(a0 + k16, klo);
+                const __m256 a0h = _mm256_maskload_ps(a0 + k16 + 8, khi);
+                const __m256 a1l = _mm256_maskload_ps(a1 + k16, klo);
+                const __m256 a1h = _mm256_maskload_ps(a1 + k16 + 8, khi);
+                const __m256 b0l = _mm256_maskload_ps(b0 + k16, klo);
+                const __m256 b0h = _mm256_maskload_ps(b0 + k16 + 8, khi);
+                const __m256 b1l = _mm256_maskload_ps(b1 + k16, klo);
+                const __m256 b1h = _mm256_maskload_ps(b1 + k16 + 8, khi);
+                s00l = _mm256_fmadd_ps(a0l, b0l, s00l), s00h = _mm256_fmadd_ps(a0h, b0h, s00h);
+                s01l = _mm256_fmadd_ps(a0l, b1l, s01l), s01h = _mm256_fmadd_ps(a0h, b1h, s01h);
+                s10l = _mm256_fmadd_ps(a1l, b0l, s10l), s10h = _mm256_fmadd_ps(a1h, b0h, s10h);
+                s11l = _mm256_fmadd_ps(a1l, b1l, s11l), s11h = _mm256_fmadd_ps(a1h, b1h, s11h);
+            }
+            const float d[2][2] = {{reduce16(s00l, s00h), reduce16(s01l, s01h)},
+                                   {reduce16(s10l, s10h), reduce16(s11l, s11h)}};
+            for (int u = 0; u < 2 && i + u < i1; u++)
+                for (int v = 0; v < 2 && j + v < j1; v++) {
+                    float *cij = c + (long)(i + u) * ldc + j + v;
+                    *cij = accumulate ? *cij + d[u][v] : d[u][v];
+                }
+        }
+}
+#else
+typedef int tq_gemm_avx2_unused; /* not an x86-64 GCC build: no kernels here */
+#endif

@@ -1,0 +1,46 @@
+/* tinyq — private: the fast GEMM kernels of each instruction set (gemm_avx512_f32.c,
+ * gemm_avx2_f32.c) and the driver that calls them (gemm_fast_f32.c).
+ *
+ * Both kernels compute every element of C the same way, so they give identical bits:
+ *   tile kernel   acc = 0; for p in the depth block: acc = fma(op(A)[i][p], B[p][j], acc);
+ *                 C[i][j] = acc, or C[i][j] + acc when accumulating;
+ *   dot kernel    16 lanes: lane[p % 16] = fma(A[i][p], B[j][p], lane[p % 16]) over p (the
+ *                 missing lanes of the last group add fma(0, 0, .)), then the tree
+ *                 lane[l] += lane[l + w] for w = 8, 4, 2, 1; C[i][j] = lane[0] (+ C[i][j]).
+ * Only the tile shapes differ (AVX-512 8 x 48, AVX2 4 x 24). */
+#ifndef TINYQ_GEMM_FAST_H
+#define TINYQ_GEMM_FAST_H
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(TQ_NO_FAST_KERNELS)
+#define TQ_HAVE_X86_KERNELS 1
+#endif
+
+/* rows of an A panel (packed (kc, MR) per panel, zero-padded) and columns of a tile */
+#define TQ_AVX512_MR 8
+#define TQ_AVX512_NR 48
+#define TQ_AVX2_MR 4
+#define TQ_AVX2_NR 24
+#define TQ_FAST_MR_MAX 8
+
+#include <stddef.h>
+
+/* Floats of scratch tq_gemm_ex_f32's fast path needs (the packed A block); part of
+ * tq_gemm_scratch_size_f32. */
+size_t tq_gemm_fast_scratch_size_f32(int m, int k, unsigned flags);
+
+#ifdef TQ_HAVE_X86_KERNELS
+/* C (m, cols j0..j1-1) (+)= Ap * B: ap holds ceil(m / MR) packed panels of depth kc; b is
+ * row-major (kc, ldb), read in place from column 0 (the caller offsets it). */
+void tq_gemm_tiles_avx512(float *c, int ldc, const float *ap, int m, const float *b, int ldb,
+                          int j0, int j1, int kc, int accumulate);
+void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, int m, const float *b, int ldb,
+                        int j0, int j1, int kc, int accumulate);
+/* C[i][j] (+)= dot(A row i, B row j) for i in i0..i1-1, j in j0..j1-1; A (i1, lda), B (j1, ldb)
+ * row-major with depth k. */
+void tq_gemm_dots_avx512(float *c, int ldc, const float *a, int lda, const float *b, int ldb,
+                         int i0, int i1, int j0, int j1, int k, int accumulate);
+void tq_gemm_dots_avx2(float *c, int ldc, const float *a, int lda, const float *b, int ldb,
+                       int i0, int i1, int j0, int j1, int k, int accumulate);
+#endif
+
+#endif /* TINYQ_GEMM_FAST_H */

@@ -1,0 +1,198 @@
+/* tinyq — the fast GEMM driver (tq_gemm_ex_f32): blocking, packing of A, the split into
+ * tasks of the host's parallel-for, and the call of the kernels of the instruction set the
+ * execution context names (gemm_avx512_f32.c, gemm_avx2_f32.c).
+ *
+ * Structure: B is read in place (the kernels broadcast one element of A and load rows of B),
+ * so only A is packed, once per (MC rows, KC depths) block, into panels of the kernel's
+ * height; the tasks then split the columns of C. With B transposed (and A not), every
+ * element is a dot product of two contiguous rows and nothing is packed. Each element of C
+ * is summed in one order whatever the split (gemm_fast.h), hence bit-identical results for
+ * any thread count and for both instruction sets. */
+#include "tinyq/exec.h"
+#include "tinyq/gemm.h"
+
+#include "gemm_fast.h"
+
+#define FAST_KC TQ_GEMM_FAST_KC /* depth block: a 128 x 48 B tile (24 KiB) stays in L1 */
+#define FAST_MC 128 /* rows of A packed at a time */
+/* a block smaller than this many multiply-adds runs as one task (thread hand-off costs
+ * about as much as this much work) */
+#define PAR_MIN_WORK (1L << 17)
+
+static int imin(int a, int b) { return a < b ? a : b; }
+static int round_up(int x, int r) { return (x + r - 1) / r * r; }
+
+static int dot_path(unsigned flags)
+{
+    return (flags & TQ_GEMM_TRANS_B) && !(flags & (TQ_GEMM_TRANS_A | TQ_GEMM_A_PACKED |
+                                                   TQ_GEMM_B_PACKED));
+}
+
+/* B transposed with A transposed or packed: no kernel of its own (the network has no such
+ * product); the reference blocked GEMM runs it */
+static int fallback_path(unsigned flags)
+{
+    return (flags & TQ_GEMM_TRANS_B) && !(flags & TQ_GEMM_B_PACKED) && !dot_path(flags);
+}
+
+size_t tq_gemm_fast_scratch_size_f32(int m, int k, unsigned flags)
+{
+    if (k <= 0 || dot_path(flags) || fallback_path(flags))
+        return 0;
+    return (size_t)round_up(imin(m, FAST_MC), TQ_FAST_MR_MAX) * (size_t)imin(k, FAST_KC);
+}
+
+#ifdef TQ_HAVE_X86_KERNELS
+/* rows i0..i0+mc-1, depths p0..p0+kc-1 of op(A) into panels of mr rows: ap[panel][p][mr] */
+static void pack_a_fast(float *ap, const float *a, int lda, unsigned flags, int k, int i0, int mc,
+                        int p0, int kc, int mr)
+{
+    for (int ir = 0; ir < mc; ir += mr)
+        for (int p = 0; p < kc; p++, ap += mr)
+            for (int i = 0; i < mr; i++) {
+                const int row = i0 + ir + i, col = p0 + p;
+                if (ir + i >= mc)
+                    ap[i] = 0.0f;
+                else if (flags & TQ_GEMM_A_PACKED) /* gemm.h's packed-A layout, TQ_GEMM_MR rows */
+                    ap[i] = a[((size_t)(row / TQ_GEMM_MR) * k + col) * TQ_GEMM_MR +
+                              row % TQ_GEMM_MR];
+                else if (flags & TQ_GEMM_TRANS_A)
+                    ap[i] = a[(size_t)col * lda + row];
+                else
+                    ap[i] = a[(size_t)row * lda + col];
+            }
+}
+
+typedef struct tile_job {
+    int isa;
+    float *c;
+    int ldc;
+    const float *ap, *b;
+    int m, n, k, ldb, kc, pc, accumulate, packed_b, ntasks, unit;
+} tile_job;
+
+static void run_tiles(const tile_job *j, int c0, int c1)
+{
+    if (j->packed_b) { /* gemm.h's packed-B panels of TQ_GEMM_NR columns, read in place */
+        for (int q = c0 / TQ_GEMM_NR; q * TQ_GEMM_NR < c1; q++) {
+            const float *bq = j->b + ((size_t)q * j->k + (size_t)j->pc) * TQ_GEMM_NR;
+            const int w = imin(TQ_GEMM_NR, j->n - q * TQ_GEMM_NR);
+            float *cq = j->c + q * TQ_GEMM_NR;
+            if (j->isa == TQ_ISA_AVX512)
+                tq_gemm_tiles_avx512(cq, j->ldc, j->ap, j->m, bq, TQ_GEMM_NR, 0, w, j->kc,
+                                     j->accumulate);
+            else
+                tq_gemm_tiles_avx2(cq, j->ldc, j->ap, j->m, bq, TQ_GEMM_NR, 0, w, j->kc,
+                                   j->accumulate);
+        }
+        return;
+    }
+    const float *bp = j->b + (size_t)j->pc * j->ldb;
+    if (j->isa == TQ_ISA_AVX512)
+        tq_gemm_tiles_avx512(j->c, j->ldc, j->ap, j->m, bp, j->ldb, c0, c1, j->kc, j->accumulate);
+    else
+        tq_gemm_tiles_avx2(j->c, j->ldc, j->ap, j->m, bp, j->ldb, c0, c1, j->kc, j->accumulate);
+}
+
+/* task t of ntasks: columns in whole units (tiles or packed panels), split evenly */
+static void split(int t, int ntasks, int n, int unit, int *c0, int *c1)
+{
+    const int units = (n + unit - 1) / unit;
+    *c0 = imin(n, (int)((long)units * t / ntasks) * unit);
+    *c1 = imin(n, (int)((long)units * (t + 1) / ntasks) * unit);
+}
+
+static void tile_task(void *arg, int t)
+{
+    const tile_job *j = arg;
+    int c0, c1;
+    split(t, j->ntasks, j->n, j->unit, &c0, &c1);
+    if (c0 < c1)
+        run_tiles(j, c0, c1);
+}
+
+typedef struct dot_job {
+    int isa;
+    float *c;
+    int ldc;
+    const float *a, *b;
+    int m, n, k, lda, ldb, accumulate, ntasks, by_rows;
+} dot_job;
+
+static void dot_task(void *arg, int t)
+{
+    const dot_job *j = arg;
+    int i0 = 0, i1 = j->m, j0 = 0, j1 = j->n;
+    if (j->by_rows)
+        split(t, j->ntasks, j->m, 4, &i0, &i1);
+    else
+        split(t, j->ntasks, j->n, 4, &j0, &j1);
+    if (i0 >= i1 || j0 >= j1)
+        return;
+    if (j->isa == TQ_ISA_AVX512)
+        tq_gemm_dots_avx512(j->c, j->ldc, j->a, j->lda, j->b, j->ldb, i0, i1, j0, j1, j->k,
+                            j->accumulate);
+    else
+        tq_gemm_dots_avx2(j->c, j->ldc, j->a, j->lda, j->b, j->ldb, i0, i1, j0, j1, j->k,
+                          j->accumulate);
+}
+
+/* tasks for a block of `work` multiply-adds over `units` independent pieces */
+static int task_count(const tq_exec *ex, long work, int units)
+{
+    if (ex->threads <= 1 || !ex->parallel_for || work < PAR_MIN_WORK)
+        return 1;
+    return imin(ex->threads, units);
+}
+
+static void run(const tq_exec *ex, tq_task_fn fn, void *job, int ntasks)
+{
+    if (ntasks > 1)
+        ex->parallel_for(ex->pool, fn, job, ntasks);
+    else
+        fn(job, 0);
+}
+#endif
+
+void tq_gemm_ex_f32(float *c, float *scratch, const float *a, const float *b, int m, int n, int k,
+                    int lda, int ldb, int ldc, unsigned flags, const tq_exec *ex)
+{
+    int isa = ex && ex->kernels == TQ_KERNELS_FAST ? ex->isa : TQ_ISA_GENERIC;
+#ifdef TQ_HAVE_X86_KERNELS
+    if (isa != TQ_ISA_AVX512 && isa != TQ_ISA_AVX2)
+        isa = TQ_ISA_GENERIC;
+#else
+    isa = TQ_ISA_GENERIC;
+#endif
+    if (isa == TQ_ISA_GENERIC || k == 0 || fallback_path(flags)) {
+        tq_gemm_f32(c, scratch, a, b, m, n, k, lda, ldb, ldc, flags);
+        return;
+    }
+#ifdef TQ_HAVE_X86_KERNELS
+    TQ_ASSERT(c && a && b && m >= 1 && n >= 1 && k >= 1 && ldc >= n);
+    TQ_ASSERT(ex->threads >= 1 && ex->threads <= TQ_MAX_THREADS);
+    const int accumulate = (flags & TQ_GEMM_ACCUMULATE) != 0;
+    if (dot_path(flags)) {
+        dot_job j = {isa, c, ldc, a, b, m, n, k, lda, ldb, accumulate, 1, n < 8};
+        j.ntasks = task_count(ex, (long)m * n * k, ((j.by_rows ? m : n) + 3) / 4);
+        run(ex, dot_task, &j, j.ntasks);
+        return;
+    }
+    TQ_ASSERT(scratch);
+    const int mr = isa == TQ_ISA_AVX512 ? TQ_AVX512_MR : TQ_AVX2_MR;
+    const int packed_b = (flags & TQ_GEMM_B_PACKED) != 0;
+    const int unit = packed_b ? TQ_GEMM_NR : isa == TQ_ISA_AVX512 ? TQ_AVX512_NR : TQ_AVX2_NR;
+    for (int ic = 0; ic < m; ic += FAST_MC) {
+        const int mc = imin(FAST_MC, m - ic);
+        for (int pc = 0; pc < k; pc += FAST_KC) {
+            const int kc = imin(FAST_KC, k - pc);
+            /* row ic of A: for the packed-A source the packer indexes rows itself */
+            pack_a_fast(scratch, a, lda, flags, k, ic, mc, pc, kc, mr);
+            tile_job j = {isa, c + (size_t)ic * ldc, ldc, scratch, b, mc, n, k, ldb, kc, pc,
+                          accumulate || pc > 0, packed_b, 1, unit};
+            j.ntasks = task_count(ex, (long)mc * n * kc, (n + unit - 1) / unit);
+            run(ex, tile_task, &j, j.ntasks);
+        }
+    }
+#endif
+}

@@ -1,0 +1,18 @@
+/* tinyq program — a pthreads pool implementing exec.h's parallel-for (the core has no threads). */
+#ifndef TINYQ_THREADS_H
+#define TINYQ_THREADS_H
+
+#include "tinyq/exec.h"
+
+typedef struct tq_pool tq_pool;
+
+/* A pool for `threads` tasks at a time: threads - 1 workers plus the calling thread. NULL when
+ * threads is out of 1..TQ_MAX_THREADS or a thread cannot be started. */
+tq_pool *tq_pool_create(int threads);
+void tq_pool_destroy(tq_pool *pool);
+
+/* exec.h's tq_parallel_for_fn: task 0 runs on the caller, task t on worker t - 1. Workers
+ * spin briefly after a job (the fast kernels hand out many small ones) and then sleep. */
+void tq_pool_parallel_for(void *pool, tq_task_fn fn, void *arg, int ntasks);
+
+#endif /* TINYQ_THREADS_H */
