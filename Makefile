@@ -136,7 +136,26 @@ check-install: $(LIB) $(SIMLIB) $(TOOL)
 	    $$(PKG_CONFIG_PATH=$(STAGE)/lib/pkgconfig $(PKG_CONFIG) --cflags --libs tinyq)
 	$(Q)$(BUILD)/use_tinyq
 
-test: all check-heap check-install $(TEST_BIN)
+# ---- the plain-C GEMM kernels (TQ_GEMM_PORTABLE: what a compiler without GCC's vector
+# extensions builds; every other build takes the vector path): the GEMM tests run on them too
+PORTABLE_GEMM_TEST := $(BUILD)/tests/test_gemm_portable
+$(BUILD)/obj/portable/gemm_f32.o: src/nn/gemm_f32.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  CC      $< (TQ_GEMM_PORTABLE)")
+	$(Q)$(CC) $(CFLAGS_CORE) -DTQ_GEMM_PORTABLE -c $< -o $@
+# the object comes before the library, so the library's gemm_f32.o is not linked
+$(PORTABLE_GEMM_TEST): $(BUILD)/obj/tests/test_gemm.o $(BUILD)/obj/portable/gemm_f32.o $(TEST_UOBJ) $(LIB)
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CXX) $(SAN) -o $@ $< $(BUILD)/obj/portable/gemm_f32.o $(TEST_UOBJ) $(LIB) -lcmocka $(LDLIBS)
+
+# test_threads tests the program's thread pool: it links that object
+$(BUILD)/tests/test_threads: $(BUILD)/obj/tests/test_threads.o $(BUILD)/obj/tools/tinyq/threads.o $(TEST_UOBJ) $(SIMLIB) $(LIB)
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CXX) $(SAN) -o $@ $< $(BUILD)/obj/tools/tinyq/threads.o $(TEST_UOBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
+
+test: all check-heap check-install $(TEST_BIN) $(PORTABLE_GEMM_TEST)
 	@bash tests/run.sh $(BUILD)
 
 asan:
@@ -149,7 +168,7 @@ M4_FLAGS   := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 ARM_CFLAGS := $(CSTD) $(WARN) -O2 -ffp-contract=off -ffunction-sections -fdata-sections -Iinclude
 M4_OBJ     := $(CORE_SRC:%.c=$(BUILD)/cortex-m4/obj/%.o)
 
-$(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) | $(BUILD)/deps.stamp
+$(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) $(wildcard src/nn/*.h) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  ARM-CC  $<")
 	$(Q)$(ARM_CC) $(M4_FLAGS) $(ARM_CFLAGS) -c $< -o $@

@@ -534,6 +534,95 @@ static void test_memory_map_pinned(void **state)
     assert_int_equal(tq_net_infer_ws_size_f32() * 4, m.infer_activations + m.infer_scratch);
 }
 
+
+/* ---- fast kernels ----------------------------------------------------------------------- */
+
+/* a "parallel-for" that runs the tasks in reverse order on this thread and counts calls */
+static void reverse_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
+{
+    for (int t = ntasks - 1; t >= 0; t--)
+        fn(arg, t);
+    ++*(int *)pool;
+}
+
+typedef struct fast_run {
+    float q_next[BATCH * 5], q[BATCH * 5], q1[5];
+    float *grads;
+} fast_run;
+
+/* the golden step (target forward, online forward, MSE loss, backward) and one batch-1
+ * forward with ex, each result against PyTorch's golden vectors */
+static void golden_step_ex(fixture *f, fast_run *r, const tq_exec *ex, float *infer_ws)
+{
+    assert_int_equal(tq_net_forward_ex_f32(r->q_next, f->ws, f->tparams, f->s2, BATCH, ex), TQ_OK);
+    expect_close("q_next", r->q_next, garray("q_next", BATCH * 5), BATCH * 5);
+    tq_td_target_f32(f->y, r->q_next, f->r, f->done, GAMMA, BATCH, 5);
+    assert_int_equal(tq_net_forward_ex_f32(r->q, f->ws, f->params, f->s, BATCH, ex), TQ_OK);
+    expect_close("q", r->q, garray("q", BATCH * 5), BATCH * 5);
+    float loss;
+    assert_int_equal(tq_td_loss_f32(&loss, f->dq, r->q, f->a, f->y, BATCH, 5, TQ_LOSS_MSE, 0),
+                     TQ_OK);
+    expect_scalar("loss_mse", loss, gvalue("loss_mse"));
+    assert_int_equal(tq_net_backward_ex_f32(r->grads, f->ws, f->params, f->s, f->dq, BATCH, ex),
+                     TQ_OK);
+    expect_block("grad.", r->grads);
+    assert_int_equal(tq_net_infer_ex_f32(r->q1, infer_ws, f->params, f->s + 2 * TQ_NET_IN_SIZE,
+                                         ex),
+                     TQ_OK);
+    assert_true(tqt_max_err_vs_scale(r->q1, r->q + 2 * 5, 5) < 1e-5);
+}
+
+static int runs_equal(const fast_run *a, const fast_run *b)
+{
+    return memcmp(a->q_next, b->q_next, sizeof a->q_next) == 0 &&
+           memcmp(a->q, b->q, sizeof a->q) == 0 && memcmp(a->q1, b->q1, sizeof a->q1) == 0 &&
+           memcmp(a->grads, b->grads, TQ_NET_N_PARAMS * sizeof(float)) == 0;
+}
+
+/* Every fast path this CPU runs (AVX2 and AVX-512, each forced explicitly), serial and split
+ * into 3 tasks: Q-values, loss and every gradient within the golden tolerance of PyTorch (the
+ * reference kernels' own test), and bit-identical across thread counts and between the two
+ * instruction sets (the fixed summation order of exec.h). */
+static void test_fast_kernels_golden_and_deterministic(void **state)
+{
+    (void)state;
+    const int best = tq_exec_detect_isa();
+    if (best < TQ_ISA_AVX2) {
+        print_message("no fast kernel on this CPU: skipped\n");
+        skip();
+    }
+    fixture *f = fixture_new();
+    float *infer_ws = alloc_f(tq_net_infer_ws_size_f32());
+    fast_run *runs = calloc(4, sizeof *runs);
+    assert_non_null(runs);
+    int nruns = 0, calls = 0;
+    for (int isa = TQ_ISA_AVX2; isa <= best; isa++)
+        for (int threads = 1; threads <= 3; threads += 2) {
+            tq_exec ex;
+            assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, reverse_for, &calls),
+                             TQ_OK);
+            ex.isa = isa;
+            fast_run *r = &runs[nruns++];
+            r->grads = alloc_f(TQ_NET_N_PARAMS);
+            golden_step_ex(f, r, &ex, infer_ws);
+            if (!runs_equal(r, &runs[0]))
+                print_error("%s with %d threads differs from avx2 serial\n",
+                            tq_exec_isa_name(isa), threads);
+            assert_true(runs_equal(r, &runs[0]));
+        }
+    assert_true(calls > 0); /* the 3-task runs went through the parallel-for */
+    /* and the fast kernels are not the reference ones: the bits differ somewhere */
+    fast_run ref;
+    ref.grads = alloc_f(TQ_NET_N_PARAMS);
+    golden_step_ex(f, &ref, NULL, infer_ws);
+    assert_false(runs_equal(&ref, &runs[0]));
+    free(ref.grads);
+    for (int i = 0; i < nruns; i++)
+        free(runs[i].grads);
+    free(runs), free(infer_ws);
+    fixture_free(f);
+}
+
 static int setup(void **state)
 {
     (void)state;
@@ -549,6 +638,7 @@ int main(void)
         cmocka_unit_test(test_golden_adam),
         cmocka_unit_test(test_golden_adam_exact),
         cmocka_unit_test(test_infer_matches_batch),
+        cmocka_unit_test(test_fast_kernels_golden_and_deterministic),
         cmocka_unit_test(test_backward_needs_its_forward),
         cmocka_unit_test(test_argument_errors),
         cmocka_unit_test(test_memory_map_pinned),

@@ -1,8 +1,16 @@
-/* tinyq program — pthreads pool for exec.h's parallel-for. */
+/* tinyq program — pthreads pool for exec.h's parallel-for.
+ *
+ * Tasks are claimed, not assigned: the caller and the workers take task indices from one
+ * atomic counter until none is left, so a worker the OS has not scheduled yet costs nothing
+ * (the caller runs its share) and a loaded machine is never slower than serial. Which task
+ * runs where does not change any result: the fast kernels give each task fixed outputs. The
+ * counter word holds the job number and task count with the index, so a worker that wakes
+ * late and claims from a newer job runs a task of that job, with that job's function. */
 #include "threads.h"
 
 #include <pthread.h>
 #include <stdatomic.h>
+#include <stdint.h>
 #include <stdlib.h>
 
 #define SPIN 20000 /* polls before a worker or the caller sleeps (tens of microseconds) */
@@ -12,25 +20,35 @@ struct tq_pool {
     pthread_t *th;
     pthread_mutex_t mu;
     pthread_cond_t work, done;
-    atomic_uint gen;     /* incremented per job */
-    atomic_int pending;  /* workers that have not finished the current job */
+    atomic_uint gen;            /* job number, 16 bits used */
+    atomic_uint_fast64_t slot;  /* gen << 48 | ntasks << 32 | next task index */
+    atomic_int remaining;       /* tasks of the current job not finished */
     atomic_int stop;
     tq_task_fn fn;
     void *arg;
-    int ntasks;
 };
 
-typedef struct worker_arg {
-    tq_pool *p;
-    int index;
-} worker_arg;
-
-static void *worker(void *wa)
+/* claims and runs tasks until the counter is past the task count; returns how many ran */
+static void run_tasks(tq_pool *p)
 {
-    tq_pool *p = ((worker_arg *)wa)->p;
-    const int task = ((worker_arg *)wa)->index + 1;
-    free(wa);
-    unsigned seen = 0;
+    for (;;) {
+        const uint64_t c = atomic_fetch_add(&p->slot, 1);
+        const unsigned ntasks = (unsigned)(c >> 32) & 0xFFFFu, t = (unsigned)c;
+        if (t >= ntasks)
+            return;
+        p->fn(p->arg, (int)t); /* fn and arg are this job's: it is not finished */
+        if (atomic_fetch_sub(&p->remaining, 1) == 1) {
+            pthread_mutex_lock(&p->mu);
+            pthread_cond_signal(&p->done);
+            pthread_mutex_unlock(&p->mu);
+        }
+    }
+}
+
+static void *worker(void *arg)
+{
+    tq_pool *p = arg;
+    unsigned seen = atomic_load(&p->gen);
     for (;;) {
         int spins = 0;
         while (atomic_load(&p->gen) == seen && !atomic_load(&p->stop) && spins < SPIN)
@@ -44,13 +62,7 @@ static void *worker(void *wa)
         if (atomic_load(&p->stop))
             return NULL;
         seen = atomic_load(&p->gen);
-        if (task < p->ntasks)
-            p->fn(p->arg, task);
-        if (atomic_fetch_sub(&p->pending, 1) == 1) {
-            pthread_mutex_lock(&p->mu);
-            pthread_cond_signal(&p->done);
-            pthread_mutex_unlock(&p->mu);
-        }
+        run_tasks(p);
     }
 }
 
@@ -70,12 +82,11 @@ tq_pool *tq_pool_create(int threads)
     pthread_cond_init(&p->work, NULL);
     pthread_cond_init(&p->done, NULL);
     atomic_init(&p->gen, 0u);
-    atomic_init(&p->pending, 0);
+    atomic_init(&p->slot, 0u); /* no tasks */
+    atomic_init(&p->remaining, 0);
     atomic_init(&p->stop, 0);
     for (int i = 0; i < threads - 1; i++) {
-        worker_arg *wa = malloc(sizeof *wa);
-        if (!wa || (wa->p = p, wa->index = i, pthread_create(&p->th[i], NULL, worker, wa))) {
-            free(wa);
+        if (pthread_create(&p->th[i], NULL, worker, p)) {
             tq_pool_destroy(p);
             return NULL;
         }
@@ -104,26 +115,26 @@ void tq_pool_destroy(tq_pool *p)
 void tq_pool_parallel_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
 {
     tq_pool *p = pool;
-    if (ntasks <= 1 || p->n == 0) {
+    if (ntasks <= 1 || p->n == 0 || ntasks > 0xFFFF) {
         for (int t = 0; t < ntasks; t++)
             fn(arg, t);
         return;
     }
-    p->fn = fn, p->arg = arg, p->ntasks = ntasks;
-    atomic_store(&p->pending, p->n);
+    p->fn = fn, p->arg = arg;
+    atomic_store(&p->remaining, ntasks);
+    const unsigned g = (atomic_load(&p->gen) + 1u) & 0xFFFFu;
+    atomic_store(&p->slot, (uint64_t)g << 48 | (uint64_t)ntasks << 32);
     pthread_mutex_lock(&p->mu);
-    atomic_fetch_add(&p->gen, 1u);
+    atomic_store(&p->gen, g);
     pthread_cond_broadcast(&p->work);
     pthread_mutex_unlock(&p->mu);
-    fn(arg, 0);
-    for (int t = p->n + 1; t < ntasks; t++) /* more tasks than threads: the rest here */
-        fn(arg, t);
+    run_tasks(p);
     int spins = 0;
-    while (atomic_load(&p->pending) > 0 && spins < SPIN)
+    while (atomic_load(&p->remaining) > 0 && spins < SPIN)
         spins++;
-    if (atomic_load(&p->pending) > 0) {
+    if (atomic_load(&p->remaining) > 0) {
         pthread_mutex_lock(&p->mu);
-        while (atomic_load(&p->pending) > 0)
+        while (atomic_load(&p->remaining) > 0)
             pthread_cond_wait(&p->done, &p->mu);
         pthread_mutex_unlock(&p->mu);
     }
