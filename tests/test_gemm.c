@@ -251,7 +251,7 @@ static void check_fast_case(int m, int n, int k, unsigned flags, int isa, int th
         const unsigned variants[3] = {flags | TQ_GEMM_B_DIRECT, keep | TQ_GEMM_A_PACKED,
                                       keep | TQ_GEMM_A_PACKED | TQ_GEMM_B_PACKED};
         assert_non_null(ap && bp);
-        tq_gemm_pack_a_f32(ap, a, m, k, lda, flags & TQ_GEMM_TRANS_A);
+        tq_gemm_pack_a_ex_f32(ap, a, m, k, lda, flags & TQ_GEMM_TRANS_A, &ex);
         tq_gemm_pack_b_f32(bp, b, n, k, ldb, 0);
         for (int v = 0; v < 3; v++) {
             const size_t nv = tq_gemm_scratch_size_f32(m, n, k, variants[v]);

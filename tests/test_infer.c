@@ -352,8 +352,8 @@ static void test_report(void **state)
         "network_params 677429\n",          "max_batch 32\n",
         "params_bytes 2709716\n",           "grads_bytes 2709716\n",
         "adam_bytes 5419432\n",             "activations_bytes_batch32 1183744\n",
-        "scratch_bytes_batch32 1368096\n",  "activations_bytes_batch1 36992\n",
-        "scratch_bytes_batch1 45056\n",     "train_total_bytes 16100420\n",
+        "scratch_bytes_batch32 2100768\n",  "activations_bytes_batch1 36992\n",
+        "scratch_bytes_batch1 45056\n",     "train_total_bytes 16833092\n",
         "infer_total_bytes 2791764\n",      "tensor fc1.weight 256x2592 12336 663552\n",
     };
     for (size_t k = 0; k < sizeof lines / sizeof lines[0]; k++)

@@ -527,7 +527,7 @@ static void test_memory_map_pinned(void **state)
     assert_int_equal(m.grads, 2709716);
     assert_int_equal(m.adam, 5419432);
     assert_int_equal(m.activations, 1183744);
-    assert_int_equal(m.scratch, 1368096); /* incl. the 32-byte stamp */
+    assert_int_equal(m.scratch, 2100768); /* incl. the 32-byte stamp; per-task conv slots */
     assert_int_equal(m.infer_activations, 36992);
     assert_int_equal(m.infer_scratch, 45056);
     assert_int_equal(tq_net_train_ws_size_f32() * 4, m.activations + m.scratch);

@@ -17,9 +17,11 @@
 #endif
 
 /* Most tasks the fast kernels split work into (tq_exec.threads, exec.h), 1..64. The
- * workspace size queries hold for any thread count up to this. */
+ * workspace size queries hold for any thread count up to this: the convolutions keep one
+ * scratch slot per task (about 0.5 MB of training workspace each), and their weight
+ * gradient is summed over this many fixed groups of samples whatever the thread count. */
 #ifndef TQ_MAX_THREADS
-#define TQ_MAX_THREADS 8
+#define TQ_MAX_THREADS 4
 #endif
 #if TQ_MAX_THREADS < 1 || TQ_MAX_THREADS > 64
 #error "TQ_MAX_THREADS must be in 1..64"

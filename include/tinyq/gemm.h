@@ -50,13 +50,22 @@ extern "C" {
  * float q * k * TQ_GEMM_MR. */
 #define TQ_GEMM_MR 4
 
-/* Floats of a packed op(A) with m rows and depth k. */
+/* Floats of a packed op(A) with m rows and depth k (room for the panels of any kernel
+ * family: m rounded up to a multiple of 8). */
 size_t tq_gemm_packed_a_size_f32(int m, int k);
 
-/* Packs op(A) (A stored (m, k), or with TQ_GEMM_TRANS_A (k, m)) into the layout above. */
+/* Packs op(A) (A stored (m, k), or with TQ_GEMM_TRANS_A (k, m)) into the layout above
+ * (the reference kernels'; tq_gemm_pack_a_ex_f32 packs for an execution context). */
 void tq_gemm_pack_a_f32(float *ap,      /* (tq_gemm_packed_a_size_f32(m, k)) */
                         const float *a, /* (m, lda) or with TRANS_A (k, lda) */
                         int m, int k, int lda, unsigned flags);
+
+/* The packed op(A) for the kernels of ex (exec.h): the layout above with NULL or ref
+ * kernels, panels of the fast kernels' height otherwise. An A given to tq_gemm_ex_f32 with
+ * TQ_GEMM_A_PACKED must have been packed by this with an ex of the same kernels and ISA. */
+void tq_gemm_pack_a_ex_f32(float *ap,      /* (tq_gemm_packed_a_size_f32(m, k)) */
+                           const float *a, /* (m, lda) or with TRANS_A (k, lda) */
+                           int m, int k, int lda, unsigned flags, const tq_exec *ex);
 
 /* Floats of a packed op(B) with n columns and depth k. */
 size_t tq_gemm_packed_b_size_f32(int n, int k);

@@ -140,17 +140,66 @@ static size_t taps_packed_floats(const tq_conv_shape *gd, int transposed)
 
 /* wk (taps, C_out, Cd) from s2d_weights -> each tap packed once (forward: W_tap, backward
  * dX: W_tap^T), so that the per-sample GEMMs share it */
-static void pack_taps(float *wkp, const float *wk, const tq_conv_shape *gd, int transposed)
+static void pack_taps(float *wkp, const float *wk, const tq_conv_shape *gd, int transposed,
+                      const tq_exec *ex)
 {
     const int taps = gd->k * gd->k, co = gd->c_out, cd = gd->c_in;
     const size_t step = tap_packed_floats(gd, transposed);
     for (int t = 0; t < taps; t++) {
         const float *wt = wk + (size_t)t * co * cd;
         if (transposed)
-            tq_gemm_pack_a_f32(wkp + t * step, wt, cd, co, cd, TQ_GEMM_TRANS_A);
+            tq_gemm_pack_a_ex_f32(wkp + t * step, wt, cd, co, cd, TQ_GEMM_TRANS_A, ex);
         else
-            tq_gemm_pack_a_f32(wkp + t * step, wt, co, cd, cd, 0);
+            tq_gemm_pack_a_ex_f32(wkp + t * step, wt, co, cd, cd, 0, ex);
     }
+}
+
+/* floats of one task's slot in the space-to-depth forward: xd | yw | GEMM scratch */
+static size_t fwd_slot_floats(const tq_conv_shape *g)
+{
+    const tq_conv_shape gd = s2d_shape(g);
+    return (size_t)g->c_in * g->h_in * g->w_in + (size_t)g->c_out * wide_cols(&gd) +
+           s2d_gemm_floats(&gd);
+}
+
+/* and in its backward: dyp | dyw | xt | dxd | GEMM scratch */
+static size_t bwd_slot_floats(const tq_conv_shape *g)
+{
+    const tq_conv_shape gd = s2d_shape(g);
+    const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
+    const size_t wide = (size_t)g->c_out * wide_cols(&gd);
+    size_t gb = tq_gemm_scratch_size_f32(gd.c_out, gd.k * gd.c_in, wide_cols(&gd),
+                                         TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT);
+    gb = zmax(gb, tq_gemm_scratch_size_f32(gd.c_in, wide_cols(&gd), gd.c_out,
+                                           TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT));
+    return tq_gemm_packed_a_size_f32(g->c_out, wide_cols(&gd)) + wide + 2 * in_size + gb;
+}
+
+/* Sample-parallel layers (exec.h): the fast kernels with threads > 1 split the batch into
+ * tasks; inside a task the GEMMs run serial. Tasks of the forward write disjoint samples.
+ * The backward sums the weight gradient over TQ_MAX_THREADS fixed groups of samples (group
+ * q: samples n*q/G .. n*(q+1)/G - 1), each into its own partial, then adds the partials in
+ * group order: the same bits for every thread count. */
+static int conv_tasks(const tq_exec *ex)
+{
+    return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads > 1 && ex->parallel_for
+               ? ex->threads : 1;
+}
+
+static tq_exec serial_exec(const tq_exec *ex)
+{
+    tq_exec e = {TQ_KERNELS_REF, TQ_ISA_GENERIC, 1, NULL, NULL};
+    if (ex)
+        e = *ex, e.threads = 1, e.parallel_for = NULL, e.pool = NULL;
+    return e;
+}
+
+static void run_tasks(const tq_exec *ex, tq_task_fn fn, void *job, int ntasks)
+{
+    if (ntasks > 1)
+        ex->parallel_for(ex->pool, fn, job, ntasks);
+    else
+        fn(job, 0);
 }
 
 size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
@@ -162,21 +211,15 @@ size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
     gs = zmax(gs, tq_gemm_scratch_size_f32(rows, nc, g->c_out, TQ_GEMM_TRANS_A));
     size_t s = col_floats(g) + gs;
     if (use_s2d(g)) {
-        /* forward: the tap weights, one rearranged input sample, the wide output, GEMM
-         * scratch; backward: tap weights and their gradients, the wide dY, the input
-         * sample transposed and its gradient, GEMM scratch */
+        /* forward: the tap weights, then per task slot (exec.h threads, up to
+         * TQ_MAX_THREADS) one rearranged input sample, the wide output, GEMM scratch;
+         * backward: the weight gradient, the tap weights, then per slot a partial weight
+         * gradient, the wide dY, the input sample transposed and its gradient, GEMM scratch */
         tq_conv_shape gd = s2d_shape(g);
-        size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
-        size_t wide = (size_t)g->c_out * wide_cols(&gd);
-        s = zmax(s, (size_t)g->c_out * rows + taps_packed_floats(&gd, 0) + in_size + wide +
-                        s2d_gemm_floats(&gd));
-        size_t gb = tq_gemm_scratch_size_f32(gd.c_out, gd.k * gd.c_in, wide_cols(&gd),
-                                             TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT);
-        gb = zmax(gb, tq_gemm_scratch_size_f32(gd.c_in, wide_cols(&gd), gd.c_out,
-                                               TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT));
+        s = zmax(s, (size_t)g->c_out * rows + taps_packed_floats(&gd, 0) +
+                        TQ_MAX_THREADS * fwd_slot_floats(g));
         s = zmax(s, 2 * (size_t)g->c_out * rows + taps_packed_floats(&gd, 1) +
-                        tq_gemm_packed_a_size_f32(g->c_out, wide_cols(&gd)) + wide + 2 * in_size +
-                        gb);
+                        TQ_MAX_THREADS * ((size_t)g->c_out * rows + bwd_slot_floats(g)));
     }
     return s;
 }
@@ -219,6 +262,29 @@ static void conv_sample_taps(float *ys, float *yw, float *gs, const float *xs, c
                 ys[((size_t)o * ho + oh) * wo + ow] = yw[(size_t)o * nw + oh * W + ow] + b[o];
 }
 
+typedef struct fwd_job {
+    float *y, *slots;
+    const float *x, *wkp, *b;
+    int n, ntasks;
+    const tq_conv_shape *g, *gd;
+    tq_exec inner;
+} fwd_job;
+
+/* samples n*t/T .. n*(t+1)/T - 1 of the space-to-depth forward, in slot t */
+static void fwd_task(void *arg, int t)
+{
+    const fwd_job *j = arg;
+    const tq_conv_shape *g = j->g;
+    const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
+    const size_t out_size = (size_t)g->c_out * tq_conv_h_out(g) * tq_conv_w_out(g);
+    float *xd = j->slots + (size_t)t * fwd_slot_floats(g), *yw = xd + in_size;
+    float *gs = yw + (size_t)g->c_out * wide_cols(j->gd);
+    for (int s = j->n * t / j->ntasks; s < j->n * (t + 1) / j->ntasks; s++) {
+        s2d_input(xd, j->x + (size_t)s * in_size, g);
+        conv_sample_taps(j->y + (size_t)s * out_size, yw, gs, xd, j->wkp, j->b, j->gd, &j->inner);
+    }
+}
+
 void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *w,
                          const float *b, int n, const tq_conv_shape *g)
 {
@@ -235,14 +301,11 @@ void tq_conv_forward_ex_f32(float *y, float *scratch, const float *x, const floa
     if (use_s2d(g)) {
         const tq_conv_shape gd = s2d_shape(g);
         float *wk = scratch, *wkp = wk + (size_t)g->c_out * rows;
-        float *xd = wkp + taps_packed_floats(&gd, 0), *yw = xd + in_size;
-        float *gs = yw + (size_t)g->c_out * wide_cols(&gd);
         s2d_weights(wk, w, g);
-        pack_taps(wkp, wk, &gd, 0);
-        for (int s = 0; s < n; s++) {
-            s2d_input(xd, x + (size_t)s * in_size, g);
-            conv_sample_taps(y + (size_t)s * out_size, yw, gs, xd, wkp, b, &gd, ex);
-        }
+        pack_taps(wkp, wk, &gd, 0, ex);
+        fwd_job j = {y, wkp + taps_packed_floats(&gd, 0), x, wkp, b, n, conv_tasks(ex), g, &gd,
+                     serial_exec(ex)};
+        run_tasks(ex, fwd_task, &j, j.ntasks);
         return;
     }
     float *col = scratch, *gs = scratch + col_floats(g);
@@ -298,6 +361,78 @@ static void d2s_input(float *restrict x, const float *restrict xd, const tq_conv
             }
 }
 
+typedef struct bwd_job {
+    float *slots, *dx;
+    const float *dy, *x, *wkt;
+    int n, ntasks;
+    const tq_conv_shape *g, *gd;
+    tq_exec inner;
+} bwd_job;
+
+/* slot t of the backward: a partial weight gradient (C_out, taps*Cd), then the temporaries */
+static float *bwd_slot(const bwd_job *j, int t)
+{
+    return j->slots + (size_t)t * ((size_t)j->g->c_out * tq_conv_col_rows(j->g) +
+                                   bwd_slot_floats(j->g));
+}
+
+/* Samples s0 .. s1-1: their weight gradient into dwk (overwritten), their dx. tmp: dyp |
+ * dyw | xt | dxd | GEMM scratch. */
+static void bwd_samples(float *dwk, float *tmp, const bwd_job *j, int s0, int s1)
+{
+    const tq_conv_shape *g = j->g, *gd = j->gd;
+    const int rows = tq_conv_col_rows(g), Cd = gd->c_in, Kd = gd->k, Hd = gd->h_in;
+    const int Wd = gd->w_in, ho = tq_conv_h_out(g), wo = tq_conv_w_out(g), nw = wide_cols(gd);
+    const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in, np = (size_t)ho * wo;
+    float *dyp = tmp, *dyw = dyp + tq_gemm_packed_a_size_f32(g->c_out, nw);
+    float *xt = dyw + (size_t)g->c_out * nw, *dxd = xt + in_size, *gs = dxd + in_size;
+    const size_t tstep = tap_packed_floats(gd, 1);
+    const tq_exec *ex = &j->inner;
+    for (int s = s0; s < s1; s++) {
+        const float *dys = j->dy + (size_t)s * g->c_out * np;
+        for (int o = 0; o < g->c_out; o++)
+            for (int oh = 0; oh < ho; oh++) {
+                float *d = dyw + (size_t)o * nw + (size_t)oh * Wd;
+                const float *src = dys + ((size_t)o * ho + oh) * wo;
+                for (int ow = 0; ow < wo; ow++)
+                    d[ow] = src[ow];
+                for (int ow = wo; ow < Wd && oh * Wd + ow < nw; ow++)
+                    d[ow] = 0.0f;
+            }
+        s2d_input_t(xt, j->x + (size_t)s * in_size, g);
+        /* dY_wide packed once for the Kd GEMMs that share it */
+        tq_gemm_pack_a_ex_f32(dyp, dyw, g->c_out, nw, nw, 0, ex);
+        for (int ki = 0; ki < Kd; ki++)
+            tq_gemm_ex_f32(dwk + (size_t)ki * Kd * Cd, gs, dyp, xt + (size_t)ki * Wd * Cd,
+                           g->c_out, Kd * Cd, nw, 0, Cd, rows,
+                           TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT |
+                               (s > s0 ? TQ_GEMM_ACCUMULATE : 0u), ex);
+        if (!j->dx)
+            continue;
+        for (size_t i = 0; i < in_size; i++)
+            dxd[i] = 0.0f;
+        for (int tap = 0; tap < Kd * Kd; tap++)
+            tq_gemm_ex_f32(dxd + (tap / Kd) * Wd + tap % Kd, gs, j->wkt + tap * tstep, dyw, Cd,
+                           nw, g->c_out, 0, nw, Hd * Wd,
+                           TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT | TQ_GEMM_ACCUMULATE, ex);
+        d2s_input(j->dx + (size_t)s * in_size, dxd, g);
+    }
+}
+
+#define BWD_GROUPS TQ_MAX_THREADS
+
+/* task t of T: groups G*t/T .. G*(t+1)/T - 1, each into its own partial, temporaries of slot t */
+static void bwd_task(void *arg, int t)
+{
+    const bwd_job *j = arg;
+    float *tmp = bwd_slot(j, t) + (size_t)j->g->c_out * tq_conv_col_rows(j->g);
+    for (int q = BWD_GROUPS * t / j->ntasks; q < BWD_GROUPS * (t + 1) / j->ntasks; q++) {
+        const int s0 = j->n * q / BWD_GROUPS, s1 = j->n * (q + 1) / BWD_GROUPS;
+        if (s0 < s1)
+            bwd_samples(bwd_slot(j, q), tmp, j, s0, s1);
+    }
+}
+
 /* Backward of conv_sample_taps for all samples. dW_taps (C_out, taps*Cd) += dY_wide * XT where
  * row p of XT holds the transposed image xt (Hd*Wd, Cd) at p + each tap's shift: for one
  * kernel row ki, the taps kj = 0..Kd-1 are the consecutive xt rows p + ki*Wd + kj, i.e. the
@@ -309,46 +444,29 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
                                const tq_exec *ex)
 {
     const tq_conv_shape gd = s2d_shape(g);
-    const int rows = tq_conv_col_rows(g), Cd = gd.c_in, Kd = gd.k, Hd = gd.h_in, Wd = gd.w_in;
-    const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g), nw = wide_cols(&gd);
-    const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in, np = (size_t)ho * wo;
-    float *dwk = scratch, *wk = dwk + (size_t)g->c_out * rows;
-    float *wkt = wk + (size_t)g->c_out * rows, *dyp = wkt + taps_packed_floats(&gd, 1);
-    float *dyw = dyp + tq_gemm_packed_a_size_f32(g->c_out, nw), *xt = dyw + (size_t)g->c_out * nw;
-    float *dxd = xt + in_size, *gs = dxd + in_size;
-    const size_t tstep = tap_packed_floats(&gd, 1);
+    const int rows = tq_conv_col_rows(g), Cd = gd.c_in, Kd = gd.k;
+    const size_t dw_floats = (size_t)g->c_out * rows;
+    float *dwk = scratch, *wk = dwk + dw_floats, *wkt = wk + dw_floats;
     if (dx) {
         s2d_weights(wk, w, g);
-        pack_taps(wkt, wk, &gd, 1);
+        pack_taps(wkt, wk, &gd, 1, ex);
     }
-    for (int s = 0; s < n; s++) {
-        const float *dys = dy + (size_t)s * g->c_out * np;
-        for (int o = 0; o < g->c_out; o++)
-            for (int oh = 0; oh < ho; oh++) {
-                float *d = dyw + (size_t)o * nw + (size_t)oh * Wd;
-                const float *src = dys + ((size_t)o * ho + oh) * wo;
-                for (int ow = 0; ow < wo; ow++)
-                    d[ow] = src[ow];
-                for (int ow = wo; ow < Wd && oh * Wd + ow < nw; ow++)
-                    d[ow] = 0.0f;
-            }
-        s2d_input_t(xt, x + (size_t)s * in_size, g);
-        /* dY_wide packed once for the Kd GEMMs that share it */
-        tq_gemm_pack_a_f32(dyp, dyw, g->c_out, nw, nw, 0);
-        for (int ki = 0; ki < Kd; ki++)
-            tq_gemm_ex_f32(dwk + (size_t)ki * Kd * Cd, gs, dyp, xt + (size_t)ki * Wd * Cd,
-                        g->c_out, Kd * Cd, nw, 0, Cd, rows,
-                        TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT |
-                            (s > 0 ? TQ_GEMM_ACCUMULATE : 0u), ex);
-        if (!dx)
-            continue;
-        for (size_t i = 0; i < in_size; i++)
-            dxd[i] = 0.0f;
-        for (int tap = 0; tap < Kd * Kd; tap++)
-            tq_gemm_ex_f32(dxd + (tap / Kd) * Wd + tap % Kd, gs, wkt + tap * tstep, dyw, Cd, nw,
-                        g->c_out, 0, nw, Hd * Wd,
-                        TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT | TQ_GEMM_ACCUMULATE, ex);
-        d2s_input(dx + (size_t)s * in_size, dxd, g);
+    bwd_job j = {wkt + taps_packed_floats(&gd, 1), dx, dy, x, wkt, n, conv_tasks(ex), g, &gd,
+                 serial_exec(ex)};
+    if (!ex || ex->kernels != TQ_KERNELS_FAST) {
+        /* the reference: one sum over the samples in order */
+        bwd_samples(dwk, bwd_slot(&j, 0) + dw_floats, &j, 0, n);
+    } else {
+        run_tasks(ex, bwd_task, &j, j.ntasks);
+        int first = 1;
+        for (int q = 0; q < BWD_GROUPS; q++) {
+            if (n * q / BWD_GROUPS == n * (q + 1) / BWD_GROUPS)
+                continue; /* no samples */
+            const float *part = bwd_slot(&j, q);
+            for (size_t i = 0; i < dw_floats; i++)
+                dwk[i] = first ? part[i] : dwk[i] + part[i];
+            first = 0;
+        }
     }
     /* (C_out, taps*Cd) gradient back to the (C_out, C_in, K, K) layout */
     const int S = g->stride, K = g->k;

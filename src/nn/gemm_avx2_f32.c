@@ -77,8 +77,8 @@ static TGT void tile_part(float *c, int ldc, const float *ap, const float *b, in
     tile_body(c, ldc, ap, b, ldb, kc, mr, nr, accumulate, 0);
 }
 
-TGT void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, int m, const float *b, int ldb,
-                            int j0, int j1, int kc, int accumulate)
+TGT void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, long apanel, int m,
+                            const float *b, int ldb, int j0, int j1, int kc, int accumulate)
 {
     for (int jr = j0; jr < j1; jr += NR) {
         const int nr = j1 - jr < NR ? j1 - jr : NR;
@@ -86,9 +86,9 @@ TGT void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, int m, const flo
             const int mr = m - ir < MR ? m - ir : MR;
             float *ct = c + (long)ir * ldc + jr;
             if (nr == NR)
-                tile_full(ct, ldc, ap + (long)ir * kc, b + jr, ldb, kc, mr, accumulate);
+                tile_full(ct, ldc, ap + ir / MR * apanel, b + jr, ldb, kc, mr, accumulate);
             else
-                tile_part(ct, ldc, ap + (long)ir * kc, b + jr, ldb, kc, mr, nr, accumulate);
+                tile_part(ct, ldc, ap + ir / MR * apanel, b + jr, ldb, kc, mr, nr, accumulate);
         }
     }
 }

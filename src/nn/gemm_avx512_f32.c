@@ -54,13 +54,13 @@ static TGT void tile(float *c, int ldc, const float *ap, const float *b, int ldb
         }
 }
 
-TGT void tq_gemm_tiles_avx512(float *c, int ldc, const float *ap, int m, const float *b, int ldb,
-                              int j0, int j1, int kc, int accumulate)
+TGT void tq_gemm_tiles_avx512(float *c, int ldc, const float *ap, long apanel, int m,
+                              const float *b, int ldb, int j0, int j1, int kc, int accumulate)
 {
     for (int jr = j0; jr < j1; jr += NR) {
         const int nr = j1 - jr < NR ? j1 - jr : NR;
         for (int ir = 0; ir < m; ir += MR)
-            tile(c + (long)ir * ldc + jr, ldc, ap + (long)ir * kc, b + jr, ldb, kc,
+            tile(c + (long)ir * ldc + jr, ldc, ap + ir / MR * apanel, b + jr, ldb, kc,
                  m - ir < MR ? m - ir : MR, nr, accumulate);
     }
 }

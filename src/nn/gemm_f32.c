@@ -61,7 +61,8 @@ size_t tq_gemm_scratch_size_f32(int m, int n, int k, unsigned flags)
 
 size_t tq_gemm_packed_a_size_f32(int m, int k)
 {
-    return (size_t)round_up(m, MR) * (size_t)k;
+    /* room for the panels of either kernel family (TQ_FAST_MR_MAX >= MR rows) */
+    return (size_t)round_up(m, TQ_FAST_MR_MAX) * (size_t)k;
 }
 
 size_t tq_gemm_packed_b_size_f32(int n, int k)

@@ -29,12 +29,13 @@
 size_t tq_gemm_fast_scratch_size_f32(int m, int k, unsigned flags);
 
 #ifdef TQ_HAVE_X86_KERNELS
-/* C (m, cols j0..j1-1) (+)= Ap * B: ap holds ceil(m / MR) packed panels of depth kc; b is
- * row-major (kc, ldb), read in place from column 0 (the caller offsets it). */
-void tq_gemm_tiles_avx512(float *c, int ldc, const float *ap, int m, const float *b, int ldb,
-                          int j0, int j1, int kc, int accumulate);
-void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, int m, const float *b, int ldb,
-                        int j0, int j1, int kc, int accumulate);
+/* C (m, cols j0..j1-1) (+)= Ap * B: ap holds ceil(m / MR) packed panels, (kc, MR) each,
+ * apanel floats apart; b is row-major (kc, ldb), read in place from column 0 (the caller
+ * offsets it). */
+void tq_gemm_tiles_avx512(float *c, int ldc, const float *ap, long apanel, int m,
+                          const float *b, int ldb, int j0, int j1, int kc, int accumulate);
+void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, long apanel, int m,
+                        const float *b, int ldb, int j0, int j1, int kc, int accumulate);
 /* C[i][j] (+)= dot(A row i, B row j) for i in i0..i1-1, j in j0..j1-1; A (i1, lda), B (j1, ldb)
  * row-major with depth k. */
 void tq_gemm_dots_avx512(float *c, int ldc, const float *a, int lda, const float *b, int ldb,

@@ -37,30 +37,37 @@ static int fallback_path(unsigned flags)
 
 size_t tq_gemm_fast_scratch_size_f32(int m, int k, unsigned flags)
 {
-    if (k <= 0 || dot_path(flags) || fallback_path(flags))
+    if (k <= 0 || dot_path(flags) || fallback_path(flags) || (flags & TQ_GEMM_A_PACKED))
         return 0;
     return (size_t)round_up(imin(m, FAST_MC), TQ_FAST_MR_MAX) * (size_t)imin(k, FAST_KC);
 }
 
 #ifdef TQ_HAVE_X86_KERNELS
-/* rows i0..i0+mc-1, depths p0..p0+kc-1 of op(A) into panels of mr rows: ap[panel][p][mr] */
-static void pack_a_fast(float *ap, const float *a, int lda, unsigned flags, int k, int i0, int mc,
-                        int p0, int kc, int mr)
+/* rows i0..i0+mc-1, depths p0..p0+kc-1 of op(A) (A stored (m, lda), or (k, lda) when ta)
+ * into panels of mr rows, zero-padded: ap[panel][p][mr] */
+static void pack_a_fast(float *ap, const float *a, int lda, int ta, int i0, int mc, int p0,
+                        int kc, int mr)
 {
-    for (int ir = 0; ir < mc; ir += mr)
-        for (int p = 0; p < kc; p++, ap += mr)
-            for (int i = 0; i < mr; i++) {
-                const int row = i0 + ir + i, col = p0 + p;
-                if (ir + i >= mc)
-                    ap[i] = 0.0f;
-                else if (flags & TQ_GEMM_A_PACKED) /* gemm.h's packed-A layout, TQ_GEMM_MR rows */
-                    ap[i] = a[((size_t)(row / TQ_GEMM_MR) * k + col) * TQ_GEMM_MR +
-                              row % TQ_GEMM_MR];
-                else if (flags & TQ_GEMM_TRANS_A)
-                    ap[i] = a[(size_t)col * lda + row];
-                else
-                    ap[i] = a[(size_t)row * lda + col];
+    for (int ir = 0; ir < mc; ir += mr) {
+        const int rows = imin(mr, mc - ir);
+        float *dst = ap + (size_t)ir * kc;
+        if (ta) {
+            const float *src = a + (size_t)p0 * lda + i0 + ir;
+            for (int p = 0; p < kc; p++, src += lda, dst += mr) {
+                int i = 0;
+                for (; i < rows; i++)
+                    dst[i] = src[i];
+                for (; i < mr; i++)
+                    dst[i] = 0.0f;
             }
+            continue;
+        }
+        for (int i = 0; i < mr; i++) {
+            const float *src = a + (size_t)(i0 + ir + i) * lda + p0;
+            for (int p = 0; p < kc; p++)
+                dst[(size_t)p * mr + i] = i < rows ? src[p] : 0.0f;
+        }
+    }
 }
 
 typedef struct tile_job {
@@ -68,6 +75,7 @@ typedef struct tile_job {
     float *c;
     int ldc;
     const float *ap, *b;
+    long apanel;
     int m, n, k, ldb, kc, pc, accumulate, packed_b, ntasks, unit;
 } tile_job;
 
@@ -79,19 +87,19 @@ static void run_tiles(const tile_job *j, int c0, int c1)
             const int w = imin(TQ_GEMM_NR, j->n - q * TQ_GEMM_NR);
             float *cq = j->c + q * TQ_GEMM_NR;
             if (j->isa == TQ_ISA_AVX512)
-                tq_gemm_tiles_avx512(cq, j->ldc, j->ap, j->m, bq, TQ_GEMM_NR, 0, w, j->kc,
+                tq_gemm_tiles_avx512(cq, j->ldc, j->ap, j->apanel, j->m, bq, TQ_GEMM_NR, 0, w, j->kc,
                                      j->accumulate);
             else
-                tq_gemm_tiles_avx2(cq, j->ldc, j->ap, j->m, bq, TQ_GEMM_NR, 0, w, j->kc,
+                tq_gemm_tiles_avx2(cq, j->ldc, j->ap, j->apanel, j->m, bq, TQ_GEMM_NR, 0, w, j->kc,
                                    j->accumulate);
         }
         return;
     }
     const float *bp = j->b + (size_t)j->pc * j->ldb;
     if (j->isa == TQ_ISA_AVX512)
-        tq_gemm_tiles_avx512(j->c, j->ldc, j->ap, j->m, bp, j->ldb, c0, c1, j->kc, j->accumulate);
+        tq_gemm_tiles_avx512(j->c, j->ldc, j->ap, j->apanel, j->m, bp, j->ldb, c0, c1, j->kc, j->accumulate);
     else
-        tq_gemm_tiles_avx2(j->c, j->ldc, j->ap, j->m, bp, j->ldb, c0, c1, j->kc, j->accumulate);
+        tq_gemm_tiles_avx2(j->c, j->ldc, j->ap, j->apanel, j->m, bp, j->ldb, c0, c1, j->kc, j->accumulate);
 }
 
 /* task t of ntasks: columns in whole units (tiles or packed panels), split evenly */
@@ -154,8 +162,8 @@ static void run(const tq_exec *ex, tq_task_fn fn, void *job, int ntasks)
 }
 #endif
 
-void tq_gemm_ex_f32(float *c, float *scratch, const float *a, const float *b, int m, int n, int k,
-                    int lda, int ldb, int ldc, unsigned flags, const tq_exec *ex)
+/* the instruction set whose kernels ex asks for (GENERIC: the reference kernels) */
+static int fast_isa(const tq_exec *ex)
 {
     int isa = ex && ex->kernels == TQ_KERNELS_FAST ? ex->isa : TQ_ISA_GENERIC;
 #ifdef TQ_HAVE_X86_KERNELS
@@ -164,6 +172,28 @@ void tq_gemm_ex_f32(float *c, float *scratch, const float *a, const float *b, in
 #else
     isa = TQ_ISA_GENERIC;
 #endif
+    return isa;
+}
+
+void tq_gemm_pack_a_ex_f32(float *ap, const float *a, int m, int k, int lda, unsigned flags,
+                           const tq_exec *ex)
+{
+    const int isa = fast_isa(ex);
+    if (isa == TQ_ISA_GENERIC) {
+        tq_gemm_pack_a_f32(ap, a, m, k, lda, flags);
+        return;
+    }
+#ifdef TQ_HAVE_X86_KERNELS
+    TQ_ASSERT(ap && a && m >= 1 && k >= 1);
+    pack_a_fast(ap, a, lda, (flags & TQ_GEMM_TRANS_A) != 0, 0, m, 0, k,
+                isa == TQ_ISA_AVX512 ? TQ_AVX512_MR : TQ_AVX2_MR);
+#endif
+}
+
+void tq_gemm_ex_f32(float *c, float *scratch, const float *a, const float *b, int m, int n, int k,
+                    int lda, int ldb, int ldc, unsigned flags, const tq_exec *ex)
+{
+    const int isa = fast_isa(ex);
     if (isa == TQ_ISA_GENERIC || k == 0 || fallback_path(flags)) {
         tq_gemm_f32(c, scratch, a, b, m, n, k, lda, ldb, ldc, flags);
         return;
@@ -178,7 +208,8 @@ void tq_gemm_ex_f32(float *c, float *scratch, const float *a, const float *b, in
         run(ex, dot_task, &j, j.ntasks);
         return;
     }
-    TQ_ASSERT(scratch);
+    const int a_packed = (flags & TQ_GEMM_A_PACKED) != 0;
+    TQ_ASSERT(scratch || a_packed);
     const int mr = isa == TQ_ISA_AVX512 ? TQ_AVX512_MR : TQ_AVX2_MR;
     const int packed_b = (flags & TQ_GEMM_B_PACKED) != 0;
     const int unit = packed_b ? TQ_GEMM_NR : isa == TQ_ISA_AVX512 ? TQ_AVX512_NR : TQ_AVX2_NR;
@@ -186,9 +217,14 @@ void tq_gemm_ex_f32(float *c, float *scratch, const float *a, const float *b, in
         const int mc = imin(FAST_MC, m - ic);
         for (int pc = 0; pc < k; pc += FAST_KC) {
             const int kc = imin(FAST_KC, k - pc);
-            /* row ic of A: for the packed-A source the packer indexes rows itself */
-            pack_a_fast(scratch, a, lda, flags, k, ic, mc, pc, kc, mr);
-            tile_job j = {isa, c + (size_t)ic * ldc, ldc, scratch, b, mc, n, k, ldb, kc, pc,
+            /* A packed by tq_gemm_pack_a_ex_f32 (whole matrix, k deep) or packed here */
+            const float *ap = scratch;
+            long apanel = (long)kc * mr;
+            if (a_packed)
+                ap = a + ((size_t)(ic / mr) * k + (size_t)pc) * mr, apanel = (long)k * mr;
+            else
+                pack_a_fast(scratch, a, lda, (flags & TQ_GEMM_TRANS_A) != 0, ic, mc, pc, kc, mr);
+            tile_job j = {isa, c + (size_t)ic * ldc, ldc, ap, b, apanel, mc, n, k, ldb, kc, pc,
                           accumulate || pc > 0, packed_b, 1, unit};
             j.ntasks = task_count(ex, (long)mc * n * kc, (n + unit - 1) / unit);
             run(ex, tile_task, &j, j.ntasks);
