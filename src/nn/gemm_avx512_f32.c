@@ -54,14 +54,43 @@ static TGT void tile(float *c, int ldc, const float *ap, const float *b, int ldb
         }
 }
 
+/* one 8 x 16 tile (nr <= 16): narrow B panels (the packed-B layout's 12 columns) */
+static TGT void tile16(float *c, int ldc, const float *ap, const float *b, int ldb, int kc,
+                       int mr, int nr, int accumulate)
+{
+    const __mmask16 k0 = lane_mask(nr, 0);
+    __m512 c0 = _mm512_setzero_ps(), c1 = c0, c2 = c0, c3 = c0, c4 = c0, c5 = c0, c6 = c0,
+           c7 = c0;
+    for (int p = 0; p < kc; p++, ap += MR, b += ldb) {
+        const __m512 b0 = _mm512_maskz_loadu_ps(k0, b);
+        c0 = _mm512_fmadd_ps(_mm512_set1_ps(ap[0]), b0, c0);
+        c1 = _mm512_fmadd_ps(_mm512_set1_ps(ap[1]), b0, c1);
+        c2 = _mm512_fmadd_ps(_mm512_set1_ps(ap[2]), b0, c2);
+        c3 = _mm512_fmadd_ps(_mm512_set1_ps(ap[3]), b0, c3);
+        c4 = _mm512_fmadd_ps(_mm512_set1_ps(ap[4]), b0, c4);
+        c5 = _mm512_fmadd_ps(_mm512_set1_ps(ap[5]), b0, c5);
+        c6 = _mm512_fmadd_ps(_mm512_set1_ps(ap[6]), b0, c6);
+        c7 = _mm512_fmadd_ps(_mm512_set1_ps(ap[7]), b0, c7);
+    }
+    const __m512 acc[MR] = {c0, c1, c2, c3, c4, c5, c6, c7};
+    for (int i = 0; i < mr; i++) {
+        float *ci = c + (long)i * ldc;
+        __m512 t = acc[i];
+        if (accumulate)
+            t = _mm512_add_ps(_mm512_maskz_loadu_ps(k0, ci), t);
+        _mm512_mask_storeu_ps(ci, k0, t);
+    }
+}
+
 TGT void tq_gemm_tiles_avx512(float *c, int ldc, const float *ap, long apanel, int m,
                               const float *b, int ldb, int j0, int j1, int kc, int accumulate)
 {
     for (int jr = j0; jr < j1; jr += NR) {
         const int nr = j1 - jr < NR ? j1 - jr : NR;
         for (int ir = 0; ir < m; ir += MR)
-            tile(c + (long)ir * ldc + jr, ldc, ap + ir / MR * apanel, b + jr, ldb, kc,
-                 m - ir < MR ? m - ir : MR, nr, accumulate);
+            (nr <= 16 ? tile16 : tile)(c + (long)ir * ldc + jr, ldc, ap + ir / MR * apanel,
+                                       b + jr, ldb, kc, m - ir < MR ? m - ir : MR, nr,
+                                       accumulate);
     }
 }
 

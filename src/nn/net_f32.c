@@ -10,7 +10,7 @@
  * has read it, and one buffer g for the unmasked gradients dh3, dh2, dh1 in turn.
  *
  * Batch-1 workspace: h1 (6400) | h2 (2592) | h3 (256) | col (256, CHUNK = TQ_GEMM_NR = 12)
- * in the packed-B layout | GEMM scratch (packed A). */
+ * in the packed-B layout | the layer's packed weights (packed A). */
 #include "tinyq/net.h"
 
 #include "tinyq/act.h"
@@ -72,8 +72,9 @@ size_t tq_net_train_ws_size_f32(void)
 static size_t infer_scratch_floats(void)
 {
     size_t col = (size_t)zmax((size_t)tq_conv_col_rows(&conv1), (size_t)tq_conv_col_rows(&conv2));
-    size_t g = tq_gemm_scratch_size_f32(16, CHUNK, tq_conv_col_rows(&conv1), TQ_GEMM_B_PACKED);
-    g = zmax(g, tq_gemm_scratch_size_f32(32, CHUNK, tq_conv_col_rows(&conv2), TQ_GEMM_B_PACKED));
+    /* the packed weights of a layer (the GEMMs with packed A and B need no scratch) */
+    size_t g = tq_gemm_packed_a_size_f32(16, tq_conv_col_rows(&conv1));
+    g = zmax(g, tq_gemm_packed_a_size_f32(32, tq_conv_col_rows(&conv2)));
     g = zmax(g, tq_gemm_scratch_size_f32(1, FC1_OUT, FC1_IN, TQ_GEMM_TRANS_B));
     g = zmax(g, tq_gemm_scratch_size_f32(1, FC2_OUT, FC1_OUT, TQ_GEMM_TRANS_B));
     return col * CHUNK + g;
@@ -195,19 +196,21 @@ tq_status tq_net_backward_ex_f32(float *grads, float *ws, const float *params, c
     return TQ_OK;
 }
 
-/* conv + bias + ReLU of one sample, CHUNK output positions at a time */
+/* conv + bias + ReLU of one sample, CHUNK output positions at a time; the weights are packed
+ * once (into gs) for all chunks */
 static void conv_relu_chunked(float *y, float *col, float *gs, const float *x, const float *wt,
                               const float *b, const tq_conv_shape *g, const tq_exec *ex)
 {
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
+    tq_gemm_pack_a_ex_f32(gs, wt, g->c_out, rows, rows, 0, ex);
     for (int p0 = 0; p0 < np; p0 += CHUNK) {
         int nc = np - p0 < CHUNK ? np - p0 : CHUNK;
         tq_im2col_packed_f32(col, x, p0, nc, g);
         for (int o = 0; o < g->c_out; o++)
             for (int j = 0; j < nc; j++)
                 y[(size_t)o * np + p0 + j] = b[o];
-        tq_gemm_ex_f32(y + p0, gs, wt, col, g->c_out, nc, rows, rows, 0, np,
-                       TQ_GEMM_ACCUMULATE | TQ_GEMM_B_PACKED, ex);
+        tq_gemm_ex_f32(y + p0, NULL, gs, col, g->c_out, nc, rows, 0, 0, np,
+                       TQ_GEMM_ACCUMULATE | TQ_GEMM_A_PACKED | TQ_GEMM_B_PACKED, ex);
     }
     tq_relu_forward_f32(y, y, (size_t)g->c_out * np);
 }

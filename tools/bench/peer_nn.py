@@ -5,7 +5,7 @@ Same network (paper §IV-A), same train step as tinyq's benchmark: batch 32, onl
 MSE TD loss on the chosen action + backward, target forward on the next states (no grad),
 gradient-norm clipping, Adam. Single thread. Prints the same line names as `tinyq bench nn`:
     train_step_ms V / train_gflops V / forward_ms V / forward_gflops V
-Usage: tools/bench/peer_nn.py [--iters N] [--threads T]
+Usage: tools/bench/peer_nn.py [--iters N] [--threads T] [--batch B]
 """
 import argparse
 import time
@@ -32,13 +32,14 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--iters", type=int, default=50)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--batch", type=int, default=32)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     online, target = make_net(), make_net()
     target.load_state_dict(online.state_dict())
     opt = torch.optim.Adam(online.parameters(), lr=1e-4, betas=(0.9, 0.999), eps=1e-8)
-    n = 32
+    n = args.batch
     s = torch.randint(0, 256, (n, 4, 84, 84)).float() / 255
     s2 = torch.randint(0, 256, (n, 4, 84, 84)).float() / 255
     a = torch.randint(0, 5, (n,))

@@ -158,7 +158,7 @@ static void usage(FILE *f)
             "default 30; the forward runs 10N times), then peak_gflops_<mix> for each\n"
             "instruction mix this CPU runs (one core, independent FMA chains) and\n"
             "train_peak_share / forward_peak_share: the GFLOP/s over the peak of the mix the\n"
-            "kernels use times the threads. Compare: tools/bench/peer_nn.py, tools/bench/vs_torch.sh.\n"
+            "kernels use times the threads. Compare: tools/bench/vs_torch.py (PyTorch side by side).\n"
             "  --kernels K  ref: the portable reference kernels (serial); fast (default): FMA\n"
             "               kernels for this CPU (AVX-512 or AVX2), threads\n"
             "  --threads T  tasks for the fast kernels, 1..%d (default 1)\n"

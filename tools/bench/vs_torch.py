@@ -1,0 +1,94 @@
+#!/usr/bin/env python3
+"""tinyq against PyTorch side by side: the DQN train step and the one-observation forward.
+
+Runs `tinyq bench nn` and tools/bench/peer_nn.py (PyTorch, same network, same step) in
+alternation, --rounds times each, for every thread count given, takes the median of each
+figure over the rounds and prints one line per figure with the ratio PyTorch / tinyq (above 1:
+tinyq is faster). Both programs time the same thing (medians of --iters runs). The CPU and
+the date are printed first, so the output can go into the README as it is.
+
+Development tool (needs PyTorch):
+    /opt/tqvenv/bin/python tools/bench/vs_torch.py --tinyq build/tinyq --threads 1 2
+    /opt/tqvenv/bin/python tools/bench/vs_torch.py --kernels ref      # the portable kernels
+"""
+import argparse
+import datetime
+import os
+import platform
+import statistics
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def parse(text):
+    out = {}
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) == 2:
+            try:
+                out[parts[0]] = float(parts[1])
+            except ValueError:
+                out[parts[0]] = parts[1]
+    return out
+
+
+def run(cmd):
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit("vs_torch: %s failed: %s" % (" ".join(cmd), r.stderr.strip()))
+    return parse(r.stdout)
+
+
+def cpu_name():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--tinyq", default="build/tinyq")
+    ap.add_argument("--threads", type=int, nargs="+", default=[1])
+    ap.add_argument("--kernels", default="fast", choices=["ref", "fast"])
+    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--iters", type=int, default=30)
+    ap.add_argument("--rounds", type=int, default=3)
+    args = ap.parse_args()
+    print("cpu %s, %d logical CPUs" % (cpu_name(), os.cpu_count()))
+    print("date %s" % datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"))
+    try:
+        load = os.getloadavg()[0]
+        print("load_average_1min %.2f (other work on the machine slows both sides)" % load)
+    except OSError:
+        pass
+    peer = [sys.executable, os.path.join(HERE, "peer_nn.py")]
+    for t in args.threads:
+        tq, pt = [], []
+        tcmd = [args.tinyq, "bench", "nn", "--iters", str(args.iters), "--threads", str(t),
+                "--kernels", args.kernels, "--batch", str(args.batch)]
+        pcmd = peer + ["--iters", str(args.iters), "--threads", str(t), "--batch",
+                       str(args.batch)]
+        for _ in range(args.rounds):
+            tq.append(run(tcmd))
+            pt.append(run(pcmd))
+        print("threads %d, batch %d, kernels %s (isa %s), medians of %d rounds:" %
+              (t, args.batch, args.kernels, tq[0].get("isa", "?"), args.rounds))
+        for key in ("train_step_ms", "forward_ms"):
+            a = statistics.median(r[key] for r in tq)
+            b = statistics.median(r[key] for r in pt)
+            print("  %-14s tinyq %8.3f  pytorch %8.3f  pytorch/tinyq %5.2fx" % (key, a, b, b / a))
+        g = statistics.median(r["train_gflops"] for r in tq)
+        share = statistics.median(r.get("train_peak_share", 0.0) for r in tq)
+        print("  tinyq train step %.1f GFLOP/s, %.0f %% of the measured %s peak x %d threads" %
+              (g, 100 * share, tq[0].get("peak_mix", "?"), t))
+
+
+if __name__ == "__main__":
+    main()
