@@ -122,14 +122,15 @@ $(BUILD)/obj/tests/test_plot.o: tools/tinyq/plot_data.c tools/tinyq/fileio.c
 # FUZZ_SECONDS (new inputs go to build/fuzz/corpus/<name>/, crashes to
 # build/fuzz/artifacts/<name>/); `make test` replays every committed input through the same code
 # (BUILD/tests/test_fuzz_<name>, tests/fuzz/replay.c). A new target needs no Makefile line, only
-# one FUZZ_OPTS_<name> line below if it wants libFuzzer options.
+# one FUZZ_OPTS_<name> line below if it wants libFuzzer options and one FUZZ_LIBS_<name> line if
+# it links a library (e.g. FUZZ_LIBS_config := -linih).
 FUZZ_NAMES   := $(patsubst tests/fuzz/fuzz_%.c,%,$(wildcard tests/fuzz/fuzz_*.c))
 FUZZ_SECONDS ?= 180
 FUZZ_CC      ?= clang
 FUZZ_DIR     := build/fuzz
 FUZZ_SAN     := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
 FUZZ_OPTS_st_net  := -max_len=16384
-FUZZ_OPTS_obsfile := -max_len=240000
+FUZZ_OPTS_obsfile := -max_len=240000 -len_control=0
 FUZZ_REPLAY  := $(FUZZ_NAMES:%=$(BUILD)/tests/test_fuzz_%)
 TEST_BIN     += $(FUZZ_REPLAY)
 
@@ -142,7 +143,7 @@ $(BUILD)/obj/tests/fuzz/replay_%.o: tests/fuzz/replay.c tests/fuzz/fuzz_%.c test
 $(BUILD)/tests/test_fuzz_%: $(BUILD)/obj/tests/fuzz/replay_%.o $(LIB)
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  LD      $@")
-	$(Q)$(CXX) $(SAN) -o $@ $< $(LIB) -lcmocka -lm
+	$(Q)$(CXX) $(SAN) -o $@ $< $(LIB) -lcmocka -lm $(FUZZ_LIBS_$*)
 
 .PHONY: fuzz fuzz-build
 # the core built with clang and instrumented for coverage, less the files written with GCC's
@@ -160,7 +161,7 @@ $(FUZZ_DIR)/fuzz_%: tests/fuzz/fuzz_%.c tests/fuzz/fuzz.h $(HEADERS) $(LOCAL_HDR
         $(FUZZ_DIR)/libtinyq_fuzz.a
 	@$(if $(Q),echo "  FUZZ-LD $@")
 	$(Q)$(FUZZ_CC) $(CFLAGS_HOST) -g $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $< \
-	    $(FUZZ_DIR)/libtinyq_fuzz.a -lm
+	    $(FUZZ_DIR)/libtinyq_fuzz.a -lm $(FUZZ_LIBS_$*)
 fuzz-build: $(FUZZ_NAMES:%=$(FUZZ_DIR)/fuzz_%)
 fuzz-run-%: $(FUZZ_DIR)/fuzz_%
 	@mkdir -p $(FUZZ_DIR)/corpus/$* $(FUZZ_DIR)/artifacts/$*

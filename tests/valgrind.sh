@@ -4,7 +4,7 @@
 # too; external tools (ffmpeg, coreutils, Python) are not. Any memory error or definite leak
 # makes the program exit 99; the suppressions (tests/valgrind.supp) are leaks inside PLplot,
 # fontconfig and Mesa only.
-here=$(dirname "$0")
+here=$(cd "$(dirname "$0")" && pwd)
 exec valgrind -q --tool=memcheck --error-exitcode=99 --leak-check=full \
     --errors-for-leak-kinds=definite --show-leak-kinds=definite \
     --suppressions="$here/valgrind.supp" --num-callers=30 \
