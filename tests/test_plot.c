@@ -199,14 +199,16 @@ static int setup(void **state)
     (void)state;
     if (tqt_tmpdir_make(tmp_dir, sizeof tmp_dir, "plot") != 0)
         return -1;
-    /* LeakSanitizer (make asan): fontconfig and pango keep their caches for the process */
+    /* LeakSanitizer (make asan): fontconfig and pango keep their caches for the process, and
+     * PLplot never closes the driver it dlopen()s through libltdl at each plinit (the short
+     * stacks of those allocations only show libltdl) */
     char path[512];
     path_in_tmp(path, sizeof path, "lsan.supp");
     FILE *f = fopen(path, "w");
     if (!f)
         return -1;
     fputs("leak:libfontconfig.so\nleak:libpango\nleak:libcairo.so\nleak:libglib-2.0.so\n"
-          "leak:libgobject-2.0.so\nleak:libharfbuzz.so\nleak:libplplot.so\n", f);
+          "leak:libgobject-2.0.so\nleak:libharfbuzz.so\nleak:libplplot.so\nleak:libltdl.so\n", f);
     fclose(f);
     return 0;
 }
