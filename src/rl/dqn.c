@@ -1,0 +1,405 @@
+/* tinyq — the DQN agent. Every network call goes through the three functions of the first
+ * block (net_forward, net_backward, net_infer), so an execution context (threads, fast
+ * kernels) can be passed through here later without touching the rest. */
+#include "tinyq/dqn.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "tinyq/config.h"
+
+/* ---- the network calls (one place) ------------------------------------------------------ */
+
+static tq_status net_forward(tq_dqn *a, float *q, float *ws, const float *params,
+                             const float *x, int n)
+{
+    (void)a;
+    return tq_net_forward_f32(q, ws, params, x, n);
+}
+
+static tq_status net_backward(tq_dqn *a, const float *x, const float *dq, int n)
+{
+    return tq_net_backward_f32(a->grads, a->ws, a->online, x, dq, n);
+}
+
+static tq_status net_infer(tq_dqn *a, float *q, const float *x)
+{
+    return tq_net_infer_f32(q, a->infer_ws, a->online, x);
+}
+
+/* ---- config ----------------------------------------------------------------------------- */
+
+tq_dqn_config tq_dqn_default_config(void)
+{
+    tq_dqn_config c;
+    memset(&c, 0, sizeof c);
+    c.adam = tq_adam_default_config();
+    c.gamma = 0.99f;
+    c.eps_start = 1.0f;
+    c.eps_end = 0.1f;
+    c.eps_decay_steps = 100000;
+    c.batch = 32;
+    c.replay_capacity = 100000;
+    c.target_sync = 1000;
+    c.train_freq = 1;
+    c.learning_starts = 0;
+    c.loss = TQ_LOSS_MSE;
+    c.huber_delta = 1.0f;
+    c.grad_clip = 0.0f;
+    c.double_dqn = 0;
+    c.action_repeat = 1;
+    c.no_reward_steps = 0;
+    return c;
+}
+
+static int in01(float v) { return v >= 0.0f && v <= 1.0f; }
+
+tq_status tq_dqn_config_check(const tq_dqn_config *c, const char **field)
+{
+    const char *bad = NULL;
+    const uint32_t big = 0x80000000u;
+    if (c == NULL)
+        bad = "config";
+    else if (!(c->adam.lr > 0.0f) || !isfinite(c->adam.lr))
+        bad = "lr";
+    else if (!(c->adam.beta1 >= 0.0f && c->adam.beta1 < 1.0f))
+        bad = "adam_beta1";
+    else if (!(c->adam.beta2 >= 0.0f && c->adam.beta2 < 1.0f))
+        bad = "adam_beta2";
+    else if (!(c->adam.eps > 0.0f) || !isfinite(c->adam.eps))
+        bad = "adam_eps";
+    else if (!in01(c->gamma))
+        bad = "gamma";
+    else if (!in01(c->eps_start))
+        bad = "epsilon_start";
+    else if (!in01(c->eps_end))
+        bad = "epsilon_end";
+    else if (c->eps_decay_steps > big)
+        bad = "epsilon_decay_steps";
+    else if (c->batch < 1 || c->batch > TQ_MAX_BATCH)
+        bad = "batch_size";
+    else if (c->replay_capacity < TQ_REPLAY_MIN_CAPACITY || c->replay_capacity > big)
+        bad = "replay_capacity";
+    else if (c->target_sync < 1 || c->target_sync > big)
+        bad = "target_sync";
+    else if (c->train_freq < 1 || c->train_freq > big)
+        bad = "train_freq";
+    else if (c->learning_starts > big)
+        bad = "learning_starts";
+    else if (c->loss != TQ_LOSS_MSE && c->loss != TQ_LOSS_HUBER)
+        bad = "loss";
+    else if (!(c->huber_delta > 0.0f) || !isfinite(c->huber_delta))
+        bad = "huber_delta";
+    else if (!(c->grad_clip >= 0.0f) || !isfinite(c->grad_clip))
+        bad = "grad_clip";
+    else if (c->double_dqn != 0 && c->double_dqn != 1)
+        bad = "double_dqn";
+    else if (c->action_repeat < 1 || c->action_repeat > 64)
+        bad = "action_repeat";
+    else if (c->no_reward_steps > big)
+        bad = "no_reward_steps";
+    if (field)
+        *field = bad;
+    return bad ? TQ_ERR_ARG : TQ_OK;
+}
+
+/* ---- memory ----------------------------------------------------------------------------- */
+
+#define ALIGN 64u
+
+typedef struct layout {
+    size_t online, target, grads, m, v, ws, ws_target, infer_ws, x, bs, bs_next, q, q_next, dq,
+        reward_b, target_b, action_b, done_b, frame, stack, replay, total;
+} layout;
+
+static size_t take(size_t *at, size_t bytes)
+{
+    size_t off = (*at + ALIGN - 1) / ALIGN * ALIGN;
+    *at = off + bytes;
+    return off;
+}
+
+static void make_layout(layout *l, const tq_dqn_config *c)
+{
+    const size_t P = (size_t)TQ_NET_N_PARAMS * 4, B = (size_t)c->batch;
+    const size_t X = (size_t)TQ_NET_IN_SIZE * 4;
+    size_t at = 0;
+    l->online = take(&at, P);
+    l->target = take(&at, P);
+    l->grads = take(&at, P);
+    l->m = take(&at, P);
+    l->v = take(&at, P);
+    l->ws = take(&at, tq_net_train_ws_size_f32() * 4);
+    l->ws_target = take(&at, tq_net_train_ws_size_f32() * 4);
+    l->infer_ws = take(&at, tq_net_infer_ws_size_f32() * 4);
+    l->x = take(&at, X);
+    l->bs = take(&at, B * X);
+    l->bs_next = take(&at, B * X);
+    l->q = take(&at, B * TQ_NET_N_ACTIONS * 4);
+    l->q_next = take(&at, B * TQ_NET_N_ACTIONS * 4);
+    l->dq = take(&at, B * TQ_NET_N_ACTIONS * 4);
+    l->reward_b = take(&at, B * 4);
+    l->target_b = take(&at, B * 4);
+    l->action_b = take(&at, B);
+    l->done_b = take(&at, B);
+    l->frame = take(&at, TQ_PP_FRAME);
+    l->stack = take(&at, sizeof(tq_frame_stack));
+    l->replay = take(&at, tq_replay_mem_size(c->replay_capacity));
+    l->total = at + ALIGN; /* room to align the caller's block */
+}
+
+size_t tq_dqn_mem_size(const tq_dqn_config *cfg)
+{
+    if (tq_dqn_config_check(cfg, NULL) != TQ_OK)
+        return 0;
+    layout l;
+    make_layout(&l, cfg);
+    return l.total;
+}
+
+tq_status tq_dqn_init(tq_dqn *a, void *mem, size_t mem_bytes, const tq_dqn_config *cfg,
+                      uint64_t seed)
+{
+    if (a == NULL || mem == NULL || tq_dqn_config_check(cfg, NULL) != TQ_OK)
+        return TQ_ERR_ARG;
+    layout l;
+    make_layout(&l, cfg);
+    if (mem_bytes < l.total)
+        return TQ_ERR_SIZE;
+    uint8_t *base = (uint8_t *)mem + (ALIGN - (uintptr_t)mem % ALIGN) % ALIGN;
+    memset(a, 0, sizeof *a);
+    a->cfg = *cfg;
+    a->online = (float *)(void *)(base + l.online);
+    a->target = (float *)(void *)(base + l.target);
+    a->grads = (float *)(void *)(base + l.grads);
+    a->adam_m = (float *)(void *)(base + l.m);
+    a->adam_v = (float *)(void *)(base + l.v);
+    a->ws = (float *)(void *)(base + l.ws);
+    a->ws_target = (float *)(void *)(base + l.ws_target);
+    a->infer_ws = (float *)(void *)(base + l.infer_ws);
+    a->x = (float *)(void *)(base + l.x);
+    a->bs = (float *)(void *)(base + l.bs);
+    a->bs_next = (float *)(void *)(base + l.bs_next);
+    a->q = (float *)(void *)(base + l.q);
+    a->q_next = (float *)(void *)(base + l.q_next);
+    a->dq = (float *)(void *)(base + l.dq);
+    a->reward_b = (float *)(void *)(base + l.reward_b);
+    a->target_b = (float *)(void *)(base + l.target_b);
+    a->action_b = base + l.action_b;
+    a->done_b = base + l.done_b;
+    a->frame = base + l.frame;
+    a->stack = (tq_frame_stack *)(void *)(base + l.stack);
+    tq_status st = tq_replay_init(&a->replay, base + l.replay,
+                                  tq_replay_mem_size(cfg->replay_capacity),
+                                  cfg->replay_capacity);
+    if (st != TQ_OK)
+        return st;
+    tq_rng init_rng;
+    tq_rng_seed(&init_rng, seed, 0);
+    tq_net_init_f32(a->online, &init_rng);
+    memcpy(a->target, a->online, (size_t)TQ_NET_N_PARAMS * 4);
+    memset(a->adam_m, 0, (size_t)TQ_NET_N_PARAMS * 4);
+    memset(a->adam_v, 0, (size_t)TQ_NET_N_PARAMS * 4);
+    memset(a->grads, 0, (size_t)TQ_NET_N_PARAMS * 4);
+    tq_rng_seed(&a->rng, seed, 1);
+    return TQ_OK;
+}
+
+/* ---- acting ----------------------------------------------------------------------------- */
+
+float tq_dqn_epsilon(const tq_dqn *a)
+{
+    const tq_dqn_config *c = &a->cfg;
+    if (c->eps_decay_steps == 0 || a->agent_steps >= c->eps_decay_steps)
+        return c->eps_end;
+    float f = (float)a->agent_steps / (float)c->eps_decay_steps;
+    return c->eps_start + (c->eps_end - c->eps_start) * f;
+}
+
+static int argmax(const float *q, int n)
+{
+    int best = 0;
+    for (int k = 1; k < n; k++)
+        if (q[k] > q[best])
+            best = k;
+    return best;
+}
+
+tq_status tq_dqn_greedy(int *action, float *q, tq_dqn *a, const float *x)
+{
+    if (action == NULL || a == NULL || x == NULL)
+        return TQ_ERR_ARG;
+    float qq[TQ_NET_N_ACTIONS];
+    tq_status st = net_infer(a, qq, x);
+    if (st != TQ_OK)
+        return st;
+    *action = argmax(qq, TQ_NET_N_ACTIONS);
+    if (q)
+        memcpy(q, qq, sizeof qq);
+    return TQ_OK;
+}
+
+tq_status tq_dqn_act(int *action, int *explored, tq_dqn *a, const float *x, float epsilon)
+{
+    if (action == NULL || a == NULL || x == NULL)
+        return TQ_ERR_ARG;
+    float u = tq_rng_f32(&a->rng);
+    if (u < epsilon) {
+        *action = (int)tq_rng_below(&a->rng, TQ_NET_N_ACTIONS);
+        if (explored)
+            *explored = 1;
+        return TQ_OK;
+    }
+    if (explored)
+        *explored = 0;
+    return tq_dqn_greedy(action, NULL, a, x);
+}
+
+/* ---- learning --------------------------------------------------------------------------- */
+
+tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
+{
+    if (a == NULL)
+        return TQ_ERR_ARG;
+    const tq_dqn_config *c = &a->cfg;
+    const int n = c->batch, A = TQ_NET_N_ACTIONS;
+    tq_status st = tq_replay_sample_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b,
+                                        NULL, &a->replay, &a->rng, n);
+    if (st != TQ_OK)
+        return st;
+    if (c->double_dqn) {
+        /* the online network's choice on s' (its activations are overwritten below) */
+        if ((st = net_forward(a, a->q, a->ws, a->online, a->bs_next, n)) != TQ_OK)
+            return st;
+    }
+    if ((st = net_forward(a, a->q_next, a->ws_target, a->target, a->bs_next, n)) != TQ_OK)
+        return st;
+    if (c->double_dqn) {
+        for (int i = 0; i < n; i++) {
+            int best = argmax(a->q + (size_t)i * A, A);
+            float v = a->q_next[(size_t)i * A + best];
+            a->target_b[i] = a->reward_b[i] + (a->done_b[i] ? 0.0f : c->gamma * v);
+        }
+    } else {
+        tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, c->gamma, n, A);
+    }
+    if ((st = net_forward(a, a->q, a->ws, a->online, a->bs, n)) != TQ_OK)
+        return st;
+    float l = 0.0f;
+    st = tq_td_loss_f32(&l, a->dq, a->q, a->action_b, a->target_b, n, A, c->loss,
+                        c->huber_delta);
+    if (st != TQ_OK)
+        return st;
+    if ((st = net_backward(a, a->bs, a->dq, n)) != TQ_OK)
+        return st;
+    float norm = c->grad_clip > 0.0f
+                     ? tq_clip_grad_norm_f32(a->grads, TQ_NET_N_PARAMS, c->grad_clip)
+                     : tq_grad_norm_f32(a->grads, TQ_NET_N_PARAMS);
+    if (loss)
+        *loss = l;
+    if (grad_norm)
+        *grad_norm = norm;
+    if (!isfinite(l) || !isfinite(norm))
+        return TQ_ERR_RANGE;
+    st = tq_adam_step_f32(a->online, a->adam_m, a->adam_v, &a->adam_step, a->grads,
+                          TQ_NET_N_PARAMS, &c->adam);
+    if (st != TQ_OK)
+        return st;
+    a->grad_steps++;
+    return TQ_OK;
+}
+
+void tq_dqn_sync_target(tq_dqn *a)
+{
+    TQ_ASSERT(a != NULL);
+    memcpy(a->target, a->online, (size_t)TQ_NET_N_PARAMS * 4);
+    a->target_syncs++;
+}
+
+int tq_dqn_weights_finite(const tq_dqn *a)
+{
+    for (size_t i = 0; i < TQ_NET_N_PARAMS; i++)
+        if (!isfinite(a->online[i]) || !isfinite(a->target[i]))
+            return 0;
+    return 1;
+}
+
+/* ---- the environment loop --------------------------------------------------------------- */
+
+static tq_status observe(tq_dqn *a, const tq_env *env)
+{
+    const uint8_t *obs = env->observation ? env->observation(env->self) : NULL;
+    if (obs == NULL)
+        return TQ_ERR_STATE;
+    return tq_preprocess_frame(a->frame, obs, env->obs_h, env->obs_w, env->obs_c);
+}
+
+tq_status tq_dqn_episode_begin(tq_dqn *a, const tq_env *env, uint64_t seed, int use_seed)
+{
+    if (a == NULL || env == NULL || env->reset == NULL || env->step_discrete == NULL ||
+        env->n_actions != TQ_NET_N_ACTIONS || env->obs_c != 3 ||
+        env->obs_h < TQ_PP_ROW0 + TQ_PP_H || env->obs_w < TQ_PP_COL0 + TQ_PP_W)
+        return TQ_ERR_ARG;
+    tq_status st = env->reset(env->self, seed, use_seed, NULL);
+    if (st != TQ_OK)
+        return st;
+    if ((st = observe(a, env)) != TQ_OK)
+        return st;
+    tq_stack_reset(a->stack, a->frame);
+    if ((st = tq_replay_begin_episode(&a->replay, a->frame)) != TQ_OK)
+        return st;
+    a->steps_no_reward = 0;
+    a->in_episode = 1;
+    return TQ_OK;
+}
+
+tq_status tq_dqn_episode_step(tq_dqn_step_info *info, tq_dqn *a, const tq_env *env)
+{
+    if (info == NULL || a == NULL || env == NULL)
+        return TQ_ERR_ARG;
+    memset(info, 0, sizeof *info);
+    if (!a->in_episode)
+        return TQ_ERR_STATE;
+    const tq_dqn_config *c = &a->cfg;
+    tq_stack_to_f32(a->x, a->stack);
+    tq_status st = tq_dqn_act(&info->action, &info->explored, a, a->x, tq_dqn_epsilon(a));
+    if (st != TQ_OK)
+        return st;
+    for (int k = 0; k < c->action_repeat; k++) {
+        tq_env_step r;
+        if ((st = env->step_discrete(env->self, info->action, NULL, &r)) != TQ_OK)
+            return st;
+        info->frames++;
+        a->env_steps++;
+        info->reward += r.reward;
+        info->terminated = r.terminated != 0;
+        info->truncated = r.truncated != 0;
+        if (r.terminated || r.truncated)
+            break;
+    }
+    a->agent_steps++;
+    if ((st = observe(a, env)) != TQ_OK)
+        return st;
+    tq_stack_push(a->stack, a->frame);
+    st = tq_replay_add(&a->replay, info->action, (float)info->reward, info->terminated,
+                       a->frame);
+    if (st != TQ_OK)
+        return st;
+    a->steps_no_reward = info->reward > 0.0 ? 0 : a->steps_no_reward + 1;
+    if (c->no_reward_steps > 0 && a->steps_no_reward >= c->no_reward_steps &&
+        !info->terminated && !info->truncated)
+        info->early_end = 1;
+    info->done = info->terminated || info->truncated || info->early_end;
+    if (info->done)
+        a->in_episode = 0;
+    if (a->agent_steps >= c->learning_starts && a->agent_steps >= (uint64_t)c->batch &&
+        a->agent_steps % c->train_freq == 0) {
+        st = tq_dqn_learn(&info->loss, &info->grad_norm, a);
+        if (st != TQ_OK)
+            return st;
+        info->learned = 1;
+    }
+    if (a->agent_steps % c->target_sync == 0)
+        tq_dqn_sync_target(a);
+    return TQ_OK;
+}

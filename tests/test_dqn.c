@@ -1,0 +1,333 @@
+/* tinyq tests — the DQN agent on tiny synthetic environments driven through env.h:
+ *  - a two-sided bandit whose optimal policy is known (left half lit: action 1, right half
+ *    lit: action 2) is learned in a few hundred gradient steps;
+ *  - action repeat stores the last frame of each block, the early end fires after K steps
+ *    without reward, termination ends the episode, same seed -> same weights,
+ *  - a non-finite reward stops learning with TQ_ERR_RANGE and the weights untouched,
+ *  - the default config is the paper's, invalid configs are named. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "tinyq/dqn.h"
+
+typedef struct side_env {
+    tq_rng rng;
+    uint8_t obs[96 * 96 * 3];
+    int side;        /* 0: left lit (best action 1), 1: right lit (best action 2) */
+    int t, len;      /* step in episode, episode length (truncated after len steps) */
+    long frames;     /* frames stepped in all */
+    int terminate_at;/* > 0: terminated on this step */
+    double bad_reward; /* reward given instead of 1 when nonzero (NaN test) */
+    int zero_reward; /* 1: every reward 0 (early-end test) */
+} side_env;
+
+static void draw(side_env *e)
+{
+    e->side = (int)tq_rng_below(&e->rng, 2);
+    memset(e->obs, 30, sizeof e->obs);
+    for (int y = 0; y < 84; y++)
+        for (int x = 6; x < 90; x++)
+            if ((x < 48) == (e->side == 0))
+                memset(e->obs + (y * 96 + x) * 3, 220, 3);
+    /* frame counter in a corner pixel, to see which frame of a repeat block was kept */
+    memset(e->obs + (10 * 96 + 50) * 3, (int)(e->frames & 0xff), 3);
+}
+
+static tq_status env_reset(void *self, uint64_t seed, int use_seed, uint8_t *obs)
+{
+    side_env *e = self;
+    if (use_seed)
+        tq_rng_seed(&e->rng, seed, 9);
+    e->t = 0;
+    draw(e);
+    if (obs)
+        memcpy(obs, e->obs, sizeof e->obs);
+    return TQ_OK;
+}
+
+static tq_status env_step(void *self, int action, uint8_t *obs, tq_env_step *out)
+{
+    side_env *e = self;
+    if (action < 0 || action > 4)
+        return TQ_ERR_ARG;
+    int best = e->side == 0 ? 1 : 2;
+    out->reward = e->zero_reward ? 0.0 : action == best ? 1.0 : 0.0;
+    if (e->bad_reward != 0.0)
+        out->reward = e->bad_reward;
+    e->t++;
+    e->frames++;
+    out->terminated = e->terminate_at > 0 && e->t == e->terminate_at;
+    out->truncated = !out->terminated && e->t >= e->len;
+    draw(e);
+    if (obs)
+        memcpy(obs, e->obs, sizeof e->obs);
+    return TQ_OK;
+}
+
+static const uint8_t *env_obs(const void *self) { return ((const side_env *)self)->obs; }
+
+static void make_env(tq_env *env, side_env *e, int len)
+{
+    memset(e, 0, sizeof *e);
+    e->len = len;
+    memset(env, 0, sizeof *env);
+    env->self = e;
+    env->obs_h = 96;
+    env->obs_w = 96;
+    env->obs_c = 3;
+    env->n_actions = 5;
+    env->reset = env_reset;
+    env->step_discrete = env_step;
+    env->observation = env_obs;
+}
+
+static tq_dqn_config small_config(void)
+{
+    tq_dqn_config c = tq_dqn_default_config();
+    c.adam.lr = 5e-4f;
+    c.gamma = 0.5f;
+    c.eps_start = 1.0f;
+    c.eps_end = 0.05f;
+    c.eps_decay_steps = 300;
+    c.batch = 16;
+    c.replay_capacity = 600;
+    c.target_sync = 50;
+    c.learning_starts = 64;
+    return c;
+}
+
+static void *new_agent(tq_dqn *a, const tq_dqn_config *c, uint64_t seed)
+{
+    size_t bytes = tq_dqn_mem_size(c);
+    assert_true(bytes > 0);
+    void *mem = malloc(bytes);
+    assert_non_null(mem);
+    assert_int_equal(tq_dqn_init(a, mem, bytes, c, seed), TQ_OK);
+    return mem;
+}
+
+/* runs agent steps until `steps` have been taken; returns the mean reward of the last 100 */
+static double run_steps(tq_dqn *a, const tq_env *env, long steps, uint64_t seed)
+{
+    double recent = 0.0;
+    long ep = 0;
+    for (long s = 0; s < steps;) {
+        assert_int_equal(tq_dqn_episode_begin(a, env, seed + (uint64_t)ep++, 1), TQ_OK);
+        tq_dqn_step_info info;
+        do {
+            assert_int_equal(tq_dqn_episode_step(&info, a, env), TQ_OK);
+            if (s >= steps - 100)
+                recent += info.reward;
+            s++;
+        } while (!info.done && s < steps);
+    }
+    return recent / 100.0;
+}
+
+static void test_learns_bandit(void **state)
+{
+    (void)state;
+    tq_dqn_config c = small_config();
+    tq_dqn a;
+    void *mem = new_agent(&a, &c, 7);
+    side_env e;
+    tq_env env;
+    make_env(&env, &e, 20);
+    run_steps(&a, &env, 700, 1000);
+    assert_true(a.grad_steps == 700 - 63);
+    /* greedy policy on fresh observations: the right side every time */
+    int correct = 0;
+    tq_rng_seed(&e.rng, 4242, 3);
+    for (int i = 0; i < 200; i++) {
+        draw(&e);
+        tq_preprocess_frame(a.frame, e.obs, 96, 96, 3);
+        tq_stack_reset(a.stack, a.frame);
+        tq_stack_to_f32(a.x, a.stack);
+        int act;
+        float q[5];
+        assert_int_equal(tq_dqn_greedy(&act, q, &a, a.x), TQ_OK);
+        correct += act == (e.side == 0 ? 1 : 2);
+    }
+    assert_true(correct >= 196);
+    free(mem);
+}
+
+static void test_repeat_early_end_termination(void **state)
+{
+    (void)state;
+    tq_dqn_config c = small_config();
+    c.action_repeat = 3;
+    c.no_reward_steps = 4;
+    c.learning_starts = 1000000; /* no learning here */
+    tq_dqn a;
+    void *mem = new_agent(&a, &c, 1);
+    side_env e;
+    tq_env env;
+    make_env(&env, &e, 1000);
+    e.zero_reward = 1;
+    assert_int_equal(tq_dqn_episode_begin(&a, &env, 5, 1), TQ_OK);
+    tq_dqn_step_info info;
+    for (int k = 1; k <= 4; k++) {
+        assert_int_equal(tq_dqn_episode_step(&info, &a, &env), TQ_OK);
+        assert_int_equal(info.frames, 3);
+        assert_int_equal(info.early_end, k == 4);
+        assert_int_equal(info.done, k == 4);
+        /* the stored frame is the block's last: frame counter 3k */
+        const uint8_t *f[4];
+        assert_int_equal(tq_replay_stack(f, &a.replay, a.replay.total - 1), TQ_OK);
+        assert_int_equal(f[3][(10 - 0) * 84 + 50 - 6], 3 * k);
+    }
+    assert_int_equal(a.env_steps, 12);
+    assert_int_equal(a.agent_steps, 4);
+    /* early end is a truncation: the last transition bootstraps (done 0) */
+    assert_int_equal(a.replay.done[(a.replay.total - 2) % c.replay_capacity], 0);
+    assert_int_equal(tq_dqn_episode_step(&info, &a, &env), TQ_ERR_STATE); /* ended */
+    /* termination in the middle of a repeat block: fewer frames, done stored */
+    e.zero_reward = 0;
+    e.terminate_at = 5;
+    assert_int_equal(tq_dqn_episode_begin(&a, &env, 6, 1), TQ_OK);
+    assert_int_equal(tq_dqn_episode_step(&info, &a, &env), TQ_OK);
+    assert_int_equal(tq_dqn_episode_step(&info, &a, &env), TQ_OK);
+    assert_int_equal(info.frames, 2);
+    assert_int_equal(info.terminated, 1);
+    assert_int_equal(info.done, 1);
+    assert_int_equal(a.replay.done[(a.replay.total - 2) % c.replay_capacity], 1);
+    free(mem);
+}
+
+static void test_deterministic(void **state)
+{
+    (void)state;
+    tq_dqn_config c = small_config();
+    c.double_dqn = 1;
+    c.loss = TQ_LOSS_HUBER;
+    c.grad_clip = 1.0f;
+    c.train_freq = 2;
+    tq_dqn a, b;
+    void *ma = new_agent(&a, &c, 99), *mb = new_agent(&b, &c, 99);
+    side_env ea, eb;
+    tq_env enva, envb;
+    make_env(&enva, &ea, 15);
+    make_env(&envb, &eb, 15);
+    run_steps(&a, &enva, 120, 3);
+    run_steps(&b, &envb, 120, 3);
+    assert_int_equal(a.grad_steps, (120 - 64) / 2 + 1);
+    assert_memory_equal(a.online, b.online, (size_t)TQ_NET_N_PARAMS * 4);
+    assert_memory_equal(a.adam_v, b.adam_v, (size_t)TQ_NET_N_PARAMS * 4);
+    /* another seed gives other weights */
+    tq_dqn d;
+    void *md = new_agent(&d, &c, 100);
+    assert_true(memcmp(d.online, a.online, 4096) != 0);
+    free(ma);
+    free(mb);
+    free(md);
+}
+
+static void test_nonfinite_stops(void **state)
+{
+    (void)state;
+    tq_dqn_config c = small_config();
+    c.learning_starts = 0;
+    c.batch = 4;
+    tq_dqn a;
+    void *mem = new_agent(&a, &c, 3);
+    side_env e;
+    tq_env env;
+    make_env(&env, &e, 100);
+    e.bad_reward = NAN;
+    assert_int_equal(tq_dqn_episode_begin(&a, &env, 1, 1), TQ_OK);
+    tq_dqn_step_info info;
+    float *before = malloc((size_t)TQ_NET_N_PARAMS * 4);
+    memcpy(before, a.online, (size_t)TQ_NET_N_PARAMS * 4);
+    tq_status st = TQ_OK;
+    for (int k = 0; k < 4 && st == TQ_OK; k++)
+        st = tq_dqn_episode_step(&info, &a, &env);
+    assert_int_equal(st, TQ_ERR_RANGE);
+    assert_int_equal(a.agent_steps, 4);
+    assert_memory_equal(before, a.online, (size_t)TQ_NET_N_PARAMS * 4);
+    assert_int_equal(a.grad_steps, 0);
+    assert_true(tq_dqn_weights_finite(&a));
+    a.online[123] = INFINITY;
+    assert_false(tq_dqn_weights_finite(&a));
+    free(before);
+    free(mem);
+}
+
+static void test_config(void **state)
+{
+    (void)state;
+    tq_dqn_config c = tq_dqn_default_config();
+    assert_true(c.adam.lr == 1e-4f && c.gamma == 0.99f && c.eps_start == 1.0f &&
+                c.eps_end == 0.1f);
+    assert_int_equal(c.eps_decay_steps, 100000);
+    assert_int_equal(c.batch, 32);
+    assert_int_equal(c.replay_capacity, 100000);
+    assert_int_equal(c.target_sync, 1000);
+    assert_int_equal(c.train_freq, 1);
+    assert_int_equal(c.loss, TQ_LOSS_MSE);
+    assert_int_equal(c.action_repeat, 1);
+    assert_int_equal(c.no_reward_steps, 0);
+    assert_int_equal(c.double_dqn, 0);
+    const char *field = NULL;
+    assert_int_equal(tq_dqn_config_check(&c, &field), TQ_OK);
+    assert_null(field);
+    assert_true(tq_dqn_mem_size(&c) > tq_replay_mem_size(100000) + 5u * 4 * TQ_NET_N_PARAMS);
+    tq_dqn_config b = c;
+    b.batch = TQ_MAX_BATCH + 1;
+    assert_int_equal(tq_dqn_config_check(&b, &field), TQ_ERR_ARG);
+    assert_string_equal(field, "batch_size");
+    assert_int_equal(tq_dqn_mem_size(&b), 0);
+    b = c;
+    b.gamma = 1.5f;
+    assert_int_equal(tq_dqn_config_check(&b, &field), TQ_ERR_ARG);
+    assert_string_equal(field, "gamma");
+    b = c;
+    b.adam.lr = NAN;
+    assert_int_equal(tq_dqn_config_check(&b, &field), TQ_ERR_ARG);
+    assert_string_equal(field, "lr");
+    b = c;
+    b.action_repeat = 0;
+    assert_int_equal(tq_dqn_config_check(&b, &field), TQ_ERR_ARG);
+    assert_string_equal(field, "action_repeat");
+    /* epsilon schedule */
+    tq_dqn a;
+    memset(&a, 0, sizeof a);
+    a.cfg = c;
+    assert_true(tq_dqn_epsilon(&a) == 1.0f);
+    a.agent_steps = 50000;
+    assert_float_equal(tq_dqn_epsilon(&a), 0.55, 1e-6);
+    a.agent_steps = 100000;
+    assert_true(tq_dqn_epsilon(&a) == 0.1f);
+    /* too little memory */
+    tq_dqn_config s = small_config();
+    static uint8_t tiny[64];
+    assert_int_equal(tq_dqn_init(&a, tiny, sizeof tiny, &s, 1), TQ_ERR_SIZE);
+    /* an env with the wrong action count */
+    size_t bytes = tq_dqn_mem_size(&s);
+    void *mem = malloc(bytes);
+    assert_int_equal(tq_dqn_init(&a, mem, bytes, &s, 1), TQ_OK);
+    side_env e;
+    tq_env env;
+    make_env(&env, &e, 10);
+    env.n_actions = 4;
+    assert_int_equal(tq_dqn_episode_begin(&a, &env, 1, 1), TQ_ERR_ARG);
+    free(mem);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_config),
+        cmocka_unit_test(test_repeat_early_end_termination),
+        cmocka_unit_test(test_nonfinite_stops),
+        cmocka_unit_test(test_deterministic),
+        cmocka_unit_test(test_learns_bandit),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
