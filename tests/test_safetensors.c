@@ -183,6 +183,76 @@ static void test_writer_matches_reference_bytes(void **state)
     free(ref);
 }
 
+/* the reference writer's bytes with __metadata__ (PyTorch's save_file puts it first; the
+ * fixture's entries in the order note, format), and tq_st_meta_get on that file */
+static void test_metadata_writer_and_reader(void **state)
+{
+    (void)state;
+    size_t ref_size, size, written;
+    uint8_t *ref = read_data("st_small_meta.safetensors", &ref_size);
+    float v[SMALL_FLOATS];
+    tq_st_tensor spec[SMALL_N];
+    small_values(v);
+    small_spec(spec, NULL, v);
+    const tq_st_meta meta[2] = {{"note", "tinyq \"fixture\" \xc3\xbc\n"}, {"format", "pt"}};
+    assert_int_equal(tq_st_save_meta_size(&size, NULL, spec, meta, SMALL_N, 2), TQ_OK);
+    assert_int_equal(size, ref_size);
+    uint8_t *out = malloc(size);
+    assert_non_null(out);
+    assert_int_equal(tq_st_save_meta(out, &written, NULL, spec, meta, size, SMALL_N, 2), TQ_OK);
+    assert_memory_equal(out, ref, size);
+    char val[64];
+    int found = -1;
+    assert_int_equal(tq_st_meta_get(val, &found, ref, "note", sizeof val, ref_size), TQ_OK);
+    assert_int_equal(found, 1);
+    assert_string_equal(val, "tinyq \"fixture\" \xc3\xbc\n");
+    assert_int_equal(tq_st_meta_get(val, &found, ref, "format", sizeof val, ref_size), TQ_OK);
+    assert_string_equal(val, "pt");
+    assert_int_equal(tq_st_meta_get(val, &found, ref, "absent", sizeof val, ref_size), TQ_OK);
+    assert_int_equal(found, 0);
+    assert_string_equal(val, "");
+    assert_int_equal(tq_st_meta_get(val, &found, ref, "note", 5, ref_size), TQ_ERR_SIZE);
+    /* a file without metadata: not found */
+    size_t plain_size;
+    uint8_t *plain = read_data("st_small.safetensors", &plain_size);
+    assert_int_equal(tq_st_meta_get(val, &found, plain, "format", sizeof val, plain_size), TQ_OK);
+    assert_int_equal(found, 0);
+    /* metadata after the tensors (another writer's order) is found too */
+    const char *hdr = "{\"a\":{\"dtype\":\"F32\",\"shape\":[1],\"data_offsets\":[0,4]},"
+                      "\"__metadata__\":{\"k\":\"v1\", \"action_repeat\" : \"4\"}}";
+    uint8_t file[256] = {0};
+    size_t hl = strlen(hdr);
+    file[0] = (uint8_t)hl;
+    memcpy(file + 8, hdr, hl);
+    assert_int_equal(tq_st_meta_get(val, &found, file, "action_repeat", sizeof val, 8 + hl + 4),
+                     TQ_OK);
+    assert_int_equal(found, 1);
+    assert_string_equal(val, "4");
+    /* invalid metadata is refused by the writer */
+    const tq_st_meta dup[2] = {{"k", "1"}, {"k", "2"}};
+    assert_int_equal(tq_st_save_meta_size(&size, NULL, spec, dup, SMALL_N, 2), TQ_ERR_ARG);
+    const tq_st_meta empty_key[1] = {{"", "1"}};
+    assert_int_equal(tq_st_save_meta_size(&size, NULL, spec, empty_key, SMALL_N, 1), TQ_ERR_ARG);
+    /* the network with metadata loads with tq_st_net_load */
+    float *params = calloc(TQ_NET_N_PARAMS, sizeof *params);
+    float *back = calloc(TQ_NET_N_PARAMS, sizeof *back);
+    params[7] = 1.5f;
+    size_t nsize = tq_st_net_save_meta_size(meta, 2);
+    assert_true(nsize > tq_st_net_save_size());
+    uint8_t *nf = malloc(nsize);
+    assert_int_equal(tq_st_net_save_meta(nf, &written, NULL, params, meta, nsize, 2), TQ_OK);
+    assert_int_equal(tq_st_net_load(back, NULL, nf, nsize), TQ_OK);
+    assert_true(back[7] == 1.5f);
+    assert_int_equal(tq_st_meta_get(val, &found, nf, "format", sizeof val, nsize), TQ_OK);
+    assert_string_equal(val, "pt");
+    free(nf);
+    free(params);
+    free(back);
+    free(plain);
+    free(out);
+    free(ref);
+}
+
 /* ---- the network ------------------------------------------------------------------------ */
 
 /* zeros except elements 0, count/2, count-1 of tensor k: ((k+1)*1e6 + i), negative for odd i */
@@ -756,6 +826,7 @@ int main(void)
         cmocka_unit_test(test_torch_small_fixture_loads),
         cmocka_unit_test(test_torch_fixture_with_metadata_loads),
         cmocka_unit_test(test_writer_matches_reference_bytes),
+        cmocka_unit_test(test_metadata_writer_and_reader),
         cmocka_unit_test(test_torch_net_fixture_loads),
         cmocka_unit_test(test_net_writer_matches_block_fixture),
         cmocka_unit_test(test_net_round_trip_bit_exact),

@@ -23,7 +23,7 @@
  * files; float must be IEEE-754 binary32 (checked at compile time).
  *
  * The writer produces what the reference (Python/Rust) writer produces for the same list:
- * compact JSON, no __metadata__, header padded with spaces to a multiple of 8 bytes. It keeps
+ * compact JSON, no __metadata__ (tq_st_save_meta adds one), header padded with spaces to a multiple of 8 bytes. It keeps
  * the caller's tensor order (the reference sorts by name); for the network that is block
  * order, so the data section is the parameter block byte for byte. */
 #ifndef TINYQ_SAFETENSORS_H
@@ -149,6 +149,38 @@ size_t tq_st_error_message(char *buf,               /* (cap) out, or NULL with c
                            const tq_st_error *err,  /* scalar */
                            size_t cap);
 
+/* ---- __metadata__ (string -> string) ---------------------------------------------------- */
+
+/* One metadata entry: key non-empty, keys unique, both UTF-8 and NUL-terminated. */
+typedef struct tq_st_meta {
+    const char *key;
+    const char *value;
+} tq_st_meta;
+
+/* As tq_st_save_size / tq_st_save, with a "__metadata__" object first in the header holding
+ * the n_meta entries in the given order (n_meta 0: no __metadata__, the plain functions'
+ * output). TQ_ERR_ARG for invalid metadata (err says why). */
+tq_status tq_st_save_meta_size(size_t *size,             /* out */
+                               tq_st_error *err,         /* out, or NULL */
+                               const tq_st_tensor *spec, /* (n) */
+                               const tq_st_meta *meta,   /* (n_meta) */
+                               size_t n, size_t n_meta);
+tq_status tq_st_save_meta(uint8_t *buf,                  /* (cap) out */
+                          size_t *written,               /* out */
+                          tq_st_error *err,              /* out, or NULL */
+                          const tq_st_tensor *spec,      /* (n) */
+                          const tq_st_meta *meta,        /* (n_meta) */
+                          size_t cap, size_t n, size_t n_meta);
+
+/* Looks key up in the __metadata__ of a file that tq_st_parse accepted. *found = 0 when the
+ * file has no such key (value ""), else the decoded value, NUL-terminated, in value.
+ * TQ_ERR_SIZE if it does not fit cap bytes, TQ_ERR_FORMAT if the header cannot be read. */
+tq_status tq_st_meta_get(char *value,           /* (cap) out */
+                         int *found,            /* out */
+                         const uint8_t *file,   /* (size) */
+                         const char *key,
+                         size_t cap, size_t size);
+
 /* ---- the network (names and PyTorch layouts from tq_net_tensors()) ---------------------- */
 
 /* Fills spec[TQ_NET_N_TENSORS] in block order; dst/src point into the parameter blocks
@@ -165,6 +197,17 @@ tq_status tq_st_net_load(float *params,          /* (TQ_NET_N_PARAMS) out */
 
 /* Size of the network file: 8 + header + 4 * TQ_NET_N_PARAMS. */
 size_t tq_st_net_save_size(void);
+
+/* Size of the network file with metadata (0 for invalid metadata). */
+size_t tq_st_net_save_meta_size(const tq_st_meta *meta, /* (n_meta) */
+                                size_t n_meta);
+/* The network file with metadata (see tq_st_save_meta). */
+tq_status tq_st_net_save_meta(uint8_t *buf,           /* (cap) out */
+                              size_t *written,        /* out */
+                              tq_st_error *err,       /* out, or NULL */
+                              const float *params,    /* (TQ_NET_N_PARAMS) */
+                              const tq_st_meta *meta, /* (n_meta) */
+                              size_t cap, size_t n_meta);
 
 /* Writes the network file; TQ_ERR_SIZE if cap is too small, TQ_ERR_RANGE if a value is not
  * finite. */

@@ -838,10 +838,25 @@ static void put_json_str(sink *s, const char *z)
 
 /* The header (padded) and the data length; header bytes go to s. */
 static tq_status emit_header(sink *s, uint64_t *data_len, tq_st_error *e,
-                             const tq_st_tensor *spec, size_t n)
+                             const tq_st_tensor *spec, size_t n, const tq_st_meta *meta,
+                             size_t n_meta)
 {
     uint64_t off = 0;
     put(s, '{');
+    if (n_meta > 0) {
+        put_json_str(s, META_KEY);
+        put_str(s, ":{");
+        for (size_t k = 0; k < n_meta; k++) {
+            if (k)
+                put(s, ',');
+            put_json_str(s, meta[k].key);
+            put(s, ':');
+            put_json_str(s, meta[k].value);
+        }
+        put(s, '}');
+        if (n)
+            put(s, ',');
+    }
     for (size_t k = 0; k < n; k++) {
         uint64_t nb = count_bytes(spec_count(&spec[k]));
         if (nb > UINT64_MAX - off) {
@@ -877,17 +892,47 @@ static tq_status emit_header(sink *s, uint64_t *data_len, tq_st_error *e,
     return TQ_OK;
 }
 
-static tq_status st_save_size(size_t *size, tq_st_error *e, const tq_st_tensor *spec, size_t n)
+/* metadata keys: non-empty, unique, UTF-8; values UTF-8; at most TQ_ST_MAX_METADATA */
+static tq_status check_meta(tq_st_error *e, const tq_st_meta *meta, size_t n_meta)
+{
+    if (n_meta > TQ_ST_MAX_METADATA) {
+        e->code = TQ_ST_E_SPEC;
+        e->what = "too many __metadata__ entries";
+        return TQ_ERR_ARG;
+    }
+    for (size_t k = 0; k < n_meta; k++) {
+        if (meta[k].key == NULL || meta[k].value == NULL || meta[k].key[0] == '\0' ||
+            !utf8_valid(meta[k].key) || !utf8_valid(meta[k].value)) {
+            e->code = TQ_ST_E_SPEC;
+            e->what = "a __metadata__ key is empty or a key or value is not UTF-8";
+            return TQ_ERR_ARG;
+        }
+        for (size_t j = 0; j < k; j++)
+            if (strcmp(meta[j].key, meta[k].key) == 0) {
+                e->code = TQ_ST_E_DUPLICATE;
+                name_copy(e->name, META_KEY);
+                name_copy(e->name2, meta[k].key);
+                return TQ_ERR_ARG;
+            }
+    }
+    return TQ_OK;
+}
+
+static tq_status st_save_size(size_t *size, tq_st_error *e, const tq_st_tensor *spec, size_t n,
+                              const tq_st_meta *meta, size_t n_meta)
 {
     TQ_ASSERT(size != NULL);
     TQ_ASSERT(spec != NULL || n == 0);
+    TQ_ASSERT(meta != NULL || n_meta == 0);
     err_clear(e);
     tq_status st = check_spec(e, spec, n);
     if (st)
         return st;
+    if ((st = check_meta(e, meta, n_meta)) != TQ_OK)
+        return st;
     sink s = {NULL, 0, 0, 0};
     uint64_t data_len;
-    if ((st = emit_header(&s, &data_len, e, spec, n)) != TQ_OK)
+    if ((st = emit_header(&s, &data_len, e, spec, n, meta, n_meta)) != TQ_OK)
         return st;
     if (data_len > (uint64_t)(SIZE_MAX - 8 - s.len)) {
         e->code = TQ_ST_E_TOO_BIG;
@@ -898,13 +943,13 @@ static tq_status st_save_size(size_t *size, tq_st_error *e, const tq_st_tensor *
 }
 
 static tq_status st_save(uint8_t *buf, size_t *written, tq_st_error *e, const tq_st_tensor *spec,
-                         size_t cap, size_t n)
+                         size_t cap, size_t n, const tq_st_meta *meta, size_t n_meta)
 {
     size_t total;
     TQ_ASSERT(buf != NULL || cap == 0);
     TQ_ASSERT(written != NULL);
     *written = 0;
-    tq_status st = st_save_size(&total, e, spec, n);
+    tq_status st = st_save_size(&total, e, spec, n, meta, n_meta);
     if (st)
         return st;
     if (cap < total)
@@ -923,7 +968,7 @@ static tq_status st_save(uint8_t *buf, size_t *written, tq_st_error *e, const tq
     }
     sink s = {buf + 8, cap - 8, 0, 0};
     uint64_t data_len;
-    if ((st = emit_header(&s, &data_len, e, spec, n)) != TQ_OK)
+    if ((st = emit_header(&s, &data_len, e, spec, n, meta, n_meta)) != TQ_OK)
         return st;
     wr_u32le(buf, (uint32_t)s.len);
     wr_u32le(buf + 4, (uint32_t)((uint64_t)s.len >> 32));
@@ -956,14 +1001,124 @@ tq_status tq_st_load(tq_st_span *spans, tq_st_error *err, const tq_st_tensor *sp
 tq_status tq_st_save_size(size_t *size, tq_st_error *err, const tq_st_tensor *spec, size_t n)
 {
     tq_st_error scratch;
-    return st_save_size(size, err ? err : &scratch, spec, n);
+    return st_save_size(size, err ? err : &scratch, spec, n, NULL, 0);
 }
 
 tq_status tq_st_save(uint8_t *buf, size_t *written, tq_st_error *err, const tq_st_tensor *spec,
                      size_t cap, size_t n)
 {
     tq_st_error scratch;
-    return st_save(buf, written, err ? err : &scratch, spec, cap, n);
+    return st_save(buf, written, err ? err : &scratch, spec, cap, n, NULL, 0);
+}
+
+tq_status tq_st_save_meta_size(size_t *size, tq_st_error *err, const tq_st_tensor *spec,
+                               const tq_st_meta *meta, size_t n, size_t n_meta)
+{
+    tq_st_error scratch;
+    return st_save_size(size, err ? err : &scratch, spec, n, meta, n_meta);
+}
+
+tq_status tq_st_save_meta(uint8_t *buf, size_t *written, tq_st_error *err,
+                          const tq_st_tensor *spec, const tq_st_meta *meta, size_t cap, size_t n,
+                          size_t n_meta)
+{
+    tq_st_error scratch;
+    return st_save(buf, written, err ? err : &scratch, spec, cap, n, meta, n_meta);
+}
+
+/* skips one JSON value of an already validated header */
+static tq_status jskip_value(jparse *p)
+{
+    jws(p);
+    if (p->i >= p->n)
+        return jfail(p, "expected a value");
+    uint8_t c0 = p->s[p->i];
+    if (c0 == '"') {
+        jstr t;
+        return jstring(p, &t, "expected a value");
+    }
+    if (c0 != '{' && c0 != '[') { /* number or literal */
+        while (p->i < p->n && !strchr(",}] \t\r\n", p->s[p->i]))
+            p->i++;
+        return TQ_OK;
+    }
+    int depth = 0;
+    do {
+        if (p->i >= p->n)
+            return jfail(p, "unterminated value");
+        uint8_t c = p->s[p->i];
+        if (c == '"') {
+            jstr t;
+            tq_status st = jstring(p, &t, "");
+            if (st)
+                return st;
+            continue;
+        }
+        if (c == '{' || c == '[')
+            depth++;
+        else if (c == '}' || c == ']')
+            depth--;
+        p->i++;
+    } while (depth > 0);
+    return TQ_OK;
+}
+
+tq_status tq_st_meta_get(char *value, int *found, const uint8_t *file, const char *key,
+                         size_t cap, size_t size)
+{
+    TQ_ASSERT(found != NULL && key != NULL && (value != NULL || cap == 0));
+    *found = 0;
+    if (cap)
+        value[0] = '\0';
+    tq_st_error scratch;
+    err_clear(&scratch);
+    if (file == NULL || size < 8)
+        return TQ_ERR_FORMAT;
+    uint64_t hlen = (uint64_t)rd_u32le(file) | (uint64_t)rd_u32le(file + 4) << 32;
+    if (hlen > TQ_ST_MAX_HEADER || hlen > size - 8)
+        return TQ_ERR_FORMAT;
+    jparse p = {file + 8, (size_t)hlen, 0, &scratch};
+    int empty, more = 1;
+    tq_status st = jopen_object(&p, &empty, "");
+    while (st == TQ_OK && !empty && more) {
+        jstr k;
+        if ((st = jstring(&p, &k, "")) != TQ_OK || (st = jexpect(&p, ':', "")) != TQ_OK)
+            break;
+        if (!jstr_eq(p.s, k, META_KEY)) {
+            if ((st = jskip_value(&p)) != TQ_OK)
+                break;
+        } else {
+            int e2, m2 = 1;
+            if ((st = jopen_object(&p, &e2, "")) != TQ_OK)
+                break;
+            while (!e2 && m2) {
+                jstr mk, mv;
+                if ((st = jstring(&p, &mk, "")) != TQ_OK || (st = jexpect(&p, ':', "")) != TQ_OK ||
+                    (st = jstring(&p, &mv, "")) != TQ_OK)
+                    return TQ_ERR_FORMAT;
+                if (jstr_eq(p.s, mk, key)) {
+                    jstr_it it;
+                    jstr_it_init(&it, p.s, mv);
+                    size_t len = 0;
+                    int c;
+                    while ((c = jstr_next(&it)) >= 0) {
+                        if (len + 1 >= cap)
+                            return TQ_ERR_SIZE;
+                        value[len++] = (char)c;
+                    }
+                    if (cap)
+                        value[len] = '\0';
+                    *found = 1;
+                    return TQ_OK;
+                }
+                if ((st = jnext_member(&p, &m2)) != TQ_OK)
+                    return TQ_ERR_FORMAT;
+            }
+        }
+        if ((st = jnext_member(&p, &more)) != TQ_OK)
+            break;
+    }
+    return st == TQ_OK ? TQ_OK : TQ_ERR_FORMAT;
 }
 
 /* ---- messages --------------------------------------------------------------------------- */
@@ -1240,6 +1395,26 @@ size_t tq_st_net_save_size(void)
     TQ_ASSERT(st == TQ_OK); /* the table is constant and valid */
     (void)st;
     return size;
+}
+
+size_t tq_st_net_save_meta_size(const tq_st_meta *meta, size_t n_meta)
+{
+    tq_st_tensor spec[TQ_NET_N_TENSORS];
+    size_t size = 0;
+    tq_st_net_spec(spec, NULL, NULL);
+    if (tq_st_save_meta_size(&size, NULL, spec, meta, TQ_NET_N_TENSORS, n_meta) != TQ_OK)
+        return 0;
+    return size;
+}
+
+tq_status tq_st_net_save_meta(uint8_t *buf, size_t *written, tq_st_error *err,
+                              const float *params, const tq_st_meta *meta, size_t cap,
+                              size_t n_meta)
+{
+    tq_st_tensor spec[TQ_NET_N_TENSORS];
+    TQ_ASSERT(params != NULL);
+    tq_st_net_spec(spec, NULL, params);
+    return tq_st_save_meta(buf, written, err, spec, meta, cap, TQ_NET_N_TENSORS, n_meta);
 }
 
 tq_status tq_st_net_save(uint8_t *buf, size_t *written, tq_st_error *err, const float *params,
