@@ -15,77 +15,7 @@
 #include <string.h>
 
 #include "tinyq/dqn.h"
-
-typedef struct side_env {
-    tq_rng rng;
-    uint8_t obs[96 * 96 * 3];
-    int side;        /* 0: left lit (best action 1), 1: right lit (best action 2) */
-    int t, len;      /* step in episode, episode length (truncated after len steps) */
-    long frames;     /* frames stepped in all */
-    int terminate_at;/* > 0: terminated on this step */
-    double bad_reward; /* reward given instead of 1 when nonzero (NaN test) */
-    int zero_reward; /* 1: every reward 0 (early-end test) */
-} side_env;
-
-static void draw(side_env *e)
-{
-    e->side = (int)tq_rng_below(&e->rng, 2);
-    memset(e->obs, 30, sizeof e->obs);
-    for (int y = 0; y < 84; y++)
-        for (int x = 6; x < 90; x++)
-            if ((x < 48) == (e->side == 0))
-                memset(e->obs + (y * 96 + x) * 3, 220, 3);
-    /* frame counter in a corner pixel, to see which frame of a repeat block was kept */
-    memset(e->obs + (10 * 96 + 50) * 3, (int)(e->frames & 0xff), 3);
-}
-
-static tq_status env_reset(void *self, uint64_t seed, int use_seed, uint8_t *obs)
-{
-    side_env *e = self;
-    if (use_seed)
-        tq_rng_seed(&e->rng, seed, 9);
-    e->t = 0;
-    draw(e);
-    if (obs)
-        memcpy(obs, e->obs, sizeof e->obs);
-    return TQ_OK;
-}
-
-static tq_status env_step(void *self, int action, uint8_t *obs, tq_env_step *out)
-{
-    side_env *e = self;
-    if (action < 0 || action > 4)
-        return TQ_ERR_ARG;
-    int best = e->side == 0 ? 1 : 2;
-    out->reward = e->zero_reward ? 0.0 : action == best ? 1.0 : 0.0;
-    if (e->bad_reward != 0.0)
-        out->reward = e->bad_reward;
-    e->t++;
-    e->frames++;
-    out->terminated = e->terminate_at > 0 && e->t == e->terminate_at;
-    out->truncated = !out->terminated && e->t >= e->len;
-    draw(e);
-    if (obs)
-        memcpy(obs, e->obs, sizeof e->obs);
-    return TQ_OK;
-}
-
-static const uint8_t *env_obs(const void *self) { return ((const side_env *)self)->obs; }
-
-static void make_env(tq_env *env, side_env *e, int len)
-{
-    memset(e, 0, sizeof *e);
-    e->len = len;
-    memset(env, 0, sizeof *env);
-    env->self = e;
-    env->obs_h = 96;
-    env->obs_w = 96;
-    env->obs_c = 3;
-    env->n_actions = 5;
-    env->reset = env_reset;
-    env->step_discrete = env_step;
-    env->observation = env_obs;
-}
+#include "util/side_env.h"
 
 static tq_dqn_config small_config(void)
 {
@@ -136,16 +66,16 @@ static void test_learns_bandit(void **state)
     tq_dqn_config c = small_config();
     tq_dqn a;
     void *mem = new_agent(&a, &c, 7);
-    side_env e;
+    tqt_side_env e;
     tq_env env;
-    make_env(&env, &e, 20);
+    tqt_side_env_make(&env, &e, 20);
     run_steps(&a, &env, 700, 1000);
     assert_true(a.grad_steps == 700 - 63);
     /* greedy policy on fresh observations: the right side every time */
     int correct = 0;
     tq_rng_seed(&e.rng, 4242, 3);
     for (int i = 0; i < 200; i++) {
-        draw(&e);
+        tqt_side_draw(&e);
         tq_preprocess_frame(a.frame, e.obs, 96, 96, 3);
         tq_stack_reset(a.stack, a.frame);
         tq_stack_to_f32(a.x, a.stack);
@@ -167,9 +97,9 @@ static void test_repeat_early_end_termination(void **state)
     c.learning_starts = 1000000; /* no learning here */
     tq_dqn a;
     void *mem = new_agent(&a, &c, 1);
-    side_env e;
+    tqt_side_env e;
     tq_env env;
-    make_env(&env, &e, 1000);
+    tqt_side_env_make(&env, &e, 1000);
     e.zero_reward = 1;
     assert_int_equal(tq_dqn_episode_begin(&a, &env, 5, 1), TQ_OK);
     tq_dqn_step_info info;
@@ -211,10 +141,10 @@ static void test_deterministic(void **state)
     c.train_freq = 2;
     tq_dqn a, b;
     void *ma = new_agent(&a, &c, 99), *mb = new_agent(&b, &c, 99);
-    side_env ea, eb;
+    tqt_side_env ea, eb;
     tq_env enva, envb;
-    make_env(&enva, &ea, 15);
-    make_env(&envb, &eb, 15);
+    tqt_side_env_make(&enva, &ea, 15);
+    tqt_side_env_make(&envb, &eb, 15);
     run_steps(&a, &enva, 120, 3);
     run_steps(&b, &envb, 120, 3);
     assert_int_equal(a.grad_steps, (120 - 64) / 2 + 1);
@@ -237,9 +167,9 @@ static void test_nonfinite_stops(void **state)
     c.batch = 4;
     tq_dqn a;
     void *mem = new_agent(&a, &c, 3);
-    side_env e;
+    tqt_side_env e;
     tq_env env;
-    make_env(&env, &e, 100);
+    tqt_side_env_make(&env, &e, 100);
     e.bad_reward = NAN;
     assert_int_equal(tq_dqn_episode_begin(&a, &env, 1, 1), TQ_OK);
     tq_dqn_step_info info;
@@ -312,9 +242,9 @@ static void test_config(void **state)
     size_t bytes = tq_dqn_mem_size(&s);
     void *mem = malloc(bytes);
     assert_int_equal(tq_dqn_init(&a, mem, bytes, &s, 1), TQ_OK);
-    side_env e;
+    tqt_side_env e;
     tq_env env;
-    make_env(&env, &e, 10);
+    tqt_side_env_make(&env, &e, 10);
     env.n_actions = 4;
     assert_int_equal(tq_dqn_episode_begin(&a, &env, 1, 1), TQ_ERR_ARG);
     free(mem);

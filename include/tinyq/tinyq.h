@@ -15,5 +15,10 @@
 #include "tinyq/adam.h"
 #include "tinyq/init.h"
 #include "tinyq/net.h"
+#include "tinyq/preprocess.h"
+#include "tinyq/replay.h"
+#include "tinyq/dqn.h"
+#include "tinyq/checkpoint.h"
+#include "tinyq/safetensors.h"
 
 #endif /* TINYQ_TINYQ_H */

@@ -1,0 +1,346 @@
+/* tinyq — agent checkpoints in caller buffers (magic, version, CRC-32). */
+#include "tinyq/checkpoint.h"
+
+#include <string.h>
+
+#include "tinyq/config.h"
+
+uint32_t tq_crc32(uint32_t crc, const uint8_t *data, size_t n)
+{
+    crc = ~crc;
+    for (size_t i = 0; i < n; i++) {
+        crc ^= data[i];
+        for (int k = 0; k < 8; k++)
+            crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+    }
+    return ~crc;
+}
+
+/* ---- little-endian cursor --------------------------------------------------------------- */
+
+typedef struct cur {
+    uint8_t *w;       /* writing, or NULL */
+    const uint8_t *r; /* reading */
+    size_t at, end;
+    int bad;          /* read past end */
+} cur;
+
+static void put_u64(cur *c, uint64_t v)
+{
+    for (int k = 0; k < 8; k++)
+        c->w[c->at + (size_t)k] = (uint8_t)(v >> (8 * k));
+    c->at += 8;
+}
+static void put_u32(cur *c, uint32_t v)
+{
+    for (int k = 0; k < 4; k++)
+        c->w[c->at + (size_t)k] = (uint8_t)(v >> (8 * k));
+    c->at += 4;
+}
+static void put_f32(cur *c, float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, 4);
+    put_u32(c, u);
+}
+static uint64_t get_u64(cur *c)
+{
+    if (c->at + 8 > c->end) {
+        c->bad = 1;
+        return 0;
+    }
+    uint64_t v = 0;
+    for (int k = 0; k < 8; k++)
+        v |= (uint64_t)c->r[c->at + (size_t)k] << (8 * k);
+    c->at += 8;
+    return v;
+}
+static uint32_t get_u32(cur *c)
+{
+    if (c->at + 4 > c->end) {
+        c->bad = 1;
+        return 0;
+    }
+    uint32_t v = 0;
+    for (int k = 0; k < 4; k++)
+        v |= (uint32_t)c->r[c->at + (size_t)k] << (8 * k);
+    c->at += 4;
+    return v;
+}
+static float get_f32(cur *c)
+{
+    uint32_t u = get_u32(c);
+    float f;
+    memcpy(&f, &u, 4);
+    return f;
+}
+
+static void put_block(cur *c, const float *p, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        put_f32(c, p[i]);
+}
+static void get_block(cur *c, float *p, size_t n)
+{
+    if (c->at + 4 * n > c->end) {
+        c->bad = 1;
+        return;
+    }
+    for (size_t i = 0; i < n; i++)
+        p[i] = get_f32(c);
+}
+
+/* ---- the body --------------------------------------------------------------------------- */
+
+#define CFG_BYTES (4 * 4 + 3 * 4 + 4 + 4 + 4 * 4 + 4 + 4 + 4 + 4 + 4 + 4)
+#define STATE_BYTES (4 + 8 * 4 + 4 + 8 + 8 + 8 + 4 + 4)
+#define PARAM_BYTES ((size_t)4 * 4 * TQ_NET_N_PARAMS)
+
+static void put_cfg(cur *c, const tq_dqn_config *g)
+{
+    put_f32(c, g->adam.lr);
+    put_f32(c, g->adam.beta1);
+    put_f32(c, g->adam.beta2);
+    put_f32(c, g->adam.eps);
+    put_f32(c, g->gamma);
+    put_f32(c, g->eps_start);
+    put_f32(c, g->eps_end);
+    put_u32(c, g->eps_decay_steps);
+    put_u32(c, (uint32_t)g->batch);
+    put_u32(c, g->replay_capacity);
+    put_u32(c, g->target_sync);
+    put_u32(c, g->train_freq);
+    put_u32(c, g->learning_starts);
+    put_u32(c, (uint32_t)g->loss);
+    put_f32(c, g->huber_delta);
+    put_f32(c, g->grad_clip);
+    put_u32(c, (uint32_t)g->double_dqn);
+    put_u32(c, (uint32_t)g->action_repeat);
+    put_u32(c, g->no_reward_steps);
+}
+
+static void get_cfg(cur *c, tq_dqn_config *g)
+{
+    memset(g, 0, sizeof *g);
+    g->adam.lr = get_f32(c);
+    g->adam.beta1 = get_f32(c);
+    g->adam.beta2 = get_f32(c);
+    g->adam.eps = get_f32(c);
+    g->gamma = get_f32(c);
+    g->eps_start = get_f32(c);
+    g->eps_end = get_f32(c);
+    g->eps_decay_steps = get_u32(c);
+    g->batch = (int)get_u32(c);
+    g->replay_capacity = get_u32(c);
+    g->target_sync = get_u32(c);
+    g->train_freq = get_u32(c);
+    g->learning_starts = get_u32(c);
+    g->loss = (tq_loss_kind)get_u32(c);
+    g->huber_delta = get_f32(c);
+    g->grad_clip = get_f32(c);
+    g->double_dqn = (int)get_u32(c);
+    g->action_repeat = (int)get_u32(c);
+    g->no_reward_steps = get_u32(c);
+}
+
+static int cfg_equal(const tq_dqn_config *a, const tq_dqn_config *b)
+{
+    uint8_t x[CFG_BYTES + 8], y[CFG_BYTES + 8];
+    cur cx = {x, NULL, 0, sizeof x, 0}, cy = {y, NULL, 0, sizeof y, 0};
+    put_cfg(&cx, a);
+    put_cfg(&cy, b);
+    return cx.at == cy.at && memcmp(x, y, cx.at) == 0;
+}
+
+size_t tq_checkpoint_size(size_t user_bytes, uint64_t n_records)
+{
+    return TQ_CHECKPOINT_HEADER + 4u * 19u + STATE_BYTES + PARAM_BYTES + 8 + user_bytes + 16 +
+           (size_t)n_records * TQ_REPLAY_RECORD_BYTES + 4;
+}
+
+tq_status tq_checkpoint_save(uint8_t *buf, size_t *written, const tq_dqn *a,
+                             const uint8_t *user, size_t user_bytes, uint64_t rec_first,
+                             uint64_t n_records, tq_crc32_fn crc_fn, size_t cap)
+{
+    if (buf == NULL || written == NULL || a == NULL || (user == NULL && user_bytes > 0))
+        return TQ_ERR_ARG;
+    *written = 0;
+    if (a->in_episode)
+        return TQ_ERR_STATE; /* the stack of an episode in progress is not saved */
+    const tq_replay *rb = &a->replay;
+    if (n_records > 0 && (rec_first + n_records > rb->total ||
+                          rec_first < rb->total - tq_replay_size(rb)))
+        return TQ_ERR_ARG;
+    size_t total = tq_checkpoint_size(user_bytes, n_records);
+    if (cap < total)
+        return TQ_ERR_SIZE;
+    cur c = {buf, NULL, 0, total, 0};
+    memcpy(buf, TQ_CHECKPOINT_MAGIC, 8);
+    c.at = 8;
+    put_u32(&c, TQ_CHECKPOINT_VERSION);
+    put_u32(&c, 0);
+    put_u64(&c, (uint64_t)(total - TQ_CHECKPOINT_HEADER - 4));
+    put_cfg(&c, &a->cfg);
+    /* state */
+    put_u32(&c, a->adam_step);
+    put_u64(&c, a->agent_steps);
+    put_u64(&c, a->env_steps);
+    put_u64(&c, a->grad_steps);
+    put_u64(&c, a->target_syncs);
+    put_u32(&c, a->steps_no_reward);
+    put_u64(&c, a->rng.state);
+    put_u64(&c, a->rng.inc);
+    put_u64(&c, rb->total);
+    put_u32(&c, (uint32_t)rb->open);
+    put_u32(&c, (uint32_t)a->in_episode);
+    put_block(&c, a->online, TQ_NET_N_PARAMS);
+    put_block(&c, a->target, TQ_NET_N_PARAMS);
+    put_block(&c, a->adam_m, TQ_NET_N_PARAMS);
+    put_block(&c, a->adam_v, TQ_NET_N_PARAMS);
+    put_u64(&c, (uint64_t)user_bytes);
+    if (user_bytes)
+        memcpy(buf + c.at, user, user_bytes);
+    c.at += user_bytes;
+    put_u64(&c, rec_first);
+    put_u64(&c, n_records);
+    for (uint64_t i = 0; i < n_records; i++) {
+        tq_status st = tq_replay_get_record(buf + c.at, rb, rec_first + i);
+        TQ_ASSERT(st == TQ_OK);
+        (void)st;
+        c.at += TQ_REPLAY_RECORD_BYTES;
+    }
+    TQ_ASSERT(c.at == total - 4);
+    tq_crc32_fn f = crc_fn ? crc_fn : tq_crc32;
+    put_u32(&c, f(0, buf, total - 4));
+    *written = total;
+    return TQ_OK;
+}
+
+/* header + CRC + config + state fields; c left at the parameter blocks */
+static tq_status parse(tq_checkpoint_info *info, const char **what, cur *c, const uint8_t *buf,
+                       size_t size, tq_crc32_fn crc_fn, tq_dqn *restore)
+{
+    const char *w = NULL;
+    tq_status st = TQ_ERR_FORMAT;
+    memset(info, 0, sizeof *info);
+    if (buf == NULL || size < TQ_CHECKPOINT_HEADER + 4 || memcmp(buf, TQ_CHECKPOINT_MAGIC, 8)) {
+        w = "not a tinyq checkpoint (bad magic or too short)";
+        goto out;
+    }
+    c->r = buf;
+    c->at = 8;
+    c->end = size;
+    info->version = get_u32(c);
+    if (info->version != TQ_CHECKPOINT_VERSION) {
+        w = "checkpoint of another version";
+        st = TQ_ERR_UNSUPPORTED;
+        goto out;
+    }
+    (void)get_u32(c);
+    uint64_t body = get_u64(c);
+    if (body != (uint64_t)(size - TQ_CHECKPOINT_HEADER - 4)) {
+        w = "truncated checkpoint (length does not match)";
+        goto out;
+    }
+    tq_crc32_fn f = crc_fn ? crc_fn : tq_crc32;
+    cur t = {NULL, buf, size - 4, size, 0};
+    if (f(0, buf, size - 4) != get_u32(&t)) {
+        w = "checkpoint CRC mismatch (corrupt file)";
+        goto out;
+    }
+    c->end = size - 4;
+    get_cfg(c, &info->cfg);
+    if (tq_dqn_config_check(&info->cfg, NULL) != TQ_OK) {
+        w = "checkpoint config out of range";
+        goto out;
+    }
+    uint32_t adam_step = get_u32(c);
+    info->agent_steps = get_u64(c);
+    info->env_steps = get_u64(c);
+    info->grad_steps = get_u64(c);
+    uint64_t syncs = get_u64(c);
+    uint32_t no_rew = get_u32(c);
+    uint64_t rs = get_u64(c), ri = get_u64(c);
+    info->replay_total = get_u64(c);
+    uint32_t open = get_u32(c), in_ep = get_u32(c);
+    info->replay_size = info->replay_total < info->cfg.replay_capacity
+                            ? (uint32_t)info->replay_total
+                            : info->cfg.replay_capacity;
+    size_t at_params = c->at;
+    c->at += PARAM_BYTES;
+    uint64_t ub = get_u64(c);
+    if (c->bad || ub > c->end - c->at) {
+        w = "checkpoint body malformed";
+        goto out;
+    }
+    info->user = buf + c->at;
+    info->user_bytes = (size_t)ub;
+    c->at += (size_t)ub;
+    info->rec_first = get_u64(c);
+    info->n_records = get_u64(c);
+    if (c->bad || info->n_records > (c->end - c->at) / TQ_REPLAY_RECORD_BYTES ||
+        c->at + info->n_records * TQ_REPLAY_RECORD_BYTES != c->end ||
+        info->rec_first + info->n_records > info->replay_total ||
+        info->rec_first < info->replay_total - info->replay_size || open > 1 || in_ep > 1) {
+        w = "checkpoint body malformed";
+        goto out;
+    }
+    if (restore) {
+        tq_dqn *a = restore;
+        if (!cfg_equal(&a->cfg, &info->cfg)) {
+            w = "the agent's config differs from the checkpoint's";
+            st = TQ_ERR_ARG;
+            goto out;
+        }
+        size_t rec_at = c->at;
+        for (uint64_t i = 0; i < info->n_records; i++) {
+            const uint8_t *rec = buf + rec_at + (size_t)i * TQ_REPLAY_RECORD_BYTES;
+            if (rec[TQ_PP_FRAME + 1] > 1 || rec[TQ_PP_FRAME + 2] > 3) {
+                w = "checkpoint replay record malformed";
+                goto out;
+            }
+        }
+        c->at = at_params;
+        get_block(c, a->online, TQ_NET_N_PARAMS);
+        get_block(c, a->target, TQ_NET_N_PARAMS);
+        get_block(c, a->adam_m, TQ_NET_N_PARAMS);
+        get_block(c, a->adam_v, TQ_NET_N_PARAMS);
+        a->adam_step = adam_step;
+        a->agent_steps = info->agent_steps;
+        a->env_steps = info->env_steps;
+        a->grad_steps = info->grad_steps;
+        a->target_syncs = syncs;
+        a->steps_no_reward = no_rew;
+        a->rng.state = rs;
+        a->rng.inc = ri;
+        a->in_episode = (int)in_ep;
+        for (uint64_t i = 0; i < info->n_records; i++)
+            (void)tq_replay_put_record(&a->replay, info->rec_first + i,
+                                       buf + rec_at + (size_t)i * TQ_REPLAY_RECORD_BYTES);
+        tq_replay_set_count(&a->replay, info->replay_total, (int)open);
+    }
+    st = TQ_OK;
+out:
+    if (what)
+        *what = w;
+    return st;
+}
+
+tq_status tq_checkpoint_peek(tq_checkpoint_info *info, const char **what, const uint8_t *buf,
+                             size_t size, tq_crc32_fn crc_fn)
+{
+    if (info == NULL)
+        return TQ_ERR_ARG;
+    cur c = {NULL, NULL, 0, 0, 0};
+    return parse(info, what, &c, buf, size, crc_fn, NULL);
+}
+
+tq_status tq_checkpoint_load(tq_dqn *a, const char **what, const uint8_t *buf, size_t size,
+                             tq_crc32_fn crc_fn)
+{
+    if (a == NULL)
+        return TQ_ERR_ARG;
+    tq_checkpoint_info info;
+    cur c = {NULL, NULL, 0, 0, 0};
+    return parse(&info, what, &c, buf, size, crc_fn, a);
+}
