@@ -76,6 +76,10 @@ $(BUILD)/obj/src/nn/%.o $(BUILD)/obj/src/rl/%.o: CFLAGS = $(CFLAGS_CORE)
 $(BUILD)/obj/src/sim/%.o $(BUILD)/obj/tools/%.o: CFLAGS = $(CFLAGS_HOST)
 # cmocka's float asserts trip -Wdouble-promotion inside its own macros
 $(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
+# ---- the agent's program pieces (issue 7): the config file parser is libinih; model files
+# carry the Makefile's VERSION in their metadata
+TOOL_LIBS := -linih
+$(BUILD)/obj/tools/tinyq/model_file.o: CFLAGS = $(CFLAGS_HOST) -DTQ_VERSION_STRING='"$(VERSION)"'
 # test_infer.c compiles the program's fileio.c in
 $(BUILD)/obj/tests/test_infer.o: tools/tinyq/fileio.c
 
@@ -101,7 +105,7 @@ $(SIMLIB): $(SIM_OBJ)
 
 $(TOOL): $(TOOL_OBJ) $(SIMLIB) $(LIB)
 	@$(if $(Q),echo "  LD      $@")
-	$(Q)$(CXX) $(SAN) -o $@ $(TOOL_OBJ) $(SIMLIB) $(LIB) $(LDLIBS)
+	$(Q)$(CXX) $(SAN) -o $@ $(TOOL_OBJ) $(SIMLIB) $(LIB) $(TOOL_LIBS) $(LDLIBS)
 
 $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(TEST_UOBJ) $(SIMLIB) $(LIB)
 	@mkdir -p $(dir $@)

@@ -4,7 +4,7 @@
 set -euo pipefail
 
 pkgs=(build-essential pkg-config libbox2d-dev libosmesa6-dev libcmocka-dev libpng-dev
-      libgif-dev zlib1g-dev gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)
+      libgif-dev zlib1g-dev libinih-dev gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)
 # --demo: also ffmpeg, so the demo's video is an MP4 (without it, an animated GIF)
 case "$#:${1:-}" in
     0:) ;;

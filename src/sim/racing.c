@@ -96,6 +96,7 @@ tq_racing_config tq_racing_default_config(void)
     c.fixed_lap_rule = 0;
     c.max_episode_steps = 1000;
     c.box2d23_limit = 1;
+    c.obs_osmesa = 0;
     return c;
 }
 
@@ -446,7 +447,8 @@ static tq_status render_obs(tq_racing *e)
     tq_scene s;
     tq_status st = tq_racing_scene(e, &s);
     if (st == TQ_OK)
-        st = tq_render_obs(e->renderer, &s, e->obs);
+        st = e->cfg.obs_osmesa ? tq_render_obs_gl(e->renderer, &s, e->obs)
+                               : tq_render_obs(e->renderer, &s, e->obs);
     return st;
 }
 

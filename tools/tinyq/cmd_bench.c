@@ -15,6 +15,7 @@ static const bench_entry benches[] = {
     {"env", tq_bench_env, "CarRacing steps/s, random actions (--no-render: physics only)"},
     {"render", tq_bench_render, "ms per observation (software, OSMesa) and per 600x400 view"},
     {"nn", tq_bench_nn, "float32 network: DQN train step (batch 32) and batch-1 forward"},
+    {"train", tq_bench_train, "DQN training on CarRacing at the paper's settings (steps/s)"},
     {0, 0, 0},
 };
 

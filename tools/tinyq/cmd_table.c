@@ -6,9 +6,11 @@
 const tq_cmd tq_cmds[] = {
     /* CMD-TABLE: one line per subcommand, keep alphabetical */
     {"bench", tq_cmd_bench, "run a benchmark (nn, env, ...)"},
+    {"eval", tq_cmd_eval, "evaluate a model: greedy episodes on seeded tracks (scores)"},
     {"infer", tq_cmd_infer, "print Q-values and greedy actions of a network (safetensors)"},
     {"rollout", tq_cmd_rollout, "replay CarRacing actions, print the trajectory (CSV)"},
     {"report", tq_cmd_report, "print the memory map of the reference network"},
     {"track", tq_cmd_track, "print the CarRacing track of a seed (CSV)"},
+    {"train", tq_cmd_train, "train the DQN agent on CarRacing (log, model, checkpoint)"},
     {0, 0, 0},
 };

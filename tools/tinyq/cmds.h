@@ -8,10 +8,13 @@ int tq_cmd_bench(int argc, char **argv);
 int tq_cmd_track(int argc, char **argv);
 int tq_cmd_rollout(int argc, char **argv);
 int tq_cmd_report(int argc, char **argv);
+int tq_cmd_train(int argc, char **argv);
+int tq_cmd_eval(int argc, char **argv);
 
 /* BENCH-PROTOS: benchmarks run by tq_cmd_bench (argv[0] is the benchmark name) */
 int tq_bench_env(int argc, char **argv);
 int tq_bench_render(int argc, char **argv);
 int tq_bench_nn(int argc, char **argv);
+int tq_bench_train(int argc, char **argv);
 
 #endif /* TINYQ_CMDS_H */

@@ -58,6 +58,8 @@ typedef struct tq_racing_config {
                                     so the wheel may overshoot 0.4 rad for a step), which
                                     keeps trajectories much closer to Gymnasium's; 0: Box2D
                                     2.4's own speculative limit (default 1) */
+    int obs_osmesa;              /* 1: draw the observation through OSMesa (tq_render_obs_gl,
+                                    ~0.7 ms a frame); 0: the software rasterizer (default) */
 } tq_racing_config;
 
 typedef struct tq_racing tq_racing; /* opaque */

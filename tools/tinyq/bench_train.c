@@ -1,0 +1,98 @@
+/* tinyq program — `tinyq bench train [--steps N]`: the whole training loop at the paper's
+ * settings (tq_dqn_default_config: action repeat 1, one gradient step per environment step,
+ * batch 32, replay 100,000) on CarRacing with the software observation renderer. After the
+ * first 64 agent steps (the first full batch, warm-up), N agent steps are timed; prints
+ * env_steps_per_s and grad_steps_per_s. */
+#include <getopt.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "cli.h"
+#include "cmds.h"
+#include "tinyq/dqn.h"
+#include "tinyq/sim/racing.h"
+
+static double now_s(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
+}
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: tinyq bench train [--steps N]\n\n"
+               "Times N agent steps (default 200) of DQN training on CarRacing at the paper's\n"
+               "settings after 64 warm-up steps; prints env_steps_per_s and grad_steps_per_s.\n");
+}
+
+int tq_bench_train(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"steps", required_argument, 0, 's'}, {"help", no_argument, 0, 'h'}, {0, 0, 0, 0}};
+    long steps = 200;
+    int c;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+        if (c == 's') {
+            if (!tq_cli_parse_long("bench train", "--steps", optarg, 1, 100000000L, &steps))
+                return 2;
+        } else if (c == 'h') {
+            usage(stdout);
+            return 0;
+        } else {
+            usage(stderr);
+            return 2;
+        }
+    }
+    if (optind != argc) {
+        fprintf(stderr, "tinyq bench train: unexpected argument '%s'\n", argv[optind]);
+        return 2;
+    }
+    tq_dqn_config cfg = tq_dqn_default_config();
+    size_t bytes = tq_dqn_mem_size(&cfg);
+    void *mem = malloc(bytes);
+    tq_dqn a;
+    if (!mem || tq_dqn_init(&a, mem, bytes, &cfg, 1) != TQ_OK) {
+        free(mem);
+        return tq_cli_fail("bench train", "allocation", TQ_ERR_NOMEM);
+    }
+    tq_racing *env = NULL;
+    char err[512];
+    tq_racing_config rc = tq_racing_default_config();
+    tq_status st = tq_racing_create(&env, &rc, err, sizeof err);
+    if (st != TQ_OK) {
+        fprintf(stderr, "tinyq bench train: creating the environment: %s\n", err);
+        free(mem);
+        return 1;
+    }
+    tq_env e;
+    tq_racing_as_env(env, &e);
+    uint64_t episode = 0, env0 = 0, grad0 = 0;
+    double t0 = 0;
+    const long warm = 64;
+    for (long i = 0; i < warm + steps && st == TQ_OK; i++) {
+        if (i == warm) {
+            t0 = now_s();
+            env0 = a.env_steps;
+            grad0 = a.grad_steps;
+        }
+        if (!a.in_episode && (st = tq_dqn_episode_begin(&a, &e, episode++, 1)) != TQ_OK)
+            break;
+        tq_dqn_step_info info;
+        st = tq_dqn_episode_step(&info, &a, &e);
+    }
+    double dt = now_s() - t0;
+    if (st != TQ_OK) {
+        tq_racing_destroy(env);
+        free(mem);
+        return tq_cli_fail("bench train", "training step", st);
+    }
+    printf("agent_steps %ld\n", steps);
+    printf("env_steps_per_s %.1f\n", (double)(a.env_steps - env0) / dt);
+    printf("grad_steps_per_s %.1f\n", (double)(a.grad_steps - grad0) / dt);
+    tq_racing_destroy(env);
+    free(mem);
+    return 0;
+}

@@ -1,0 +1,209 @@
+/* tinyq program — `tinyq eval --model FILE --episodes N --seed S [--video FILE]
+ * [--renderer soft|osmesa] [--max-steps N]`: the greedy policy of a model (dqn.h's
+ * tq_dqn_greedy), episode i (0..N-1) on the track of seed S + i, full episodes (no early
+ * end) with the model's own action repeat (its metadata; 1 without). Prints per episode
+ *   episode I seed S score V tiles T steps K
+ * and last
+ *   episodes N score_mean V score_std V tiles_mean V steps_mean V
+ * (score_std is the population standard deviation; steps count environment frames). */
+#include <getopt.h>
+#include <math.h>
+#include <signal.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+#include "cmds.h"
+#include "model_file.h"
+#include "tinyq/dqn.h"
+#include "tinyq/preprocess.h"
+#include "tinyq/sim/racing.h"
+#include "tinyq/sim/render.h"
+#include "tinyq/sim/video.h"
+
+#define CMD "eval"
+
+static void eval_usage(FILE *f)
+{
+    fprintf(f, "usage: tinyq eval --model FILE --episodes N --seed S [--video FILE]\n"
+               "                  [--renderer soft|osmesa] [--max-steps N]\n\n"
+               "Runs the model's greedy policy for N full episodes, episode i (0..N-1) on the\n"
+               "track of seed S+i, with the action repeat of the model's metadata (1 without),\n"
+               "and prints 'episode I seed S score V tiles T steps K' per episode, then\n"
+               "'episodes N score_mean V score_std V tiles_mean V steps_mean V'.\n"
+               "  --video FILE     record the 600x400 view of all episodes (MP4, or GIF)\n"
+               "  --renderer R     observation renderer: soft (default) or osmesa\n"
+               "  --max-steps N    frames before truncation (default 1000, Gymnasium's)\n");
+}
+
+int tq_cmd_eval(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"model", required_argument, 0, 'm'},     {"episodes", required_argument, 0, 'n'},
+        {"seed", required_argument, 0, 's'},      {"video", required_argument, 0, 'v'},
+        {"renderer", required_argument, 0, 'r'},  {"max-steps", required_argument, 0, 'x'},
+        {"help", no_argument, 0, 'h'},            {0, 0, 0, 0},
+    };
+    const char *model = NULL, *video_path = NULL;
+    long episodes = -1, max_steps = 1000;
+    unsigned long long seed = 0;
+    int have_seed = 0, gl = 0, c;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+        switch (c) {
+        case 'm': model = optarg; break;
+        case 'v': video_path = optarg; break;
+        case 'n':
+            if (!tq_cli_parse_long(CMD, "--episodes", optarg, 1, 1000000, &episodes))
+                return 2;
+            break;
+        case 's':
+            if (!tq_cli_parse_u64(CMD, "--seed", optarg, &seed))
+                return 2;
+            have_seed = 1;
+            break;
+        case 'x':
+            if (!tq_cli_parse_long(CMD, "--max-steps", optarg, 0, 100000000L, &max_steps))
+                return 2;
+            break;
+        case 'r':
+            if (strcmp(optarg, "soft") == 0)
+                gl = 0;
+            else if (strcmp(optarg, "osmesa") == 0)
+                gl = 1;
+            else {
+                fprintf(stderr, "tinyq " CMD ": invalid value for --renderer: '%s' (expected "
+                                "soft or osmesa)\n", optarg);
+                return 2;
+            }
+            break;
+        case 'h': eval_usage(stdout); return 0;
+        default: eval_usage(stderr); return 2;
+        }
+    }
+    if (optind != argc) {
+        fprintf(stderr, "tinyq " CMD ": unexpected argument '%s'\n", argv[optind]);
+        return 2;
+    }
+    if (!model || episodes < 1 || !have_seed) {
+        fprintf(stderr, "tinyq " CMD ": --model FILE, --episodes N and --seed S are required\n");
+        eval_usage(stderr);
+        return 2;
+    }
+    /* a minimal agent: only its batch-1 forward is used */
+    tq_dqn_config dc = tq_dqn_default_config();
+    dc.replay_capacity = TQ_REPLAY_MIN_CAPACITY;
+    dc.batch = 1;
+    size_t bytes = tq_dqn_mem_size(&dc);
+    void *mem = malloc(bytes);
+    tq_dqn agent;
+    if (!mem || tq_dqn_init(&agent, mem, bytes, &dc, 0) != TQ_OK) {
+        free(mem);
+        return tq_cli_fail(CMD, "agent", TQ_ERR_NOMEM);
+    }
+    char err[4400];
+    int repeat = 1;
+    if (!model_load(model, agent.online, &repeat, err, sizeof err)) {
+        fprintf(stderr, "tinyq " CMD ": %s\n", err);
+        free(mem);
+        return 1;
+    }
+    tq_racing_config rc = tq_racing_default_config();
+    rc.max_episode_steps = (int)max_steps;
+    rc.obs_osmesa = gl;
+    tq_racing *env = NULL;
+    char eerr[512];
+    tq_status st = tq_racing_create(&env, &rc, eerr, sizeof eerr);
+    if (st != TQ_OK) {
+        fprintf(stderr, "tinyq " CMD ": creating the environment: %s%s%s\n", tq_status_str(st),
+                eerr[0] ? ": " : "", eerr);
+        free(mem);
+        return 1;
+    }
+    tq_video *video = NULL;
+    uint8_t *view = NULL;
+    int rcode = 0;
+    if (video_path) {
+        signal(SIGPIPE, SIG_IGN);
+        view = malloc((size_t)TQ_VIEW_W * TQ_VIEW_H * 3);
+        tq_video_config vc = tq_video_default_config(TQ_VIEW_W, TQ_VIEW_H);
+        st = view ? tq_video_open(&video, video_path, &vc, err, sizeof err) : TQ_ERR_NOMEM;
+        if (st != TQ_OK) {
+            fprintf(stderr, "tinyq " CMD ": %s\n", err[0] ? err : tq_status_str(st));
+            rcode = 1;
+            goto done;
+        }
+    }
+    double sum = 0, sum2 = 0, tiles_sum = 0, steps_sum = 0;
+    for (long i = 0; i < episodes; i++) {
+        unsigned long long s = seed + (unsigned long long)i;
+        st = tq_racing_reset(env, s, 1);
+        const char *what = "reset";
+        if (st != TQ_OK)
+            goto env_fail;
+        tq_preprocess_frame(agent.frame, tq_racing_obs(env), 96, 96, 3);
+        tq_stack_reset(agent.stack, agent.frame);
+        double score = 0;
+        long steps = 0;
+        int over = 0;
+        while (!over) {
+            int action;
+            tq_stack_to_f32(agent.x, agent.stack);
+            if ((st = tq_dqn_greedy(&action, NULL, &agent, agent.x)) != TQ_OK) {
+                what = "forward";
+                goto env_fail;
+            }
+            for (int k = 0; k < repeat && !over; k++) {
+                tq_racing_outcome o;
+                what = "step";
+                if ((st = tq_racing_step_discrete(env, action, &o)) != TQ_OK)
+                    goto env_fail;
+                score += o.reward;
+                steps++;
+                over = o.terminated || o.truncated;
+                if (video) {
+                    what = "video";
+                    st = tq_racing_render_view(env, view);
+                    if (st == TQ_OK)
+                        st = tq_video_write(video, view);
+                    if (st != TQ_OK)
+                        goto env_fail;
+                }
+            }
+            tq_preprocess_frame(agent.frame, tq_racing_obs(env), 96, 96, 3);
+            tq_stack_push(agent.stack, agent.frame);
+        }
+        size_t tiles = tq_racing_tiles_visited(env);
+        printf("episode %ld seed %llu score %.4f tiles %zu steps %ld\n", i, s, score, tiles,
+               steps);
+        fflush(stdout);
+        sum += score;
+        sum2 += score * score;
+        tiles_sum += (double)tiles;
+        steps_sum += (double)steps;
+        continue;
+    env_fail:
+        fprintf(stderr, "tinyq " CMD ": episode %ld (seed %llu): %s: %s%s%s\n", i, s, what,
+                tq_status_str(st), tq_racing_error(env)[0] ? ": " : "", tq_racing_error(env));
+        rcode = 1;
+        goto done;
+    }
+    double n = (double)episodes, mean = sum / n, var = sum2 / n - mean * mean;
+    printf("episodes %ld score_mean %.4f score_std %.4f tiles_mean %.2f steps_mean %.1f\n",
+           episodes, mean, sqrt(var > 0 ? var : 0), tiles_sum / n, steps_sum / n);
+done:
+    if (video) {
+        if (rcode) {
+            tq_video_discard(video);
+        } else if (tq_video_close(video, err, sizeof err) != TQ_OK) {
+            fprintf(stderr, "tinyq " CMD ": %s\n", err);
+            rcode = 1;
+        }
+    }
+    free(view);
+    tq_racing_destroy(env);
+    free(mem);
+    if (fflush(stdout) != 0)
+        rcode = 1;
+    return rcode;
+}

@@ -1,0 +1,730 @@
+/* tinyq program — `tinyq train`: the DQN agent on CarRacing (dqn.h through env.h), with a
+ * deterministic log, model files, checkpoints and bit-identical resume.
+ *
+ * Files in DIR:
+ *   log.csv          episode,env_steps,return,length,tiles,epsilon,mean_loss (deterministic)
+ *   timing.csv       episode,elapsed_s,episode_s,env_steps_per_s,grad_steps_per_s
+ *   config.txt       the run's configuration (key = value, readable by --config)
+ *   model.safetensors every model_every episodes and at the end (metadata: model_file.h)
+ *   checkpoint       the agent (checkpoint.h) at the last checkpointed episode end, with the
+ *                    replay records added since the checkpoint before it; temp + rename
+ *   replay.bin       the replay ring as slots (logical index, record, CRC-32), brought up to
+ *                    date AFTER each checkpoint is in place (redo log: a crash in between is
+ *                    repaired on resume from the records in the checkpoint)
+ * A checkpoint is serialized in memory at every episode end and written every
+ * checkpoint_every episodes, at the end, and when SIGINT/SIGTERM stops the run. */
+#include <errno.h>
+#include <fcntl.h>
+#include <getopt.h>
+#include <math.h>
+#include <signal.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include "cli.h"
+#include "cmds.h"
+#include "fileio.h"
+#include "model_file.h"
+#include "train_cfg.h"
+#include "tinyq/checkpoint.h"
+#include "tinyq/dqn.h"
+#include "tinyq/sim/racing.h"
+
+#define CMD "train"
+#define RING_MAGIC "TINYQRPL"
+#define RING_HEADER 32
+#define RING_SLOT (8 + TQ_REPLAY_RECORD_BYTES + 4)
+
+static volatile sig_atomic_t stop_signal;
+
+static void on_signal(int sig) { stop_signal = sig; }
+
+static uint32_t zcrc(uint32_t crc, const uint8_t *p, size_t n)
+{
+    while (n > 0) { /* zlib takes uInt lengths */
+        uInt k = n > 0x40000000u ? 0x40000000u : (uInt)n;
+        crc = (uint32_t)crc32(crc, p, k);
+        p += k;
+        n -= k;
+    }
+    return crc;
+}
+
+static double now_s(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
+}
+
+static void train_usage(FILE *f)
+{
+    fprintf(f, "usage: tinyq train --episodes N --out DIR [--config FILE] [--KEY VALUE ...]\n"
+               "       tinyq train --resume DIR --episodes N\n\n"
+               "Trains the DQN agent on CarRacing-v3 (discrete) for N episodes in all and writes\n"
+               "DIR/log.csv, DIR/timing.csv, DIR/config.txt, DIR/model.safetensors, DIR/checkpoint\n"
+               "and DIR/replay.bin. --resume continues a stopped run bit-identically (its config\n"
+               "comes from the checkpoint). SIGINT/SIGTERM stop after the current step, keeping\n"
+               "the checkpoint of the last finished episode.\n\n"
+               "keys (config file lines 'key = value', or options --key VALUE):\n");
+    for (size_t k = 0; k < train_cfg_n_keys(); k++)
+        fprintf(f, "  %-20s %s\n", train_cfg_key(k), train_cfg_help(k));
+}
+
+/* ---- the run ------------------------------------------------------------------------------ */
+
+typedef struct run {
+    const char *dir;
+    char p_log[4200], p_timing[4200], p_ck[4200], p_ring[4200], p_model[4200], p_cfg[4200];
+    train_cfg cfg;
+    long episodes, done;
+    tq_dqn agent;
+    void *mem;
+    tq_racing *env;
+    tq_env tenv;
+    FILE *log, *timing;
+    int ring_fd;
+    uint64_t disk_total;       /* replay total of the checkpoint on disk (ring file holds it) */
+    long disk_episode;         /* episode of the checkpoint on disk (0: none) */
+    uint8_t *ck;               /* the checkpoint of the last finished episode, in memory */
+    size_t ck_len, ck_cap;
+    uint64_t ck_first, ck_n;   /* its replay records */
+    long ck_episode;
+    double returns[50];        /* last 50 returns, for the average */
+    long n_returns;
+    double t_start;
+} run;
+
+static void path_in(char *out, size_t cap, const char *dir, const char *name)
+{
+    snprintf(out, cap, "%s/%s", dir, name);
+}
+
+static int fail(const char *fmt, const char *a, const char *b)
+{
+    fprintf(stderr, "tinyq " CMD ": ");
+    fprintf(stderr, fmt, a, b);
+    fputc('\n', stderr);
+    return 1;
+}
+
+/* ---- replay ring file ------------------------------------------------------------------- */
+
+static void le64(uint8_t *p, uint64_t v)
+{
+    for (int k = 0; k < 8; k++)
+        p[k] = (uint8_t)(v >> (8 * k));
+}
+static uint64_t rd64(const uint8_t *p)
+{
+    uint64_t v = 0;
+    for (int k = 0; k < 8; k++)
+        v |= (uint64_t)p[k] << (8 * k);
+    return v;
+}
+
+static int ring_open(run *r, int create)
+{
+    r->ring_fd = open(r->p_ring, O_RDWR | (create ? O_CREAT | O_TRUNC : 0), 0666);
+    if (r->ring_fd < 0) {
+        fprintf(stderr, "tinyq " CMD ": %s: %s\n", r->p_ring, strerror(errno));
+        return 0;
+    }
+    uint8_t h[RING_HEADER] = {0};
+    if (create) {
+        memcpy(h, RING_MAGIC, 8);
+        h[8] = 1; /* version */
+        le64(h + 16, r->cfg.dqn.replay_capacity);
+        if (pwrite(r->ring_fd, h, sizeof h, 0) != (ssize_t)sizeof h) {
+            fprintf(stderr, "tinyq " CMD ": %s: write: %s\n", r->p_ring, strerror(errno));
+            return 0;
+        }
+        return 1;
+    }
+    if (pread(r->ring_fd, h, sizeof h, 0) != (ssize_t)sizeof h || memcmp(h, RING_MAGIC, 8) ||
+        h[8] != 1 || rd64(h + 16) != r->cfg.dqn.replay_capacity) {
+        fprintf(stderr, "tinyq " CMD ": %s: not this run's replay file (bad header)\n",
+                r->p_ring);
+        return 0;
+    }
+    return 1;
+}
+
+/* records [first, first + n) of the agent's replay into their slots, then fsync */
+static int ring_write(run *r, uint64_t first, uint64_t n)
+{
+    static uint8_t slot[RING_SLOT];
+    for (uint64_t i = first; i < first + n; i++) {
+        le64(slot, i);
+        tq_status st = tq_replay_get_record(slot + 8, &r->agent.replay, i);
+        if (st != TQ_OK)
+            return fail("replay record %s missing (%s)", "", tq_status_str(st)) == 0;
+        uint32_t crc = zcrc(0, slot, 8 + TQ_REPLAY_RECORD_BYTES);
+        for (int k = 0; k < 4; k++)
+            slot[8 + TQ_REPLAY_RECORD_BYTES + k] = (uint8_t)(crc >> (8 * k));
+        off_t at = (off_t)RING_HEADER + (off_t)(i % r->cfg.dqn.replay_capacity) * RING_SLOT;
+        if (pwrite(r->ring_fd, slot, RING_SLOT, at) != (ssize_t)RING_SLOT) {
+            fprintf(stderr, "tinyq " CMD ": %s: write: %s\n", r->p_ring, strerror(errno));
+            return 0;
+        }
+    }
+    if (fsync(r->ring_fd) != 0) {
+        fprintf(stderr, "tinyq " CMD ": %s: fsync: %s\n", r->p_ring, strerror(errno));
+        return 0;
+    }
+    return 1;
+}
+
+static int ring_read(run *r, uint64_t i, uint8_t *rec)
+{
+    static uint8_t slot[RING_SLOT];
+    off_t at = (off_t)RING_HEADER + (off_t)(i % r->cfg.dqn.replay_capacity) * RING_SLOT;
+    uint32_t crc = 0;
+    if (pread(r->ring_fd, slot, RING_SLOT, at) == (ssize_t)RING_SLOT) {
+        for (int k = 0; k < 4; k++)
+            crc |= (uint32_t)slot[8 + TQ_REPLAY_RECORD_BYTES + k] << (8 * k);
+        if (rd64(slot) == i && crc == zcrc(0, slot, 8 + TQ_REPLAY_RECORD_BYTES)) {
+            memcpy(rec, slot + 8, TQ_REPLAY_RECORD_BYTES);
+            return 1;
+        }
+    }
+    char what[64];
+    snprintf(what, sizeof what, "%llu", (unsigned long long)i);
+    fprintf(stderr,
+            "tinyq " CMD ": %s: replay entry %s missing or corrupt (truncated file or bad "
+            "CRC)\n",
+            r->p_ring, what);
+    return 0;
+}
+
+/* ---- checkpoints ------------------------------------------------------------------------ */
+
+/* the caller blob: "episode E\n" then the config as key = value text */
+static int ck_make(run *r, long episode)
+{
+    char *text = NULL;
+    size_t text_len = 0;
+    FILE *m = open_memstream(&text, &text_len);
+    if (!m)
+        return fail("%s%s", "out of memory", "");
+    fprintf(m, "episode %ld\n", episode);
+    train_cfg_write(m, &r->cfg);
+    fclose(m);
+    const tq_replay *rb = &r->agent.replay;
+    uint64_t first = rb->total - tq_replay_size(rb);
+    if (first < r->disk_total)
+        first = r->disk_total;
+    uint64_t n = rb->total - first;
+    size_t need = tq_checkpoint_size(text_len, n);
+    if (need > r->ck_cap) {
+        uint8_t *b = realloc(r->ck, need);
+        if (!b) {
+            free(text);
+            return fail("%s%s", "out of memory for the checkpoint", "");
+        }
+        r->ck = b;
+        r->ck_cap = need;
+    }
+    tq_status st = tq_checkpoint_save(r->ck, &r->ck_len, &r->agent, (const uint8_t *)text,
+                                      text_len, first, n, zcrc, r->ck_cap);
+    free(text);
+    if (st != TQ_OK)
+        return fail("serializing the checkpoint: %s%s", tq_status_str(st), "");
+    r->ck_first = first;
+    r->ck_n = n;
+    r->ck_episode = episode;
+    return 0;
+}
+
+/* writes the in-memory checkpoint, then brings the ring file up to date */
+static int ck_flush(run *r)
+{
+    if (r->ck_episode <= r->disk_episode)
+        return 0;
+    char err[4400];
+    if (tq_file_write_atomic(err, r->p_ck, r->ck, r->ck_len, sizeof err) != TQ_OK)
+        return fail("%s%s", err, "");
+    if (!ring_write(r, r->ck_first, r->ck_n))
+        return 1;
+    r->disk_total = r->agent.replay.total;
+    r->disk_episode = r->ck_episode;
+    return 0;
+}
+
+/* ---- csv files -------------------------------------------------------------------------- */
+
+/* keeps the header and the first `rows` rows of path (atomically); returns the returns of
+ * the kept log rows through r when is_log */
+static int csv_keep(run *r, const char *path, long rows, int is_log)
+{
+    uint8_t *d = NULL;
+    size_t n = 0;
+    char err[4400];
+    if (tq_file_read(&d, &n, err, path, (size_t)1 << 30, sizeof err) != TQ_OK)
+        return fail("%s%s", err, "");
+    size_t at = 0;
+    long line = 0;
+    while (at < n && line <= rows) {
+        size_t e = at;
+        while (e < n && d[e] != '\n')
+            e++;
+        if (e == n) /* a last line without newline is cut off by a crash: dropped */
+            break;
+        if (is_log && line >= 1) {
+            const char *s = (const char *)d + at;
+            long ep = 0;
+            unsigned long long es;
+            double ret;
+            if (sscanf(s, "%ld,%llu,%lf", &ep, &es, &ret) != 3 || ep != line) {
+                free(d);
+                return fail("%s: row %s is not what the checkpoint expects", path, "");
+            }
+            r->returns[r->n_returns++ % 50] = ret;
+        }
+        at = e + 1;
+        line++;
+    }
+    if (line <= rows) {
+        free(d);
+        char want[32];
+        snprintf(want, sizeof want, "%ld", rows);
+        return fail("%s has fewer rows than the checkpoint's %s episodes", path, want);
+    }
+    tq_status st = tq_file_write_atomic(err, path, d, at, sizeof err);
+    free(d);
+    if (st != TQ_OK)
+        return fail("%s%s", err, "");
+    return 0;
+}
+
+static FILE *open_append(const char *path, const char *header)
+{
+    struct stat sb;
+    int fresh = stat(path, &sb) != 0;
+    FILE *f = fopen(path, "a");
+    if (!f) {
+        fprintf(stderr, "tinyq " CMD ": %s: %s\n", path, strerror(errno));
+        return NULL;
+    }
+    if (fresh)
+        fprintf(f, "%s\n", header);
+    return f;
+}
+
+/* ---- the environment -------------------------------------------------------------------- */
+
+static int env_make(run *r)
+{
+    tq_racing_config rc = tq_racing_default_config();
+    rc.max_episode_steps = (int)r->cfg.max_episode_steps;
+    rc.obs_osmesa = r->cfg.renderer;
+    char err[512];
+    tq_status st = tq_racing_create(&r->env, &rc, err, sizeof err);
+    if (st != TQ_OK) {
+        fprintf(stderr, "tinyq " CMD ": creating the environment: %s%s%s\n", tq_status_str(st),
+                err[0] ? ": " : "", err);
+        return 0;
+    }
+    tq_racing_as_env(r->env, &r->tenv);
+    return 1;
+}
+
+static void fmt_time(char *buf, size_t cap, double s)
+{
+    if (!isfinite(s) || s < 0)
+        s = 0;
+    long t = (long)(s + 0.5);
+    snprintf(buf, cap, "%ld:%02ld:%02ld", t / 3600, t / 60 % 60, t % 60);
+}
+
+/* ---- setup ------------------------------------------------------------------------------ */
+
+static int agent_alloc(run *r, uint64_t seed)
+{
+    size_t bytes = tq_dqn_mem_size(&r->cfg.dqn);
+    r->mem = bytes ? malloc(bytes) : NULL;
+    if (!r->mem) {
+        char b[32];
+        snprintf(b, sizeof b, "%zu", bytes);
+        return fail("cannot allocate %s bytes for the agent (replay_capacity %s)", b, "");
+    }
+    tq_status st = tq_dqn_init(&r->agent, r->mem, bytes, &r->cfg.dqn, seed);
+    if (st != TQ_OK)
+        return fail("agent: %s%s", tq_status_str(st), "");
+    return 0;
+}
+
+static int resume(run *r)
+{
+    uint8_t *d = NULL;
+    size_t n = 0;
+    char err[4400];
+    struct stat sb;
+    if (stat(r->dir, &sb) != 0 || !S_ISDIR(sb.st_mode))
+        return fail("--resume %s: not a directory", r->dir, "");
+    if (tq_file_read(&d, &n, err, r->p_ck, (size_t)1 << 40, sizeof err) != TQ_OK)
+        return fail("--resume %s: no valid checkpoint (%s)", r->dir, err);
+    tq_checkpoint_info info;
+    const char *what = NULL;
+    tq_status st = tq_checkpoint_peek(&info, &what, d, n, zcrc);
+    if (st != TQ_OK) {
+        free(d);
+        return fail("%s: %s", r->p_ck, what ? what : tq_status_str(st));
+    }
+    long episode = -1;
+    const char *text = (const char *)info.user;
+    size_t len = info.user_bytes;
+    const char *nl = memchr(text, '\n', len);
+    if (!nl || sscanf(text, "episode %ld", &episode) != 1 || episode < 1) {
+        free(d);
+        return fail("%s: %s", r->p_ck, "no episode number in the checkpoint");
+    }
+    r->cfg = train_cfg_default();
+    if (!train_cfg_read_text(&r->cfg, nl + 1, len - (size_t)(nl + 1 - text), err, sizeof err) ||
+        !train_cfg_check(&r->cfg, err, sizeof err)) {
+        free(d);
+        return fail("%s: %s", r->p_ck, err);
+    }
+    if (r->episodes < episode) {
+        free(d);
+        char e[64];
+        snprintf(e, sizeof e, "%ld", episode);
+        return fail("--episodes is below the %s episodes the checkpoint in %s holds", e,
+                    r->dir);
+    }
+    if (agent_alloc(r, r->cfg.seed)) {
+        free(d);
+        return 1;
+    }
+    if (!ring_open(r, 0)) {
+        free(d);
+        return 1;
+    }
+    /* the ring file's records, then the checkpoint's (and its records go to the file again:
+     * a crash may have stopped that write) */
+    uint64_t lo = info.replay_total - info.replay_size;
+    static uint8_t rec[TQ_REPLAY_RECORD_BYTES];
+    for (uint64_t i = lo; i < info.rec_first; i++) {
+        if (!ring_read(r, i, rec)) {
+            free(d);
+            return 1;
+        }
+        if (tq_replay_put_record(&r->agent.replay, i, rec) != TQ_OK) {
+            free(d);
+            return fail("%s: %s", r->p_ring, "malformed replay record");
+        }
+    }
+    st = tq_checkpoint_load(&r->agent, &what, d, n, zcrc);
+    free(d);
+    if (st != TQ_OK)
+        return fail("%s: %s", r->p_ck, what ? what : tq_status_str(st));
+    if (!ring_write(r, info.rec_first, info.n_records))
+        return 1;
+    r->disk_total = info.replay_total;
+    r->disk_episode = r->ck_episode = episode;
+    r->done = episode;
+    if (csv_keep(r, r->p_log, episode, 1) || csv_keep(r, r->p_timing, episode, 0))
+        return 1;
+    fprintf(stderr, "tinyq " CMD ": resuming %s at episode %ld of %ld\n", r->dir, episode + 1,
+            r->episodes);
+    return 0;
+}
+
+static int fresh_start(run *r)
+{
+    char err[4400];
+    if (tq_dir_make(err, r->dir, sizeof err) != TQ_OK)
+        return fail("%s%s", err, "");
+    const char *held[] = {r->p_ck, r->p_log, r->p_ring, r->p_model};
+    for (int k = 0; k < 4; k++) {
+        struct stat sb;
+        if (stat(held[k], &sb) == 0)
+            return fail("%s already holds a run (%s); continue it with --resume or choose "
+                        "another --out",
+                        r->dir, held[k]);
+    }
+    char *text = NULL;
+    size_t len = 0;
+    FILE *m = open_memstream(&text, &len);
+    if (!m)
+        return fail("%s%s", "out of memory", "");
+    train_cfg_write(m, &r->cfg);
+    fclose(m);
+    tq_status st = tq_file_write_atomic(err, r->p_cfg, text, len, sizeof err);
+    free(text);
+    if (st != TQ_OK)
+        return fail("%s%s", err, "");
+    if (agent_alloc(r, r->cfg.seed) || !ring_open(r, 1))
+        return 1;
+    return 0;
+}
+
+/* ---- the loop --------------------------------------------------------------------------- */
+
+static int train_loop(run *r)
+{
+    int tty = isatty(STDOUT_FILENO);
+    tq_dqn *a = &r->agent;
+    uint64_t env0 = a->env_steps, grad0 = a->grad_steps;
+    long start_done = r->done;
+    r->t_start = now_s();
+    double last_print = 0;
+    while (r->done < r->episodes) {
+        long ep = r->done + 1;
+        double t_ep = now_s();
+        uint64_t env_ep = a->env_steps;
+        tq_status st = tq_dqn_episode_begin(a, &r->tenv, r->cfg.seed + (uint64_t)ep - 1, 1);
+        if (st != TQ_OK) {
+            const char *detail = tq_racing_error(r->env);
+            fprintf(stderr, "tinyq " CMD ": episode %ld: reset: %s%s%s\n", ep,
+                    tq_status_str(st), detail[0] ? ": " : "", detail);
+            return 1;
+        }
+        double ret = 0, loss_sum = 0;
+        long learned = 0, step = 0;
+        tq_dqn_step_info info;
+        do {
+            step++;
+            st = tq_dqn_episode_step(&info, a, &r->tenv);
+            if (st == TQ_ERR_RANGE) {
+                fprintf(stderr,
+                        "tinyq " CMD ": non-finite loss or gradient at episode %ld, step %ld "
+                        "(agent step %llu): training stopped; the last good checkpoint (episode "
+                        "%ld) is kept in %s\n",
+                        ep, step, (unsigned long long)a->agent_steps, r->disk_episode, r->p_ck);
+                return 1;
+            }
+            if (st != TQ_OK) {
+                const char *detail = tq_racing_error(r->env);
+                fprintf(stderr, "tinyq " CMD ": episode %ld, step %ld: %s%s%s\n", ep, step,
+                        tq_status_str(st), detail[0] ? ": " : "", detail);
+                return 1;
+            }
+            ret += info.reward;
+            if (info.learned) {
+                loss_sum += (double)info.loss;
+                learned++;
+            }
+            if (tty && now_s() - last_print > 1.0) {
+                last_print = now_s();
+                printf("\repisode %ld/%ld step %ld return %.1f eps %.3f\033[K", ep, r->episodes,
+                       step, ret, (double)tq_dqn_epsilon(a));
+                fflush(stdout);
+            }
+            if (stop_signal) {
+                if (tty)
+                    printf("\n");
+                int e = ck_flush(r);
+                fprintf(stderr,
+                        "tinyq " CMD ": stopped by %s during episode %ld; %s holds episode %ld; "
+                        "resume with: tinyq train --resume %s --episodes %ld\n",
+                        stop_signal == SIGINT ? "SIGINT" : "SIGTERM", ep, r->p_ck,
+                        r->disk_episode, r->dir, r->episodes);
+                return e;
+            }
+        } while (!info.done);
+        if (!tq_dqn_weights_finite(a)) {
+            fprintf(stderr,
+                    "tinyq " CMD ": non-finite weights at the end of episode %ld (step %ld): "
+                    "training stopped; the last good checkpoint (episode %ld) is kept in %s\n",
+                    ep, step, r->disk_episode, r->p_ck);
+            return 1;
+        }
+        long length = (long)(a->env_steps - env_ep);
+        double mean_loss = learned ? loss_sum / (double)learned : 0.0;
+        fprintf(r->log, "%ld,%llu,%.6f,%ld,%zu,%.6f,%.9g\n", ep,
+                (unsigned long long)a->env_steps, ret, length, tq_racing_tiles_visited(r->env),
+                (double)tq_dqn_epsilon(a), mean_loss);
+        double t = now_s(), elapsed = t - r->t_start;
+        double env_rate = (double)(a->env_steps - env0) / (elapsed > 0 ? elapsed : 1);
+        double grad_rate = (double)(a->grad_steps - grad0) / (elapsed > 0 ? elapsed : 1);
+        fprintf(r->timing, "%ld,%.3f,%.3f,%.1f,%.2f\n", ep, elapsed, t - t_ep, env_rate,
+                grad_rate);
+        if (fflush(r->log) || fflush(r->timing) || ferror(r->log))
+            return fail("writing %s: %s", r->p_log, strerror(errno));
+        r->returns[r->n_returns++ % 50] = ret;
+        r->done = ep;
+        long na = r->n_returns < 50 ? r->n_returns : 50;
+        double avg = 0;
+        for (long k = 0; k < na; k++)
+            avg += r->returns[k];
+        avg /= (double)na;
+        char el[32], eta[32];
+        fmt_time(el, sizeof el, elapsed);
+        fmt_time(eta, sizeof eta,
+                 (double)(r->episodes - ep) * elapsed / (double)(ep - start_done));
+        printf("%sepisode %ld/%ld return %.1f avg50 %.1f eps %.3f loss %.4g env_steps/s %.0f "
+               "grad_steps/s %.1f elapsed %s eta %s%s",
+               tty ? "\r" : "", ep, r->episodes, ret, avg, (double)tq_dqn_epsilon(a), mean_loss,
+               env_rate, grad_rate, el, eta, tty ? "\033[K" : "\n");
+        fflush(stdout);
+        if (ck_make(r, ep))
+            return 1;
+        if (ep % r->cfg.checkpoint_every == 0 || ep == r->episodes)
+            if (ck_flush(r))
+                return 1;
+        if (ep % r->cfg.model_every == 0 || ep == r->episodes) {
+            char err[4400];
+            if (!model_save(r->p_model, a->online, r->cfg.dqn.action_repeat, err, sizeof err))
+                return fail("%s%s", err, "");
+        }
+    }
+    if (tty)
+        printf("\n");
+    return 0;
+}
+
+/* ---- options ---------------------------------------------------------------------------- */
+
+typedef struct kv {
+    const char *key, *value;
+} kv;
+
+int tq_cmd_train(int argc, char **argv)
+{
+    size_t nk = train_cfg_n_keys();
+    enum { O_EPISODES = 1000, O_OUT, O_CONFIG, O_RESUME, O_HELP };
+    struct option *opts = calloc(2 * nk + 6, sizeof *opts);
+    char **dashed = calloc(nk, sizeof *dashed);
+    kv *pairs = calloc((size_t)argc + 1, sizeof *pairs);
+    if (!opts || !dashed || !pairs)
+        return fail("%s%s", "out of memory", "");
+    size_t no = 0;
+    for (size_t k = 0; k < nk; k++) {
+        opts[no++] = (struct option){train_cfg_key(k), required_argument, 0, (int)k};
+        dashed[k] = strdup(train_cfg_key(k));
+        for (char *c = dashed[k]; c && *c; c++)
+            if (*c == '_')
+                *c = '-';
+        if (dashed[k] && strcmp(dashed[k], train_cfg_key(k)) != 0)
+            opts[no++] = (struct option){dashed[k], required_argument, 0, (int)k};
+    }
+    opts[no++] = (struct option){"episodes", required_argument, 0, O_EPISODES};
+    opts[no++] = (struct option){"out", required_argument, 0, O_OUT};
+    opts[no++] = (struct option){"config", required_argument, 0, O_CONFIG};
+    opts[no++] = (struct option){"resume", required_argument, 0, O_RESUME};
+    opts[no++] = (struct option){"help", no_argument, 0, O_HELP};
+    opts[no] = (struct option){0, 0, 0, 0};
+
+    int rc = 2, c;
+    size_t npairs = 0;
+    const char *out = NULL, *config = NULL, *resume_dir = NULL;
+    long episodes = -1;
+    run r;
+    memset(&r, 0, sizeof r);
+    r.ring_fd = -1;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+        if (c >= 0 && (size_t)c < nk) {
+            pairs[npairs++] = (kv){train_cfg_key((size_t)c), optarg};
+            continue;
+        }
+        switch (c) {
+        case O_EPISODES:
+            if (!tq_cli_parse_long(CMD, "--episodes", optarg, 1, 1000000000L, &episodes))
+                goto done;
+            break;
+        case O_OUT: out = optarg; break;
+        case O_CONFIG: config = optarg; break;
+        case O_RESUME: resume_dir = optarg; break;
+        case O_HELP:
+            train_usage(stdout);
+            rc = 0;
+            goto done;
+        default:
+            train_usage(stderr);
+            goto done;
+        }
+    }
+    if (optind != argc) {
+        fprintf(stderr, "tinyq " CMD ": unexpected argument '%s'\n", argv[optind]);
+        goto done;
+    }
+    if (episodes < 0) {
+        fprintf(stderr, "tinyq " CMD ": --episodes N is required\n");
+        goto done;
+    }
+    if (resume_dir) {
+        if (config || npairs) {
+            fprintf(stderr, "tinyq " CMD ": --%s: a resumed run takes its config from its "
+                            "checkpoint; give only --resume DIR and --episodes N\n",
+                    config ? "config" : pairs[0].key);
+            goto done;
+        }
+        if (out && strcmp(out, resume_dir) != 0) {
+            fprintf(stderr, "tinyq " CMD ": --out %s differs from --resume %s\n", out,
+                    resume_dir);
+            goto done;
+        }
+        r.dir = resume_dir;
+    } else {
+        if (!out) {
+            fprintf(stderr, "tinyq " CMD ": --out DIR (or --resume DIR) is required\n");
+            goto done;
+        }
+        r.dir = out;
+        r.cfg = train_cfg_default();
+        char err[4400];
+        if (config && !train_cfg_read_file(&r.cfg, config, err, sizeof err)) {
+            fprintf(stderr, "tinyq " CMD ": %s\n", err);
+            goto done;
+        }
+        for (size_t k = 0; k < npairs; k++)
+            if (!train_cfg_set(&r.cfg, pairs[k].key, pairs[k].value, err, sizeof err)) {
+                fprintf(stderr, "tinyq " CMD ": --%s\n", err + 0);
+                goto done;
+            }
+        if (!train_cfg_check(&r.cfg, err, sizeof err)) {
+            fprintf(stderr, "tinyq " CMD ": %s\n", err);
+            goto done;
+        }
+    }
+    r.episodes = episodes;
+    path_in(r.p_log, sizeof r.p_log, r.dir, "log.csv");
+    path_in(r.p_timing, sizeof r.p_timing, r.dir, "timing.csv");
+    path_in(r.p_ck, sizeof r.p_ck, r.dir, "checkpoint");
+    path_in(r.p_ring, sizeof r.p_ring, r.dir, "replay.bin");
+    path_in(r.p_model, sizeof r.p_model, r.dir, "model.safetensors");
+    path_in(r.p_cfg, sizeof r.p_cfg, r.dir, "config.txt");
+    rc = 1;
+    if (resume_dir ? resume(&r) : fresh_start(&r))
+        goto done;
+    if (!env_make(&r))
+        goto done;
+    r.log = open_append(r.p_log, "episode,env_steps,return,length,tiles,epsilon,mean_loss");
+    r.timing = open_append(r.p_timing, "episode,elapsed_s,episode_s,env_steps_per_s,"
+                                       "grad_steps_per_s");
+    if (!r.log || !r.timing)
+        goto done;
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    rc = train_loop(&r);
+    if (rc == 0 && !stop_signal)
+        fprintf(stderr, "tinyq " CMD ": %ld episodes done; wrote %s and %s\n", r.done, r.p_log,
+                r.p_model);
+done:
+    if (r.log && fclose(r.log) != 0 && rc == 0)
+        rc = fail("closing %s: %s", r.p_log, strerror(errno));
+    if (r.timing)
+        fclose(r.timing);
+    if (r.ring_fd >= 0)
+        close(r.ring_fd);
+    tq_racing_destroy(r.env);
+    free(r.mem);
+    free(r.ck);
+    for (size_t k = 0; k < nk; k++)
+        free(dashed[k]);
+    free(dashed);
+    free(opts);
+    free(pairs);
+    return rc;
+}

@@ -1,0 +1,273 @@
+/* tinyq program — `tinyq train`'s configuration keys (train_cfg.h). The file parser is
+ * libinih's (Debian libinih-dev). */
+#include "train_cfg.h"
+
+#include <errno.h>
+#include <ini.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef enum ktype { K_F32, K_U32, K_INT, K_U64, K_LONG, K_LOSS, K_RENDERER } ktype;
+
+typedef struct key {
+    const char *name;
+    ktype type;
+    size_t off;
+    double min, max; /* integer keys */
+    const char *help;
+} key;
+
+#define D(f) (offsetof(train_cfg, dqn) + offsetof(tq_dqn_config, f))
+#define T(f) offsetof(train_cfg, f)
+#define U31 2147483648.0
+
+static const key keys[] = {
+    {"seed", K_U64, T(seed), 0, 0, "agent RNG seed; episode e runs on track seed + e - 1"},
+    {"lr", K_F32, D(adam.lr), 0, 0, "Adam learning rate, > 0 (paper 1e-4)"},
+    {"adam_beta1", K_F32, D(adam.beta1), 0, 0, "Adam first-moment decay, in [0, 1)"},
+    {"adam_beta2", K_F32, D(adam.beta2), 0, 0, "Adam second-moment decay, in [0, 1)"},
+    {"adam_eps", K_F32, D(adam.eps), 0, 0, "Adam epsilon, > 0"},
+    {"gamma", K_F32, D(gamma), 0, 0, "discount, in [0, 1] (paper 0.99)"},
+    {"epsilon_start", K_F32, D(eps_start), 0, 0, "exploration at step 0, in [0, 1]"},
+    {"epsilon_end", K_F32, D(eps_end), 0, 0, "exploration after the decay, in [0, 1]"},
+    {"epsilon_decay_steps", K_U32, D(eps_decay_steps), 0, U31,
+     "agent steps of the linear epsilon decay, 0..2^31"},
+    {"batch_size", K_INT, D(batch), 1, TQ_MAX_BATCH, "minibatch, 1..TQ_MAX_BATCH (32)"},
+    {"replay_capacity", K_U32, D(replay_capacity), TQ_REPLAY_MIN_CAPACITY, U31,
+     "replay entries (frames), 8..2^31 (7063 bytes each)"},
+    {"target_sync", K_U32, D(target_sync), 1, U31, "agent steps between target copies, >= 1"},
+    {"train_freq", K_U32, D(train_freq), 1, U31, "agent steps per gradient step, >= 1"},
+    {"learning_starts", K_U32, D(learning_starts), 0, U31,
+     "agent steps before learning (at least batch_size), 0..2^31"},
+    {"loss", K_LOSS, D(loss), 0, 0, "mse or huber"},
+    {"huber_delta", K_F32, D(huber_delta), 0, 0, "Huber threshold, > 0"},
+    {"grad_clip", K_F32, D(grad_clip), 0, 0, "global gradient-norm clip, >= 0 (0 off)"},
+    {"double_dqn", K_INT, D(double_dqn), 0, 1, "1: double DQN target, 0: eq. 8"},
+    {"action_repeat", K_INT, D(action_repeat), 1, 64, "frames per action, 1..64"},
+    {"no_reward_steps", K_U32, D(no_reward_steps), 0, U31,
+     "early end after this many agent steps without positive reward (0 off)"},
+    {"max_episode_steps", K_LONG, T(max_episode_steps), 0, 100000000,
+     "frames before truncation, 0..1e8 (0 none; Gymnasium 1000)"},
+    {"renderer", K_RENDERER, T(renderer), 0, 0, "observation renderer: soft or osmesa"},
+    {"model_every", K_LONG, T(model_every), 1, 1e9, "episodes between model writes, >= 1"},
+    {"checkpoint_every", K_LONG, T(checkpoint_every), 1, 1e9,
+     "episodes between checkpoints, >= 1"},
+};
+#define N_KEYS (sizeof keys / sizeof keys[0])
+
+train_cfg train_cfg_default(void)
+{
+    train_cfg c;
+    memset(&c, 0, sizeof c);
+    c.dqn = tq_dqn_default_config();
+    c.seed = 0;
+    c.max_episode_steps = 1000;
+    c.renderer = 0;
+    c.model_every = 10;
+    c.checkpoint_every = 1;
+    return c;
+}
+
+size_t train_cfg_n_keys(void) { return N_KEYS; }
+const char *train_cfg_key(size_t k) { return k < N_KEYS ? keys[k].name : NULL; }
+const char *train_cfg_help(size_t k) { return k < N_KEYS ? keys[k].help : NULL; }
+
+static int parse_int(const char *s, double min, double max, long long *out)
+{
+    if (*s < '0' || *s > '9') /* no sign, no space */
+        return 0;
+    char *end;
+    errno = 0;
+    unsigned long long v = strtoull(s, &end, 10);
+    if (errno || *end || (double)v < min || (double)v > max)
+        return 0;
+    *out = (long long)v;
+    return 1;
+}
+
+int train_cfg_set(train_cfg *c, const char *name, const char *value, char *err, size_t errcap)
+{
+    const key *k = NULL;
+    for (size_t i = 0; i < N_KEYS; i++)
+        if (strcmp(keys[i].name, name) == 0)
+            k = &keys[i];
+    if (!k) {
+        snprintf(err, errcap, "unknown key '%s'", name);
+        return 0;
+    }
+    char *p = (char *)c + k->off;
+    long long iv = 0;
+    switch (k->type) {
+    case K_F32: {
+        char *end;
+        errno = 0;
+        double v = strtod(value, &end);
+        if (*value == '\0' || *value == ' ' || errno || *end || !isfinite(v) ||
+            !isfinite((float)v)) {
+            snprintf(err, errcap, "invalid value for %s: '%s' (expected a number; %s)", name,
+                     value, k->help);
+            return 0;
+        }
+        *(float *)(void *)p = (float)v;
+        return 1;
+    }
+    case K_U64: {
+        char *end;
+        errno = 0;
+        if (*value < '0' || *value > '9')
+            goto bad_int;
+        unsigned long long v = strtoull(value, &end, 10);
+        if (errno || *end)
+            goto bad_int;
+        *(unsigned long long *)(void *)p = v;
+        return 1;
+    }
+    case K_U32:
+    case K_INT:
+    case K_LONG:
+        if (k->type == K_U64 || !parse_int(value, k->min, k->max, &iv))
+            goto bad_int;
+        if (k->type == K_U32)
+            *(uint32_t *)(void *)p = (uint32_t)iv;
+        else if (k->type == K_INT)
+            *(int *)(void *)p = (int)iv;
+        else
+            *(long *)(void *)p = (long)iv;
+        return 1;
+    case K_LOSS:
+        if (strcmp(value, "mse") == 0)
+            *(tq_loss_kind *)(void *)p = TQ_LOSS_MSE;
+        else if (strcmp(value, "huber") == 0)
+            *(tq_loss_kind *)(void *)p = TQ_LOSS_HUBER;
+        else {
+            snprintf(err, errcap, "invalid value for %s: '%s' (expected mse or huber)", name,
+                     value);
+            return 0;
+        }
+        return 1;
+    case K_RENDERER:
+        if (strcmp(value, "soft") == 0)
+            *(int *)(void *)p = 0;
+        else if (strcmp(value, "osmesa") == 0)
+            *(int *)(void *)p = 1;
+        else {
+            snprintf(err, errcap, "invalid value for %s: '%s' (expected soft or osmesa)", name,
+                     value);
+            return 0;
+        }
+        return 1;
+    }
+bad_int:
+    snprintf(err, errcap, "invalid value for %s: '%s' (expected an integer; %s)", name, value,
+             k->help);
+    return 0;
+}
+
+int train_cfg_check(const train_cfg *c, char *err, size_t errcap)
+{
+    const char *field = NULL;
+    if (tq_dqn_config_check(&c->dqn, &field) == TQ_OK)
+        return 1;
+    for (size_t i = 0; i < N_KEYS; i++)
+        if (strcmp(keys[i].name, field) == 0) {
+            snprintf(err, errcap, "%s out of range (%s)", field, keys[i].help);
+            return 0;
+        }
+    snprintf(err, errcap, "%s out of range", field);
+    return 0;
+}
+
+typedef struct ini_state {
+    train_cfg *c;
+    const char *path;
+    char *err;
+    size_t errcap;
+    int failed;
+} ini_state;
+
+static int on_ini(void *user, const char *section, const char *name, const char *value)
+{
+    ini_state *s = user;
+    if (s->failed)
+        return 0;
+    char msg[512];
+    if (section && section[0]) {
+        snprintf(msg, sizeof msg, "sections are not used ('[%s]')", section);
+    } else if (train_cfg_set(s->c, name, value ? value : "", msg, sizeof msg)) {
+        return 1;
+    }
+    s->failed = 1;
+    /* ini_parse reports the line; keep the reason */
+    snprintf(s->err, s->errcap, "%s", msg);
+    return 0;
+}
+
+static int finish(int rc, ini_state *s, const char *where, char *err, size_t errcap)
+{
+    if (rc == 0 && !s->failed)
+        return 1;
+    char reason[600];
+    snprintf(reason, sizeof reason, "%s", s->failed ? s->err : "malformed line (expected key = value)");
+    if (rc == -1)
+        snprintf(err, errcap, "%s: cannot read: %s", where, strerror(errno));
+    else if (rc == -2)
+        snprintf(err, errcap, "%s: out of memory", where);
+    else
+        snprintf(err, errcap, "%s:%d: %s", where, rc, reason);
+    return 0;
+}
+
+int train_cfg_read_file(train_cfg *c, const char *path, char *err, size_t errcap)
+{
+    char reason[600] = "";
+    ini_state s = {c, path, reason, sizeof reason, 0};
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        snprintf(err, errcap, "%s: cannot read: %s", path, strerror(errno));
+        return 0;
+    }
+    int rc = ini_parse_file(f, on_ini, &s);
+    fclose(f);
+    return finish(rc, &s, path, err, errcap);
+}
+
+int train_cfg_read_text(train_cfg *c, const char *text, size_t len, char *err, size_t errcap)
+{
+    char *z = malloc(len + 1);
+    if (!z) {
+        snprintf(err, errcap, "out of memory");
+        return 0;
+    }
+    memcpy(z, text, len);
+    z[len] = '\0';
+    char reason[600] = "";
+    ini_state s = {c, "config", reason, sizeof reason, 0};
+    int rc = ini_parse_string(z, on_ini, &s);
+    free(z);
+    return finish(rc, &s, "checkpoint config", err, errcap);
+}
+
+void train_cfg_write(FILE *f, const train_cfg *c)
+{
+    for (size_t i = 0; i < N_KEYS; i++) {
+        const key *k = &keys[i];
+        const char *p = (const char *)c + k->off;
+        fprintf(f, "%s = ", k->name);
+        switch (k->type) {
+        case K_F32: fprintf(f, "%.9g\n", (double)*(const float *)(const void *)p); break;
+        case K_U32: fprintf(f, "%u\n", (unsigned)*(const uint32_t *)(const void *)p); break;
+        case K_INT: fprintf(f, "%d\n", *(const int *)(const void *)p); break;
+        case K_U64: fprintf(f, "%llu\n", *(const unsigned long long *)(const void *)p); break;
+        case K_LONG: fprintf(f, "%ld\n", *(const long *)(const void *)p); break;
+        case K_LOSS:
+            fprintf(f, "%s\n",
+                    *(const tq_loss_kind *)(const void *)p == TQ_LOSS_HUBER ? "huber" : "mse");
+            break;
+        case K_RENDERER:
+            fprintf(f, "%s\n", *(const int *)(const void *)p ? "osmesa" : "soft");
+            break;
+        }
+    }
+}

@@ -1,0 +1,48 @@
+/* tinyq program — the configuration of `tinyq train`: every key of the key = value config
+ * file is also a command-line option (--key value), and a config can be written back as text
+ * (kept in the checkpoint, so a resumed run reads exactly the same values). */
+#ifndef TINYQ_TRAIN_CFG_H
+#define TINYQ_TRAIN_CFG_H
+
+#include <stddef.h>
+#include <stdio.h>
+
+#include "tinyq/dqn.h"
+
+typedef struct train_cfg {
+    tq_dqn_config dqn;
+    unsigned long long seed; /* agent RNG seed; training episode e (from 1) runs on track seed
+                                seed + e - 1 */
+    long max_episode_steps;  /* environment frames before a truncation, 0..100000000 (0 none) */
+    int renderer;            /* 0 soft, 1 osmesa */
+    long model_every;        /* episodes between model.safetensors writes, >= 1 */
+    long checkpoint_every;   /* episodes between checkpoints, >= 1 */
+} train_cfg;
+
+/* Defaults: the paper's agent (tq_dqn_default_config), seed 0, 1000 steps, soft renderer,
+ * model every 10 episodes, checkpoint every episode. */
+train_cfg train_cfg_default(void);
+
+/* Number of keys, and key k's name / one-line help (unit and range). */
+size_t train_cfg_n_keys(void);
+const char *train_cfg_key(size_t k);
+const char *train_cfg_help(size_t k);
+
+/* Sets key = value. Returns 1 on success; 0 with a message in err ("unknown key 'x'",
+ * "invalid value for lr: 'abc' (expected a number)") otherwise. */
+int train_cfg_set(train_cfg *c, const char *key, const char *value, char *err, size_t errcap);
+
+/* Range checks of the whole config; 0 with a message naming the key otherwise. */
+int train_cfg_check(const train_cfg *c, char *err, size_t errcap);
+
+/* Reads a key = value file (libinih: '#' and ';' comments, no sections). 0 with a message
+ * naming the file and line otherwise (unreadable file, unknown key, bad value, a section). */
+int train_cfg_read_file(train_cfg *c, const char *path, char *err, size_t errcap);
+
+/* Parses key = value text (as written by train_cfg_write) from memory. */
+int train_cfg_read_text(train_cfg *c, const char *text, size_t len, char *err, size_t errcap);
+
+/* Writes every key as "key = value\n", floats so that they read back exactly. */
+void train_cfg_write(FILE *f, const train_cfg *c);
+
+#endif /* TINYQ_TRAIN_CFG_H */
