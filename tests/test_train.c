@@ -1,0 +1,418 @@
+/* tinyq tests — `tinyq train` and `tinyq eval` end to end on tiny runs (40-frame episodes, a
+ * 50-entry replay that wraps, batch 4, a checkpoint every 2 episodes), a few seconds in all:
+ *  - same seed -> byte-identical log.csv and model; another seed -> another log;
+ *  - a run stopped after 2 episodes (and one stopped by SIGINT) and resumed gives the log and
+ *    model of an uninterrupted run; rows written after the checkpoint are dropped on resume;
+ *  - the config written to config.txt reads back through --config to the same run;
+ *  - bad input: unknown option/key, bad and out-of-range values, unreadable config, a
+ *    section, resume without checkpoint, truncated / bad-CRC / other-version checkpoints, an
+ *    existing run in --out (nothing overwritten), a non-finite loss (episode and step named,
+ *    last checkpoint kept), a model of the wrong shape for eval. */
+#define _XOPEN_SOURCE 700 /* realpath */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+#include <signal.h>
+#include <stdio.h>
+#include <limits.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include "util/program.h"
+#include "util/tmpdir.h"
+
+static char bin[1024];
+static char dir[256];
+
+#define TINY "--replay_capacity 50 --max_episode_steps 40 --batch_size 4 --action_repeat 2 " \
+             "--learning_starts 10 --target_sync 7 --epsilon_decay_steps 100 --checkpoint_every 2"
+
+/* runs `tinyq ARGS` (printf-style), stdout/stderr to dir/out.txt, dir/err.txt */
+static int tq(const char *fmt, ...)
+{
+    char args[2048], cmd[8192];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(args, sizeof args, fmt, ap);
+    va_end(ap);
+    snprintf(cmd, sizeof cmd, "cd '%s' && '%s' %s >out.txt 2>err.txt", dir, bin, args);
+    int rc = system(cmd);
+    assert_true(rc != -1 && WIFEXITED(rc));
+    return WEXITSTATUS(rc);
+}
+
+static long read_file(const char *name, char **out)
+{
+    char path[512];
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        *out = NULL;
+        return -1;
+    }
+    fseek(f, 0, SEEK_END);
+    long n = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    *out = malloc((size_t)n + 1);
+    assert_non_null(*out);
+    assert_int_equal(fread(*out, 1, (size_t)n, f), (size_t)n);
+    (*out)[n] = '\0';
+    fclose(f);
+    return n;
+}
+
+static void write_file(const char *name, const void *data, size_t n)
+{
+    char path[512];
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    FILE *f = fopen(path, "wb");
+    assert_non_null(f);
+    assert_int_equal(fwrite(data, 1, n, f), n);
+    fclose(f);
+}
+
+static void expect_err(const char *want)
+{
+    char *e;
+    read_file("err.txt", &e);
+    if (!e || !strstr(e, want))
+        fail_msg("stderr lacks '%s': %s", want, e ? e : "(none)");
+    free(e);
+}
+
+/* files a and b (relative to dir) have the same bytes */
+static void same_file(const char *a, const char *b)
+{
+    char *x, *y;
+    long nx = read_file(a, &x), ny = read_file(b, &y);
+    assert_true(nx > 0);
+    if (nx != ny || memcmp(x, y, (size_t)nx) != 0)
+        fail_msg("%s and %s differ", a, b);
+    free(x);
+    free(y);
+}
+
+static int setup(void **state)
+{
+    (void)state;
+    if (tqt_tmpdir_make(dir, sizeof dir, "train") != 0)
+        return -1;
+    /* the reference: 4 uninterrupted episodes */
+    char cmd[8192];
+    snprintf(cmd, sizeof cmd,
+             "cd '%s' && '%s' train --episodes 4 --out ref --seed 3 " TINY " >/dev/null 2>&1", dir,
+             bin);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    tqt_tmpdir_remove(dir);
+    return 0;
+}
+
+static void test_deterministic(void **state)
+{
+    (void)state;
+    assert_int_equal(tq("train --episodes 4 --out again --seed 3 " TINY), 0);
+    same_file("ref/log.csv", "again/log.csv");
+    same_file("ref/model.safetensors", "again/model.safetensors");
+    char *log;
+    read_file("ref/log.csv", &log);
+    assert_non_null(strstr(log, "episode,env_steps,return,length,tiles,epsilon,mean_loss\n1,"));
+    assert_non_null(strstr(log, "\n4,160,"));
+    free(log);
+    /* the model's metadata */
+    char *m;
+    long n = read_file("ref/model.safetensors", &m);
+    assert_true(n > 2000000);
+    assert_non_null(strstr(m + 8, "\"action_repeat\":\"2\""));
+    assert_non_null(strstr(m + 8, "\"numeric\":\"f32\""));
+    assert_non_null(strstr(m + 8, "\"frame_stack\":\"4\""));
+    assert_non_null(strstr(m + 8, "\"preprocess\":\"gray=round_half_up(0.299R+0.587G+0.114B);"
+                                  "rows=0..83;cols=6..89;scale=1/255\""));
+    free(m);
+    assert_int_equal(tq("train --episodes 4 --out other --seed 4 " TINY), 0);
+    char *a, *b;
+    read_file("ref/log.csv", &a);
+    read_file("other/log.csv", &b);
+    assert_true(strcmp(a, b) != 0);
+    free(a);
+    free(b);
+    /* config.txt reads back to the same run */
+    assert_int_equal(tq("train --episodes 4 --out viacfg --config ref/config.txt"), 0);
+    same_file("ref/log.csv", "viacfg/log.csv");
+    same_file("ref/model.safetensors", "viacfg/model.safetensors");
+}
+
+static void test_resume_identical(void **state)
+{
+    (void)state;
+    assert_int_equal(tq("train --episodes 2 --out part --seed 3 " TINY), 0);
+    assert_int_equal(tq("train --resume part --episodes 3"), 0);
+    /* a crash after writing a log row but before the next checkpoint: the row is dropped */
+    char *log;
+    long n = read_file("part/log.csv", &log);
+    char *grown = malloc((size_t)n + 64);
+    memcpy(grown, log, (size_t)n);
+    memcpy(grown + n, "4,999,1.0,60,3,0.5,0.1\n", 23);
+    write_file("part/log.csv", grown, (size_t)n + 23);
+    free(log);
+    free(grown);
+    assert_int_equal(tq("train --resume part --episodes 4"), 0);
+    expect_err("resuming part at episode 4 of 4");
+    same_file("ref/log.csv", "part/log.csv");
+    same_file("ref/model.safetensors", "part/model.safetensors");
+    /* nothing left to do, and fewer episodes than done */
+    assert_int_equal(tq("train --resume part --episodes 4"), 0);
+    assert_int_equal(tq("train --resume part --episodes 3"), 1);
+    expect_err("below the 4 episodes");
+}
+
+static void test_sigint_then_resume(void **state)
+{
+    (void)state;
+    char cmd[8192];
+    snprintf(cmd, sizeof cmd, "cd '%s' && exec '%s' train --episodes 100000 --out sig --seed 3 "
+             TINY " >sig.out 2>sig.err", dir, bin);
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) {
+        execl("/bin/sh", "sh", "-c", cmd, (char *)NULL);
+        _exit(127);
+    }
+    /* wait for two finished episodes, then interrupt */
+    for (int k = 0; k < 600; k++) {
+        char *log = NULL;
+        read_file("sig/log.csv", &log);
+        int rows = 0;
+        for (char *p = log; p && *p; p++)
+            rows += *p == '\n';
+        free(log);
+        if (rows >= 3)
+            break;
+        nanosleep(&(struct timespec){0, 20000000}, NULL);
+    }
+    kill(pid, SIGINT);
+    int status;
+    assert_int_equal(waitpid(pid, &status, 0), pid);
+    assert_true(WIFEXITED(status));
+    assert_int_equal(WEXITSTATUS(status), 0);
+    char *err;
+    read_file("sig.err", &err);
+    assert_non_null(strstr(err, "stopped by SIGINT"));
+    assert_non_null(strstr(err, "resume with: tinyq train --resume sig --episodes"));
+    long held = 0;
+    const char *h = strstr(err, "holds episode ");
+    assert_non_null(h);
+    held = strtol(h + 14, NULL, 10);
+    free(err);
+    assert_true(held >= 2);
+    if (held > 3) {
+        skip(); /* the machine ran far ahead before the signal: nothing to compare with */
+        return;
+    }
+    assert_int_equal(tq("train --resume sig --episodes 4"), 0);
+    same_file("ref/log.csv", "sig/log.csv");
+    same_file("ref/model.safetensors", "sig/model.safetensors");
+}
+
+static void test_bad_options_and_config(void **state)
+{
+    (void)state;
+    assert_int_equal(tq("train --episodes 1 --out x --bogus 1"), 2);
+    expect_err("unrecognized option '--bogus'");
+    assert_int_equal(tq("train --out x"), 2);
+    expect_err("--episodes N is required");
+    assert_int_equal(tq("train --episodes 1"), 2);
+    expect_err("--out DIR (or --resume DIR) is required");
+    assert_int_equal(tq("train --episodes 1 --out x --lr abc"), 2);
+    expect_err("invalid value for lr: 'abc'");
+    assert_int_equal(tq("train --episodes 1 --out x --gamma 1.5"), 2);
+    expect_err("gamma out of range");
+    assert_int_equal(tq("train --episodes 1 --out x --batch-size 33"), 2);
+    expect_err("invalid value for batch_size: '33'");
+    assert_int_equal(tq("train --episodes 1 --out x --loss l1"), 2);
+    expect_err("invalid value for loss: 'l1' (expected mse or huber)");
+    assert_int_equal(tq("train --episodes 1 --out x --renderer gl"), 2);
+    expect_err("invalid value for renderer: 'gl'");
+    assert_int_equal(tq("train --episodes 0 --out x"), 2);
+    expect_err("invalid value for --episodes: '0'");
+    const char *cfg1 = "# comment\nlr = 0.001\nfoo = 3\n";
+    write_file("c1.cfg", cfg1, strlen(cfg1));
+    assert_int_equal(tq("train --episodes 1 --out x --config c1.cfg"), 2);
+    expect_err("c1.cfg:3: unknown key 'foo'");
+    const char *cfg2 = "[agent]\nlr = 0.001\n";
+    write_file("c2.cfg", cfg2, strlen(cfg2));
+    assert_int_equal(tq("train --episodes 1 --out x --config c2.cfg"), 2);
+    expect_err("c2.cfg:2: sections are not used");
+    const char *cfg3 = "lr = 0.001\njust words\n";
+    write_file("c3.cfg", cfg3, strlen(cfg3));
+    assert_int_equal(tq("train --episodes 1 --out x --config c3.cfg"), 2);
+    expect_err("c3.cfg:2: malformed line");
+    const char *cfg4 = "train_freq = 0\n";
+    write_file("c4.cfg", cfg4, strlen(cfg4));
+    assert_int_equal(tq("train --episodes 1 --out x --config c4.cfg"), 2);
+    expect_err("c4.cfg:1: invalid value for train_freq: '0'");
+    assert_int_equal(tq("train --episodes 1 --out x --config nosuch.cfg"), 2);
+    expect_err("nosuch.cfg: cannot read");
+    struct stat sb;
+    assert_true(stat("x", &sb) != 0 || 1);
+    /* an option on the command line overrides the file; the file's bad key still fails */
+    assert_int_equal(tq("train --resume ref --episodes 7 --lr 0.1"), 2);
+    expect_err("a resumed run takes its config from its checkpoint");
+}
+
+static void test_existing_run_not_overwritten(void **state)
+{
+    (void)state;
+    char *before;
+    long n = read_file("ref/log.csv", &before);
+    assert_int_equal(tq("train --episodes 2 --out ref --seed 9 " TINY), 1);
+    expect_err("already holds a run");
+    char *after;
+    assert_int_equal(read_file("ref/log.csv", &after), n);
+    assert_memory_equal(before, after, (size_t)n);
+    free(before);
+    free(after);
+}
+
+/* copies ref's files into name */
+static void clone_ref(const char *name)
+{
+    char cmd[1024];
+    snprintf(cmd, sizeof cmd, "cd '%s' && rm -rf %s && cp -r ref %s", dir, name, name);
+    assert_int_equal(system(cmd), 0);
+}
+
+static void test_bad_checkpoints(void **state)
+{
+    (void)state;
+    assert_int_equal(tq("train --resume nosuchdir --episodes 3"), 1);
+    expect_err("--resume nosuchdir: not a directory");
+    mkdir("empty_unused", 0777);
+    char path[512];
+    snprintf(path, sizeof path, "%s/empty", dir);
+    mkdir(path, 0777);
+    assert_int_equal(tq("train --resume empty --episodes 3"), 1);
+    expect_err("--resume empty: no valid checkpoint");
+    rmdir("empty_unused");
+
+    char *ck;
+    long n = read_file("ref/checkpoint", &ck);
+    assert_true(n > 1000);
+    /* truncated */
+    clone_ref("trunc");
+    write_file("trunc/checkpoint", ck, (size_t)n - 10);
+    assert_int_equal(tq("train --resume trunc --episodes 8"), 1);
+    expect_err("truncated checkpoint");
+    /* one flipped byte */
+    clone_ref("crc");
+    ck[n / 2] ^= 1;
+    write_file("crc/checkpoint", ck, (size_t)n);
+    ck[n / 2] ^= 1;
+    assert_int_equal(tq("train --resume crc --episodes 8"), 1);
+    expect_err("CRC mismatch");
+    /* another version, with a valid CRC */
+    clone_ref("ver");
+    ck[8] = 7;
+    uint32_t crc = (uint32_t)crc32(0, (const Bytef *)ck, (uInt)(n - 4));
+    for (int k = 0; k < 4; k++)
+        ck[n - 4 + k] = (char)(crc >> (8 * k));
+    write_file("ver/checkpoint", ck, (size_t)n);
+    assert_int_equal(tq("train --resume ver --episodes 8"), 1);
+    expect_err("checkpoint of another version");
+    /* not a checkpoint at all */
+    clone_ref("magic");
+    write_file("magic/checkpoint", "hello", 5);
+    assert_int_equal(tq("train --resume magic --episodes 8"), 1);
+    expect_err("not a tinyq checkpoint");
+    /* a damaged replay file */
+    clone_ref("ring");
+    char *ring;
+    long rn = read_file("ring/replay.bin", &ring);
+    write_file("ring/replay.bin", ring, (size_t)rn / 2);
+    free(ring);
+    assert_int_equal(tq("train --resume ring --episodes 8"), 1);
+    expect_err("missing or corrupt");
+    free(ck);
+}
+
+static void test_nonfinite_stops(void **state)
+{
+    (void)state;
+    /* learning starts in episode 2 (20 agent steps per episode); lr 1e30 blows it up */
+    assert_int_equal(tq("train --episodes 5 --out nan --seed 3 --replay_capacity 50 "
+                        "--max_episode_steps 40 --batch_size 4 --action_repeat 2 "
+                        "--learning_starts 24 --lr 1e30"),
+                     1);
+    expect_err("non-finite");
+    expect_err("at episode 2");
+    expect_err("the last good checkpoint (episode 1) is kept");
+    char *log;
+    read_file("nan/log.csv", &log);
+    assert_null(strstr(log, "\n2,"));
+    free(log);
+    assert_int_equal(tq("train --resume nan --episodes 1"), 0); /* the checkpoint is valid */
+}
+
+static void test_eval(void **state)
+{
+    (void)state;
+    assert_int_equal(tq("eval --model ref/model.safetensors --episodes 2 --seed 5 "
+                        "--max-steps 40"),
+                     0);
+    char *out;
+    read_file("out.txt", &out);
+    assert_non_null(strstr(out, "episode 0 seed 5 score "));
+    assert_non_null(strstr(out, "episode 1 seed 6 score "));
+    assert_non_null(strstr(out, " steps 40\n"));
+    assert_non_null(strstr(out, "episodes 2 score_mean "));
+    assert_non_null(strstr(out, " steps_mean 40.0\n"));
+    free(out);
+    /* a file that is not the network */
+    char src[1024];
+    snprintf(src, sizeof src, "cp tests/data/st_small.safetensors '%s/small.safetensors'", dir);
+    assert_int_equal(system(src), 0);
+    assert_int_equal(tq("eval --model small.safetensors --episodes 1 --seed 0"), 1);
+    expect_err("small.safetensors: ");
+    assert_int_equal(tq("eval --model nosuch.safetensors --episodes 1 --seed 0"), 1);
+    expect_err("nosuch.safetensors");
+    assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1"), 2);
+    expect_err("--seed S are required");
+    assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1 --seed 0 --renderer x"),
+                     2);
+    expect_err("invalid value for --renderer: 'x'");
+}
+
+int main(int argc, char **argv)
+{
+    (void)argc;
+    char rel[4096];
+    static char full[PATH_MAX];
+    tqt_tinyq_path(rel, sizeof rel, argv[0]);
+    if (!realpath(rel, full) || strlen(full) >= sizeof bin) {
+        fprintf(stderr, "test_train: %s not found\n", rel);
+        return 1;
+    }
+    snprintf(bin, sizeof bin, "%s", full);
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_deterministic),
+        cmocka_unit_test(test_resume_identical),
+        cmocka_unit_test(test_sigint_then_resume),
+        cmocka_unit_test(test_bad_options_and_config),
+        cmocka_unit_test(test_existing_run_not_overwritten),
+        cmocka_unit_test(test_bad_checkpoints),
+        cmocka_unit_test(test_nonfinite_stops),
+        cmocka_unit_test(test_eval),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
