@@ -393,6 +393,40 @@ static void test_eval(void **state)
     expect_err("invalid value for --renderer: 'x'");
 }
 
+/* tinyq report's agent lines (dqn.h sizes by hand), and the help of the new commands */
+static void test_report_and_help(void **state)
+{
+    (void)state;
+    assert_int_equal(tq("report --replay-capacity 1000"), 0);
+    char *out;
+    read_file("out.txt", &out);
+    assert_non_null(strstr(out, "agent_replay_bytes_per_entry 7063\n"));
+    assert_non_null(strstr(out, "agent_replay_bytes 7063000\n"));
+    free(out);
+    assert_int_equal(tq("report"), 0);
+    read_file("out.txt", &out);
+    assert_non_null(strstr(out, "agent_replay_bytes 706300000\n"));
+    const char *t = strstr(out, "agent_total_bytes ");
+    assert_non_null(t);
+    long total = strtol(t + 18, NULL, 10);
+    /* replay + 5 parameter-sized blocks + 2 x 32 sampled stacks at least */
+    assert_true(total > 706300000L + 5L * 4 * 677429 + 2L * 32 * 4 * 28224);
+    free(out);
+    assert_int_equal(tq("report --replay-capacity 7"), 2);
+    expect_err("invalid value for --replay-capacity: '7'");
+    const char *cmds[] = {"train", "eval", "bench train"};
+    for (int k = 0; k < 3; k++) {
+        assert_int_equal(tq("%s --help", cmds[k]), 0);
+        read_file("out.txt", &out);
+        char want[64];
+        snprintf(want, sizeof want, "usage: tinyq %s", cmds[k]);
+        assert_non_null(strstr(out, want));
+        free(out);
+    }
+    assert_int_equal(tq("bench train --steps 0"), 2);
+    expect_err("invalid value for --steps: '0'");
+}
+
 int main(int argc, char **argv)
 {
     (void)argc;
@@ -413,6 +447,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_bad_checkpoints),
         cmocka_unit_test(test_nonfinite_stops),
         cmocka_unit_test(test_eval),
+        cmocka_unit_test(test_report_and_help),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -3,23 +3,37 @@
 
 #include "cli.h"
 #include "cmds.h"
+#include "tinyq/dqn.h"
 #include "tinyq/net.h"
+#include "tinyq/replay.h"
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: tinyq report\n\n"
+    fprintf(f, "usage: tinyq report [--replay-capacity N]\n\n"
                "Prints the memory map of the float32 reference network as 'name value' lines\n"
                "(bytes): one parameter block, gradients, Adam state, and the activations and\n"
                "scratch of the training workspace at the compile-time TQ_MAX_BATCH and of the\n"
-               "batch-1 forward, then the parameter tensors (name shape offset count).\n");
+               "batch-1 forward, then the parameter tensors (name shape offset count), then the\n"
+               "DQN agent of tq_dqn_default_config() (batch 32) with a replay of N entries\n"
+               "(default 100,000, the paper's): replay bytes per entry and in all, the rest of\n"
+               "the agent (networks, Adam, workspaces, minibatch) and the total.\n");
 }
 
 int tq_cmd_report(int argc, char **argv)
 {
+    tq_dqn_config dc = tq_dqn_default_config();
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             usage(stdout);
             return 0;
+        }
+        if (strcmp(argv[i], "--replay-capacity") == 0 && i + 1 < argc) {
+            long cap;
+            if (!tq_cli_parse_long("report", "--replay-capacity", argv[++i],
+                                   TQ_REPLAY_MIN_CAPACITY, 2147483647L, &cap))
+                return 2;
+            dc.replay_capacity = (uint32_t)cap;
+            continue;
         }
         fprintf(stderr, "tinyq report: %s '%s'\n",
                 argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
@@ -52,5 +66,14 @@ int tq_cmd_report(int argc, char **argv)
                                     (int)t[i].shape[d]);
         printf("tensor %s %s %zu %zu\n", t[i].name, shape, t[i].offset, t[i].count);
     }
+    /* the agent (dqn.h): replay + networks, Adam, two training workspaces, the batch-1
+     * workspace, the minibatch and the frame stack, in one block */
+    size_t total = tq_dqn_mem_size(&dc), replay = tq_replay_mem_size(dc.replay_capacity);
+    printf("agent_replay_bytes_per_entry %d\n", TQ_REPLAY_BYTES_PER_ENTRY);
+    printf("agent_replay_capacity %u\n", (unsigned)dc.replay_capacity);
+    printf("agent_replay_bytes %zu\n", replay);
+    printf("agent_batch %d\n", dc.batch);
+    printf("agent_workspace_bytes %zu\n", total - replay);
+    printf("agent_total_bytes %zu\n", total);
     return 0;
 }
