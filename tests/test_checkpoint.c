@@ -43,10 +43,8 @@ static tq_dqn_config cfg(void)
 
 static void *agent(tq_dqn *a, const tq_dqn_config *c, uint64_t seed)
 {
-    size_t bytes = tq_dqn_mem_size(c);
-    void *mem = malloc(bytes);
+    void *mem = tqt_dqn_new(a, c, seed);
     assert_non_null(mem);
-    assert_int_equal(tq_dqn_init(a, mem, bytes, c, seed), TQ_OK);
     return mem;
 }
 

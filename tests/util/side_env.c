@@ -1,6 +1,7 @@
 /* tinyq tests — the synthetic two-sided environment (side_env.h). */
 #include "side_env.h"
 
+#include <stdlib.h>
 #include <string.h>
 
 
@@ -64,3 +65,14 @@ void tqt_side_env_make(tq_env *env, tqt_side_env *e, int len)
     env->observation = env_obs;
 }
 
+
+void *tqt_dqn_new(tq_dqn *a, const tq_dqn_config *c, uint64_t seed)
+{
+    size_t bytes = tq_dqn_mem_size(c);
+    void *mem = bytes ? malloc(bytes) : NULL;
+    if (mem && tq_dqn_init(a, mem, bytes, c, seed) != TQ_OK) {
+        free(mem);
+        mem = NULL;
+    }
+    return mem;
+}

@@ -8,6 +8,7 @@
 
 #include <stdint.h>
 
+#include "tinyq/dqn.h"
 #include "tinyq/env.h"
 #include "tinyq/rng.h"
 
@@ -26,5 +27,9 @@ typedef struct tqt_side_env_s {
 void tqt_side_env_make(tq_env *env, tqt_side_env *e, int len);
 /* Draws a new side and its frame into e->obs. */
 void tqt_side_draw(tqt_side_env *e);
+
+/* An agent in a new malloc()ed block (returned; free it), or NULL if allocation or
+ * tq_dqn_init failed. */
+void *tqt_dqn_new(tq_dqn *a, const tq_dqn_config *c, uint64_t seed);
 
 #endif /* TINYQ_TESTS_SIDE_ENV_H */

@@ -9,13 +9,6 @@
 #include "tinyq/rng.h"
 #include "tinyq/sim/racing.h"
 
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 static void bench_env_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq bench env [--steps N] [--seed S] [--no-render]\n\n"
@@ -83,9 +76,9 @@ int tq_bench_env(int argc, char **argv)
     int need_reset = 1;
     for (unsigned long long i = 0; i < steps; i++) {
         if (need_reset) {
-            double t0 = now_s();
+            double t0 = tq_cli_now_s();
             st = tq_racing_reset(env, seed, resets == 0);
-            t_reset += now_s() - t0;
+            t_reset += tq_cli_now_s() - t0;
             if (st != TQ_OK)
                 break;
             resets++;
@@ -93,9 +86,9 @@ int tq_bench_env(int argc, char **argv)
         }
         int a = (int)tq_rng_below(&rng, TQ_RACING_N_ACTIONS);
         tq_racing_outcome r;
-        double t0 = now_s();
+        double t0 = tq_cli_now_s();
         st = tq_racing_step_discrete(env, a, &r);
-        t_step += now_s() - t0;
+        t_step += tq_cli_now_s() - t0;
         if (st != TQ_OK)
             break;
         need_reset = r.terminated || r.truncated;

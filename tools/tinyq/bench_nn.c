@@ -18,13 +18,6 @@
 /* dW of every layer, dX of all but conv1 */
 #define BWD_FLOPS (2.0 * (16 * 400 * 256 + 2 * 32 * 81 * 256 + 2 * 256 * 2592 + 2 * 5 * 256))
 
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 static int cmp_double(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
@@ -51,27 +44,27 @@ static tq_status train_step(bench_state *b, double *ph)
     const int n = TQ_MAX_BATCH;
     float loss;
     double t[PH_COUNT + 1];
-    t[0] = ph ? now_s() : 0.0;
+    t[0] = ph ? tq_cli_now_s() : 0.0;
     tq_status st = tq_net_forward_f32(b->qn, b->ws, b->tparams, b->s2, n);
-    t[1] = ph ? now_s() : 0.0;
+    t[1] = ph ? tq_cli_now_s() : 0.0;
     if (st == TQ_OK) {
         tq_td_target_f32(b->y, b->qn, b->r, b->done, 0.99f, n, 5);
         st = tq_net_forward_f32(b->q, b->ws, b->params, b->s, n);
     }
-    t[2] = ph ? now_s() : 0.0;
+    t[2] = ph ? tq_cli_now_s() : 0.0;
     if (st == TQ_OK)
         st = tq_td_loss_f32(&loss, b->dq, b->q, b->a, b->y, n, 5, TQ_LOSS_MSE, 0.0f);
-    t[3] = ph ? now_s() : 0.0;
+    t[3] = ph ? tq_cli_now_s() : 0.0;
     if (st == TQ_OK)
         st = tq_net_backward_f32(b->grads, b->ws, b->params, b->s, b->dq, n);
-    t[4] = ph ? now_s() : 0.0;
+    t[4] = ph ? tq_cli_now_s() : 0.0;
     if (st == TQ_OK)
         tq_clip_grad_norm_f32(b->grads, TQ_NET_N_PARAMS, 10.0f);
-    t[5] = ph ? now_s() : 0.0;
+    t[5] = ph ? tq_cli_now_s() : 0.0;
     if (st == TQ_OK)
         st = tq_adam_step_f32(b->params, b->m, b->v, &b->step, b->grads, TQ_NET_N_PARAMS,
                               &b->cfg);
-    t[6] = ph ? now_s() : 0.0;
+    t[6] = ph ? tq_cli_now_s() : 0.0;
     if (ph)
         for (int i = 0; i < PH_COUNT; i++)
             ph[i] = t[i + 1] - t[i];
@@ -149,9 +142,9 @@ int tq_bench_nn(int argc, char **argv)
     for (int w = 0; w < 3 && st == TQ_OK; w++)
         st = train_step(b, NULL);
     for (long i = 0; i < iters && st == TQ_OK; i++) {
-        double t0 = now_s();
+        double t0 = tq_cli_now_s();
         st = train_step(b, NULL);
-        t[i] = now_s() - t0;
+        t[i] = tq_cli_now_s() - t0;
     }
     if (st != TQ_OK)
         return tq_cli_fail("bench nn", "train step", st);
@@ -179,10 +172,10 @@ int tq_bench_nn(int argc, char **argv)
     for (int w = 0; w < 10 && st == TQ_OK; w++)
         st = tq_net_infer_f32(b->q, b->infer_ws, b->params, b->s);
     for (long i = 0; i < iters1 && st == TQ_OK; i++) {
-        double t0 = now_s();
+        double t0 = tq_cli_now_s();
         st = tq_net_infer_f32(b->q, b->infer_ws, b->params, b->s + (size_t)(i % TQ_MAX_BATCH) *
                                                                      TQ_NET_IN_SIZE);
-        t[i] = now_s() - t0;
+        t[i] = tq_cli_now_s() - t0;
     }
     if (st != TQ_OK)
         return tq_cli_fail("bench nn", "forward", st);

@@ -10,13 +10,6 @@
 #include "tinyq/sim/racing.h"
 #include "tinyq/sim/render.h"
 
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 static void bench_render_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq bench render [--steps N] [--repeat R] [--seed S]\n\n"
@@ -43,11 +36,11 @@ static double time_kind(tq_racing *env, tq_renderer *r, unsigned long long seed,
         tq_scene s;
         if (tq_racing_scene(env, &s) != TQ_OK)
             return -1.0;
-        double t0 = now_s();
+        double t0 = tq_cli_now_s();
         for (unsigned long long k = 0; k < repeat; k++)
             if (fn(r, &s, buf) != TQ_OK)
                 return -1.0;
-        total += now_s() - t0;
+        total += tq_cli_now_s() - t0;
         frames += repeat;
         if (tq_racing_step_discrete(env, pattern[(i / 4) % 16], NULL) != TQ_OK)
             return -1.0;

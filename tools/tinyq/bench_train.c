@@ -13,13 +13,6 @@
 #include "tinyq/dqn.h"
 #include "tinyq/sim/racing.h"
 
-static double now_s(void)
-{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
-}
-
 static void usage(FILE *f)
 {
     fprintf(f, "usage: tinyq bench train [--steps N]\n\n"
@@ -74,7 +67,7 @@ int tq_bench_train(int argc, char **argv)
     const long warm = 64;
     for (long i = 0; i < warm + steps && st == TQ_OK; i++) {
         if (i == warm) {
-            t0 = now_s();
+            t0 = tq_cli_now_s();
             env0 = a.env_steps;
             grad0 = a.grad_steps;
         }
@@ -83,7 +76,7 @@ int tq_bench_train(int argc, char **argv)
         tq_dqn_step_info info;
         st = tq_dqn_episode_step(&info, &a, &e);
     }
-    double dt = now_s() - t0;
+    double dt = tq_cli_now_s() - t0;
     if (st != TQ_OK) {
         tq_racing_destroy(env);
         free(mem);

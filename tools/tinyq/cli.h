@@ -29,4 +29,7 @@ int tq_cli_parse_long(const char *cmd, const char *opt, const char *text, long m
                       long *out);
 int tq_cli_parse_double(const char *cmd, const char *opt, const char *text, double *out);
 
+/* Seconds of CLOCK_MONOTONIC (for timings). */
+double tq_cli_now_s(void);
+
 #endif /* TINYQ_CLI_H */

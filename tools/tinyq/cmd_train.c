@@ -55,13 +55,6 @@ static uint32_t zcrc(uint32_t crc, const uint8_t *p, size_t n)
     return crc;
 }
 
-static double now_s(void)
-{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
-}
-
 static void train_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq train --episodes N --out DIR [--config FILE] [--KEY VALUE ...]\n"
@@ -472,11 +465,11 @@ static int train_loop(run *r)
     tq_dqn *a = &r->agent;
     uint64_t env0 = a->env_steps, grad0 = a->grad_steps;
     long start_done = r->done;
-    r->t_start = now_s();
+    r->t_start = tq_cli_now_s();
     double last_print = 0;
     while (r->done < r->episodes) {
         long ep = r->done + 1;
-        double t_ep = now_s();
+        double t_ep = tq_cli_now_s();
         uint64_t env_ep = a->env_steps;
         tq_status st = tq_dqn_episode_begin(a, &r->tenv, r->cfg.seed + (uint64_t)ep - 1, 1);
         if (st != TQ_OK) {
@@ -510,8 +503,8 @@ static int train_loop(run *r)
                 loss_sum += (double)info.loss;
                 learned++;
             }
-            if (tty && now_s() - last_print > 1.0) {
-                last_print = now_s();
+            if (tty && tq_cli_now_s() - last_print > 1.0) {
+                last_print = tq_cli_now_s();
                 printf("\repisode %ld/%ld step %ld return %.1f eps %.3f\033[K", ep, r->episodes,
                        step, ret, (double)tq_dqn_epsilon(a));
                 fflush(stdout);
@@ -540,7 +533,7 @@ static int train_loop(run *r)
         fprintf(r->log, "%ld,%llu,%.6f,%ld,%zu,%.6f,%.9g\n", ep,
                 (unsigned long long)a->env_steps, ret, length, tq_racing_tiles_visited(r->env),
                 (double)tq_dqn_epsilon(a), mean_loss);
-        double t = now_s(), elapsed = t - r->t_start;
+        double t = tq_cli_now_s(), elapsed = t - r->t_start;
         double env_rate = (double)(a->env_steps - env0) / (elapsed > 0 ? elapsed : 1);
         double grad_rate = (double)(a->grad_steps - grad0) / (elapsed > 0 ? elapsed : 1);
         fprintf(r->timing, "%ld,%.3f,%.3f,%.1f,%.2f\n", ep, elapsed, t - t_ep, env_rate,
