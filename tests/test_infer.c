@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include "../tools/tinyq/fileio.c"
+#include "tinyq/exec.h"
 #include "tinyq/net.h"
 #include "tinyq/rng.h"
 #include "tinyq/safetensors.h"
@@ -185,6 +186,30 @@ static void test_infer_matches_forward(void **state)
     snprintf(prefix, sizeof prefix, "cat '%s/in3.f32' |", tmp_dir);
     snprintf(args, sizeof args, "--model '%s/model.safetensors' --input /dev/stdin", tmp_dir);
     assert_int_equal(run_infer(&out, &err, prefix, args), 0);
+    assert_string_equal(out, want);
+    free(out);
+    free(err);
+    /* --kernels fast: the program's lines are the library's fast batch-1 forward */
+    tq_exec fast;
+    assert_int_equal(tq_exec_init(&fast, TQ_KERNELS_FAST, 1, NULL, NULL), TQ_OK);
+    want[0] = '\0';
+    for (size_t s = 0; s < n; s++) {
+        memcpy(x, in + s * SAMPLE_BYTES, SAMPLE_BYTES);
+        float q[TQ_NET_N_ACTIONS];
+        assert_int_equal(tq_net_infer_ex_f32(q, infer_ws, params, x, &fast), TQ_OK);
+        int best = 0;
+        size_t len = strlen(want);
+        for (int a = 0; a < TQ_NET_N_ACTIONS; a++) {
+            len += (size_t)snprintf(want + len, sizeof want - len, "%.9g ", (double)q[a]);
+            if (q[a] > q[best])
+                best = a;
+        }
+        snprintf(want + len, sizeof want - len, "%d\n", best);
+    }
+    snprintf(args, sizeof args,
+             "--model '%s/model.safetensors' --input '%s/in3.f32' --kernels fast", tmp_dir,
+             tmp_dir);
+    assert_int_equal(run_infer(&out, &err, "", args), 0);
     assert_string_equal(out, want);
     free(out);
     free(err);
@@ -386,6 +411,16 @@ static void test_usage_of_every_command(void **state)
     expect_run("bench nn --iters 5x", 2, "invalid value for --iters: '5x'");
     expect_run("bench nn --bogus", 2, "tinyq bench nn: unknown option '--bogus'");
     expect_run("bench nn 5", 2, "tinyq bench nn: unexpected argument '5'");
+    expect_run("bench nn --kernels avx", 2,
+               "tinyq bench nn: invalid value for --kernels: 'avx' (ref or fast)");
+    expect_run("bench nn --kernels", 2, "tinyq bench nn: option '--kernels' requires a value");
+    expect_run("bench nn --threads 0", 2, "invalid value for --threads: '0'");
+    expect_run("bench nn --threads 99", 2, "invalid value for --threads: '99'");
+    expect_run("bench nn --batch 0", 2, "invalid value for --batch: '0'");
+    expect_run("bench nn --threads 2 --kernels ref", 2,
+               "tinyq bench nn: --threads 2 needs --kernels fast");
+    expect_run("infer --kernels x --model m --input i", 2,
+               "tinyq infer: invalid value for --kernels: 'x' (ref or fast)");
     /* option numbers are parsed strictly (main.c): no sign or space before a u64 */
     expect_run("track --seed ' -1'", 2, "invalid value for --seed: ' -1'");
     expect_run("track --seed -1", 2, "invalid value for --seed: '-1'");

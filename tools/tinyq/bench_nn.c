@@ -212,16 +212,8 @@ int tq_bench_nn(int argc, char **argv)
                 fprintf(stderr, "tinyq bench nn: option '--kernels' requires a value\n");
                 return 2;
             }
-            const char *k = argv[++i];
-            if (strcmp(k, "ref") == 0)
-                kernels = TQ_KERNELS_REF;
-            else if (strcmp(k, "fast") == 0)
-                kernels = TQ_KERNELS_FAST;
-            else {
-                fprintf(stderr, "tinyq bench nn: invalid value for --kernels: '%s' (ref or fast)\n",
-                        k);
+            if (!tq_cli_parse_kernels("bench nn", argv[++i], &kernels))
                 return 2;
-            }
             continue;
         }
         fprintf(stderr, "tinyq bench nn: %s '%s' (tinyq bench nn --help)\n",

@@ -28,5 +28,8 @@ int tq_cli_parse_u64(const char *cmd, const char *opt, const char *text, unsigne
 int tq_cli_parse_long(const char *cmd, const char *opt, const char *text, long min, long max,
                       long *out);
 int tq_cli_parse_double(const char *cmd, const char *opt, const char *text, double *out);
+/* --kernels value: "ref" -> TQ_KERNELS_REF, "fast" -> TQ_KERNELS_FAST (exec.h); otherwise
+ * prints "tinyq <cmd>: invalid value for --kernels: '<text>' (ref or fast)" and returns 0. */
+int tq_cli_parse_kernels(const char *cmd, const char *text, int *out);
 
 #endif /* TINYQ_CLI_H */

@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "cli.h"
+#include "tinyq/exec.h"
 #include "cmds.h"
 #include "fileio.h"
 #include "tinyq/net.h"
@@ -14,14 +15,16 @@
 
 static void infer_usage(FILE *f)
 {
-    fprintf(f, "usage: tinyq infer --model FILE --input FILE\n\n"
+    fprintf(f, "usage: tinyq infer --model FILE --input FILE [--kernels ref|fast]\n\n"
                "Runs the network in FILE (safetensors, F32 tensors conv1.weight ... fc2.bias in\n"
                "PyTorch layouts) on every sample of the input: raw little-endian float32 of\n"
                "shape (N,4,84,84), N from the file size (%zu bytes per sample).\n"
                "Prints one line per sample: the 5 Q-values (%%.9g) separated by spaces, then\n"
                "the greedy action (index of the first largest Q-value).\n"
                "  --model FILE   network weights (.safetensors), required\n"
-               "  --input FILE   observations, required\n",
+               "  --input FILE   observations, required\n"
+               "  --kernels K    ref (default): the portable reference kernels; fast: the FMA\n"
+               "                 kernels for this CPU (Q-values differ in the last bits)\n",
             SAMPLE_BYTES);
 }
 
@@ -67,7 +70,8 @@ static int decode_sample(float *x, const uint8_t *b, size_t *bad)
     return 0;
 }
 
-static int run(float *params, float *infer_ws, float *x, uint8_t *raw, const char *input)
+static int run(float *params, float *infer_ws, float *x, uint8_t *raw, const char *input,
+               const tq_exec *ex)
 {
     char err[512];
     FILE *in;
@@ -107,7 +111,7 @@ static int run(float *params, float *infer_ws, float *x, uint8_t *raw, const cha
             break;
         }
         float q[TQ_NET_N_ACTIONS];
-        tq_status st = tq_net_infer_f32(q, infer_ws, params, x);
+        tq_status st = tq_net_infer_ex_f32(q, infer_ws, params, x, ex);
         if (st != TQ_OK) {
             rc = tq_cli_fail("infer", "forward", st);
             break;
@@ -142,10 +146,12 @@ int tq_cmd_infer(int argc, char **argv)
     static const struct option opts[] = {
         {"model", required_argument, 0, 'm'},
         {"input", required_argument, 0, 'i'},
+        {"kernels", required_argument, 0, 'k'},
         {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0},
     };
     const char *model = NULL, *input = NULL;
+    int kernels = TQ_KERNELS_REF;
     int c;
     optind = 1;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
@@ -155,6 +161,10 @@ int tq_cmd_infer(int argc, char **argv)
             break;
         case 'i':
             input = optarg;
+            break;
+        case 'k':
+            if (!tq_cli_parse_kernels("infer", optarg, &kernels))
+                return 2;
             break;
         case 'h':
             infer_usage(stdout);
@@ -180,9 +190,12 @@ int tq_cmd_infer(int argc, char **argv)
     if (!params || !infer_ws || !x || !raw)
         rc = tq_cli_fail("infer", "allocating the network", TQ_ERR_NOMEM);
     else {
+        tq_exec ex;
         rc = load_model(params, model);
+        if (rc == 0 && tq_exec_init(&ex, kernels, 1, NULL, NULL) != TQ_OK)
+            rc = tq_cli_fail("infer", "execution context", TQ_ERR_ARG);
         if (rc == 0)
-            rc = run(params, infer_ws, x, raw, input);
+            rc = run(params, infer_ws, x, raw, input, &ex);
     }
     free(params);
     free(infer_ws);

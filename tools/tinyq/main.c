@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "cli.h"
+#include "tinyq/exec.h"
 
 static void usage(FILE *f)
 {
@@ -36,6 +37,19 @@ bad:
     fprintf(stderr, "tinyq %s: invalid value for %s: '%s' (expected a non-negative integer)\n",
             cmd, opt, text ? text : "");
     return 0;
+}
+
+int tq_cli_parse_kernels(const char *cmd, const char *text, int *out)
+{
+    if (strcmp(text, "ref") == 0)
+        *out = TQ_KERNELS_REF;
+    else if (strcmp(text, "fast") == 0)
+        *out = TQ_KERNELS_FAST;
+    else {
+        fprintf(stderr, "tinyq %s: invalid value for --kernels: '%s' (ref or fast)\n", cmd, text);
+        return 0;
+    }
+    return 1;
 }
 
 int tq_cli_parse_long(const char *cmd, const char *opt, const char *text, long min, long max,
