@@ -150,6 +150,33 @@ static int teardown(void **state)
 /* ---- tinyq infer ------------------------------------------------------------------------ */
 
 /* each line is the in-process batch-1 forward, printed %.9g, then the first argmax */
+/* the lines `tinyq infer` must print for the n samples of in: the library's batch-1 forward
+ * with ex, "%.9g " per Q-value, then the greedy action */
+static void expected_lines(char *want, size_t size, const uint8_t *in, size_t n,
+                           const tq_exec *ex)
+{
+    float *infer_ws = malloc(tq_net_infer_ws_size_f32() * sizeof *infer_ws);
+    float *x = malloc(SAMPLE_BYTES);
+    assert_non_null(infer_ws);
+    assert_non_null(x);
+    size_t len = 0;
+    want[0] = '\0';
+    for (size_t s = 0; s < n; s++) {
+        memcpy(x, in + s * SAMPLE_BYTES, SAMPLE_BYTES); /* little-endian host assumed here */
+        float q[TQ_NET_N_ACTIONS];
+        assert_int_equal(tq_net_infer_ex_f32(q, infer_ws, params, x, ex), TQ_OK);
+        int best = 0;
+        for (int a = 0; a < TQ_NET_N_ACTIONS; a++) {
+            len += (size_t)snprintf(want + len, size - len, "%.9g ", (double)q[a]);
+            if (q[a] > q[best])
+                best = a;
+        }
+        len += (size_t)snprintf(want + len, size - len, "%d\n", best);
+    }
+    free(infer_ws);
+    free(x);
+}
+
 static void test_infer_matches_forward(void **state)
 {
     (void)state;
@@ -161,23 +188,7 @@ static void test_infer_matches_forward(void **state)
              tmp_dir);
     assert_int_equal(run_infer(&out, &err, "", args), 0);
     assert_string_equal(err, "");
-    float *infer_ws = malloc(tq_net_infer_ws_size_f32() * sizeof *infer_ws);
-    float *x = malloc(SAMPLE_BYTES);
-    assert_non_null(infer_ws);
-    assert_non_null(x);
-    for (size_t s = 0; s < n; s++) {
-        memcpy(x, in + s * SAMPLE_BYTES, SAMPLE_BYTES); /* little-endian host assumed here */
-        float q[TQ_NET_N_ACTIONS];
-        assert_int_equal(tq_net_infer_f32(q, infer_ws, params, x), TQ_OK);
-        int best = 0;
-        size_t len = strlen(want);
-        for (int a = 0; a < TQ_NET_N_ACTIONS; a++) {
-            len += (size_t)snprintf(want + len, sizeof want - len, "%.9g ", (double)q[a]);
-            if (q[a] > q[best])
-                best = a;
-        }
-        snprintf(want + len, sizeof want - len, "%d\n", best);
-    }
+    expected_lines(want, sizeof want, in, n, NULL);
     assert_string_equal(out, want);
     free(out);
     free(err);
@@ -192,20 +203,7 @@ static void test_infer_matches_forward(void **state)
     /* --kernels fast: the program's lines are the library's fast batch-1 forward */
     tq_exec fast;
     assert_int_equal(tq_exec_init(&fast, TQ_KERNELS_FAST, 1, NULL, NULL), TQ_OK);
-    want[0] = '\0';
-    for (size_t s = 0; s < n; s++) {
-        memcpy(x, in + s * SAMPLE_BYTES, SAMPLE_BYTES);
-        float q[TQ_NET_N_ACTIONS];
-        assert_int_equal(tq_net_infer_ex_f32(q, infer_ws, params, x, &fast), TQ_OK);
-        int best = 0;
-        size_t len = strlen(want);
-        for (int a = 0; a < TQ_NET_N_ACTIONS; a++) {
-            len += (size_t)snprintf(want + len, sizeof want - len, "%.9g ", (double)q[a]);
-            if (q[a] > q[best])
-                best = a;
-        }
-        snprintf(want + len, sizeof want - len, "%d\n", best);
-    }
+    expected_lines(want, sizeof want, in, n, &fast);
     snprintf(args, sizeof args,
              "--model '%s/model.safetensors' --input '%s/in3.f32' --kernels fast", tmp_dir,
              tmp_dir);
@@ -213,8 +211,6 @@ static void test_infer_matches_forward(void **state)
     assert_string_equal(out, want);
     free(out);
     free(err);
-    free(infer_ws);
-    free(x);
     free(in);
 }
 
