@@ -10,6 +10,8 @@ the date are printed first, so the output can go into the README as it is.
 Development tool (needs PyTorch):
     /opt/tqvenv/bin/python tools/bench/vs_torch.py --tinyq build/tinyq --threads 1 2
     /opt/tqvenv/bin/python tools/bench/vs_torch.py --kernels ref      # the portable kernels
+    make BUILD=build/b256 SAN=-DTQ_MAX_BATCH=256 build/b256/tinyq     # scaling with the batch:
+    /opt/tqvenv/bin/python tools/bench/vs_torch.py --tinyq build/b256/tinyq --batch 1 8 32 128 256
 """
 import argparse
 import datetime
@@ -57,7 +59,8 @@ def main():
     ap.add_argument("--tinyq", default="build/tinyq")
     ap.add_argument("--threads", type=int, nargs="+", default=[1])
     ap.add_argument("--kernels", default="fast", choices=["ref", "fast"])
-    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--batch", type=int, nargs="+", default=[32],
+                    help="batch sizes (above 32 needs a tinyq built with -DTQ_MAX_BATCH=...)")
     ap.add_argument("--iters", type=int, default=30)
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
@@ -69,17 +72,16 @@ def main():
     except OSError:
         pass
     peer = [sys.executable, os.path.join(HERE, "peer_nn.py")]
-    for t in args.threads:
+    for t, batch in [(t, b) for t in args.threads for b in args.batch]:
         tq, pt = [], []
         tcmd = [args.tinyq, "bench", "nn", "--iters", str(args.iters), "--threads", str(t),
-                "--kernels", args.kernels, "--batch", str(args.batch)]
-        pcmd = peer + ["--iters", str(args.iters), "--threads", str(t), "--batch",
-                       str(args.batch)]
+                "--kernels", args.kernels, "--batch", str(batch)]
+        pcmd = peer + ["--iters", str(args.iters), "--threads", str(t), "--batch", str(batch)]
         for _ in range(args.rounds):
             tq.append(run(tcmd))
             pt.append(run(pcmd))
         print("threads %d, batch %d, kernels %s (isa %s), medians of %d rounds:" %
-              (t, args.batch, args.kernels, tq[0].get("isa", "?"), args.rounds))
+              (t, batch, args.kernels, tq[0].get("isa", "?"), args.rounds))
         for key in ("train_step_ms", "forward_ms"):
             a = statistics.median(r[key] for r in tq)
             b = statistics.median(r[key] for r in pt)
