@@ -177,6 +177,37 @@ static void test_resume_identical(void **state)
     expect_err("below the 4 episodes");
 }
 
+/* --threads splits the fast kernels' work without changing a bit (exec.h); the kernel family
+ * is part of the config (config.txt), and the reference kernels round differently. */
+static void test_threads_and_kernels(void **state)
+{
+    (void)state;
+    assert_int_equal(tq("train --episodes 4 --out thr2 --seed 3 --threads 2 " TINY), 0);
+    same_file("ref/log.csv", "thr2/log.csv");
+    same_file("ref/model.safetensors", "thr2/model.safetensors");
+    /* resumed with another thread count: still the same run */
+    assert_int_equal(tq("train --episodes 2 --out thrpart --seed 3 --threads 2 " TINY), 0);
+    assert_int_equal(tq("train --resume thrpart --episodes 4 --threads 1"), 0);
+    same_file("ref/model.safetensors", "thrpart/model.safetensors");
+    char *c;
+    read_file("ref/config.txt", &c);
+    assert_non_null(strstr(c, "kernels = fast\n"));
+    free(c);
+    assert_int_equal(tq("train --episodes 4 --out refk --seed 3 --kernels ref " TINY), 0);
+    char *a, *b;
+    read_file("ref/model.safetensors", &a);
+    long n = read_file("refk/model.safetensors", &b);
+    assert_true(n > 0 && memcmp(a, b, (size_t)n) != 0);
+    free(a);
+    free(b);
+    assert_int_equal(tq("train --episodes 1 --out bad --kernels ref --threads 2 " TINY), 2);
+    expect_err("tinyq train: --threads 2 needs --kernels fast");
+    assert_int_equal(tq("train --episodes 1 --out bad --kernels turbo " TINY), 2);
+    expect_err("invalid value for kernels: 'turbo' (expected ref or fast)");
+    assert_int_equal(tq("train --episodes 1 --out bad --threads 0 " TINY), 2);
+    expect_err("--threads");
+}
+
 static void test_sigint_then_resume(void **state)
 {
     (void)state;
@@ -441,6 +472,7 @@ int main(int argc, char **argv)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_deterministic),
         cmocka_unit_test(test_resume_identical),
+        cmocka_unit_test(test_threads_and_kernels),
         cmocka_unit_test(test_sigint_then_resume),
         cmocka_unit_test(test_bad_options_and_config),
         cmocka_unit_test(test_existing_run_not_overwritten),

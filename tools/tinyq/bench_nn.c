@@ -213,18 +213,10 @@ int tq_bench_nn(int argc, char **argv)
                 argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
         return 2;
     }
-    if (kernels == TQ_KERNELS_REF && threads > 1) {
-        fprintf(stderr, "tinyq bench nn: --threads %ld needs --kernels fast (the reference "
-                        "kernels are serial)\n", threads);
-        return 2;
-    }
-    tq_pool *pool = NULL;
-    if (threads > 1 && !(pool = tq_pool_create((int)threads)))
-        return tq_cli_fail("bench nn", "starting threads", TQ_ERR_NOMEM);
+    tq_pool *pool;
     tq_exec ex;
-    tq_status st = tq_exec_init(&ex, kernels, (int)threads, tq_pool_parallel_for, pool);
-    if (st != TQ_OK)
-        return tq_cli_fail("bench nn", "execution context", st);
+    if (!tq_exec_make(&ex, &pool, "bench nn", kernels, threads))
+        return 2;
 
     bench_state *b = calloc(1, sizeof *b);
     const size_t in = (size_t)TQ_MAX_BATCH * TQ_NET_IN_SIZE;
@@ -260,6 +252,7 @@ int tq_bench_nn(int argc, char **argv)
     printf("threads %ld\n", threads);
     printf("batch %ld\n", batch);
 
+    tq_status st = TQ_OK;
     for (int w = 0; w < 3 && st == TQ_OK; w++)
         st = train_step(b, NULL);
     for (long i = 0; i < iters && st == TQ_OK; i++) {

@@ -10,26 +10,36 @@
 
 #include "cli.h"
 #include "cmds.h"
+#include "threads.h"
 #include "tinyq/dqn.h"
 #include "tinyq/sim/racing.h"
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: tinyq bench train [--steps N]\n\n"
+    fprintf(f, "usage: tinyq bench train [--steps N] [--kernels ref|fast] [--threads T]\n\n"
                "Times N agent steps (default 200) of DQN training on CarRacing at the paper's\n"
-               "settings after 64 warm-up steps; prints env_steps_per_s and grad_steps_per_s.\n");
+               "settings after 64 warm-up steps; prints env_steps_per_s and grad_steps_per_s.\n"
+               "  --kernels K  ref: portable reference kernels; fast (default): FMA kernels\n"
+               "  --threads T  tasks for the fast kernels, 1..%d (default 1)\n", TQ_MAX_THREADS);
 }
 
 int tq_bench_train(int argc, char **argv)
 {
     static const struct option opts[] = {
-        {"steps", required_argument, 0, 's'}, {"help", no_argument, 0, 'h'}, {0, 0, 0, 0}};
-    long steps = 200;
-    int c;
+        {"steps", required_argument, 0, 's'}, {"kernels", required_argument, 0, 'k'},
+        {"threads", required_argument, 0, 't'}, {"help", no_argument, 0, 'h'}, {0, 0, 0, 0}};
+    long steps = 200, threads = 1;
+    int c, kernels = TQ_KERNELS_FAST;
     optind = 1;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
         if (c == 's') {
             if (!tq_cli_parse_long("bench train", "--steps", optarg, 1, 100000000L, &steps))
+                return 2;
+        } else if (c == 'k') {
+            if (!tq_cli_parse_kernels("bench train", optarg, &kernels))
+                return 2;
+        } else if (c == 't') {
+            if (!tq_cli_parse_long("bench train", "--threads", optarg, 1, TQ_MAX_THREADS, &threads))
                 return 2;
         } else if (c == 'h') {
             usage(stdout);
@@ -43,12 +53,17 @@ int tq_bench_train(int argc, char **argv)
         fprintf(stderr, "tinyq bench train: unexpected argument '%s'\n", argv[optind]);
         return 2;
     }
+    tq_pool *pool;
+    tq_exec ex;
+    if (!tq_exec_make(&ex, &pool, "bench train", kernels, threads))
+        return 2;
     tq_dqn_config cfg = tq_dqn_default_config();
     size_t bytes = tq_dqn_mem_size(&cfg);
     void *mem = malloc(bytes);
     tq_dqn a;
     if (!mem || tq_dqn_init(&a, mem, bytes, &cfg, 1) != TQ_OK) {
         free(mem);
+        tq_pool_destroy(pool);
         return tq_cli_fail("bench train", "allocation", TQ_ERR_NOMEM);
     }
     tq_racing *env = NULL;
@@ -58,8 +73,10 @@ int tq_bench_train(int argc, char **argv)
     if (st != TQ_OK) {
         fprintf(stderr, "tinyq bench train: creating the environment: %s\n", err);
         free(mem);
+        tq_pool_destroy(pool);
         return 1;
     }
+    tq_dqn_set_exec(&a, &ex);
     tq_env e;
     tq_racing_as_env(env, &e);
     uint64_t episode = 0, env0 = 0, grad0 = 0;
@@ -80,12 +97,16 @@ int tq_bench_train(int argc, char **argv)
     if (st != TQ_OK) {
         tq_racing_destroy(env);
         free(mem);
+        tq_pool_destroy(pool);
         return tq_cli_fail("bench train", "training step", st);
     }
+    printf("kernels %s\nisa %s\nthreads %ld\n", kernels == TQ_KERNELS_FAST ? "fast" : "ref",
+           tq_exec_isa_name(ex.isa), threads);
     printf("agent_steps %ld\n", steps);
     printf("env_steps_per_s %.1f\n", (double)(a.env_steps - env0) / dt);
     printf("grad_steps_per_s %.1f\n", (double)(a.grad_steps - grad0) / dt);
     tq_racing_destroy(env);
     free(mem);
+    tq_pool_destroy(pool);
     return 0;
 }

@@ -30,6 +30,7 @@
 #include "cmds.h"
 #include "fileio.h"
 #include "model_file.h"
+#include "threads.h"
 #include "train_cfg.h"
 #include "tinyq/checkpoint.h"
 #include "tinyq/dqn.h"
@@ -58,13 +59,17 @@ static uint32_t zcrc(uint32_t crc, const uint8_t *p, size_t n)
 static void train_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq train --episodes N --out DIR [--config FILE] [--KEY VALUE ...]\n"
-               "       tinyq train --resume DIR --episodes N\n\n"
+               "                   [--threads T]\n"
+               "       tinyq train --resume DIR --episodes N [--threads T]\n\n"
                "Trains the DQN agent on CarRacing-v3 (discrete) for N episodes in all and writes\n"
                "DIR/log.csv, DIR/timing.csv, DIR/config.txt, DIR/model.safetensors, DIR/checkpoint\n"
                "and DIR/replay.bin. --resume continues a stopped run bit-identically (its config\n"
                "comes from the checkpoint). SIGINT/SIGTERM stop after the current step, keeping\n"
-               "the checkpoint of the last finished episode.\n\n"
-               "keys (config file lines 'key = value', or options --key VALUE):\n");
+               "the checkpoint of the last finished episode.\n"
+               "--threads T (1..%d, default 1) splits the fast kernels' work; it changes no\n"
+               "result, so a run may be resumed with another T.\n\n"
+               "keys (config file lines 'key = value', or options --key VALUE):\n",
+            TQ_MAX_THREADS);
     for (size_t k = 0; k < train_cfg_n_keys(); k++)
         fprintf(f, "  %-20s %s\n", train_cfg_key(k), train_cfg_help(k));
 }
@@ -581,8 +586,8 @@ typedef struct kv {
 int tq_cmd_train(int argc, char **argv)
 {
     size_t nk = train_cfg_n_keys();
-    enum { O_EPISODES = 1000, O_OUT, O_CONFIG, O_RESUME, O_HELP };
-    struct option *opts = calloc(2 * nk + 6, sizeof *opts);
+    enum { O_EPISODES = 1000, O_OUT, O_CONFIG, O_RESUME, O_THREADS, O_HELP };
+    struct option *opts = calloc(2 * nk + 7, sizeof *opts);
     char **dashed = calloc(nk, sizeof *dashed);
     kv *pairs = calloc((size_t)argc + 1, sizeof *pairs);
     if (!opts || !dashed || !pairs)
@@ -601,13 +606,16 @@ int tq_cmd_train(int argc, char **argv)
     opts[no++] = (struct option){"out", required_argument, 0, O_OUT};
     opts[no++] = (struct option){"config", required_argument, 0, O_CONFIG};
     opts[no++] = (struct option){"resume", required_argument, 0, O_RESUME};
+    opts[no++] = (struct option){"threads", required_argument, 0, O_THREADS};
     opts[no++] = (struct option){"help", no_argument, 0, O_HELP};
     opts[no] = (struct option){0, 0, 0, 0};
 
     int rc = 2, c;
     size_t npairs = 0;
     const char *out = NULL, *config = NULL, *resume_dir = NULL;
-    long episodes = -1;
+    long episodes = -1, threads = 1;
+    tq_pool *pool = NULL;
+    tq_exec ex;
     run r;
     memset(&r, 0, sizeof r);
     r.ring_fd = -1;
@@ -625,6 +633,10 @@ int tq_cmd_train(int argc, char **argv)
         case O_OUT: out = optarg; break;
         case O_CONFIG: config = optarg; break;
         case O_RESUME: resume_dir = optarg; break;
+        case O_THREADS:
+            if (!tq_cli_parse_long(CMD, "--threads", optarg, 1, TQ_MAX_THREADS, &threads))
+                goto done;
+            break;
         case O_HELP:
             train_usage(stdout);
             rc = 0;
@@ -676,6 +688,11 @@ int tq_cmd_train(int argc, char **argv)
             fprintf(stderr, "tinyq " CMD ": %s\n", err);
             goto done;
         }
+        if (r.cfg.kernels == TQ_KERNELS_REF && threads > 1) {
+            fprintf(stderr, "tinyq " CMD ": --threads %ld needs --kernels fast (the reference "
+                            "kernels are serial)\n", threads);
+            goto done;
+        }
     }
     r.episodes = episodes;
     path_in(r.p_log, sizeof r.p_log, r.dir, "log.csv");
@@ -687,8 +704,9 @@ int tq_cmd_train(int argc, char **argv)
     rc = 1;
     if (resume_dir ? resume(&r) : fresh_start(&r))
         goto done;
-    if (!env_make(&r))
+    if (!env_make(&r) || !tq_exec_make(&ex, &pool, CMD, r.cfg.kernels, threads))
         goto done;
+    tq_dqn_set_exec(&r.agent, &ex);
     r.log = open_append(r.p_log, "episode,env_steps,return,length,tiles,epsilon,mean_loss");
     r.timing = open_append(r.p_timing, "episode,elapsed_s,episode_s,env_steps_per_s,"
                                        "grad_steps_per_s");
@@ -712,6 +730,7 @@ done:
     if (r.ring_fd >= 0)
         close(r.ring_fd);
     tq_racing_destroy(r.env);
+    tq_pool_destroy(pool);
     free(r.mem);
     free(r.ck);
     for (size_t k = 0; k < nk; k++)

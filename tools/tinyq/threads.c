@@ -9,6 +9,7 @@
 #include "threads.h"
 
 #include <pthread.h>
+#include <stdio.h>
 #include <stdatomic.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -138,4 +139,31 @@ void tq_pool_parallel_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
             pthread_cond_wait(&p->done, &p->mu);
         pthread_mutex_unlock(&p->mu);
     }
+}
+
+int tq_exec_make(tq_exec *ex, tq_pool **pool, const char *cmd, int kernels, long threads)
+{
+    *pool = NULL;
+    if (threads < 1 || threads > TQ_MAX_THREADS) {
+        fprintf(stderr, "tinyq %s: --threads %ld is outside 1..%d\n", cmd, threads,
+                TQ_MAX_THREADS);
+        return 0;
+    }
+    if (kernels == TQ_KERNELS_REF && threads > 1) {
+        fprintf(stderr, "tinyq %s: --threads %ld needs --kernels fast (the reference "
+                        "kernels are serial)\n", cmd, threads);
+        return 0;
+    }
+    if (threads > 1 && !(*pool = tq_pool_create((int)threads))) {
+        fprintf(stderr, "tinyq %s: cannot start %ld threads\n", cmd, threads);
+        return 0;
+    }
+    tq_status st = tq_exec_init(ex, kernels, (int)threads, tq_pool_parallel_for, *pool);
+    if (st != TQ_OK) {
+        fprintf(stderr, "tinyq %s: execution context: %s\n", cmd, tq_status_str(st));
+        tq_pool_destroy(*pool);
+        *pool = NULL;
+        return 0;
+    }
+    return 1;
 }

@@ -15,4 +15,10 @@ void tq_pool_destroy(tq_pool *pool);
  * spin briefly after a job (the fast kernels hand out many small ones) and then sleep. */
 void tq_pool_parallel_for(void *pool, tq_task_fn fn, void *arg, int ntasks);
 
+/* The program's execution context: ex gets `kernels` (TQ_KERNELS_*) with `threads` tasks, and
+ * *pool a pool when threads > 1 (else NULL; destroy it after the last use of ex). 0 with a
+ * message 'tinyq CMD: ...' on stderr for threads out of 1..TQ_MAX_THREADS, threads > 1 with
+ * the (serial) reference kernels, or threads that cannot start. */
+int tq_exec_make(tq_exec *ex, tq_pool **pool, const char *cmd, int kernels, long threads);
+
 #endif /* TINYQ_THREADS_H */

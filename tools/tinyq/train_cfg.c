@@ -9,7 +9,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef enum ktype { K_F32, K_U32, K_INT, K_U64, K_LONG, K_LOSS, K_RENDERER } ktype;
+/* K_CHOICE: an int 0 or 1 written as one of two names */
+typedef enum ktype { K_F32, K_U32, K_INT, K_U64, K_LONG, K_LOSS, K_CHOICE } ktype;
 
 typedef struct key {
     const char *name;
@@ -50,12 +51,21 @@ static const key keys[] = {
      "early end after this many agent steps without positive reward (0 off)"},
     {"max_episode_steps", K_LONG, T(max_episode_steps), 0, 100000000,
      "frames before truncation, 0..1e8 (0 none; Gymnasium 1000)"},
-    {"renderer", K_RENDERER, T(renderer), 0, 0, "observation renderer: soft or osmesa"},
+    {"renderer", K_CHOICE, T(renderer), 0, 0, "observation renderer: soft or osmesa"},
+    {"kernels", K_CHOICE, T(kernels), 0, 0,
+     "network kernels: ref (portable, as the firmware) or fast (FMA for this CPU)"},
     {"model_every", K_LONG, T(model_every), 1, 1e9, "episodes between model writes, >= 1"},
     {"checkpoint_every", K_LONG, T(checkpoint_every), 1, 1e9,
      "episodes between checkpoints, >= 1"},
 };
 #define N_KEYS (sizeof keys / sizeof keys[0])
+
+/* the names of a K_CHOICE key's values 0 and 1 */
+static const char *const *choice_names(const key *k)
+{
+    static const char *const renderer[2] = {"soft", "osmesa"}, *const kernels[2] = {"ref", "fast"};
+    return strcmp(k->name, "renderer") == 0 ? renderer : kernels;
+}
 
 train_cfg train_cfg_default(void)
 {
@@ -65,6 +75,7 @@ train_cfg train_cfg_default(void)
     c.seed = 0;
     c.max_episode_steps = 1000;
     c.renderer = 0;
+    c.kernels = 1;
     c.model_every = 10;
     c.checkpoint_every = 1;
     return c;
@@ -147,17 +158,15 @@ int train_cfg_set(train_cfg *c, const char *name, const char *value, char *err, 
             return 0;
         }
         return 1;
-    case K_RENDERER:
-        if (strcmp(value, "soft") == 0)
-            *(int *)(void *)p = 0;
-        else if (strcmp(value, "osmesa") == 0)
-            *(int *)(void *)p = 1;
-        else {
-            snprintf(err, errcap, "invalid value for %s: '%s' (expected soft or osmesa)", name,
-                     value);
-            return 0;
-        }
-        return 1;
+    case K_CHOICE:
+        for (int v = 0; v < 2; v++)
+            if (strcmp(value, choice_names(k)[v]) == 0) {
+                *(int *)(void *)p = v;
+                return 1;
+            }
+        snprintf(err, errcap, "invalid value for %s: '%s' (expected %s or %s)", name, value,
+                 choice_names(k)[0], choice_names(k)[1]);
+        return 0;
     }
 bad_int:
     snprintf(err, errcap, "invalid value for %s: '%s' (expected an integer; %s)", name, value,
@@ -265,8 +274,8 @@ void train_cfg_write(FILE *f, const train_cfg *c)
             fprintf(f, "%s\n",
                     *(const tq_loss_kind *)(const void *)p == TQ_LOSS_HUBER ? "huber" : "mse");
             break;
-        case K_RENDERER:
-            fprintf(f, "%s\n", *(const int *)(const void *)p ? "osmesa" : "soft");
+        case K_CHOICE:
+            fprintf(f, "%s\n", choice_names(k)[*(const int *)(const void *)p != 0]);
             break;
         }
     }

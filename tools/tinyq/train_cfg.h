@@ -15,11 +15,13 @@ typedef struct train_cfg {
                                 seed + e - 1 */
     long max_episode_steps;  /* environment frames before a truncation, 0..100000000 (0 none) */
     int renderer;            /* 0 soft, 1 osmesa */
+    int kernels;             /* TQ_KERNELS_REF (0) or TQ_KERNELS_FAST (1, default) */
     long model_every;        /* episodes between model.safetensors writes, >= 1 */
     long checkpoint_every;   /* episodes between checkpoints, >= 1 */
 } train_cfg;
 
 /* Defaults: the paper's agent (tq_dqn_default_config), seed 0, 1000 steps, soft renderer,
+ * fast kernels,
  * model every 10 episodes, checkpoint every episode. */
 train_cfg train_cfg_default(void);
 
