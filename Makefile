@@ -83,6 +83,10 @@ $(BUILD)/obj/src/sim/%.o $(BUILD)/obj/tools/%.o: CFLAGS = $(CFLAGS_HOST)
 $(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
 # the tests need the test set (CMocka, ...), the rest of the build only the build set
 $(BUILD)/obj/tests/%.o: | $(BUILD)/deps-test.stamp
+# ---- the agent's program pieces (issue 7): the config file parser is libinih; model files
+# carry the Makefile's VERSION in their metadata
+TOOL_LIBS := -linih
+$(BUILD)/obj/tools/tinyq/model_file.o: CFLAGS = $(CFLAGS_HOST) -DTQ_VERSION_STRING='"$(VERSION)"'
 # test_infer.c compiles the program's fileio.c in
 $(BUILD)/obj/tests/test_infer.o: tools/tinyq/fileio.c
 
@@ -174,7 +178,7 @@ fuzz: fuzz-build
 $(TOOL): LDLIBS += $(PLPLOT_LIBS)
 $(TOOL): $(TOOL_OBJ) $(SIMLIB) $(LIB)
 	@$(if $(Q),echo "  LD      $@")
-	$(Q)$(CXX) $(SAN) -o $@ $(TOOL_OBJ) $(SIMLIB) $(LIB) $(LDLIBS)
+	$(Q)$(CXX) $(SAN) -o $@ $(TOOL_OBJ) $(SIMLIB) $(LIB) $(TOOL_LIBS) $(LDLIBS)
 
 $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(TEST_UOBJ) $(SIMLIB) $(LIB)
 	@mkdir -p $(dir $@)

@@ -13,7 +13,7 @@ and the frame stack holds the last frame of each block. Preprocessing as DESIGN.
 gray = (299 R + 587 G + 114 B + 500) // 1000 (round half up of 0.299R+0.587G+0.114B), rows
 0..83, columns 6..89, / 255, a stack of 4 (oldest first) with the reset frame repeated 4 times.
 Each episode gets a fresh environment, as tinyq recreates its Box2D world at every reset.
-Prints per episode
+Prints per episode (I = 0, 1, ..., with tinyq eval's number formats)
     episode I seed S score V tiles T steps K
 (score = sum of rewards, tiles = tiles visited, steps = environment frames) and last
     episodes N score_mean V score_std V tiles_mean V steps_mean V
@@ -144,12 +144,12 @@ def main():
         scores.append(s)
         tiles.append(t)
         steps.append(k)
-        print(f"episode {i + 1} seed {a.seed + i} score {s!r} tiles {t} steps {k}", flush=True)
+        print(f"episode {i} seed {a.seed + i} score {s:.4f} tiles {t} steps {k}", flush=True)
     n = len(scores)
     mean = sum(scores) / n
     std = math.sqrt(sum((s - mean) ** 2 for s in scores) / n)
-    print(f"episodes {n} score_mean {mean!r} score_std {std!r} "
-          f"tiles_mean {sum(tiles) / n!r} steps_mean {sum(steps) / n!r}")
+    print(f"episodes {n} score_mean {mean:.4f} score_std {std:.4f} "
+          f"tiles_mean {sum(tiles) / n:.2f} steps_mean {sum(steps) / n:.1f}")
 
 
 if __name__ == "__main__":

@@ -25,13 +25,6 @@
 /* dW of every layer, dX of all but conv1 */
 #define BWD_FLOPS (2.0 * (16 * 400 * 256 + 2 * 32 * 81 * 256 + 2 * 256 * 2592 + 2 * 5 * 256))
 
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 static int cmp_double(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
@@ -66,27 +59,27 @@ static tq_status train_step(bench_state *b, double *ph)
     const int n = b->n;
     float loss;
     double t[PH_COUNT + 1];
-    t[0] = ph ? now_s() : 0.0;
+    t[0] = ph ? tq_cli_now_s() : 0.0;
     tq_status st = tq_net_forward_ex_f32(b->qn, b->ws, b->tparams, b->s2, n, b->ex);
-    t[1] = ph ? now_s() : 0.0;
+    t[1] = ph ? tq_cli_now_s() : 0.0;
     if (st == TQ_OK) {
         tq_td_target_f32(b->y, b->qn, b->r, b->done, 0.99f, n, 5);
         st = tq_net_forward_ex_f32(b->q, b->ws, b->params, b->s, n, b->ex);
     }
-    t[2] = ph ? now_s() : 0.0;
+    t[2] = ph ? tq_cli_now_s() : 0.0;
     if (st == TQ_OK)
         st = tq_td_loss_f32(&loss, b->dq, b->q, b->a, b->y, n, 5, TQ_LOSS_MSE, 0.0f);
-    t[3] = ph ? now_s() : 0.0;
+    t[3] = ph ? tq_cli_now_s() : 0.0;
     if (st == TQ_OK)
         st = tq_net_backward_ex_f32(b->grads, b->ws, b->params, b->s, b->dq, n, b->ex);
-    t[4] = ph ? now_s() : 0.0;
+    t[4] = ph ? tq_cli_now_s() : 0.0;
     if (st == TQ_OK)
         tq_clip_grad_norm_f32(b->grads, TQ_NET_N_PARAMS, 10.0f);
-    t[5] = ph ? now_s() : 0.0;
+    t[5] = ph ? tq_cli_now_s() : 0.0;
     if (st == TQ_OK)
         st = tq_adam_step_f32(b->params, b->m, b->v, &b->step, b->grads, TQ_NET_N_PARAMS,
                               &b->cfg);
-    t[6] = ph ? now_s() : 0.0;
+    t[6] = ph ? tq_cli_now_s() : 0.0;
     if (ph)
         for (int i = 0; i < PH_COUNT; i++)
             ph[i] = t[i + 1] - t[i];
@@ -113,8 +106,8 @@ static void layer_pass(bench_state *b, const layer_bufs *l, double *ly)
     /* block offsets of conv1.weight .. fc2.bias (tq_net_tensors) */
     size_t nt;
     const tq_net_tensor *t = tq_net_tensors(&nt);
-    double t0 = now_s(), t1;
-#define LAP(i) (t1 = now_s(), ly[i] = t1 - t0, t0 = t1)
+    double t0 = tq_cli_now_s(), t1;
+#define LAP(i) (t1 = tq_cli_now_s(), ly[i] = t1 - t0, t0 = t1)
     tq_conv_forward_ex_f32(l->h1, l->scratch, b->s, p + t[0].offset, p + t[1].offset, n, &c1,
                            b->ex);
     LAP(LY_C1F);
@@ -212,34 +205,18 @@ int tq_bench_nn(int argc, char **argv)
                 fprintf(stderr, "tinyq bench nn: option '--kernels' requires a value\n");
                 return 2;
             }
-            const char *k = argv[++i];
-            if (strcmp(k, "ref") == 0)
-                kernels = TQ_KERNELS_REF;
-            else if (strcmp(k, "fast") == 0)
-                kernels = TQ_KERNELS_FAST;
-            else {
-                fprintf(stderr, "tinyq bench nn: invalid value for --kernels: '%s' (ref or fast)\n",
-                        k);
+            if (!tq_cli_parse_kernels("bench nn", argv[++i], &kernels))
                 return 2;
-            }
             continue;
         }
         fprintf(stderr, "tinyq bench nn: %s '%s' (tinyq bench nn --help)\n",
                 argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
         return 2;
     }
-    if (kernels == TQ_KERNELS_REF && threads > 1) {
-        fprintf(stderr, "tinyq bench nn: --threads %ld needs --kernels fast (the reference "
-                        "kernels are serial)\n", threads);
-        return 2;
-    }
-    tq_pool *pool = NULL;
-    if (threads > 1 && !(pool = tq_pool_create((int)threads)))
-        return tq_cli_fail("bench nn", "starting threads", TQ_ERR_NOMEM);
+    tq_pool *pool;
     tq_exec ex;
-    tq_status st = tq_exec_init(&ex, kernels, (int)threads, tq_pool_parallel_for, pool);
-    if (st != TQ_OK)
-        return tq_cli_fail("bench nn", "execution context", st);
+    if (!tq_exec_make(&ex, &pool, "bench nn", kernels, threads))
+        return 2;
 
     bench_state *b = calloc(1, sizeof *b);
     const size_t in = (size_t)TQ_MAX_BATCH * TQ_NET_IN_SIZE;
@@ -275,12 +252,13 @@ int tq_bench_nn(int argc, char **argv)
     printf("threads %ld\n", threads);
     printf("batch %ld\n", batch);
 
+    tq_status st = TQ_OK;
     for (int w = 0; w < 3 && st == TQ_OK; w++)
         st = train_step(b, NULL);
     for (long i = 0; i < iters && st == TQ_OK; i++) {
-        double t0 = now_s();
+        double t0 = tq_cli_now_s();
         st = train_step(b, NULL);
-        t[i] = now_s() - t0;
+        t[i] = tq_cli_now_s() - t0;
     }
     if (st != TQ_OK)
         return tq_cli_fail("bench nn", "train step", st);
@@ -322,10 +300,10 @@ int tq_bench_nn(int argc, char **argv)
     for (int w = 0; w < 10 && st == TQ_OK; w++)
         st = tq_net_infer_ex_f32(b->q, b->infer_ws, b->params, b->s, &ex);
     for (long i = 0; i < iters1 && st == TQ_OK; i++) {
-        double t0 = now_s();
+        double t0 = tq_cli_now_s();
         st = tq_net_infer_ex_f32(b->q, b->infer_ws, b->params,
                                  b->s + (size_t)(i % TQ_MAX_BATCH) * TQ_NET_IN_SIZE, &ex);
-        t[i] = now_s() - t0;
+        t[i] = tq_cli_now_s() - t0;
     }
     if (st != TQ_OK)
         return tq_cli_fail("bench nn", "forward", st);

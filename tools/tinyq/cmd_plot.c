@@ -15,7 +15,7 @@
 #include "cli.h"
 #include "cmds.h"
 #include "fileio.h"
-#include "netfile.h"
+#include "model_file.h"
 #include "plot_data.h"
 #include "tinyq/net.h"
 #include "tinyq/sim/image.h"
@@ -294,7 +294,8 @@ static int load_log(tq_runlog_row **rows, size_t *n, const char *path)
 static int load_model(float *params, const char *path)
 {
     char err[4400];
-    if (tq_file_read_net(params, err, path, sizeof err) != TQ_OK)
+    int action_repeat; /* not needed here */
+    if (!model_load(path, params, &action_repeat, err, sizeof err))
         return plot_fail(err);
     return 0;
 }

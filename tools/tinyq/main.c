@@ -4,8 +4,10 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "cli.h"
+#include "tinyq/exec.h"
 
 static void usage(FILE *f)
 {
@@ -38,6 +40,19 @@ bad:
     return 0;
 }
 
+int tq_cli_parse_kernels(const char *cmd, const char *text, int *out)
+{
+    if (strcmp(text, "ref") == 0)
+        *out = TQ_KERNELS_REF;
+    else if (strcmp(text, "fast") == 0)
+        *out = TQ_KERNELS_FAST;
+    else {
+        fprintf(stderr, "tinyq %s: invalid value for --kernels: '%s' (ref or fast)\n", cmd, text);
+        return 0;
+    }
+    return 1;
+}
+
 int tq_cli_parse_long(const char *cmd, const char *opt, const char *text, long min, long max,
                       long *out)
 {
@@ -67,6 +82,13 @@ int tq_cli_parse_double(const char *cmd, const char *opt, const char *text, doub
     }
     *out = v;
     return 1;
+}
+
+double tq_cli_now_s(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
 }
 
 int main(int argc, char **argv)
