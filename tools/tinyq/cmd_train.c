@@ -274,7 +274,12 @@ static int csv_keep(run *r, const char *path, long rows, int is_log)
         if (e == n) /* a last line without newline is cut off by a crash: dropped */
             break;
         if (is_log && line >= 1) {
-            const char *s = (const char *)d + at;
+            /* sscanf needs a string: the file's bytes end with no NUL (valgrind saw sscanf's
+             * strlen run into the buffer's uninitialised end), so the line is copied out */
+            char s[128];
+            size_t len = e - at < sizeof s - 1 ? e - at : sizeof s - 1;
+            memcpy(s, d + at, len);
+            s[len] = '\0';
             long ep = 0;
             unsigned long long es;
             double ret;
