@@ -4,7 +4,7 @@
 Same network (paper §IV-A), same train step as tinyq's benchmark: batch 32, online forward +
 MSE TD loss on the chosen action + backward, target forward on the next states (no grad),
 gradient-norm clipping, Adam. Single thread. Prints the same line names as `tinyq bench nn`:
-    train_step_ms V / train_gflops V / forward_ms V / forward_gflops V
+    train_step_ms V / train_step_cpu_ms V / train_gflops V / forward_ms V / forward_gflops V
 Usage: tools/bench/peer_nn.py [--iters N] [--threads T] [--batch B]
 """
 import argparse
@@ -56,19 +56,21 @@ def main():
         nn.utils.clip_grad_norm_(online.parameters(), 10.0)
         opt.step()
 
-    def best_ms(fn, iters):
+    def best_ms(fn, iters, clock=time.perf_counter):
         for _ in range(3):
             fn()
         ts = []
         for _ in range(iters):
-            t0 = time.perf_counter()
+            t0 = clock()
             fn()
-            ts.append(time.perf_counter() - t0)
+            ts.append(clock() - t0)
         ts.sort()
         return 1e3 * ts[len(ts) // 2]  # median
 
     ms = best_ms(train_step, args.iters)
     print("train_step_ms %.3f" % ms)
+    # process CPU time, all threads (as tinyq's train_step_cpu_ms)
+    print("train_step_cpu_ms %.3f" % best_ms(train_step, args.iters, time.process_time))
     print("train_gflops %.2f" % (n * (2 * FWD_FLOPS + BWD_FLOPS) / (ms * 1e6)))
     x1 = s[:1].clone()
     with torch.no_grad():

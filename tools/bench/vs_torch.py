@@ -4,7 +4,8 @@
 Runs `tinyq bench nn` and tools/bench/peer_nn.py (PyTorch, same network, same step) in
 alternation, --rounds times each, for every thread count given, takes the median of each
 figure over the rounds and prints one line per figure with the ratio PyTorch / tinyq (above 1:
-tinyq is faster). Both programs time the same thing (medians of --iters runs). The CPU and
+tinyq is faster). train_step_cpu_ms is process CPU time (all threads, spinning included): on a
+machine shared with other work it leaves out the waits for a core, a steadier 1-thread ratio. Both programs time the same thing (medians of --iters runs). The CPU and
 the date are printed first, so the output can go into the README as it is.
 
 Development tool (needs PyTorch):
@@ -82,10 +83,10 @@ def main():
             pt.append(run(pcmd))
         print("threads %d, batch %d, kernels %s (isa %s), medians of %d rounds:" %
               (t, batch, args.kernels, tq[0].get("isa", "?"), args.rounds))
-        for key in ("train_step_ms", "forward_ms"):
+        for key in ("train_step_ms", "train_step_cpu_ms", "forward_ms"):
             a = statistics.median(r[key] for r in tq)
             b = statistics.median(r[key] for r in pt)
-            print("  %-14s tinyq %8.3f  pytorch %8.3f  pytorch/tinyq %5.2fx" % (key, a, b, b / a))
+            print("  %-17s tinyq %8.3f  pytorch %8.3f  pytorch/tinyq %5.2fx" % (key, a, b, b / a))
         g = statistics.median(r["train_gflops"] for r in tq)
         share = statistics.median(r.get("train_peak_share", 0.0) for r in tq)
         print("  tinyq train step %.1f GFLOP/s, %.0f %% of the measured %s peak x %d threads" %

@@ -32,6 +32,15 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* CPU time of the whole process (all its threads): with other work on the machine it leaves
+ * out the time this process waited for a core */
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 static int cmp_double(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
@@ -154,7 +163,8 @@ static void usage(FILE *f)
             "                      [--profile]\n\n"
             "Times the DQN train step (target forward, online forward + backward, clipping,\n"
             "Adam) at batch B (default and most %d) and the batch-1 forward; prints\n"
-            "train_step_ms, train_gflops, forward_ms, forward_gflops (medians of N runs,\n"
+            "train_step_ms, train_step_cpu_ms (process CPU time, all threads: less disturbed\n"
+            "by other work on the machine), train_gflops, forward_ms, forward_gflops (medians of N runs,\n"
             "default 30; the forward runs 10N times), then peak_gflops_<mix> for each\n"
             "instruction mix this CPU runs (one core, independent FMA chains) and\n"
             "train_peak_share / forward_peak_share: the GFLOP/s over the peak of the mix the\n"
@@ -270,15 +280,17 @@ int tq_bench_nn(int argc, char **argv)
     for (int w = 0; w < 3 && st == TQ_OK; w++)
         st = train_step(b, NULL);
     for (long i = 0; i < iters && st == TQ_OK; i++) {
-        double t0 = now_s();
+        double t0 = now_s(), c0 = cpu_s();
         st = train_step(b, NULL);
         t[i] = now_s() - t0;
+        t[iters + i] = cpu_s() - c0;
     }
     if (st != TQ_OK)
         return tq_cli_fail("bench nn", "train step", st);
     const double ms = 1e3 * median(t, iters);
     const double train_gflops = batch * (2 * FWD_FLOPS + BWD_FLOPS) / (ms * 1e6);
     printf("train_step_ms %.3f\n", ms);
+    printf("train_step_cpu_ms %.3f\n", 1e3 * median(t + iters, iters));
     printf("train_gflops %.2f\n", train_gflops);
     if (profile) {
         double ph[PH_COUNT], ly[LY_COUNT];
