@@ -4,6 +4,8 @@
 #include <stddef.h>
 #include <setjmp.h>
 #include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
 #include <cmocka.h>
 #include <math.h>
 
@@ -118,6 +120,50 @@ static void test_grad_norm_and_clip(void **state)
     assert_memory_equal(g, g0, sizeof g);
 }
 
+/* a "parallel-for" that runs the tasks in reverse order on this thread */
+static void reverse_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
+{
+    for (int t = ntasks - 1; t >= 0; t--)
+        fn(arg, t);
+    ++*(int *)pool;
+}
+
+/* split into 3 tasks: the same bits as the serial step, every element updated */
+static void test_adam_split_same_bits(void **state)
+{
+    (void)state;
+    const size_t n = 10007; /* not a multiple of the 16-element task alignment */
+    float *p[2], *m[2], *v[2], *g = malloc(n * sizeof *g);
+    assert_non_null(g);
+    tq_rng r;
+    tq_rng_seed(&r, 8, 0);
+    for (size_t i = 0; i < n; i++)
+        g[i] = tq_rng_f32(&r) - 0.5f;
+    uint32_t step[2] = {0, 0};
+    int calls = 0;
+    tq_exec ex;
+    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, 3, reverse_for, &calls), TQ_OK);
+    const tq_adam_config cfg = tq_adam_default_config();
+    for (int k = 0; k < 2; k++) {
+        p[k] = calloc(n, sizeof *p[k]), m[k] = calloc(n, sizeof *m[k]);
+        v[k] = calloc(n, sizeof *v[k]);
+        assert_non_null(p[k] && m[k] && v[k]);
+        for (int s = 0; s < 3; s++)
+            assert_int_equal(tq_adam_step_ex_f32(p[k], m[k], v[k], &step[k], g, n, &cfg,
+                                                 k ? &ex : NULL),
+                             TQ_OK);
+    }
+    assert_int_equal(calls, 3);
+    assert_memory_equal(p[0], p[1], n * sizeof *g);
+    assert_memory_equal(m[0], m[1], n * sizeof *g);
+    assert_memory_equal(v[0], v[1], n * sizeof *g);
+    for (size_t i = 0; i < n; i++)
+        assert_true(p[1][i] != 0.0f); /* every element stepped */
+    for (int k = 0; k < 2; k++)
+        free(p[k]), free(m[k]), free(v[k]);
+    free(g);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -125,6 +171,7 @@ int main(void)
         cmocka_unit_test(test_adam_matches_double_formula),
         cmocka_unit_test(test_adam_first_step_is_lr_sign),
         cmocka_unit_test(test_grad_norm_and_clip),
+        cmocka_unit_test(test_adam_split_same_bits),
     };
     return cmocka_run_group_tests_name("adam", tests, NULL, NULL);
 }

@@ -8,6 +8,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "tinyq/exec.h"
 #include "tinyq/status.h"
 
 #ifdef __cplusplus
@@ -34,6 +35,16 @@ tq_status tq_adam_step_f32(float *params,     /* (count) */
                            uint32_t *step,    /* scalar, 0 before the first step */
                            const float *grad, /* (count) */
                            size_t count, const tq_adam_config *cfg);
+
+/* The same step split into ex->threads tasks of the host's parallel-for (exec.h) when ex
+ * asks for the fast kernels with threads, else tq_adam_step_f32. Each element's update is
+ * the one above, so the results are identical whatever the split. */
+tq_status tq_adam_step_ex_f32(float *params,     /* (count) */
+                              float *m,          /* (count) */
+                              float *v,          /* (count) */
+                              uint32_t *step,    /* scalar, 0 before the first step */
+                              const float *grad, /* (count) */
+                              size_t count, const tq_adam_config *cfg, const tq_exec *ex);
 
 /* L2 norm of grad (all parameters as one vector), in float with blocked partial sums. */
 float tq_grad_norm_f32(const float *grad, /* (count) */

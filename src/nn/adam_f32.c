@@ -15,8 +15,45 @@ tq_adam_config tq_adam_default_config(void)
     return c;
 }
 
-tq_status tq_adam_step_f32(float *params, float *m, float *v, uint32_t *step,
-                           const float *grad, size_t count, const tq_adam_config *cfg)
+/* the per-step constants of eq. 45-49 */
+typedef struct adam_job {
+    float *params, *m, *v;
+    const float *grad;
+    size_t count;
+    float bc2_sqrt, step_size, w1, b2, w2, eps;
+    int ntasks;
+} adam_job;
+
+static void adam_range(const adam_job *j, size_t i0, size_t i1)
+{
+    float *params = j->params, *m = j->m, *v = j->v;
+    const float *grad = j->grad;
+    const float bc2_sqrt = j->bc2_sqrt, step_size = j->step_size, w1 = j->w1, b2 = j->b2;
+    const float w2 = j->w2, eps = j->eps;
+    for (size_t i = i0; i < i1; i++) {
+        float g = grad[i];
+        float mi = m[i] + (g - m[i]) * w1; /* PyTorch: exp_avg.lerp_(grad, 1 - beta1) */
+        float vi = v[i] * b2 + w2 * g * g;
+        float denom = sqrtf(vi) / bc2_sqrt + eps;
+        m[i] = mi;
+        v[i] = vi;
+        params[i] -= step_size * (mi / denom);
+    }
+}
+
+/* task t: elements count*t/T .. count*(t+1)/T - 1, rounded to multiples of 16 */
+static void adam_task(void *arg, int t)
+{
+    const adam_job *j = arg;
+    const size_t i0 = j->count * (size_t)t / (size_t)j->ntasks / 16 * 16;
+    const size_t i1 = t + 1 == j->ntasks ? j->count
+                                         : j->count * (size_t)(t + 1) / (size_t)j->ntasks / 16 * 16;
+    adam_range(j, i0, i1);
+}
+
+tq_status tq_adam_step_ex_f32(float *params, float *m, float *v, uint32_t *step,
+                              const float *grad, size_t count, const tq_adam_config *cfg,
+                              const tq_exec *ex)
 {
     if (!params || !m || !v || !step || !grad || !cfg)
         return TQ_ERR_ARG;
@@ -28,20 +65,22 @@ tq_status tq_adam_step_f32(float *params, float *m, float *v, uint32_t *step,
     uint32_t t = ++*step;
     /* bias corrections once per step, in float (no double in the network kernels) */
     const float bc1 = 1.0f - powf(cfg->beta1, (float)t);
-    const float bc2_sqrt = sqrtf(1.0f - powf(cfg->beta2, (float)t));
-    const float step_size = cfg->lr / bc1;
-    const float w1 = 1.0f - cfg->beta1, b2 = cfg->beta2, w2 = 1.0f - cfg->beta2;
-    const float eps = cfg->eps;
-    for (size_t i = 0; i < count; i++) {
-        float g = grad[i];
-        float mi = m[i] + (g - m[i]) * w1; /* PyTorch: exp_avg.lerp_(grad, 1 - beta1) */
-        float vi = v[i] * b2 + w2 * g * g;
-        float denom = sqrtf(vi) / bc2_sqrt + eps;
-        m[i] = mi;
-        v[i] = vi;
-        params[i] -= step_size * (mi / denom);
+    adam_job j = {params, m, v, grad, count, sqrtf(1.0f - powf(cfg->beta2, (float)t)),
+                  cfg->lr / bc1, 1.0f - cfg->beta1, cfg->beta2, 1.0f - cfg->beta2, cfg->eps, 1};
+    if (ex && ex->kernels == TQ_KERNELS_FAST && ex->threads > 1 && ex->parallel_for &&
+        count >= 4096) {
+        j.ntasks = ex->threads;
+        ex->parallel_for(ex->pool, adam_task, &j, j.ntasks);
+    } else {
+        adam_range(&j, 0, count);
     }
     return TQ_OK;
+}
+
+tq_status tq_adam_step_f32(float *params, float *m, float *v, uint32_t *step,
+                           const float *grad, size_t count, const tq_adam_config *cfg)
+{
+    return tq_adam_step_ex_f32(params, m, v, step, grad, count, cfg, NULL);
 }
 
 #define NORM_BLOCK 1024

@@ -93,8 +93,8 @@ static tq_status train_step(bench_state *b, double *ph)
         tq_clip_grad_norm_f32(b->grads, TQ_NET_N_PARAMS, 10.0f);
     t[5] = ph ? now_s() : 0.0;
     if (st == TQ_OK)
-        st = tq_adam_step_f32(b->params, b->m, b->v, &b->step, b->grads, TQ_NET_N_PARAMS,
-                              &b->cfg);
+        st = tq_adam_step_ex_f32(b->params, b->m, b->v, &b->step, b->grads, TQ_NET_N_PARAMS,
+                                 &b->cfg, b->ex);
     t[6] = ph ? now_s() : 0.0;
     if (ph)
         for (int i = 0; i < PH_COUNT; i++)
