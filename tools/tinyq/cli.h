@@ -32,4 +32,7 @@ int tq_cli_parse_double(const char *cmd, const char *opt, const char *text, doub
  * prints "tinyq <cmd>: invalid value for --kernels: '<text>' (ref or fast)" and returns 0. */
 int tq_cli_parse_kernels(const char *cmd, const char *text, int *out);
 
+/* Seconds of CLOCK_MONOTONIC (for timings). */
+double tq_cli_now_s(void);
+
 #endif /* TINYQ_CLI_H */
