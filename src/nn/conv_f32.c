@@ -182,6 +182,8 @@ static size_t bwd_slot_floats(const tq_conv_shape *g)
  * group order: the same bits for every thread count. */
 static int conv_tasks(const tq_exec *ex)
 {
+    /* one scratch slot per task: never more tasks than TQ_MAX_THREADS (tq_exec_init checks) */
+    TQ_ASSERT(!ex || (ex->threads >= 1 && ex->threads <= TQ_MAX_THREADS));
     return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads > 1 && ex->parallel_for
                ? ex->threads : 1;
 }
