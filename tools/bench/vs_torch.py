@@ -84,6 +84,8 @@ def main():
         print("threads %d, batch %d, kernels %s (isa %s), medians of %d rounds:" %
               (t, batch, args.kernels, tq[0].get("isa", "?"), args.rounds))
         for key in ("train_step_ms", "train_step_cpu_ms", "forward_ms"):
+            if any(key not in r for r in tq + pt):
+                continue  # an older program without this line
             a = statistics.median(r[key] for r in tq)
             b = statistics.median(r[key] for r in pt)
             print("  %-17s tinyq %8.3f  pytorch %8.3f  pytorch/tinyq %5.2fx" % (key, a, b, b / a))
