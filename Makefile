@@ -54,6 +54,8 @@ CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
 SIM_OBJ  := $(SIM_SRC:%.c=$(BUILD)/obj/%.o) $(SIM_CXX:%.cpp=$(BUILD)/obj/%.o)
 TOOL_OBJ := $(TOOL_SRC:%.c=$(BUILD)/obj/%.o)
 TEST_UOBJ:= $(TEST_UTIL:%.c=$(BUILD)/obj/%.o)
+# program objects the tests exercise directly (test_infer: the file helpers)
+TEST_TOOL_OBJ := $(BUILD)/obj/tools/tinyq/fileio.o
 TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 
 LIB      := $(BUILD)/libtinyq.a
@@ -83,8 +85,6 @@ $(BUILD)/obj/src/sim/%.o $(BUILD)/obj/tools/%.o: CFLAGS = $(CFLAGS_HOST)
 $(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
 # the tests need the test set (CMocka, ...), the rest of the build only the build set
 $(BUILD)/obj/tests/%.o: | $(BUILD)/deps-test.stamp
-# test_infer.c compiles the program's fileio.c in
-$(BUILD)/obj/tests/test_infer.o: tools/tinyq/fileio.c
 
 $(BUILD)/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
@@ -110,10 +110,10 @@ $(TOOL): $(TOOL_OBJ) $(SIMLIB) $(LIB)
 	@$(if $(Q),echo "  LD      $@")
 	$(Q)$(CXX) $(SAN) -o $@ $(TOOL_OBJ) $(SIMLIB) $(LIB) $(LDLIBS)
 
-$(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(TEST_UOBJ) $(SIMLIB) $(LIB)
+$(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(TEST_UOBJ) $(TEST_TOOL_OBJ) $(SIMLIB) $(LIB)
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  LD      $@")
-	$(Q)$(CXX) $(SAN) -o $@ $< $(TEST_UOBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
+	$(Q)$(CXX) $(SAN) -o $@ $< $(TEST_UOBJ) $(TEST_TOOL_OBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
 
 # The main job (README): a drive with pictures, the memory map, the benchmarks -> out/
 demo: all

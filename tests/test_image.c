@@ -21,8 +21,8 @@
 #include "util/tmpdir.h"
 
 typedef struct fixture {
-    char dir[64];
-    char path[128];
+    char dir[256];
+    char path[320];
 } fixture;
 
 static int setup(void **state)

@@ -1,7 +1,6 @@
 /* tinyq tests — `tinyq infer` end to end (the program next to this test's directory:
  * BUILD/tinyq for BUILD/tests/test_infer), `tinyq report`, the usage of every command, and
- * the program's file helpers (fileio.c, compiled in here since the program's objects are not
- * linked into tests). */
+ * the program's file helpers (tools/tinyq/fileio.c, linked into the tests). */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -15,15 +14,16 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "../tools/tinyq/fileio.c"
+#include "../tools/tinyq/fileio.h"
 #include "tinyq/net.h"
 #include "tinyq/rng.h"
 #include "tinyq/safetensors.h"
 #include "util/program.h"
+#include "util/tmpdir.h"
 
 #define SAMPLE_BYTES ((size_t)TQ_NET_IN_SIZE * 4)
 
-static char tinyq_bin[4096]; /* set from argv[0] in main */
+static const char *tinyq_bin; /* BUILD/tinyq, set from argv[0] in main */
 static char tmp_dir[256];
 static float *params;        /* the network written to model.safetensors */
 
@@ -56,23 +56,15 @@ static char *slurp(const char *path)
     return s;
 }
 
-/* Runs `tinyq ARGS` through the shell; stdout and stderr into *out, *err (free them).
- * prefix goes before the program (e.g. "cat x |"). Returns the exit status. */
+/* Runs `tinyq ARGS`; stdout and stderr into *out, *err (free them). prefix goes before the
+ * program (e.g. "cat x |"). Returns the exit status. */
 static int run_tinyq(char **out, char **err, const char *prefix, const char *args)
 {
-    char o[512], e[512];
-    path_in_tmp(o, sizeof o, "stdout.txt");
-    path_in_tmp(e, sizeof e, "stderr.txt");
-    size_t cap = strlen(prefix) + strlen(tinyq_bin) + strlen(args) + strlen(o) + strlen(e) + 32;
-    char *cmd = malloc(cap);
-    assert_non_null(cmd);
-    snprintf(cmd, cap, "%s '%s' %s >'%s' 2>'%s'", prefix, tinyq_bin, args, o, e);
-    int rc = system(cmd);
-    free(cmd);
-    assert_true(rc != -1 && WIFEXITED(rc));
-    *out = slurp(o);
-    *err = slurp(e);
-    return WEXITSTATUS(rc);
+    int rc = tqt_run_tinyq(tmp_dir, prefix, args, NULL, out, err);
+    assert_true(rc >= 0);
+    assert_non_null(*out);
+    assert_non_null(*err);
+    return rc;
 }
 
 /* `tinyq infer ARGS` */
@@ -107,9 +99,7 @@ static uint8_t *make_input(size_t n, uint64_t seed)
 static int setup(void **state)
 {
     (void)state;
-    snprintf(tmp_dir, sizeof tmp_dir, "%s/tinyq_test_infer_XXXXXX",
-             getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp");
-    if (!mkdtemp(tmp_dir))
+    if (tqt_tmpdir_make(tmp_dir, sizeof tmp_dir, "infer") != 0)
         return -1;
     params = malloc((size_t)TQ_NET_N_PARAMS * sizeof *params);
     if (!params)
@@ -140,10 +130,9 @@ static int setup(void **state)
 static int teardown(void **state)
 {
     (void)state;
-    char cmd[600];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmp_dir);
+    tqt_tmpdir_remove(tmp_dir);
     free(params);
-    return system(cmd) == 0 ? 0 : -1;
+    return 0;
 }
 
 /* ---- tinyq infer ------------------------------------------------------------------------ */
@@ -377,6 +366,23 @@ static void test_usage_of_every_command(void **state)
         expect_run(args, 0, want);
     }
     expect_run("--help", 0, "usage: tinyq <command>");
+    /* the command list is alphabetical */
+    char *out, *err;
+    assert_int_equal(run_tinyq(&out, &err, "", "--help"), 0);
+    const char *line = strstr(out, "commands:\n");
+    assert_non_null(line);
+    char prev[32] = "";
+    int n = 0;
+    for (line = strchr(line, '\n') + 1; *line == ' '; line = strchr(line, '\n') + 1, n++) {
+        char name[32];
+        assert_int_equal(sscanf(line, "%31s", name), 1);
+        if (strcmp(prev, name) >= 0)
+            fail_msg("tinyq --help lists '%s' after '%s'", name, prev);
+        snprintf(prev, sizeof prev, "%s", name);
+    }
+    assert_true(n >= 5);
+    free(out);
+    free(err);
     expect_run("", 2, "usage: tinyq <command>");
     expect_run("nosuch", 2, "tinyq: unknown command 'nosuch'");
     expect_run("bench", 2, "usage: tinyq bench <what>");
@@ -494,7 +500,7 @@ static void test_dir_make(void **state)
 int main(int argc, char **argv)
 {
     (void)argc;
-    tqt_tinyq_path(tinyq_bin, sizeof tinyq_bin, argv[0]);
+    tinyq_bin = tqt_program_init(argv[0]);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_infer_matches_forward),
         cmocka_unit_test(test_infer_refuses_bad_input_size),

@@ -702,36 +702,25 @@ static void test_env_adapter_with_render(void **state)
 
 /* ---- the `tinyq track` and `tinyq rollout` commands ------------------------------------ */
 
-static char tinyq_bin[512]; /* BUILD/tinyq, next to BUILD/tests/ */
-
-/* Runs `tinyq ARGS >out 2>DIR/stderr.txt`; returns the exit status, stderr in err. Under
- * LeakSanitizer (make asan) the program gets the tests' Mesa suppression (util/lsan_osmesa.c):
- * libOSMesa keeps its framebuffers to the end. */
+/* Runs `tinyq ARGS >out` (out: a path, quoted if needed); returns the exit status, stderr in
+ * err (tests/util/program.h). */
 static int run_tinyq(const char *dir, const char *args, const char *out, char *err, size_t cap)
 {
-    char cmd[2048], epath[600], supp[600];
-    snprintf(supp, sizeof supp, "%s/lsan.supp", dir);
-    FILE *sf = fopen(supp, "w");
-    assert_non_null(sf);
-    fputs("leak:libOSMesa.so\n", sf);
-    fclose(sf);
-    snprintf(epath, sizeof epath, "%s/stderr.txt", dir);
-    snprintf(cmd, sizeof cmd, "LSAN_OPTIONS=suppressions='%s' '%s' %s >%s 2>'%s'", supp,
-             tinyq_bin, args, out, epath);
-    int rc = system(cmd);
-    assert_true(rc != -1 && WIFEXITED(rc));
-    FILE *f = fopen(epath, "r");
-    assert_non_null(f);
-    size_t n = fread(err, 1, cap - 1, f);
-    err[n] = '\0';
-    fclose(f);
-    return WEXITSTATUS(rc);
+    char to[700];
+    snprintf(to, sizeof to, ">%s", out);
+    char *e = NULL;
+    int rc = tqt_run_tinyq(dir, "", args, to, NULL, &e);
+    assert_non_null(e);
+    snprintf(err, cap, "%s", e);
+    free(e);
+    assert_true(rc >= 0);
+    return rc;
 }
 
 static void test_commands(void **state)
 {
     (void)state;
-    char dir[64], args[1024], err[4096], path[600];
+    char dir[256], args[1024], err[4096], path[600];
     assert_int_equal(tqt_tmpdir_make(dir, sizeof dir, "racing_cli"), 0);
     assert_int_equal(run_tinyq(dir, "track --help", "/dev/null", err, sizeof err), 0);
     assert_int_equal(run_tinyq(dir, "rollout --help", "/dev/null", err, sizeof err), 0);
@@ -739,6 +728,25 @@ static void test_commands(void **state)
     assert_non_null(strstr(err, "bogus"));
     assert_int_equal(run_tinyq(dir, "rollout --bogus", "/dev/null", err, sizeof err), 2);
     assert_non_null(strstr(err, "bogus"));
+    /* every message starts with "tinyq <command>: " and names what is wrong */
+    static const struct {
+        const char *args, *want;
+    } bad[] = {
+        {"track --seed 1 --bogus", "tinyq track: unrecognized option '--bogus'"},
+        {"track", "tinyq track: missing --seed S"},
+        {"track --seed 1 extra", "tinyq track: unexpected argument 'extra'"},
+        {"rollout --bogus", "tinyq rollout: unrecognized option '--bogus'"},
+        {"rollout --seed 1", "tinyq rollout: missing --actions FILE"},
+        {"rollout --actions x", "tinyq rollout: missing --seed S"},
+        {"rollout --seed 1 --actions x extra", "tinyq rollout: unexpected argument 'extra'"},
+        {"rollout --seed 1 --actions", "tinyq rollout: option '--actions' requires an argument"},
+    };
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        assert_int_equal(run_tinyq(dir, bad[k].args, "/dev/null", err, sizeof err), 2);
+        if (strncmp(err, bad[k].want, strlen(bad[k].want)) != 0)
+            fail_msg("tinyq %s: stderr begins \"%.80s\", expected \"%s\"", bad[k].args, err,
+                     bad[k].want);
+    }
     /* `tinyq track` prints Gymnasium's track: same header, same numbers (ours %.17g, theirs
      * repr, so compared as doubles), seed 36 (first attempt fails) */
     snprintf(path, sizeof path, "'%s/track.csv'", dir);
@@ -802,19 +810,15 @@ static void test_commands(void **state)
     assert_string_equal(back, "earlier");
     /* stdout closed early (`| head`): no SIGPIPE death mid-video, the video is discarded */
     snprintf(args, sizeof args,
-             "LSAN_OPTIONS=suppressions='%s/lsan.supp' '%s' rollout --seed 0 --actions "
-             "tests/data/conformance/seed_0/actions.txt --video '%s/piped.gif' 2>'%s/piped.txt' "
-             "| head -c 10 >/dev/null",
-             dir, tinyq_bin, dir, dir);
-    assert_int_equal(system(args), 0);
+             "rollout --seed 0 --actions tests/data/conformance/seed_0/actions.txt --video "
+             "'%s/piped.gif'", dir);
+    char *perr = NULL;
+    assert_int_equal(tqt_run_tinyq(dir, "", args, "| head -c 10 >/dev/null", NULL, &perr), 0);
     snprintf(path, sizeof path, "%s/piped.gif", dir);
     assert_int_equal(access(path, F_OK), -1);
-    snprintf(path, sizeof path, "%s/piped.txt", dir);
-    FILE *pf = fopen(path, "r");
-    assert_non_null(pf);
-    size_t pn = fread(err, 1, sizeof err - 1, pf);
-    err[pn] = '\0';
-    fclose(pf);
+    assert_non_null(perr);
+    snprintf(err, sizeof err, "%s", perr);
+    free(perr);
     assert_non_null(strstr(err, "stdout"));
     assert_non_null(strstr(err, "not written"));
     /* the same without the obstacle: the video is written and reported */
@@ -836,7 +840,7 @@ static void test_commands(void **state)
 int main(int argc, char **argv)
 {
     (void)argc;
-    tqt_tinyq_path(tinyq_bin, sizeof tinyq_bin, argv[0]);
+    tqt_program_init(argv[0]);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_first_step_reward),
         cmocka_unit_test(test_trajectories_match_gymnasium),

@@ -26,8 +26,8 @@ enum { W = 96, H = 64 };
 #include "util/tmpdir.h"
 
 typedef struct fixture {
-    char dir[64];
-    char path[160];
+    char dir[256];
+    char path[320];
     uint8_t frame[W * H * 3];
 } fixture;
 
@@ -190,7 +190,7 @@ static void test_fallback_without_ffmpeg(void **state)
     char err[512];
     assert_int_equal(tq_video_open(&v, f->path, &cfg, err, sizeof err), TQ_OK);
     assert_int_equal(tq_video_get_kind(v), TQ_VIDEO_GIF);
-    char want[160];
+    char want[320];
     snprintf(want, sizeof want, "%s/run.gif", f->dir);
     assert_string_equal(tq_video_path(v), want);
     make_frame(f->frame, 0);
@@ -302,7 +302,7 @@ static void test_gif_write_fails(void **state)
 static void test_two_encoders(void **state)
 {
     fixture *f = *state;
-    char prog[200], p1[200], p2[200];
+    char prog[320], p1[320], p2[320];
     snprintf(prog, sizeof prog, "%s/enc.sh", f->dir);
     FILE *fp = fopen(prog, "w");
     assert_non_null(fp);

@@ -1,8 +1,12 @@
-/* tinyq tests — locating the `tinyq` program. */
+/* tinyq tests — locating and running the `tinyq` program. */
 #include "program.h"
 
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
+
+static char tinyq_bin[4096];
 
 void tqt_tinyq_path(char *out, size_t cap, const char *argv0)
 {
@@ -15,4 +19,71 @@ void tqt_tinyq_path(char *out, size_t cap, const char *argv0)
         snprintf(out, cap, ".");
     size_t len = strlen(out);
     snprintf(out + len, cap - len, "/../tinyq");
+}
+
+const char *tqt_program_init(const char *argv0)
+{
+    tqt_tinyq_path(tinyq_bin, sizeof tinyq_bin, argv0);
+    return tinyq_bin;
+}
+
+/* the whole file as a NUL-terminated malloc()ed string ("" if unreadable) */
+static char *slurp(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    size_t n = 0, cap = 4096;
+    char *s = malloc(cap);
+    if (s == NULL) {
+        if (f)
+            fclose(f);
+        return NULL;
+    }
+    if (f != NULL) {
+        size_t got;
+        while ((got = fread(s + n, 1, cap - n - 1, f)) > 0) {
+            n += got;
+            if (cap - n - 1 == 0) {
+                char *t = realloc(s, 2 * cap);
+                if (t == NULL)
+                    break;
+                s = t;
+                cap *= 2;
+            }
+        }
+        fclose(f);
+    }
+    s[n] = '\0';
+    return s;
+}
+
+int tqt_run_tinyq(const char *dir, const char *prefix, const char *args, const char *stdout_to,
+                  char **out, char **err)
+{
+    char supp[1024], opath[1024], epath[1024];
+    snprintf(supp, sizeof supp, "%s/lsan.supp", dir);
+    snprintf(opath, sizeof opath, "%s/stdout.txt", dir);
+    snprintf(epath, sizeof epath, "%s/stderr.txt", dir);
+    FILE *sf = fopen(supp, "w");
+    if (sf == NULL)
+        return -1;
+    fputs("leak:libOSMesa.so\n", sf);
+    fclose(sf);
+    char redirect[1100];
+    if (stdout_to == NULL)
+        snprintf(redirect, sizeof redirect, ">'%s'", opath);
+    size_t cap = strlen(prefix) + strlen(tinyq_bin) + strlen(args) + strlen(supp) +
+                 strlen(epath) + strlen(stdout_to ? stdout_to : redirect) + 64;
+    char *cmd = malloc(cap);
+    if (cmd == NULL)
+        return -1;
+    /* stderr first, so a pipe in stdout_to takes the program's stdout only */
+    snprintf(cmd, cap, "%s LSAN_OPTIONS=suppressions='%s' '%s' %s 2>'%s' %s", prefix, supp,
+             tinyq_bin, args, epath, stdout_to ? stdout_to : redirect);
+    int rc = system(cmd);
+    free(cmd);
+    if (out != NULL)
+        *out = stdout_to == NULL ? slurp(opath) : NULL;
+    if (err != NULL)
+        *err = slurp(epath);
+    return rc != -1 && WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }

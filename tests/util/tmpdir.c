@@ -6,7 +6,10 @@
 
 int tqt_tmpdir_make(char *dir, size_t cap, const char *tag)
 {
-    int n = snprintf(dir, cap, "/tmp/tq_test_%s_XXXXXX", tag);
+    const char *base = getenv("TMPDIR");
+    if (base == NULL || base[0] == '\0')
+        base = "/tmp";
+    int n = snprintf(dir, cap, "%s/tq_test_%s_XXXXXX", base, tag);
     if (n < 0 || (size_t)n >= cap)
         return -1;
     return mkdtemp(dir) ? 0 : -1;

@@ -4,7 +4,8 @@
 
 #include <stddef.h>
 
-/* Creates /tmp/tq_test_<tag>_XXXXXX into dir (cap bytes); 0 on success, -1 on failure. */
+/* Creates $TMPDIR/tq_test_<tag>_XXXXXX (/tmp when TMPDIR is unset or empty) and writes its
+ * name into dir (cap bytes); 0 on success, -1 on failure (a name that does not fit too). */
 int tqt_tmpdir_make(char *dir, size_t cap, const char *tag);
 /* Removes dir and everything in it (complains on stderr if it cannot). */
 void tqt_tmpdir_remove(const char *dir);

@@ -29,4 +29,13 @@ int tq_cli_parse_long(const char *cmd, const char *opt, const char *text, long m
                       long *out);
 int tq_cli_parse_double(const char *cmd, const char *opt, const char *text, double *out);
 
+/* After option parsing: 1 if nothing is wrong; else prints "tinyq <cmd>: unexpected argument
+ * '<argv[first]>'" for a stray positional argument (first < argc) or "tinyq <cmd>: missing
+ * <missing>" (missing != NULL: the first required option not given) and returns 0. */
+int tq_cli_args_done(const char *cmd, int argc, char **argv, int first, const char *missing);
+
+/* The name a subcommand's argv[0] carries: main() passes "tinyq <command>" (and `tinyq bench`
+ * "tinyq bench <what>"), so getopt's own messages start like every other message. */
+#define TQ_CLI_PROG_MAX 64
+
 #endif /* TINYQ_CLI_H */

@@ -1,4 +1,5 @@
 /* tinyq program — `tinyq bench <what>`: benchmarks print "name value" lines. */
+#include <stdio.h>
 #include <string.h>
 
 #include "cli.h"
@@ -35,9 +36,13 @@ int tq_cmd_bench(int argc, char **argv)
         bench_usage(stdout);
         return 0;
     }
+    static char prog[TQ_CLI_PROG_MAX];
     for (const bench_entry *b = benches; b->name; b++)
-        if (strcmp(argv[1], b->name) == 0)
+        if (strcmp(argv[1], b->name) == 0) {
+            snprintf(prog, sizeof prog, "tinyq bench %s", b->name);
+            argv[1] = prog; /* for getopt's messages */
             return b->run(argc - 1, argv + 1);
+        }
     fprintf(stderr, "tinyq bench: unknown benchmark '%s'\n", argv[1]);
     bench_usage(stderr);
     return 2;

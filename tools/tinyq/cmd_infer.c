@@ -164,11 +164,8 @@ int tq_cmd_infer(int argc, char **argv)
             return 2;
         }
     }
-    if (!model || !input || optind != argc) {
-        if (optind != argc)
-            fprintf(stderr, "tinyq infer: unexpected argument '%s'\n", argv[optind]);
-        else
-            fprintf(stderr, "tinyq infer: missing %s\n", !model ? "--model FILE" : "--input FILE");
+    if (!tq_cli_args_done("infer", argc, argv, optind,
+                          !model ? "--model FILE" : !input ? "--input FILE" : NULL)) {
         infer_usage(stderr);
         return 2;
     }

@@ -277,7 +277,8 @@ int tq_cmd_rollout(int argc, char **argv)
             return 2;
         }
     }
-    if (!have_seed || !actions_path || optind != argc) {
+    if (!tq_cli_args_done("rollout", argc, argv, optind,
+                          !have_seed ? "--seed S" : !actions_path ? "--actions FILE" : NULL)) {
         rollout_usage(stderr);
         return 2;
     }

@@ -7,8 +7,8 @@ const tq_cmd tq_cmds[] = {
     /* CMD-TABLE: one line per subcommand, keep alphabetical */
     {"bench", tq_cmd_bench, "run a benchmark (nn, env, ...)"},
     {"infer", tq_cmd_infer, "print Q-values and greedy actions of a network (safetensors)"},
-    {"rollout", tq_cmd_rollout, "replay CarRacing actions, print the trajectory (CSV)"},
     {"report", tq_cmd_report, "print the memory map of the reference network"},
+    {"rollout", tq_cmd_rollout, "replay CarRacing actions, print the trajectory (CSV)"},
     {"track", tq_cmd_track, "print the CarRacing track of a seed (CSV)"},
     {0, 0, 0},
 };

@@ -46,7 +46,7 @@ int tq_cmd_track(int argc, char **argv)
             return 2;
         }
     }
-    if (!have_seed || optind != argc) {
+    if (!tq_cli_args_done("track", argc, argv, optind, have_seed ? NULL : "--seed S")) {
         track_usage(stderr);
         return 2;
     }

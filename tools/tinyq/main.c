@@ -10,8 +10,29 @@
 static void usage(FILE *f)
 {
     fprintf(f, "usage: tinyq <command> [options]   (tinyq <command> --help for each)\n\ncommands:\n");
-    for (const tq_cmd *c = tq_cmds; c->name; c++)
-        fprintf(f, "  %-10s %s\n", c->name, c->summary);
+    /* alphabetical whatever the table's order: each round prints the next name after prev */
+    const char *prev = "";
+    for (;;) {
+        const tq_cmd *next = NULL;
+        for (const tq_cmd *c = tq_cmds; c->name; c++)
+            if (strcmp(c->name, prev) > 0 && (!next || strcmp(c->name, next->name) < 0))
+                next = c;
+        if (!next)
+            break;
+        fprintf(f, "  %-10s %s\n", next->name, next->summary);
+        prev = next->name;
+    }
+}
+
+int tq_cli_args_done(const char *cmd, int argc, char **argv, int first, const char *missing)
+{
+    if (first < argc)
+        fprintf(stderr, "tinyq %s: unexpected argument '%s'\n", cmd, argv[first]);
+    else if (missing)
+        fprintf(stderr, "tinyq %s: missing %s\n", cmd, missing);
+    else
+        return 1;
+    return 0;
 }
 
 int tq_cli_fail(const char *cmd, const char *what, tq_status st)
@@ -80,9 +101,13 @@ int main(int argc, char **argv)
         usage(stdout);
         return 0;
     }
+    static char prog[TQ_CLI_PROG_MAX];
     for (const tq_cmd *c = tq_cmds; c->name; c++)
-        if (strcmp(argv[1], c->name) == 0)
+        if (strcmp(argv[1], c->name) == 0) {
+            snprintf(prog, sizeof prog, "tinyq %s", c->name);
+            argv[1] = prog; /* getopt names the program this way in its messages */
             return c->run(argc - 1, argv + 1);
+        }
     fprintf(stderr, "tinyq: unknown command '%s'\n", argv[1]);
     usage(stderr);
     return 2;
