@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """Mean absolute difference between two 96x96 P6 observations, per channel, over the
-playfield rows 0..83 and the HUD rows 84..95, and the share of the playfield's error that sits
-on edges of B (pixels whose RGB sum differs from a 4-neighbour's by more than 8 levels).
+playfield rows 0..83 and the HUD rows 84..95, the number of playfield pixels more than 40
+levels off in some channel (a mean hides a missing object; tests/test_render.c bounds it), and
+the share of the playfield's error that sits on edges of B (pixels whose RGB sum differs from a
+4-neighbour's by more than 8 levels).
 
 usage: obs_stats.py A.ppm B.ppm [more pairs ...]   prints one line per pair, then the edge
 share over all pairs
@@ -58,8 +60,10 @@ def main():
         e = d[:84].sum(axis=2)
         err_all += int(e.sum())
         err_edges += int(e[edge].sum())
-        print("%s vs %s: play MAD R %.2f G %.2f B %.2f mean %.2f | hud mean %.2f | max %d"
-              % (a, b, play[0], play[1], play[2], play.mean(), hud.mean(), d.max()))
+        far = int((d[:84].max(axis=2) > 40).sum())
+        print("%s vs %s: play MAD R %.2f G %.2f B %.2f mean %.2f, %d px > 40 off | hud mean %.2f"
+              " | max %d" % (a, b, play[0], play[1], play[2], play.mean(), far, hud.mean(),
+                             d.max()))
     if err_all:
         print("playfield error on edges of the reference: %.1f %%" % (100.0 * err_edges / err_all))
 
