@@ -655,6 +655,34 @@ static void test_observations_match_gymnasium(void **state)
         fail_msg("%s%s%s", far_msg, far_msg[0] && bad_objs ? "; " : "", bad_objs ? msg : "");
 }
 
+/* obs_gl: the env's observations through OSMesa's GL pass are the software rasterizer's up to
+ * edge sampling (the renderer's test_gl_matches_software: within 0.25 levels per channel). */
+static void test_observations_through_gl(void **state)
+{
+    (void)state;
+    tq_racing_config c = tq_racing_default_config();
+    tq_racing *sw = NULL, *gl = NULL;
+    char err[256];
+    assert_int_equal(tq_racing_create(&sw, &c, err, sizeof err), TQ_OK);
+    c.obs_gl = 1;
+    assert_int_equal(tq_racing_create(&gl, &c, err, sizeof err), TQ_OK);
+    assert_int_equal(tq_racing_reset(sw, 1, 1), TQ_OK);
+    assert_int_equal(tq_racing_reset(gl, 1, 1), TQ_OK);
+    int differ = 0;
+    for (int i = 0; i < 60; i++) {
+        assert_int_equal(tq_racing_step_discrete(sw, 3, NULL), TQ_OK);
+        assert_int_equal(tq_racing_step_discrete(gl, 3, NULL), TQ_OK);
+        double d[3];
+        tqt_mad_rows(d, tq_racing_obs(sw), tq_racing_obs(gl), 96, 0, 96);
+        for (int ch = 0; ch < 3; ch++)
+            assert_true(d[ch] <= 0.25);
+        differ |= memcmp(tq_racing_obs(sw), tq_racing_obs(gl), TQ_RACING_OBS_BYTES) != 0;
+    }
+    assert_true(differ); /* really the other rasterizer */
+    tq_racing_destroy(sw);
+    tq_racing_destroy(gl);
+}
+
 /* The generic env.h view with the renderer: same rewards as the direct API, observation. */
 static void test_env_adapter_with_render(void **state)
 {
@@ -740,6 +768,8 @@ static void test_commands(void **state)
         {"rollout --actions x", "tinyq rollout: missing --seed S"},
         {"rollout --seed 1 --actions x extra", "tinyq rollout: unexpected argument 'extra'"},
         {"rollout --seed 1 --actions", "tinyq rollout: option '--actions' requires an argument"},
+        {"rollout --seed 1 --actions x --renderer gl",
+         "tinyq rollout: invalid value for --renderer: 'gl' (expected software or osmesa)"},
     };
     for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
         assert_int_equal(run_tinyq(dir, bad[k].args, "/dev/null", err, sizeof err), 2);
@@ -858,6 +888,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_unseeded_reset_continues_stream),
         cmocka_unit_test(test_domain_randomize),
         cmocka_unit_test(test_observations_match_gymnasium),
+        cmocka_unit_test(test_observations_through_gl),
         cmocka_unit_test(test_env_adapter_with_render),
         cmocka_unit_test(test_commands),
     };

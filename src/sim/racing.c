@@ -92,6 +92,7 @@ tq_racing_config tq_racing_default_config(void)
     c.fixed_lap_rule = 0;
     c.max_episode_steps = 1000;
     c.box2d23_limit = 1;
+    c.obs_gl = 0;
     return c;
 }
 
@@ -126,7 +127,10 @@ tq_status tq_racing_create(tq_racing **out, const tq_racing_config *cfg, char *e
     set_default_colors(e);
     if (c.render) {
         tq_status st = tq_renderer_create(&e->renderer, err, err_len);
+        if (st == TQ_OK && c.obs_gl) /* fail here, not at the first reset */
+            st = tq_renderer_load_gl(e->renderer, err, err_len);
         if (st != TQ_OK) {
+            tq_renderer_destroy(e->renderer);
             free(e);
             return st;
         }
@@ -436,7 +440,8 @@ static tq_status render_obs(tq_racing *e)
     tq_scene s;
     tq_status st = tq_racing_scene(e, &s);
     if (st == TQ_OK)
-        st = tq_render_obs(e->renderer, &s, e->obs);
+        st = e->cfg.obs_gl ? tq_render_obs_gl(e->renderer, &s, e->obs)
+                           : tq_render_obs(e->renderer, &s, e->obs);
     return st;
 }
 

@@ -24,7 +24,8 @@ static void rollout_usage(FILE *f)
     fprintf(f,
             "usage: tinyq rollout --seed S --actions FILE [--frames DIR] [--png DIR]\n"
             "                     [--video FILE] [--continuous]\n"
-            "                     [--fixed-lap-rule] [--max-steps N] [--box2d24-limit]\n\n"
+            "                     [--fixed-lap-rule] [--max-steps N] [--box2d24-limit]\n"
+            "                     [--renderer software|osmesa]\n\n"
             "Resets CarRacing-v3 with seed S, steps through FILE (one action a line: a discrete\n"
             "action 0..4, or with --continuous 'steer gas brake'), prints CSV\n"
             "step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated and stops\n"
@@ -38,7 +39,10 @@ static void rollout_usage(FILE *f)
             "  --fixed-lap-rule  the corrected lap rule (Gymnasium PR #1670)\n"
             "  --max-steps N     episode step limit (default 1000, 0 = none)\n"
             "  --box2d24-limit   Box2D 2.4's own joint limit instead of 2.3's activation\n"
-            "                    (further from Gymnasium; see sim/racing.h)\n");
+            "                    (further from Gymnasium; see sim/racing.h)\n"
+            "  --renderer R      observations by the software rasterizer (default, needs no\n"
+            "                    OSMesa) or by osmesa (OSMesa's GL pass, for comparison);\n"
+            "                    OSMesa is loaded only for this or --video\n");
 }
 
 /* Shortest %g that reads back to the same double (Python repr's digits). */
@@ -226,7 +230,7 @@ int tq_cmd_rollout(int argc, char **argv)
         {"seed", required_argument, 0, 's'},   {"actions", required_argument, 0, 'a'},
         {"frames", required_argument, 0, 'f'}, {"continuous", no_argument, 0, 'c'},
         {"fixed-lap-rule", no_argument, 0, 'l'}, {"max-steps", required_argument, 0, 'm'},
-        {"box2d24-limit", no_argument, 0, 'n'},
+        {"box2d24-limit", no_argument, 0, 'n'}, {"renderer", required_argument, 0, 'r'},
         {"png", required_argument, 0, 'p'},    {"video", required_argument, 0, 'v'},
         {"help", no_argument, 0, 'h'},         {0, 0, 0, 0},
     };
@@ -268,6 +272,14 @@ int tq_cmd_rollout(int argc, char **argv)
             break;
         case 'n':
             cfg.box2d23_limit = 0;
+            break;
+        case 'r':
+            if (strcmp(optarg, "software") != 0 && strcmp(optarg, "osmesa") != 0) {
+                fprintf(stderr, "tinyq rollout: invalid value for --renderer: '%s' (expected "
+                                "software or osmesa)\n", optarg);
+                return 2;
+            }
+            cfg.obs_gl = strcmp(optarg, "osmesa") == 0;
             break;
         case 'h':
             rollout_usage(stdout);

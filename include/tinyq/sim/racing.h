@@ -53,6 +53,10 @@ typedef struct tq_racing_config {
                                     wheel contact with tile 0 (default 0) */
     int max_episode_steps;       /* TimeLimit: truncated on this agent step, >= 0, 0 = none
                                     (default 1000) */
+    int obs_gl;                  /* with render: 1 draws the observation through OSMesa
+                                    (tq_render_obs_gl: slower, for comparison; OSMesa is
+                                    loaded at create), 0 the software rasterizer, which needs
+                                    no OSMesa (default 0) */
     int box2d23_limit;           /* 1: engage the steering-joint limits as Box2D 2.3 does
                                     (only when already at the limit at the start of a step,
                                     so the wheel may overshoot 0.4 rad for a step), which
