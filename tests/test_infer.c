@@ -392,6 +392,9 @@ static void test_usage_of_every_command(void **state)
     expect_run("bench nn --iters 5x", 2, "invalid value for --iters: '5x'");
     expect_run("bench nn --bogus", 2, "tinyq bench nn: unknown option '--bogus'");
     expect_run("bench nn 5", 2, "tinyq bench nn: unexpected argument '5'");
+    expect_run("bench env 5", 2, "tinyq bench env: unexpected argument '5'");
+    expect_run("bench render 5", 2, "tinyq bench render: unexpected argument '5'");
+    expect_run("bench env --bogus", 2, "tinyq bench env: unrecognized option '--bogus'");
     /* option numbers are parsed strictly (main.c): no sign or space before a u64 */
     expect_run("track --seed ' -1'", 2, "invalid value for --seed: ' -1'");
     expect_run("track --seed -1", 2, "invalid value for --seed: '-1'");

@@ -64,7 +64,7 @@ int tq_bench_env(int argc, char **argv)
         fprintf(stderr, "tinyq bench env: invalid value for --steps: '0' (expected at least 1)\n");
         return 2;
     }
-    if (optind != argc) {
+    if (!tq_cli_args_done("bench env", argc, argv, optind, NULL)) {
         bench_env_usage(stderr);
         return 2;
     }

@@ -94,7 +94,7 @@ int tq_bench_render(int argc, char **argv)
                 steps == 0 ? "--steps" : "--repeat");
         return 2;
     }
-    if (optind < argc) {
+    if (!tq_cli_args_done("bench render", argc, argv, optind, NULL)) {
         bench_render_usage(stderr);
         return 2;
     }
