@@ -85,6 +85,10 @@ $(BUILD)/obj/src/sim/%.o $(BUILD)/obj/tools/%.o: CFLAGS = $(CFLAGS_HOST)
 $(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
 # the tests need the test set (CMocka, ...), the rest of the build only the build set
 $(BUILD)/obj/tests/%.o: | $(BUILD)/deps-test.stamp
+# ---- the agent's program pieces (issue 7): the config file parser is libinih; model files
+# carry the Makefile's VERSION in their metadata
+TOOL_LIBS := -linih
+$(BUILD)/obj/tools/tinyq/model_file.o: CFLAGS = $(CFLAGS_HOST) -DTQ_VERSION_STRING='"$(VERSION)"'
 
 $(BUILD)/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
@@ -108,7 +112,7 @@ $(SIMLIB): $(SIM_OBJ)
 
 $(TOOL): $(TOOL_OBJ) $(SIMLIB) $(LIB)
 	@$(if $(Q),echo "  LD      $@")
-	$(Q)$(CXX) $(SAN) -o $@ $(TOOL_OBJ) $(SIMLIB) $(LIB) $(LDLIBS)
+	$(Q)$(CXX) $(SAN) -o $@ $(TOOL_OBJ) $(SIMLIB) $(LIB) $(TOOL_LIBS) $(LDLIBS)
 
 $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(TEST_UOBJ) $(TEST_TOOL_OBJ) $(SIMLIB) $(LIB)
 	@mkdir -p $(dir $@)
@@ -143,7 +147,26 @@ check-install: $(LIB) $(SIMLIB) $(TOOL)
 	    $$(PKG_CONFIG_PATH=$(STAGE)/lib/pkgconfig $(PKG_CONFIG) --cflags --libs tinyq)
 	$(Q)$(BUILD)/use_tinyq
 
-test: $(BUILD)/deps-test.stamp all check-heap check-install $(TEST_BIN)
+# ---- the plain-C GEMM kernels (TQ_GEMM_PORTABLE: what a compiler without GCC's vector
+# extensions builds; every other build takes the vector path): the GEMM tests run on them too
+PORTABLE_GEMM_TEST := $(BUILD)/tests/test_gemm_portable
+$(BUILD)/obj/portable/gemm_f32.o: src/nn/gemm_f32.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  CC      $< (TQ_GEMM_PORTABLE)")
+	$(Q)$(CC) $(CFLAGS_CORE) -DTQ_GEMM_PORTABLE -c $< -o $@
+# the object comes before the library, so the library's gemm_f32.o is not linked
+$(PORTABLE_GEMM_TEST): $(BUILD)/obj/tests/test_gemm.o $(BUILD)/obj/portable/gemm_f32.o $(TEST_UOBJ) $(LIB)
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CXX) $(SAN) -o $@ $< $(BUILD)/obj/portable/gemm_f32.o $(TEST_UOBJ) $(LIB) -lcmocka $(LDLIBS)
+
+# test_threads tests the program's thread pool: it links that object
+$(BUILD)/tests/test_threads: $(BUILD)/obj/tests/test_threads.o $(BUILD)/obj/tools/tinyq/threads.o $(TEST_UOBJ) $(SIMLIB) $(LIB)
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CXX) $(SAN) -o $@ $< $(BUILD)/obj/tools/tinyq/threads.o $(TEST_UOBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
+
+test: $(BUILD)/deps-test.stamp all check-heap check-install $(TEST_BIN) $(PORTABLE_GEMM_TEST)
 	@bash tests/run.sh $(BUILD)
 
 asan:

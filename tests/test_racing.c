@@ -655,8 +655,9 @@ static void test_observations_match_gymnasium(void **state)
         fail_msg("%s%s%s", far_msg, far_msg[0] && bad_objs ? "; " : "", bad_objs ? msg : "");
 }
 
-/* obs_gl: the env's observations through OSMesa's GL pass are the software rasterizer's up to
- * edge sampling (the renderer's test_gl_matches_software: within 0.25 levels per channel). */
+/* obs_osmesa: the env's observations through OSMesa's GL pass are the software rasterizer's
+ * up to edge sampling (the renderer's test_gl_matches_software: within 0.25 levels per
+ * channel). */
 static void test_observations_through_gl(void **state)
 {
     (void)state;
@@ -664,7 +665,7 @@ static void test_observations_through_gl(void **state)
     tq_racing *sw = NULL, *gl = NULL;
     char err[256];
     assert_int_equal(tq_racing_create(&sw, &c, err, sizeof err), TQ_OK);
-    c.obs_gl = 1;
+    c.obs_osmesa = 1;
     assert_int_equal(tq_racing_create(&gl, &c, err, sizeof err), TQ_OK);
     assert_int_equal(tq_racing_reset(sw, 1, 1), TQ_OK);
     assert_int_equal(tq_racing_reset(gl, 1, 1), TQ_OK);
@@ -769,7 +770,7 @@ static void test_commands(void **state)
         {"rollout --seed 1 --actions x extra", "tinyq rollout: unexpected argument 'extra'"},
         {"rollout --seed 1 --actions", "tinyq rollout: option '--actions' requires an argument"},
         {"rollout --seed 1 --actions x --renderer gl",
-         "tinyq rollout: invalid value for --renderer: 'gl' (expected software or osmesa)"},
+         "tinyq rollout: invalid value for --renderer: 'gl' (expected soft or osmesa)"},
     };
     for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
         assert_int_equal(run_tinyq(dir, bad[k].args, "/dev/null", err, sizeof err), 2);

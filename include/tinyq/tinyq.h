@@ -6,6 +6,7 @@
 #include "tinyq/config.h"
 #include "tinyq/status.h"
 #include "tinyq/rng.h"
+#include "tinyq/exec.h"
 
 #include "tinyq/gemm.h"
 #include "tinyq/conv.h"
@@ -15,5 +16,10 @@
 #include "tinyq/adam.h"
 #include "tinyq/init.h"
 #include "tinyq/net.h"
+#include "tinyq/preprocess.h"
+#include "tinyq/replay.h"
+#include "tinyq/dqn.h"
+#include "tinyq/checkpoint.h"
+#include "tinyq/safetensors.h"
 
 #endif /* TINYQ_TINYQ_H */

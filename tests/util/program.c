@@ -1,5 +1,8 @@
 /* tinyq tests — locating and running the `tinyq` program. */
+#define _XOPEN_SOURCE 700 /* realpath */
 #include "program.h"
+
+#include <limits.h>
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -23,7 +26,11 @@ void tqt_tinyq_path(char *out, size_t cap, const char *argv0)
 
 const char *tqt_program_init(const char *argv0)
 {
-    tqt_tinyq_path(tinyq_bin, sizeof tinyq_bin, argv0);
+    char rel[sizeof tinyq_bin];
+    tqt_tinyq_path(rel, sizeof rel, argv0);
+    /* absolute, so a run may cd first; as given when it does not exist (the caller says so) */
+    if (realpath(rel, tinyq_bin) == NULL)
+        snprintf(tinyq_bin, sizeof tinyq_bin, "%s", rel);
     return tinyq_bin;
 }
 

@@ -8,8 +8,8 @@
 /* From the test binary's argv[0] (BUILD/tests/test_x) writes BUILD/tinyq into out. */
 void tqt_tinyq_path(char *out, size_t cap, const char *argv0);
 
-/* Remembers BUILD/tinyq (from argv[0], as tqt_tinyq_path) for tqt_run_tinyq; returns the
- * path. Call once from main. */
+/* Remembers BUILD/tinyq (from argv[0], as tqt_tinyq_path, made absolute) for tqt_run_tinyq;
+ * returns the path. Call once from main. */
 const char *tqt_program_init(const char *argv0);
 
 /* Runs `PREFIX tinyq ARGS 2>DIR/stderr.txt STDOUT_TO` through the shell and returns the

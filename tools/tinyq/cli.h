@@ -38,4 +38,7 @@ int tq_cli_args_done(const char *cmd, int argc, char **argv, int first, const ch
  * "tinyq bench <what>"), so getopt's own messages start like every other message. */
 #define TQ_CLI_PROG_MAX 64
 
+/* Seconds of CLOCK_MONOTONIC (for timings). */
+double tq_cli_now_s(void);
+
 #endif /* TINYQ_CLI_H */

@@ -25,7 +25,7 @@ static void rollout_usage(FILE *f)
             "usage: tinyq rollout --seed S --actions FILE [--frames DIR] [--png DIR]\n"
             "                     [--video FILE] [--continuous]\n"
             "                     [--fixed-lap-rule] [--max-steps N] [--box2d24-limit]\n"
-            "                     [--renderer software|osmesa]\n\n"
+            "                     [--renderer soft|osmesa]\n\n"
             "Resets CarRacing-v3 with seed S, steps through FILE (one action a line: a discrete\n"
             "action 0..4, or with --continuous 'steer gas brake'), prints CSV\n"
             "step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated and stops\n"
@@ -40,8 +40,8 @@ static void rollout_usage(FILE *f)
             "  --max-steps N     episode step limit (default 1000, 0 = none)\n"
             "  --box2d24-limit   Box2D 2.4's own joint limit instead of 2.3's activation\n"
             "                    (further from Gymnasium; see sim/racing.h)\n"
-            "  --renderer R      observations by the software rasterizer (default, needs no\n"
-            "                    OSMesa) or by osmesa (OSMesa's GL pass, for comparison);\n"
+            "  --renderer R      observations by soft, the software rasterizer (default, needs\n"
+            "                    no OSMesa), or by osmesa (OSMesa's GL pass, for comparison);\n"
             "                    OSMesa is loaded only for this or --video\n");
 }
 
@@ -274,12 +274,12 @@ int tq_cmd_rollout(int argc, char **argv)
             cfg.box2d23_limit = 0;
             break;
         case 'r':
-            if (strcmp(optarg, "software") != 0 && strcmp(optarg, "osmesa") != 0) {
+            if (strcmp(optarg, "soft") != 0 && strcmp(optarg, "osmesa") != 0) {
                 fprintf(stderr, "tinyq rollout: invalid value for --renderer: '%s' (expected "
-                                "software or osmesa)\n", optarg);
+                                "soft or osmesa)\n", optarg);
                 return 2;
             }
-            cfg.obs_gl = strcmp(optarg, "osmesa") == 0;
+            cfg.obs_osmesa = strcmp(optarg, "osmesa") == 0;
             break;
         case 'h':
             rollout_usage(stdout);
