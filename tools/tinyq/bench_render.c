@@ -103,8 +103,11 @@ int tq_bench_render(int argc, char **argv)
     }
     tq_renderer *r = NULL;
     st = tq_renderer_create(&r, err, sizeof err);
+    if (st == TQ_OK) /* load OSMesa now: not inside the timed GL frames */
+        st = tq_renderer_load_gl(r, err, sizeof err);
     if (st != TQ_OK) {
         fprintf(stderr, "tinyq bench render: %s\n", err);
+        tq_renderer_destroy(r);
         tq_racing_destroy(env);
         return 1;
     }
