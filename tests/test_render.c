@@ -473,6 +473,12 @@ static void test_view_conformance(void **state)
     static const long min_ref[TQT_OBJ_N] = {0, 10000, 10000, 10000, 0, 0, 300, 100};
     /* measured 0.79 (wheel right: its stripe and outline pixels) to 1.00 */
     check_objects(&objs, "view", min_ref, 0.7);
+    /* each of the four hull parts shows: the smallest (the front spoiler, ~90 view pixels)
+     * is a sixth of the hull's 525; measured 0.935 found */
+    const double hull_found = (double)objs.found[TQT_OBJ_HULL] / (double)objs.ref[TQT_OBJ_HULL];
+    if (hull_found < 0.85)
+        fail_msg("view: %.3f of Gymnasium's hull pixels found (bound 0.85): a hull part is "
+                 "missing or misplaced", hull_found);
     if (far > MAX_VIEW_FAR_PIXELS)
         fail_msg("view: %ld playfield pixels more than 40 levels off (bound %d)", far,
                  MAX_VIEW_FAR_PIXELS);
