@@ -14,7 +14,8 @@
  * ids, contact lists) carries history from earlier episodes, so a Gymnasium env that has
  * already run episodes may differ slightly from a fresh one with the same seed.
  *
- * Memory: everything is allocated at create (env, track, draw list, observation, renderer)
+ * Memory: everything is allocated at create (env, track, draw list, observation, renderer;
+ * OSMesa and its GL buffers only with obs_osmesa, else at the first tq_racing_render_view)
  * or at reset (the Box2D world and its bodies, ~40 mallocs). step allocates nothing in this
  * code, and Box2D serves contacts from the small-block pool it allocated with the world
  * (tests/test_render.c counts the calls of an interposed malloc over 600 steps: 0).
