@@ -384,6 +384,8 @@ static void test_usage_of_every_command(void **state)
     free(out);
     free(err);
     expect_run("", 2, "usage: tinyq <command>");
+    expect_run("", 2, "tinyq: missing the command");
+    expect_run("bench", 2, "tinyq bench: missing the benchmark to run");
     expect_run("nosuch", 2, "tinyq: unknown command 'nosuch'");
     expect_run("bench", 2, "usage: tinyq bench <what>");
     expect_run("bench nosuch", 2, "tinyq bench: unknown benchmark 'nosuch'");

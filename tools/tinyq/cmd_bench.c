@@ -30,6 +30,7 @@ static void bench_usage(FILE *f)
 int tq_cmd_bench(int argc, char **argv)
 {
     if (argc < 2) {
+        fprintf(stderr, "tinyq bench: missing the benchmark to run\n");
         bench_usage(stderr);
         return 2;
     }

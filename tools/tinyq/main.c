@@ -101,6 +101,7 @@ double tq_cli_now_s(void)
 int main(int argc, char **argv)
 {
     if (argc < 2) {
+        fprintf(stderr, "tinyq: missing the command\n");
         usage(stderr);
         return 2;
     }
