@@ -48,7 +48,7 @@ TEST_SRC := $(sort $(wildcard tests/test_*.c))
 TEST_UTIL:= $(sort $(wildcard tests/util/*.c))
 HEADERS  := $(wildcard include/tinyq/*.h include/tinyq/sim/*.h)
 # headers private to the program and the tests (host objects only)
-LOCAL_HDR:= $(wildcard tools/tinyq/*.h tests/util/*.h)
+LOCAL_HDR:= $(wildcard tools/tinyq/*.h tests/util/*.h src/nn/*.h)
 
 CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
 SIM_OBJ  := $(SIM_SRC:%.c=$(BUILD)/obj/%.o) $(SIM_CXX:%.cpp=$(BUILD)/obj/%.o)

@@ -21,14 +21,15 @@
 #include "tinyq/adam.h"
 #include "tinyq/loss.h"
 #include "tinyq/net.h"
+#include "util/net_golden.h"
 #include "util/nn_check.h"
 
 #define GOLDEN_DIR "tests/data/"
 #define TOL 1e-4
-#define SEED 1234
-#define STREAM 7
-#define SALT2 2654435769u
-#define BATCH 32
+#define SEED TQT_GOLDEN_SEED
+#define STREAM TQT_GOLDEN_STREAM
+#define SALT2 TQT_GOLDEN_SALT2
+#define BATCH TQT_GOLDEN_BATCH
 #define GAMMA 0.99f
 #define MAX_NORM 1.0f
 #define FC1_STRIDE 61
@@ -130,26 +131,8 @@ static void expect_scalar(const char *what, double got, double want)
 
 /* ---- the generator's inputs, rebuilt ------------------------------------------------------ */
 
-static void golden_params(float *p)
-{
-    tq_rng r;
-    tq_rng_seed(&r, SEED, STREAM);
-    tq_net_init_f32(p, &r);
-    size_t nt;
-    const tq_net_tensor *t = tq_net_tensors(&nt);
-    for (size_t i = 0; i < nt; i++)
-        if (t[i].ndim == 1)
-            for (size_t j = 0; j < t[i].count; j++)
-                p[t[i].offset + j] = (float)((int)(j * 37 % 11) - 5) * 0.05f;
-}
-
-static void golden_input(float *x, uint32_t salt)
-{
-    for (size_t i = 0; i < (size_t)BATCH * TQ_NET_IN_SIZE; i++) {
-        uint32_t h = (uint32_t)i * 2654435761u + salt;
-        x[i] = (float)(h >> 24) / 255.0f;
-    }
-}
+#define golden_params tqt_golden_params
+#define golden_input tqt_golden_input
 
 typedef struct fixture {
     float *params, *params0, *tparams, *grads, *m, *v, *ws, *s, *s2;

@@ -16,4 +16,8 @@
 #include "tinyq/init.h"
 #include "tinyq/net.h"
 
+#include "tinyq/fixed.h"
+#include "tinyq/nn_fx.h"
+#include "tinyq/net_fx.h"
+
 #endif /* TINYQ_TINYQ_H */

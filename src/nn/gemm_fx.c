@@ -1,0 +1,86 @@
+/* tinyq — fx GEMM: fx16 operands, exact int64 results (nn_fx.h). Integer only. */
+#include "tinyq/nn_fx.h"
+
+#include "tinyq/config.h"
+
+static void check_args(const int64_t *c, const int16_t *a, const int16_t *b, int m, int n,
+                       int k, int lda, int ldb, int ldc, unsigned flags)
+{
+    TQ_ASSERT(c && m >= 1 && n >= 1 && k >= 0 && (k == 0 || (a && b)));
+    TQ_ASSERT(ldc >= n);
+    TQ_ASSERT(lda >= ((flags & TQ_GEMM_TRANS_A) ? m : k));
+    TQ_ASSERT(ldb >= ((flags & TQ_GEMM_TRANS_B) ? k : n));
+    TQ_ASSERT(!(flags & (TQ_GEMM_A_PACKED | TQ_GEMM_B_PACKED)));
+    (void)c, (void)a, (void)b, (void)m, (void)n, (void)k, (void)lda, (void)ldb, (void)ldc;
+    (void)flags;
+}
+
+void tq_gemm_ref_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n, int k,
+                    int lda, int ldb, int ldc, unsigned flags)
+{
+    check_args(c, a, b, m, n, k, lda, ldb, ldc, flags);
+    const int ta = (flags & TQ_GEMM_TRANS_A) != 0, tb = (flags & TQ_GEMM_TRANS_B) != 0;
+    for (int i = 0; i < m; i++)
+        for (int j = 0; j < n; j++) {
+            int64_t s = 0;
+            for (int p = 0; p < k; p++) {
+                int32_t av = ta ? a[(size_t)p * lda + i] : a[(size_t)i * lda + p];
+                int32_t bv = tb ? b[(size_t)j * ldb + p] : b[(size_t)p * ldb + j];
+                s += (int64_t)(av * bv);
+            }
+            int64_t *cij = c + (size_t)i * ldc + j;
+            *cij = (flags & TQ_GEMM_ACCUMULATE) ? *cij + s : s;
+        }
+}
+
+/* sum_p x[p] y[p] over contiguous rows */
+static int64_t dot16(const int16_t *x, const int16_t *y, int k)
+{
+    int64_t s = 0;
+    for (int p = 0; p < k; p++)
+        s += (int32_t)x[p] * y[p];
+    return s;
+}
+
+void tq_gemm_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n, int k, int lda,
+                int ldb, int ldc, unsigned flags)
+{
+    check_args(c, a, b, m, n, k, lda, ldb, ldc, flags);
+    const int ta = (flags & TQ_GEMM_TRANS_A) != 0, tb = (flags & TQ_GEMM_TRANS_B) != 0;
+    if (!(flags & TQ_GEMM_ACCUMULATE))
+        for (int i = 0; i < m; i++)
+            for (int j = 0; j < n; j++)
+                c[(size_t)i * ldc + j] = 0;
+    if (k == 0)
+        return;
+    if (tb && !ta) {
+        /* both rows contiguous along k: dot products */
+        for (int i = 0; i < m; i++)
+            for (int j = 0; j < n; j++)
+                c[(size_t)i * ldc + j] += dot16(a + (size_t)i * lda, b + (size_t)j * ldb, k);
+        return;
+    }
+    if (!tb) {
+        /* c[i, :] += a[i, p] * b[p, :]: contiguous rows of B and C */
+        for (int i = 0; i < m; i++) {
+            int64_t *ci = c + (size_t)i * ldc;
+            for (int p = 0; p < k; p++) {
+                const int32_t av = ta ? a[(size_t)p * lda + i] : a[(size_t)i * lda + p];
+                if (av == 0)
+                    continue; /* exact: skipping a zero term changes nothing */
+                const int16_t *bp = b + (size_t)p * ldb;
+                for (int j = 0; j < n; j++)
+                    ci[j] += (int64_t)(av * bp[j]);
+            }
+        }
+        return;
+    }
+    /* A and B both transposed (not used by the layers): strided dot products */
+    for (int i = 0; i < m; i++)
+        for (int j = 0; j < n; j++) {
+            int64_t s = 0;
+            for (int p = 0; p < k; p++)
+                s += (int32_t)a[(size_t)p * lda + i] * b[(size_t)j * ldb + p];
+            c[(size_t)i * ldc + j] += s;
+        }
+}
