@@ -123,8 +123,10 @@ void tq_fx_rescale16(int16_t *x, /* (n) */
 
 /* ---- integer square root and division ------------------------------------------------------------ */
 
-/* floor(sqrt(x)), exact for every x (digit-by-digit binary method: 32 steps of a shift, a
- * compare and a subtraction, no multiplication). */
+/* floor(sqrt(x)), exact for every x. Method: the digit-by-digit binary method (a shift, a
+ * compare and a subtraction per result bit) on the top 31-32 bits of x gives 16 bits, one
+ * Newton step s = (s + x / s) / 2 from above doubles them, and a final check against s^2 and
+ * (s+1)^2 makes the result exact (the Newton step leaves it at most 2 above). */
 uint32_t tq_fx_isqrt64(uint64_t x);
 /* sqrt(x) rounded to nearest (error at most 1/2): floor, plus one if x - s^2 > s. */
 uint64_t tq_fx_isqrt64_round(uint64_t x);

@@ -13,6 +13,16 @@
 
 static int imax(int a, int b) { return a > b ? a : b; }
 
+/* tq_fx_shift_round(x, s, NEAREST, NULL), inlined for the per-element loop (same results) */
+static inline int64_t shr_near(int64_t x, int s)
+{
+    if (s <= 0 || s >= 63)
+        return tq_fx_shift_round(x, s, TQ_FX_ROUND_NEAREST, NULL);
+    const uint64_t u = x < 0 ? (uint64_t)0 - (uint64_t)x : (uint64_t)x;
+    const uint64_t q = (u + (UINT64_C(1) << (s - 1))) >> s; /* < 2^63 */
+    return x < 0 ? -(int64_t)q : (int64_t)q;
+}
+
 /* exponent of the top bit above a value of magnitude x at exponent e (very low for 0) */
 static int top(int e, uint64_t x)
 {
@@ -199,17 +209,18 @@ tq_status tq_adam_step_fx(int16_t *params, int *e_p, int32_t *m, int *e_m, int32
         eps_u = eps_u > EPS_UNITS_MAX ? EPS_UNITS_MAX : eps_u;
         const int sh = em_new - er_new - ep - 32;
         const int64_t dmax = tq_fx_shift_round(RATIO_CLAMP * K, 32 + ep, N, NULL);
+        /* shifts of the four terms to their working exponents, and of the results */
+        const int s_m = wm - (em - 30), s_g = wm - (eg - 30);
+        const int s_r = wv - 2 * er, s_g2 = wv - (2 * eg - 30);
         for (size_t i = 0; i < cnt; i++) {
             const int64_t g = G[i];
-            const int64_t mw = tq_fx_align(b1 * M[i], em - 30, wm, N, NULL) +
-                               tq_fx_align(w1 * g, eg - 30, wm, N, NULL);
+            const int64_t mw = shr_near(b1 * M[i], s_m) + shr_near(w1 * g, s_g);
             const uint64_t ri = (uint64_t)R[i];
-            const int64_t vw =
-                tq_fx_align((int64_t)mul_q30(ri * ri, b2), 2 * er, wv, N, NULL) +
-                tq_fx_align((int64_t)(w2 * (uint64_t)(g * g)), 2 * eg - 30, wv, N, NULL);
-            const int32_t mi = tq_fx_sat32(tq_fx_shift_round(mw, sm, N, NULL));
-            const int32_t rn = tq_fx_sat32(tq_fx_shift_round(
-                (int64_t)tq_fx_isqrt64_round((uint64_t)vw), sr, N, NULL));
+            const int64_t vw = shr_near((int64_t)mul_q30(ri * ri, b2), s_r) +
+                               shr_near((int64_t)(w2 * (uint64_t)(g * g)), s_g2);
+            const int32_t mi = tq_fx_sat32(shr_near(mw, sm));
+            const int32_t rn =
+                tq_fx_sat32(shr_near((int64_t)tq_fx_isqrt64_round((uint64_t)vw), sr));
             M[i] = mi;
             R[i] = rn;
             if (mi == 0)

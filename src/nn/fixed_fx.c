@@ -34,12 +34,16 @@ int64_t tq_fx_add_sat64(int64_t a, int64_t b)
 
 int tq_fx_bitlen64(uint64_t x)
 {
+#if defined(__GNUC__)
+    return x ? 64 - __builtin_clzll(x) : 0; /* an instruction, or libgcc's integer __clzdi2 */
+#else
     int n = 0;
     while (x) {
         x >>= 1;
         n++;
     }
     return n;
+#endif
 }
 
 static uint64_t mag(int64_t x)
@@ -173,6 +177,17 @@ void tq_fx_requant16(int16_t *dst, const int64_t *src, size_t n, int shift, tq_f
                      tq_rng *rng)
 {
     TQ_ASSERT(n == 0 || (dst && src));
+    if (mode == TQ_FX_ROUND_NEAREST && shift > 0 && shift < 63) {
+        /* the common case, inlined: (|x| + half) >> shift is round_mag's nearest */
+        const uint64_t half = UINT64_C(1) << (shift - 1);
+        for (size_t i = 0; i < n; i++) {
+            const int64_t x = src[i];
+            const uint64_t q = (mag(x) + half) >> shift;
+            const int64_t v = q > TQ_FX16_MAX ? TQ_FX16_MAX : (int64_t)q;
+            dst[i] = (int16_t)(x < 0 ? -v : v);
+        }
+        return;
+    }
     for (size_t i = 0; i < n; i++)
         dst[i] = tq_fx_sat16(tq_fx_shift_round(src[i], shift, mode, rng));
 }
@@ -224,21 +239,39 @@ void tq_fx_rescale16(int16_t *x, size_t n, int shift, tq_fx_round mode, tq_rng *
         x[i] = tq_fx_sat16(tq_fx_shift_round(x[i], shift, mode, rng));
 }
 
+/* floor(sqrt(x)) for x < 2^32, digit by digit (at most 16 steps), branch-free steps */
+static uint32_t isqrt32(uint32_t x)
+{
+    if (x == 0)
+        return 0;
+    uint32_t op = x, res = 0, one = UINT32_C(1) << ((tq_fx_bitlen64(x) - 1) & ~1);
+    for (; one; one >>= 2) {
+        const uint32_t t = res + one;
+        const uint32_t take = (uint32_t)0 - (uint32_t)(op >= t); /* all ones or zero */
+        op -= t & take;
+        res = (res >> 1) + (one & take);
+    }
+    return res;
+}
+
 uint32_t tq_fx_isqrt64(uint64_t x)
 {
-    uint64_t op = x, res = 0, one = UINT64_C(1) << 62;
-    while (one > op)
-        one >>= 2;
-    while (one) {
-        if (op >= res + one) {
-            op -= res + one;
-            res = (res >> 1) + one;
-        } else {
-            res >>= 1;
-        }
-        one >>= 2;
-    }
-    return (uint32_t)res;
+    const int b = tq_fx_bitlen64(x);
+    if (b <= 32)
+        return isqrt32((uint32_t)x);
+    /* the square root of the top 31-32 bits (16 significant bits), rounded up and scaled:
+     * an estimate at most 2^-15 above sqrt(x); one Newton step from above leaves it at most
+     * sqrt(x) e^2 / 2 <= 2 above floor(sqrt(x)) and never below; then the exact correction */
+    const int k = (b - 31) & ~1; /* even, so sqrt scales by 2^(k/2) */
+    uint64_t s = ((uint64_t)isqrt32((uint32_t)(x >> k)) + 1) << (k / 2);
+    s = (s + x / s) >> 1;
+    if (s > UINT32_MAX)
+        s = UINT32_MAX;
+    while (s * s > x)
+        s--;
+    while (s < UINT32_MAX && (s + 1) * (s + 1) <= x)
+        s++;
+    return (uint32_t)s;
 }
 
 uint64_t tq_fx_isqrt64_round(uint64_t x)

@@ -33,11 +33,16 @@ void tq_gemm_ref_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n
         }
 }
 
-/* sum_p x[p] y[p] over contiguous rows */
+/* sum_p x[p] y[p] over contiguous rows. Products pairwise in int32 first: |a b + c d| <=
+ * 2 * 32767^2 < 2^31 for the symmetric fx16 range (never -32768), so the pair cannot
+ * overflow (x86's pmaddwd does exactly this); the pairs add up in int64. */
 static int64_t dot16(const int16_t *x, const int16_t *y, int k)
 {
     int64_t s = 0;
-    for (int p = 0; p < k; p++)
+    int p = 0;
+    for (; p + 1 < k; p += 2)
+        s += (int32_t)x[p] * y[p] + (int32_t)x[p + 1] * y[p + 1];
+    if (p < k)
         s += (int32_t)x[p] * y[p];
     return s;
 }
@@ -64,10 +69,18 @@ void tq_gemm_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n, in
         /* c[i, :] += a[i, p] * b[p, :]: contiguous rows of B and C */
         for (int i = 0; i < m; i++) {
             int64_t *ci = c + (size_t)i * ldc;
-            for (int p = 0; p < k; p++) {
+            int p = 0;
+            for (; p + 1 < k; p += 2) { /* two rows of B at a time, pairs in int32 as dot16 */
+                const int32_t a0 = ta ? a[(size_t)p * lda + i] : a[(size_t)i * lda + p];
+                const int32_t a1 = ta ? a[(size_t)(p + 1) * lda + i] : a[(size_t)i * lda + p + 1];
+                if ((a0 | a1) == 0)
+                    continue; /* exact: skipping zero terms changes nothing */
+                const int16_t *b0 = b + (size_t)p * ldb, *b1 = b0 + ldb;
+                for (int j = 0; j < n; j++)
+                    ci[j] += (int64_t)(a0 * b0[j] + a1 * b1[j]);
+            }
+            if (p < k) {
                 const int32_t av = ta ? a[(size_t)p * lda + i] : a[(size_t)i * lda + p];
-                if (av == 0)
-                    continue; /* exact: skipping a zero term changes nothing */
                 const int16_t *bp = b + (size_t)p * ldb;
                 for (int j = 0; j < n; j++)
                     ci[j] += (int64_t)(av * bp[j]);

@@ -15,6 +15,7 @@ static const bench_entry benches[] = {
     {"env", tq_bench_env, "CarRacing steps/s, random actions (--no-render: physics only)"},
     {"render", tq_bench_render, "ms per observation (software, OSMesa) and per 600x400 view"},
     {"nn", tq_bench_nn, "float32 network: DQN train step (batch 32) and batch-1 forward"},
+    {"fx", tq_bench_fx, "fixed-point network: error against float32 per layer and phase; speed"},
     {0, 0, 0},
 };
 

@@ -13,5 +13,6 @@ int tq_cmd_report(int argc, char **argv);
 int tq_bench_env(int argc, char **argv);
 int tq_bench_render(int argc, char **argv);
 int tq_bench_nn(int argc, char **argv);
+int tq_bench_fx(int argc, char **argv);
 
 #endif /* TINYQ_CMDS_H */

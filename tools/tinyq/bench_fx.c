@@ -1,0 +1,497 @@
+/* tinyq program — `tinyq bench fx`: the error of the fixed-point network against float32, per
+ * layer and per phase, and the speed of an fx learn step next to an f32 one.
+ *
+ * Part 1, the golden inputs of tests/data/net_golden.* (parameters from PCG32 seed 1234
+ * stream 7 + the generator's bias pattern, the hashed observation batches s and s'): for each
+ * activation (forward), each parameter gradient (backward) and each parameter update (one
+ * clipped Adam step), two errors of fx against f32:
+ *   arith  against f32 run on the SAME values (fx parameters and inputs as floats): the error
+ *          of the fx arithmetic alone;
+ *   total  against f32 on the original float parameters and inputs (gray / 255): arithmetic
+ *          + quantization of the parameters (14 bits per tensor) and of the inputs (2^-15).
+ * Each as max |fx - f32| / max |f32| over the tensor ("of scale") and rms(fx - f32) /
+ * rms(f32) ("rms"). Updates are compared in units of lr: max and mean |du_fx - du_f32| / lr.
+ * Part 2, a small synthetic DQN problem: a fixed replay of 64 random transitions, batches
+ * drawn by the same RNG for both, target sync every 50 steps, --steps learn steps of f32 and
+ * fx side by side from the same parameters. Every 50 steps: both losses, the Q error on a
+ * fixed probe batch, and each tensor's drift ||p_fx - p_f32|| / ||p_f32 - p_0|| (how far fx
+ * strays, relative to how far training moved the parameters). Then the median ms of the
+ * learn steps of each. */
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "cli.h"
+#include "cmds.h"
+#include "tinyq/adam.h"
+#include "tinyq/loss.h"
+#include "tinyq/net.h"
+#include "tinyq/net_fx.h"
+
+#define NP TQ_NET_N_PARAMS
+#define CMD "bench fx"
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* max |a - b| / max |b| and rms(a - b) / rms(b) */
+static void errs(double *max_rel, double *rms_rel, const float *a, const float *b, size_t n)
+{
+    double mx = 0, sc = 0, d2 = 0, b2 = 0;
+    for (size_t i = 0; i < n; i++) {
+        double d = fabs((double)a[i] - (double)b[i]);
+        mx = d > mx ? d : mx;
+        sc = fabs((double)b[i]) > sc ? fabs((double)b[i]) : sc;
+        d2 += d * d, b2 += (double)b[i] * (double)b[i];
+    }
+    *max_rel = sc > 0 ? mx / sc : mx;
+    *rms_rel = b2 > 0 ? sqrt(d2 / b2) : sqrt(d2);
+}
+
+static void print_err(const char *phase, const char *name, const float *fx, const float *arith,
+                      const float *total, size_t n)
+{
+    double m1, r1, m2, r2;
+    errs(&m1, &r1, fx, arith, n);
+    errs(&m2, &r2, fx, total, n);
+    printf("%s %-13s arith_max %.2e arith_rms %.2e total_max %.2e total_rms %.2e\n", phase,
+           name, m1, r1, m2, r2);
+}
+
+/* ---- state of both networks --------------------------------------------------------------- */
+
+typedef struct nets {
+    int batch;
+    /* f32 */
+    float *p, *tp, *g, *m, *v, *ws, *wst;
+    tq_adam_config acfg;
+    uint32_t step;
+    /* fx */
+    int16_t *px, *tpx, *gx;
+    int32_t *mx, *rx;
+    tq_net_fx_scales sc, tsc, gsc;
+    tq_net_fx_opt opt;
+    tq_net_fx_learn_config cfg;
+    void *wsx;
+} nets;
+
+static int nets_alloc(nets *n, int batch)
+{
+    memset(n, 0, sizeof *n);
+    n->batch = batch;
+    n->p = calloc(NP, 4), n->tp = calloc(NP, 4), n->g = calloc(NP, 4), n->m = calloc(NP, 4);
+    n->v = calloc(NP, 4), n->ws = calloc(tq_net_train_ws_size_f32(), 4);
+    n->wst = calloc(tq_net_train_ws_size_f32(), 4);
+    n->px = calloc(NP, 2), n->tpx = calloc(NP, 2), n->gx = calloc(NP, 2);
+    n->mx = calloc(NP, 4), n->rx = calloc(NP, 4), n->wsx = calloc(tq_net_train_ws_size_fx(), 1);
+    if (!n->p || !n->tp || !n->g || !n->m || !n->v || !n->ws || !n->wst || !n->px || !n->tpx ||
+        !n->gx || !n->mx || !n->rx || !n->wsx)
+        return 0;
+    n->acfg = tq_adam_default_config();
+    n->cfg = tq_net_fx_learn_default_config();
+    tq_net_fx_opt_init(&n->opt, n->mx, n->rx);
+    return 1;
+}
+
+static void nets_free(nets *n)
+{
+    free(n->p), free(n->tp), free(n->g), free(n->m), free(n->v), free(n->ws), free(n->wst);
+    free(n->px), free(n->tpx), free(n->gx), free(n->mx), free(n->rx), free(n->wsx);
+}
+
+/* fx parameters from float ones (14 bits per tensor), and those back into float */
+static tq_status quantize_params(int16_t *px, tq_net_fx_scales *sc, float *back, const float *p)
+{
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    for (size_t i = 0; i < nt; i++) {
+        tq_status st = tq_fx16_from_f32(px + t[i].offset, &sc->e[i], p + t[i].offset,
+                                        t[i].count, 14);
+        if (st != TQ_OK)
+            return st;
+        if (back)
+            tq_fx16_to_f32(back + t[i].offset, px + t[i].offset, t[i].count, sc->e[i]);
+    }
+    return TQ_OK;
+}
+
+static void params_to_f32(float *out, const int16_t *px, const tq_net_fx_scales *sc)
+{
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    for (size_t i = 0; i < nt; i++)
+        tq_fx16_to_f32(out + t[i].offset, px + t[i].offset, t[i].count, sc->e[i]);
+}
+
+/* one f32 learn step with the fx defaults' hyper-parameters (MSE, gamma 0.99, clip 10) */
+static tq_status f32_learn(nets *n, float *loss, const float *s, const uint8_t *a,
+                           const float *r, const uint8_t *done, const float *s2, int b)
+{
+    float qn[TQ_MAX_BATCH * 5], q[TQ_MAX_BATCH * 5], y[TQ_MAX_BATCH], dq[TQ_MAX_BATCH * 5];
+    tq_status st = tq_net_forward_f32(qn, n->wst, n->tp, s2, b);
+    if (st != TQ_OK)
+        return st;
+    tq_td_target_f32(y, qn, r, done, 0.99f, b, 5);
+    if ((st = tq_net_forward_f32(q, n->ws, n->p, s, b)) != TQ_OK ||
+        (st = tq_td_loss_f32(loss, dq, q, a, y, b, 5, TQ_LOSS_MSE, 0)) != TQ_OK ||
+        (st = tq_net_backward_f32(n->g, n->ws, n->p, s, dq, b)) != TQ_OK)
+        return st;
+    tq_clip_grad_norm_f32(n->g, NP, 10.0f);
+    return tq_adam_step_f32(n->p, n->m, n->v, &n->step, n->g, NP, &n->acfg);
+}
+
+/* ---- part 1: golden inputs ---------------------------------------------------------------------- */
+
+static void golden_params(float *p)
+{
+    tq_rng r;
+    tq_rng_seed(&r, 1234, 7);
+    tq_net_init_f32(p, &r);
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    for (size_t i = 0; i < nt; i++)
+        if (t[i].ndim == 1)
+            for (size_t j = 0; j < t[i].count; j++)
+                p[t[i].offset + j] = (float)((int)(j * 37 % 11) - 5) * 0.05f;
+}
+
+static void golden_gray(uint8_t *g, size_t count, uint32_t salt)
+{
+    for (size_t i = 0; i < count; i++)
+        g[i] = (uint8_t)(((uint32_t)i * 2654435761u + salt) >> 24);
+}
+
+typedef struct batch {
+    uint8_t *gs, *gs2; /* observations, gray levels */
+    float *s, *s2;     /* gray / 255 */
+    float *sd;         /* the fx input of s as floats */
+    int16_t *x, *x2;   /* fx inputs */
+    uint8_t a[TQ_MAX_BATCH], done[TQ_MAX_BATCH];
+    float r[TQ_MAX_BATCH];
+    int16_t rx[TQ_MAX_BATCH];
+    int e_r;
+} batch;
+
+static int batch_alloc(batch *b)
+{
+    const size_t n = (size_t)TQ_MAX_BATCH * TQ_NET_IN_SIZE;
+    memset(b, 0, sizeof *b);
+    b->gs = malloc(n), b->gs2 = malloc(n), b->s = malloc(n * 4), b->s2 = malloc(n * 4);
+    b->x = malloc(n * 2), b->x2 = malloc(n * 2), b->sd = malloc(n * 4);
+    return b->gs && b->gs2 && b->s && b->s2 && b->x && b->x2 && b->sd;
+}
+
+static void batch_free(batch *b)
+{
+    free(b->gs), free(b->gs2), free(b->s), free(b->s2), free(b->x), free(b->x2), free(b->sd);
+}
+
+/* floats and fx inputs of the gray levels and rewards */
+static tq_status batch_convert(batch *b, int n)
+{
+    const size_t cnt = (size_t)n * TQ_NET_IN_SIZE;
+    for (size_t i = 0; i < cnt; i++)
+        b->s[i] = (float)b->gs[i] / 255.0f, b->s2[i] = (float)b->gs2[i] / 255.0f;
+    tq_net_fx_obs_from_u8(b->x, b->gs, cnt);
+    tq_net_fx_obs_from_u8(b->x2, b->gs2, cnt);
+    tq_fx16_to_f32(b->sd, b->x, cnt, TQ_NET_FX_OBS_EXP);
+    return tq_fx16_from_f32(b->rx, &b->e_r, b->r, (size_t)n, 15);
+}
+
+static void f32_acts(const float *ws, float *h1, float *h2, float *h3, int n)
+{
+    /* the f32 training workspace: stamp (8 floats) | h1 (B,6400) | h2 (B,2592) | h3 (B,256)
+     * (net_f32.c's layout) */
+    const float *w1 = ws + 8, *w2 = w1 + (size_t)TQ_NET_H1_SIZE * TQ_MAX_BATCH;
+    const float *w3 = w2 + (size_t)TQ_NET_H2_SIZE * TQ_MAX_BATCH;
+    memcpy(h1, w1, (size_t)n * TQ_NET_H1_SIZE * 4);
+    memcpy(h2, w2, (size_t)n * TQ_NET_H2_SIZE * 4);
+    memcpy(h3, w3, (size_t)n * TQ_NET_H3_SIZE * 4);
+}
+
+static int part_golden(nets *nt_, batch *b, int n)
+{
+    float *p0 = nt_->tp; /* scratch: original float params */
+    float *pd = nt_->p;  /* fx params as floats */
+    golden_params(p0);
+    tq_status st = quantize_params(nt_->px, &nt_->sc, pd, p0);
+    if (st != TQ_OK)
+        return tq_cli_fail(CMD, "quantizing the parameters", st);
+    golden_gray(b->gs, (size_t)n * TQ_NET_IN_SIZE, 0);
+    golden_gray(b->gs2, (size_t)n * TQ_NET_IN_SIZE, 2654435769u);
+    for (int i = 0; i < n; i++) {
+        b->a[i] = (uint8_t)((3 * i + 1) % 5);
+        b->r[i] = (float)(i % 7 - 3) * 0.25f;
+        b->done[i] = i % 8 == 7;
+    }
+    if ((st = batch_convert(b, n)) != TQ_OK)
+        return tq_cli_fail(CMD, "rewards", st);
+    const size_t c1 = (size_t)n * TQ_NET_H1_SIZE, c2 = (size_t)n * TQ_NET_H2_SIZE,
+                 c3 = (size_t)n * TQ_NET_H3_SIZE;
+    float *a1 = malloc(c1 * 4), *a2 = malloc(c2 * 4), *a3 = malloc(c3 * 4);
+    float *t1 = malloc(c1 * 4), *t2 = malloc(c2 * 4), *t3 = malloc(c3 * 4);
+    float *f1 = malloc(c1 * 4), *f2 = malloc(c2 * 4), *f3 = malloc(c3 * 4);
+    float *ga = malloc(NP * 4), *gt = malloc(NP * 4), *gf = malloc(NP * 4);
+    float *ws2 = malloc(tq_net_train_ws_size_f32() * 4);
+    if (!a1 || !a2 || !a3 || !t1 || !t2 || !t3 || !f1 || !f2 || !f3 || !ga || !gt || !gf || !ws2)
+        return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
+    printf("golden batch %d (errors of fx against f32: arith = same values, total = original "
+           "float parameters)\n", n);
+    /* TD target with the fx target network = the online one */
+    int16_t qn[TQ_MAX_BATCH * 5], q[TQ_MAX_BATCH * 5], y[TQ_MAX_BATCH], dq[TQ_MAX_BATCH * 5];
+    int e_qn, e_q, e_y, e_dq, e_l;
+    int32_t loss;
+    st = tq_net_forward_fx(qn, &e_qn, nt_->wsx, nt_->px, &nt_->sc, b->x2, TQ_NET_FX_OBS_EXP, n);
+    if (st == TQ_OK)
+        st = tq_td_target_fx(y, &e_y, qn, e_qn, b->rx, b->e_r, b->done, nt_->cfg.gamma_q30, n, 5);
+    if (st == TQ_OK)
+        st = tq_net_forward_fx(q, &e_q, nt_->wsx, nt_->px, &nt_->sc, b->x, TQ_NET_FX_OBS_EXP, n);
+    if (st == TQ_OK)
+        st = tq_td_loss_fx(&loss, &e_l, dq, &e_dq, q, e_q, b->a, y, e_y, n, 5, TQ_LOSS_MSE, 0);
+    tq_net_fx_acts acts;
+    if (st == TQ_OK)
+        st = tq_net_fx_activations(&acts, nt_->wsx);
+    if (st != TQ_OK)
+        return tq_cli_fail(CMD, "fx forward", st);
+    tq_fx16_to_f32(f1, acts.h1, c1, acts.e_h1);
+    tq_fx16_to_f32(f2, acts.h2, c2, acts.e_h2);
+    tq_fx16_to_f32(f3, acts.h3, c3, acts.e_h3);
+    float qa[TQ_MAX_BATCH * 5], qt[TQ_MAX_BATCH * 5], qf[TQ_MAX_BATCH * 5];
+    float dqf[TQ_MAX_BATCH * 5];
+    tq_fx16_to_f32(qf, q, (size_t)n * 5, e_q);
+    tq_fx16_to_f32(dqf, dq, (size_t)n * 5, e_dq);
+    /* f32 on the same values, and on the original parameters; the same dq for both */
+    if ((st = tq_net_forward_f32(qa, nt_->ws, pd, b->sd, n)) != TQ_OK ||
+        (st = tq_net_forward_f32(qt, ws2, p0, b->s, n)) != TQ_OK)
+        return tq_cli_fail(CMD, "f32 forward", st);
+    f32_acts(nt_->ws, a1, a2, a3, n);
+    f32_acts(ws2, t1, t2, t3, n);
+    print_err("forward", "h1", f1, a1, t1, c1);
+    print_err("forward", "h2", f2, a2, t2, c2);
+    print_err("forward", "h3", f3, a3, t3, c3);
+    print_err("forward", "q", qf, qa, qt, (size_t)n * 5);
+    if ((st = tq_net_backward_f32(ga, nt_->ws, pd, b->sd, dqf, n)) != TQ_OK ||
+        (st = tq_net_backward_f32(gt, ws2, p0, b->s, dqf, n)) != TQ_OK ||
+        (st = tq_net_backward_fx(nt_->gx, &nt_->gsc, nt_->wsx, nt_->px, &nt_->sc, b->x, dq,
+                                 e_dq, n)) != TQ_OK)
+        return tq_cli_fail(CMD, "backward", st);
+    params_to_f32(gf, nt_->gx, &nt_->gsc);
+    size_t ntn;
+    const tq_net_tensor *t = tq_net_tensors(&ntn);
+    for (size_t i = 0; i < ntn; i++)
+        print_err("backward", t[i].name, gf + t[i].offset, ga + t[i].offset, gt + t[i].offset,
+                  t[i].count);
+    /* update: clip + one Adam step from each side's own gradients, same starting params */
+    uint64_t norm;
+    int en;
+    tq_clip_grad_norm_fx(nt_->gx, nt_->gsc.e, &norm, &en, tq_net_fx_bounds(), TQ_NET_N_TENSORS,
+                         nt_->cfg.max_norm_q16, TQ_FX_ROUND_NEAREST, NULL);
+    float na = tq_clip_grad_norm_f32(ga, NP, 10.0f);
+    printf("update grad_norm fx %.6g f32 %.6g\n", ldexp((double)norm, en), (double)na);
+    memcpy(gt, pd, NP * 4); /* gt now: the parameters before the step */
+    tq_rng rng;
+    tq_rng_seed(&rng, 3, 3);
+    tq_adam_fx_config acfg = nt_->cfg.adam;
+    acfg.rounding = TQ_FX_ROUND_NEAREST;
+    if ((st = tq_adam_step_fx(nt_->px, nt_->sc.e, nt_->mx, nt_->opt.m_scales.e, nt_->rx,
+                              nt_->opt.r_scales.e, &nt_->opt.adam, nt_->gx, nt_->gsc.e,
+                              tq_net_fx_bounds(), TQ_NET_N_TENSORS, &acfg, &rng)) != TQ_OK ||
+        (st = tq_adam_step_f32(pd, nt_->m, nt_->v, &nt_->step, ga, NP, &nt_->acfg)) != TQ_OK)
+        return tq_cli_fail(CMD, "adam", st);
+    params_to_f32(gf, nt_->px, &nt_->sc); /* fx params after */
+    const double lr = nt_->acfg.lr;
+    for (size_t i = 0; i < ntn; i++) {
+        double mx = 0, sum = 0;
+        for (size_t j = t[i].offset; j < t[i].offset + t[i].count; j++) {
+            double du_fx = (double)gf[j] - (double)gt[j], du_f = (double)pd[j] - (double)gt[j];
+            double d = fabs(du_fx - du_f) / lr;
+            mx = d > mx ? d : mx;
+            sum += d;
+        }
+        printf("update %-13s max %.3f lr mean %.4f lr\n", t[i].name, mx, sum / (double)t[i].count);
+    }
+    free(a1), free(a2), free(a3), free(t1), free(t2), free(t3), free(f1), free(f2), free(f3);
+    free(ga), free(gt), free(gf), free(ws2);
+    return 0;
+}
+
+/* ---- part 2: synthetic problem ------------------------------------------------------------------- */
+
+#define REPLAY 64
+#define SYNC_EVERY 50
+
+static int part_synthetic(nets *nn, batch *b, int n, long steps, uint64_t seed)
+{
+    tq_rng rng;
+    tq_rng_seed(&rng, seed, 11);
+    const size_t obs = TQ_NET_IN_SIZE;
+    uint8_t *rs = malloc(REPLAY * obs), *rs2 = malloc(REPLAY * obs);
+    uint8_t ra[REPLAY], rd[REPLAY];
+    float rr[REPLAY];
+    float *p0 = malloc(NP * 4), *pf = malloc(NP * 4);
+    double *tf = calloc((size_t)steps, sizeof *tf), *tx = calloc((size_t)steps, sizeof *tx);
+    if (!rs || !rs2 || !p0 || !pf || !tf || !tx)
+        return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
+    /* smooth random images (blocks of 12x12 pixels) so the convolutions see structure */
+    for (int k = 0; k < REPLAY; k++) {
+        for (size_t i = 0; i < obs; i++) {
+            size_t c = i / (84 * 84), yy = (i / 84) % 84, xx = i % 84;
+            uint32_t h = (uint32_t)(k * 131 + c * 17 + (yy / 12) * 7 + xx / 12) * 2654435761u;
+            rs[(size_t)k * obs + i] = (uint8_t)((h >> 24) ^ (uint8_t)tq_rng_below(&rng, 16));
+            rs2[(size_t)k * obs + i] = (uint8_t)((h >> 16) & 0xff);
+        }
+        ra[k] = (uint8_t)tq_rng_below(&rng, 5);
+        rr[k] = (float)((int)tq_rng_below(&rng, 9) - 4) * 0.25f;
+        rd[k] = tq_rng_below(&rng, 10) == 0;
+    }
+    /* the same start for both: Xavier in f32, quantized, f32 continues from the fx values */
+    tq_net_init_f32(p0, &rng);
+    tq_status st = quantize_params(nn->px, &nn->sc, nn->p, p0);
+    if (st != TQ_OK)
+        return tq_cli_fail(CMD, "quantizing the parameters", st);
+    memcpy(p0, nn->p, NP * 4);
+    memcpy(nn->tp, nn->p, NP * 4);
+    memcpy(nn->tpx, nn->px, NP * 2);
+    nn->tsc = nn->sc;
+    tq_net_fx_opt_init(&nn->opt, nn->mx, nn->rx);
+    memset(nn->m, 0, NP * 4), memset(nn->v, 0, NP * 4);
+    nn->step = 0;
+    printf("synthetic replay %d, batch %d, %ld steps, target sync every %d, lr %g\n", REPLAY, n,
+           steps, SYNC_EVERY, (double)nn->acfg.lr);
+    /* probe batch: the first n transitions */
+    int16_t *probe = malloc((size_t)n * obs * 2);
+    float *probef = malloc((size_t)n * obs * 4);
+    if (!probe || !probef)
+        return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
+    tq_net_fx_obs_from_u8(probe, rs, (size_t)n * obs);
+    for (size_t i = 0; i < (size_t)n * obs; i++)
+        probef[i] = (float)rs[i] / 255.0f;
+    double lsum_f = 0, lsum_x = 0;
+    for (long k = 1; k <= steps; k++) {
+        for (int i = 0; i < n; i++) {
+            uint32_t j = tq_rng_below(&rng, REPLAY);
+            memcpy(b->gs + (size_t)i * obs, rs + (size_t)j * obs, obs);
+            memcpy(b->gs2 + (size_t)i * obs, rs2 + (size_t)j * obs, obs);
+            b->a[i] = ra[j], b->r[i] = rr[j], b->done[i] = rd[j];
+        }
+        if ((st = batch_convert(b, n)) != TQ_OK)
+            return tq_cli_fail(CMD, "batch", st);
+        float lf;
+        double t0 = now_s();
+        st = f32_learn(nn, &lf, b->s, b->a, b->r, b->done, b->s2, n);
+        double t1 = now_s();
+        tq_net_fx_learn_stats ls;
+        if (st == TQ_OK)
+            st = tq_net_learn_fx(&ls, nn->px, &nn->sc, &nn->opt, nn->gx, &nn->gsc, nn->wsx, &rng,
+                                 nn->tpx, &nn->tsc, b->x, TQ_NET_FX_OBS_EXP, b->a, b->rx, b->e_r,
+                                 b->done, b->x2, n, &nn->cfg);
+        double t2 = now_s();
+        if (st != TQ_OK)
+            return tq_cli_fail(CMD, "learn step", st);
+        tf[k - 1] = t1 - t0, tx[k - 1] = t2 - t1;
+        lsum_f += (double)lf, lsum_x += ldexp(ls.loss, ls.e_loss);
+        if (k % SYNC_EVERY == 0) {
+            memcpy(nn->tp, nn->p, NP * 4);
+            memcpy(nn->tpx, nn->px, NP * 2);
+            nn->tsc = nn->sc;
+        }
+        if (k % 50 == 0 || k == steps) {
+            float qa[TQ_MAX_BATCH * 5], qf[TQ_MAX_BATCH * 5];
+            int16_t q[TQ_MAX_BATCH * 5];
+            int e_q;
+            if ((st = tq_net_forward_f32(qa, nn->ws, nn->p, probef, n)) != TQ_OK ||
+                (st = tq_net_forward_fx(q, &e_q, nn->wsx, nn->px, &nn->sc, probe,
+                                        TQ_NET_FX_OBS_EXP, n)) != TQ_OK)
+                return tq_cli_fail(CMD, "probe", st);
+            tq_fx16_to_f32(qf, q, (size_t)n * 5, e_q);
+            double qm, qr;
+            errs(&qm, &qr, qf, qa, (size_t)n * 5);
+            const long span = k % 50 == 0 ? 50 : k % 50;
+            printf("synthetic step %ld mean_loss_f32 %.5g mean_loss_fx %.5g q_err_max %.2e "
+                   "q_err_rms %.2e drift", k, lsum_f / span, lsum_x / span, qm, qr);
+            lsum_f = lsum_x = 0;
+            params_to_f32(pf, nn->px, &nn->sc);
+            size_t ntn;
+            const tq_net_tensor *t = tq_net_tensors(&ntn);
+            for (size_t i = 0; i < ntn; i++) {
+                double d2 = 0, m2 = 0;
+                for (size_t j = t[i].offset; j < t[i].offset + t[i].count; j++) {
+                    double d = (double)pf[j] - (double)nn->p[j], mv = (double)nn->p[j] - (double)p0[j];
+                    d2 += d * d, m2 += mv * mv;
+                }
+                printf(" %s %.3f", t[i].name, m2 > 0 ? sqrt(d2 / m2) : 0.0);
+            }
+            printf("\n");
+        }
+    }
+    qsort(tf, (size_t)steps, sizeof *tf, cmp_double);
+    qsort(tx, (size_t)steps, sizeof *tx, cmp_double);
+    printf("learn_step_ms_f32 %.2f\n", 1e3 * tf[steps / 2]);
+    printf("learn_step_ms_fx %.2f\n", 1e3 * tx[steps / 2]);
+    printf("learn_step_fx_over_f32 %.2f\n", tx[steps / 2] / tf[steps / 2]);
+    free(rs), free(rs2), free(p0), free(pf), free(tf), free(tx), free(probe), free(probef);
+    return 0;
+}
+
+int tq_bench_fx(int argc, char **argv)
+{
+    long steps = 300, bsz = 8, gbatch = TQ_MAX_BATCH;
+    unsigned long long seed = 1;
+    for (int i = 1; i < argc; i++) {
+        if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
+            printf("usage: tinyq bench fx [--steps N] [--batch B] [--golden-batch G] [--seed S]\n\n"
+                   "Error of the fixed-point network against float32: per layer (forward),\n"
+                   "per gradient (backward) and per update (one clipped Adam step) on the\n"
+                   "golden inputs of the tests (batch G, default %d), then N (default 300) learn\n"
+                   "steps of both on a small synthetic DQN problem (batch B, default 8; replay\n"
+                   "seed S, default 1) with losses, Q error and parameter drift every 50 steps,\n"
+                   "and the median learn-step time of each.\n",
+                   TQ_MAX_BATCH);
+            return 0;
+        }
+        long *dst = strcmp(argv[i], "--steps") == 0   ? &steps
+                    : strcmp(argv[i], "--batch") == 0 ? &bsz
+                    : strcmp(argv[i], "--golden-batch") == 0 ? &gbatch
+                                                              : NULL;
+        if (dst || strcmp(argv[i], "--seed") == 0) {
+            if (i + 1 == argc) {
+                fprintf(stderr, "tinyq bench fx: option '%s' requires a value\n", argv[i]);
+                return 2;
+            }
+            const char *opt = argv[i++];
+            if (dst ? !tq_cli_parse_long(CMD, opt, argv[i], 1, dst == &steps ? 1000000 : TQ_MAX_BATCH, dst)
+                    : !tq_cli_parse_u64(CMD, opt, argv[i], &seed))
+                return 2;
+            continue;
+        }
+        fprintf(stderr, "tinyq bench fx: %s '%s' (tinyq bench fx --help)\n",
+                argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
+        return 2;
+    }
+    nets n;
+    batch b;
+    if (!nets_alloc(&n, (int)bsz) || !batch_alloc(&b))
+        return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
+    int rc = part_golden(&n, &b, (int)gbatch);
+    nets_free(&n);
+    if (rc == 0) {
+        if (!nets_alloc(&n, (int)bsz))
+            return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
+        rc = part_synthetic(&n, &b, (int)bsz, steps, seed);
+        nets_free(&n);
+    }
+    batch_free(&b);
+    return rc;
+}
