@@ -36,7 +36,9 @@ extern "C" {
  *   tq_gemm_fx      loop orders that read both operands contiguously (dot products when op(B)
  *                   is stored (n, k), row updates c[i,:] += a[i,p] b[p,:] otherwise); tested
  *                   bit-exact against the reference. No scratch.
- * At most 2^32 products may be summed into one element over ACCUMULATE calls (caller's duty). */
+ * At most 2^32 products may be summed into one element over ACCUMULATE calls (caller's duty).
+ * Operands must be fx16 (-32767..32767): tq_gemm_fx adds products in pairs in int32, which
+ * -32768 * -32768 twice would overflow (every fx producer saturates symmetrically). */
 void tq_gemm_ref_fx(int64_t *c,       /* (m, ldc), wide */
                     const int16_t *a, /* (m, lda) or with TRANS_A (k, lda) */
                     const int16_t *b, /* (k, ldb) or with TRANS_B (n, ldb) */
