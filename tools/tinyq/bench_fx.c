@@ -29,6 +29,8 @@
 #include "tinyq/loss.h"
 #include "tinyq/net.h"
 #include "tinyq/net_fx.h"
+/* the golden vectors' parameters and inputs, as the tests build them */
+#include "../../tests/util/net_golden.c"
 
 #define NP TQ_NET_N_PARAMS
 #define CMD "bench fx"
@@ -154,19 +156,7 @@ static tq_status f32_learn(nets *n, float *loss, const float *s, const uint8_t *
 
 /* ---- part 1: golden inputs ---------------------------------------------------------------------- */
 
-static void golden_params(float *p)
-{
-    tq_rng r;
-    tq_rng_seed(&r, 1234, 7);
-    tq_net_init_f32(p, &r);
-    size_t nt;
-    const tq_net_tensor *t = tq_net_tensors(&nt);
-    for (size_t i = 0; i < nt; i++)
-        if (t[i].ndim == 1)
-            for (size_t j = 0; j < t[i].count; j++)
-                p[t[i].offset + j] = (float)((int)(j * 37 % 11) - 5) * 0.05f;
-}
-
+/* tqt_golden_input's values as gray levels (it returns them / 255) */
 static void golden_gray(uint8_t *g, size_t count, uint32_t salt)
 {
     for (size_t i = 0; i < count; i++)
@@ -225,12 +215,12 @@ static int part_golden(nets *nt_, batch *b, int n)
 {
     float *p0 = nt_->tp; /* scratch: original float params */
     float *pd = nt_->p;  /* fx params as floats */
-    golden_params(p0);
+    tqt_golden_params(p0);
     tq_status st = quantize_params(nt_->px, &nt_->sc, pd, p0);
     if (st != TQ_OK)
         return tq_cli_fail(CMD, "quantizing the parameters", st);
     golden_gray(b->gs, (size_t)n * TQ_NET_IN_SIZE, 0);
-    golden_gray(b->gs2, (size_t)n * TQ_NET_IN_SIZE, 2654435769u);
+    golden_gray(b->gs2, (size_t)n * TQ_NET_IN_SIZE, TQT_GOLDEN_SALT2);
     for (int i = 0; i < n; i++) {
         b->a[i] = (uint8_t)((3 * i + 1) % 5);
         b->r[i] = (float)(i % 7 - 3) * 0.25f;
