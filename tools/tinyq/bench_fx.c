@@ -13,10 +13,13 @@
  * rms(f32) ("rms"). Updates are compared in units of lr: max and mean |du_fx - du_f32| / lr.
  * Part 2, a small synthetic DQN problem: a fixed replay of 64 random transitions, batches
  * drawn by the same RNG for both, target sync every 50 steps, --steps learn steps of f32 and
- * fx side by side from the same parameters. Every 50 steps: both losses, the Q error on a
- * fixed probe batch, and each tensor's drift ||p_fx - p_f32|| / ||p_f32 - p_0|| (how far fx
- * strays, relative to how far training moved the parameters). Then the median ms of the
- * learn steps of each. */
+ * fx side by side from the same parameters, and two f32 controls: "reorder", each batch in
+ * reverse order (perturbations of float32 rounding size), and "gradq", f32 with only its
+ * gradients rounded to fx16 (15 bits per tensor), to tell how much of fx's drift the
+ * gradient rounding alone causes. Every 50 steps: mean losses, the rms Q error
+ * against f32 on a fixed probe batch (fx and control), and each tensor's drift
+ * ||p - p_f32|| / ||p_f32 - p_0|| (how far each strays, relative to how far training moved
+ * the parameters). Then the median ms of the f32 and fx learn steps. */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -76,6 +79,7 @@ static void print_err(const char *phase, const char *name, const float *fx, cons
 
 typedef struct nets {
     int batch;
+    int grad_q; /* f32 with its gradients rounded to fx16 per tensor (a control) */
     /* f32 */
     float *p, *tp, *g, *m, *v, *ws, *wst;
     tq_adam_config acfg;
@@ -114,13 +118,14 @@ static void nets_free(nets *n)
 }
 
 /* fx parameters from float ones (14 bits per tensor), and those back into float */
-static tq_status quantize_params(int16_t *px, tq_net_fx_scales *sc, float *back, const float *p)
+static tq_status quantize_params(int16_t *px, tq_net_fx_scales *sc, float *back, const float *p,
+                                 int bits)
 {
     size_t nt;
     const tq_net_tensor *t = tq_net_tensors(&nt);
     for (size_t i = 0; i < nt; i++) {
         tq_status st = tq_fx16_from_f32(px + t[i].offset, &sc->e[i], p + t[i].offset,
-                                        t[i].count, 14);
+                                        t[i].count, bits);
         if (st != TQ_OK)
             return st;
         if (back)
@@ -150,6 +155,12 @@ static tq_status f32_learn(nets *n, float *loss, const float *s, const uint8_t *
         (st = tq_td_loss_f32(loss, dq, q, a, y, b, 5, TQ_LOSS_MSE, 0)) != TQ_OK ||
         (st = tq_net_backward_f32(n->g, n->ws, n->p, s, dq, b)) != TQ_OK)
         return st;
+    if (n->grad_q) {
+        tq_net_fx_scales gs;
+        if ((st = quantize_params(n->gx, &gs, NULL, n->g, 15)) != TQ_OK)
+            return st;
+        params_to_f32(n->g, n->gx, &gs);
+    }
     tq_clip_grad_norm_f32(n->g, NP, 10.0f);
     return tq_adam_step_f32(n->p, n->m, n->v, &n->step, n->g, NP, &n->acfg);
 }
@@ -216,7 +227,7 @@ static int part_golden(nets *nt_, batch *b, int n)
     float *p0 = nt_->tp; /* scratch: original float params */
     float *pd = nt_->p;  /* fx params as floats */
     tqt_golden_params(p0);
-    tq_status st = quantize_params(nt_->px, &nt_->sc, pd, p0);
+    tq_status st = quantize_params(nt_->px, &nt_->sc, pd, p0, 14);
     if (st != TQ_OK)
         return tq_cli_fail(CMD, "quantizing the parameters", st);
     golden_gray(b->gs, (size_t)n * TQ_NET_IN_SIZE, 0);
@@ -322,7 +333,8 @@ static int part_golden(nets *nt_, batch *b, int n)
 #define REPLAY 64
 #define SYNC_EVERY 50
 
-static int part_synthetic(nets *nn, batch *b, int n, long steps, uint64_t seed)
+static int part_synthetic(nets *nn, nets *ctl, nets *gq, batch *b, batch *bc, int n,
+                          long steps, uint64_t seed)
 {
     tq_rng rng;
     tq_rng_seed(&rng, seed, 11);
@@ -348,7 +360,7 @@ static int part_synthetic(nets *nn, batch *b, int n, long steps, uint64_t seed)
     }
     /* the same start for both: Xavier in f32, quantized, f32 continues from the fx values */
     tq_net_init_f32(p0, &rng);
-    tq_status st = quantize_params(nn->px, &nn->sc, nn->p, p0);
+    tq_status st = quantize_params(nn->px, &nn->sc, nn->p, p0, 14);
     if (st != TQ_OK)
         return tq_cli_fail(CMD, "quantizing the parameters", st);
     memcpy(p0, nn->p, NP * 4);
@@ -358,6 +370,16 @@ static int part_synthetic(nets *nn, batch *b, int n, long steps, uint64_t seed)
     tq_net_fx_opt_init(&nn->opt, nn->mx, nn->rx);
     memset(nn->m, 0, NP * 4), memset(nn->v, 0, NP * 4);
     nn->step = 0;
+    /* the control: f32 again, from the same parameters, each batch in reverse order (its sums
+     * over the batch round differently: perturbations of float32 rounding size) */
+    memcpy(ctl->p, nn->p, NP * 4);
+    memcpy(ctl->tp, nn->p, NP * 4);
+    ctl->step = 0;
+    /* a second control: f32 with only its gradients rounded to fx16 (15 bits per tensor) */
+    memcpy(gq->p, nn->p, NP * 4);
+    memcpy(gq->tp, nn->p, NP * 4);
+    gq->step = 0;
+    gq->grad_q = 1;
     printf("synthetic replay %d, batch %d, %ld steps, target sync every %d, lr %g\n", REPLAY, n,
            steps, SYNC_EVERY, (double)nn->acfg.lr);
     /* probe batch: the first n transitions */
@@ -375,8 +397,12 @@ static int part_synthetic(nets *nn, batch *b, int n, long steps, uint64_t seed)
             memcpy(b->gs + (size_t)i * obs, rs + (size_t)j * obs, obs);
             memcpy(b->gs2 + (size_t)i * obs, rs2 + (size_t)j * obs, obs);
             b->a[i] = ra[j], b->r[i] = rr[j], b->done[i] = rd[j];
+            const int ic = n - 1 - i;
+            memcpy(bc->gs + (size_t)ic * obs, rs + (size_t)j * obs, obs);
+            memcpy(bc->gs2 + (size_t)ic * obs, rs2 + (size_t)j * obs, obs);
+            bc->a[ic] = ra[j], bc->r[ic] = rr[j], bc->done[ic] = rd[j];
         }
-        if ((st = batch_convert(b, n)) != TQ_OK)
+        if ((st = batch_convert(b, n)) != TQ_OK || (st = batch_convert(bc, n)) != TQ_OK)
             return tq_cli_fail(CMD, "batch", st);
         float lf;
         double t0 = now_s();
@@ -390,40 +416,59 @@ static int part_synthetic(nets *nn, batch *b, int n, long steps, uint64_t seed)
         double t2 = now_s();
         if (st != TQ_OK)
             return tq_cli_fail(CMD, "learn step", st);
+        float lc;
+        if (st == TQ_OK)
+            st = f32_learn(ctl, &lc, bc->s, bc->a, bc->r, bc->done, bc->s2, n);
+        if (st == TQ_OK)
+            st = f32_learn(gq, &lc, b->s, b->a, b->r, b->done, b->s2, n);
+        if (st != TQ_OK)
+            return tq_cli_fail(CMD, "control step", st);
         tf[k - 1] = t1 - t0, tx[k - 1] = t2 - t1;
         lsum_f += (double)lf, lsum_x += ldexp(ls.loss, ls.e_loss);
         if (k % SYNC_EVERY == 0) {
             memcpy(nn->tp, nn->p, NP * 4);
+            memcpy(ctl->tp, ctl->p, NP * 4);
+            memcpy(gq->tp, gq->p, NP * 4);
             memcpy(nn->tpx, nn->px, NP * 2);
             nn->tsc = nn->sc;
         }
         if (k % 50 == 0 || k == steps) {
-            float qa[TQ_MAX_BATCH * 5], qf[TQ_MAX_BATCH * 5];
+            float qa[TQ_MAX_BATCH * 5], qf[TQ_MAX_BATCH * 5], qc[TQ_MAX_BATCH * 5];
+            float qg[TQ_MAX_BATCH * 5];
             int16_t q[TQ_MAX_BATCH * 5];
             int e_q;
             if ((st = tq_net_forward_f32(qa, nn->ws, nn->p, probef, n)) != TQ_OK ||
+                (st = tq_net_forward_f32(qc, ctl->ws, ctl->p, probef, n)) != TQ_OK ||
+                (st = tq_net_forward_f32(qg, gq->ws, gq->p, probef, n)) != TQ_OK ||
                 (st = tq_net_forward_fx(q, &e_q, nn->wsx, nn->px, &nn->sc, probe,
                                         TQ_NET_FX_OBS_EXP, n)) != TQ_OK)
                 return tq_cli_fail(CMD, "probe", st);
             tq_fx16_to_f32(qf, q, (size_t)n * 5, e_q);
-            double qm, qr;
+            double qm, qr, cm, cr, gm, gr;
             errs(&qm, &qr, qf, qa, (size_t)n * 5);
+            errs(&cm, &cr, qc, qa, (size_t)n * 5);
+            errs(&gm, &gr, qg, qa, (size_t)n * 5);
             const long span = k % 50 == 0 ? 50 : k % 50;
-            printf("synthetic step %ld mean_loss_f32 %.5g mean_loss_fx %.5g q_err_max %.2e "
-                   "q_err_rms %.2e drift", k, lsum_f / span, lsum_x / span, qm, qr);
+            printf("synthetic step %ld loss_f32 %.5g loss_fx %.5g q_err_rms fx %.2e reorder %.2e "
+                   "gradq %.2e\n", k, lsum_f / span, lsum_x / span, qr, cr, gr);
             lsum_f = lsum_x = 0;
             params_to_f32(pf, nn->px, &nn->sc);
             size_t ntn;
             const tq_net_tensor *t = tq_net_tensors(&ntn);
             for (size_t i = 0; i < ntn; i++) {
-                double d2 = 0, m2 = 0;
+                double d2 = 0, c2 = 0, g2 = 0, m2 = 0;
                 for (size_t j = t[i].offset; j < t[i].offset + t[i].count; j++) {
-                    double d = (double)pf[j] - (double)nn->p[j], mv = (double)nn->p[j] - (double)p0[j];
-                    d2 += d * d, m2 += mv * mv;
+                    double d = (double)pf[j] - (double)nn->p[j];
+                    double c = (double)ctl->p[j] - (double)nn->p[j];
+                    double gg = (double)gq->p[j] - (double)nn->p[j];
+                    double mv = (double)nn->p[j] - (double)p0[j];
+                    d2 += d * d, c2 += c * c, g2 += gg * gg, m2 += mv * mv;
                 }
-                printf(" %s %.3f", t[i].name, m2 > 0 ? sqrt(d2 / m2) : 0.0);
+                m2 = m2 > 0 ? m2 : 1;
+                printf("synthetic step %ld drift %-13s fx %.3g reorder %.3g gradq %.3g\n", k,
+                       t[i].name, sqrt(d2 / m2), sqrt(c2 / m2), sqrt(g2 / m2));
             }
-            printf("\n");
+            (void)qm, (void)cm, (void)gm;
         }
     }
     qsort(tf, (size_t)steps, sizeof *tf, cmp_double);
@@ -446,8 +491,9 @@ int tq_bench_fx(int argc, char **argv)
                    "per gradient (backward) and per update (one clipped Adam step) on the\n"
                    "golden inputs of the tests (batch G, default %d), then N (default 300) learn\n"
                    "steps of both on a small synthetic DQN problem (batch B, default 8; replay\n"
-                   "seed S, default 1) with losses, Q error and parameter drift every 50 steps,\n"
-                   "and the median learn-step time of each.\n",
+                   "seed S, default 1) with losses, Q error and parameter drift every 50 steps\n"
+                   "(against two f32 controls: batches reordered, and f32 with its gradients\n"
+                   "rounded to 15 bits), and the median learn-step time of f32 and fx.\n",
                    TQ_MAX_BATCH);
             return 0;
         }
@@ -470,18 +516,21 @@ int tq_bench_fx(int argc, char **argv)
                 argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
         return 2;
     }
-    nets n;
-    batch b;
-    if (!nets_alloc(&n, (int)bsz) || !batch_alloc(&b))
+    nets n, c, g;
+    batch b, bc;
+    if (!nets_alloc(&n, (int)bsz) || !batch_alloc(&b) || !batch_alloc(&bc))
         return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
     int rc = part_golden(&n, &b, (int)gbatch);
     nets_free(&n);
     if (rc == 0) {
-        if (!nets_alloc(&n, (int)bsz))
+        if (!nets_alloc(&n, (int)bsz) || !nets_alloc(&c, (int)bsz) || !nets_alloc(&g, (int)bsz))
             return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
-        rc = part_synthetic(&n, &b, (int)bsz, steps, seed);
+        rc = part_synthetic(&n, &c, &g, &b, &bc, (int)bsz, steps, seed);
         nets_free(&n);
+        nets_free(&c);
+        nets_free(&g);
     }
     batch_free(&b);
+    batch_free(&bc);
     return rc;
 }
