@@ -32,6 +32,7 @@
 
 #define B TQT_GOLDEN_BATCH
 #define NP TQ_NET_N_PARAMS
+#define OFF_TEST 5000 /* an element of conv2.weight */
 
 static void *xcalloc(size_t n, size_t s)
 {
@@ -57,14 +58,24 @@ static fx_fixture *fixture_new(void)
     fx_fixture *f = xcalloc(1, sizeof *f);
     f->pf = xcalloc(NP, 4), f->pd = xcalloc(NP, 4), f->p = xcalloc(NP, 2);
     tqt_golden_params(f->pf);
+    assert_int_equal(tq_net_fx_from_f32(f->p, &f->sc, f->pf), TQ_OK);
+    tq_net_fx_to_f32(f->pd, f->p, &f->sc);
     size_t nt;
     const tq_net_tensor *t = tq_net_tensors(&nt);
-    for (size_t i = 0; i < nt; i++) {
-        assert_int_equal(tq_fx16_from_f32(f->p + t[i].offset, &f->sc.e[i], f->pf + t[i].offset,
-                                          t[i].count, 14),
-                         TQ_OK);
-        tq_fx16_to_f32(f->pd + t[i].offset, f->p + t[i].offset, t[i].count, f->sc.e[i]);
+    for (size_t i = 0; i < nt; i++) { /* 14 bits per tensor, within 1/2 unit */
+        int32_t mx = tq_fx_maxabs16(f->p + t[i].offset, t[i].count);
+        assert_true(mx >= 8192 && mx < 16384);
+        for (size_t j = t[i].offset; j < t[i].offset + t[i].count; j++)
+            assert_true(fabs((double)f->pd[j] - f->pf[j]) <= ldexp(0.5, f->sc.e[i]));
     }
+    /* a non-finite parameter is refused */
+    float keep = f->pf[OFF_TEST];
+    f->pf[OFF_TEST] = NAN;
+    tq_net_fx_scales junk;
+    int16_t *tmp = xcalloc(NP, 2);
+    assert_int_equal(tq_net_fx_from_f32(tmp, &junk, f->pf), TQ_ERR_RANGE);
+    f->pf[OFF_TEST] = keep;
+    free(tmp);
     const size_t nx = (size_t)B * TQ_NET_IN_SIZE;
     f->s = xcalloc(nx, 4), f->s2 = xcalloc(nx, 4), f->sd = xcalloc(nx, 4), f->s2d = xcalloc(nx, 4);
     f->x = xcalloc(nx, 2), f->x2 = xcalloc(nx, 2);
@@ -408,6 +419,76 @@ static void test_learn_reduces_loss_like_f32(void **state)
     fixture_free(f);
 }
 
+/* Same state and RNG seed -> the same bits after learn steps (Huber loss, clipping on); another
+ * seed -> other bits (the stochastic update rounding draws from the caller's RNG); bad
+ * arguments change nothing. */
+static void run_learn(int16_t *p, tq_net_fx_scales *sc, int32_t *m, int32_t *r,
+                      tq_net_fx_opt *opt, fx_fixture *f, uint64_t seed, int steps)
+{
+    memcpy(p, f->p, NP * 2);
+    *sc = f->sc;
+    tq_net_fx_opt_init(opt, m, r);
+    tq_net_fx_learn_config cfg = tq_net_fx_learn_default_config();
+    cfg.loss = TQ_LOSS_HUBER;
+    cfg.max_norm_q16 = 1u << 15; /* 0.5: clipping active */
+    tq_rng rng;
+    tq_rng_seed(&rng, seed, 1);
+    const uint8_t a[2] = {1, 4}, done[2] = {0, 1};
+    const int16_t rw[2] = {-8000, 16000};
+    int16_t *g = xcalloc(NP, 2);
+    tq_net_fx_scales gs;
+    for (int k = 0; k < steps; k++)
+        assert_int_equal(tq_net_learn_fx(NULL, p, sc, opt, g, &gs, f->ws, &rng, f->p, &f->sc,
+                                         f->x, f->e_x, a, rw, -14, done, f->x2, 2, &cfg),
+                         TQ_OK);
+    free(g);
+}
+
+static void test_learn_deterministic(void **state)
+{
+    (void)state;
+    fx_fixture *f = fixture_new();
+    int16_t *p1 = xcalloc(NP, 2), *p2 = xcalloc(NP, 2);
+    int32_t *m1 = xcalloc(NP, 4), *m2 = xcalloc(NP, 4), *r1 = xcalloc(NP, 4), *r2 = xcalloc(NP, 4);
+    tq_net_fx_scales s1, s2;
+    tq_net_fx_opt o1, o2;
+    run_learn(p1, &s1, m1, r1, &o1, f, 42, 2);
+    run_learn(p2, &s2, m2, r2, &o2, f, 42, 2);
+    assert_memory_equal(p1, p2, NP * 2);
+    assert_memory_equal(&s1, &s2, sizeof s1);
+    assert_memory_equal(m1, m2, NP * 4);
+    assert_memory_equal(r1, r2, NP * 4);
+    assert_memory_equal(&o1.m_scales, &o2.m_scales, sizeof o1.m_scales);
+    assert_int_equal(o1.adam.step, 2);
+    run_learn(p2, &s2, m2, r2, &o2, f, 43, 2);
+    assert_true(memcmp(p1, p2, NP * 2) != 0);
+    /* argument errors leave everything as it was */
+    tq_net_fx_learn_config cfg = tq_net_fx_learn_default_config();
+    const uint8_t bad_a[2] = {1, 5}, done[2] = {0, 0};
+    const int16_t rw[2] = {0, 0};
+    int16_t *g = xcalloc(NP, 2);
+    tq_net_fx_scales gs;
+    tq_rng rng;
+    tq_rng_seed(&rng, 1, 1);
+    memcpy(p2, p1, NP * 2);
+    assert_int_equal(tq_net_learn_fx(NULL, p2, &s1, &o1, g, &gs, f->ws, &rng, f->p, &f->sc,
+                                     f->x, f->e_x, bad_a, rw, 0, done, f->x2, 2, &cfg),
+                     TQ_ERR_ARG);
+    cfg.gamma_q30 = (1u << 30) + 1;
+    const uint8_t a[2] = {0, 0};
+    assert_int_equal(tq_net_learn_fx(NULL, p2, &s1, &o1, g, &gs, f->ws, &rng, f->p, &f->sc,
+                                     f->x, f->e_x, a, rw, 0, done, f->x2, 2, &cfg),
+                     TQ_ERR_ARG);
+    cfg = tq_net_fx_learn_default_config();
+    assert_int_equal(tq_net_learn_fx(NULL, p2, &s1, &o1, g, &gs, f->ws, NULL, f->p, &f->sc,
+                                     f->x, f->e_x, a, rw, 0, done, f->x2, 2, &cfg),
+                     TQ_ERR_ARG); /* stochastic rounding without an RNG */
+    assert_memory_equal(p1, p2, NP * 2);
+    assert_int_equal(o1.adam.step, 2);
+    free(p1), free(p2), free(m1), free(m2), free(r1), free(r2), free(g);
+    fixture_free(f);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -419,6 +500,7 @@ int main(void)
         cmocka_unit_test(test_stamp_and_arguments),
         cmocka_unit_test(test_ws_sizes_pinned),
         cmocka_unit_test(test_learn_reduces_loss_like_f32),
+        cmocka_unit_test(test_learn_deterministic),
     };
     return cmocka_run_group_tests_name("net_fx", tests, NULL, NULL);
 }

@@ -114,6 +114,19 @@ typedef struct tq_net_fx_acts {
 } tq_net_fx_acts;
 tq_status tq_net_fx_activations(tq_net_fx_acts *a, const void *ws);
 
+/* ---- float exchange (src/nn/fixed_convert.c: host side, uses float) ---------------------- */
+
+/* fx parameters from a float32 parameter block: each tensor at the exponent that puts its max
+ * in [2^13, 2^14) (14 bits, the Adam rule's range), rounded to nearest. TQ_ERR_RANGE for a
+ * non-finite value or an exponent out of range (params untouched up to that tensor). */
+tq_status tq_net_fx_from_f32(int16_t *params,          /* (TQ_NET_N_PARAMS) */
+                             tq_net_fx_scales *scales, /* out */
+                             const float *params_f32); /* (TQ_NET_N_PARAMS) */
+/* The float32 block of fx parameters (or of a gradient block): exact. */
+void tq_net_fx_to_f32(float *params_f32,               /* (TQ_NET_N_PARAMS) */
+                      const int16_t *params,           /* (TQ_NET_N_PARAMS) */
+                      const tq_net_fx_scales *scales);
+
 /* ---- learn step ---------------------------------------------------------------------------- */
 
 typedef struct tq_net_fx_learn_config {

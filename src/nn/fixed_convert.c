@@ -6,6 +6,7 @@
 #include <math.h>
 
 #include "tinyq/config.h"
+#include "tinyq/net_fx.h"
 
 static int finite_all(const float *x, size_t n, float *maxabs)
 {
@@ -97,4 +98,28 @@ uint64_t tq_fx_const_from_f32(float x, int frac, uint64_t max)
     if (v >= (double)max)
         return max;
     return (uint64_t)v;
+}
+
+tq_status tq_net_fx_from_f32(int16_t *params, tq_net_fx_scales *scales, const float *params_f32)
+{
+    TQ_ASSERT(params && scales && params_f32);
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    for (size_t i = 0; i < nt; i++) {
+        tq_status st = tq_fx16_from_f32(params + t[i].offset, &scales->e[i],
+                                        params_f32 + t[i].offset, t[i].count, 14);
+        if (st != TQ_OK)
+            return st;
+    }
+    return TQ_OK;
+}
+
+void tq_net_fx_to_f32(float *params_f32, const int16_t *params, const tq_net_fx_scales *scales)
+{
+    TQ_ASSERT(params_f32 && params && scales);
+    size_t nt;
+    const tq_net_tensor *t = tq_net_tensors(&nt);
+    for (size_t i = 0; i < nt; i++)
+        tq_fx16_to_f32(params_f32 + t[i].offset, params + t[i].offset, t[i].count,
+                       scales->e[i]);
 }

@@ -117,30 +117,25 @@ static void nets_free(nets *n)
     free(n->px), free(n->tpx), free(n->gx), free(n->mx), free(n->rx), free(n->wsx);
 }
 
-/* fx parameters from float ones (14 bits per tensor), and those back into float */
+/* fx parameters (or gradients) from float ones, `bits` per tensor, and those back into float */
 static tq_status quantize_params(int16_t *px, tq_net_fx_scales *sc, float *back, const float *p,
                                  int bits)
 {
     size_t nt;
     const tq_net_tensor *t = tq_net_tensors(&nt);
-    for (size_t i = 0; i < nt; i++) {
-        tq_status st = tq_fx16_from_f32(px + t[i].offset, &sc->e[i], p + t[i].offset,
-                                        t[i].count, bits);
-        if (st != TQ_OK)
-            return st;
-        if (back)
-            tq_fx16_to_f32(back + t[i].offset, px + t[i].offset, t[i].count, sc->e[i]);
-    }
-    return TQ_OK;
+    tq_status st = TQ_OK;
+    if (bits == 14)
+        st = tq_net_fx_from_f32(px, sc, p);
+    else
+        for (size_t i = 0; i < nt && st == TQ_OK; i++)
+            st = tq_fx16_from_f32(px + t[i].offset, &sc->e[i], p + t[i].offset, t[i].count,
+                                  bits);
+    if (st == TQ_OK && back)
+        tq_net_fx_to_f32(back, px, sc);
+    return st;
 }
 
-static void params_to_f32(float *out, const int16_t *px, const tq_net_fx_scales *sc)
-{
-    size_t nt;
-    const tq_net_tensor *t = tq_net_tensors(&nt);
-    for (size_t i = 0; i < nt; i++)
-        tq_fx16_to_f32(out + t[i].offset, px + t[i].offset, t[i].count, sc->e[i]);
-}
+#define params_to_f32 tq_net_fx_to_f32
 
 /* one f32 learn step with the fx defaults' hyper-parameters (MSE, gamma 0.99, clip 10) */
 static tq_status f32_learn(nets *n, float *loss, const float *s, const uint8_t *a,
