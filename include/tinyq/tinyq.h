@@ -16,6 +16,11 @@
 #include "tinyq/adam.h"
 #include "tinyq/init.h"
 #include "tinyq/net.h"
+#include "tinyq/preprocess.h"
+#include "tinyq/replay.h"
+#include "tinyq/dqn.h"
+#include "tinyq/checkpoint.h"
+#include "tinyq/safetensors.h"
 
 #include "tinyq/fixed.h"
 #include "tinyq/nn_fx.h"
