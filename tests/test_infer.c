@@ -390,7 +390,7 @@ static void test_usage_of_every_command(void **state)
 {
     (void)state;
     static const char *const cmds[] = {"bench", "infer", "report", "rollout", "track",
-                                       "bench env", "bench render", "bench nn"};
+                                       "bench env", "bench render", "bench nn", "bench fx"};
     for (size_t k = 0; k < sizeof cmds / sizeof cmds[0]; k++) {
         char args[64], want[64];
         snprintf(args, sizeof args, "%s --help", cmds[k]);
@@ -415,6 +415,12 @@ static void test_usage_of_every_command(void **state)
     expect_run("bench nn --batch 0", 2, "invalid value for --batch: '0'");
     expect_run("bench nn --threads 2 --kernels ref", 2,
                "tinyq bench nn: --threads 2 needs --kernels fast");
+    expect_run("bench fx --steps", 2, "tinyq bench fx: option '--steps' requires a value");
+    expect_run("bench fx --steps 0", 2, "invalid value for --steps: '0'");
+    expect_run("bench fx --batch 33", 2, "invalid value for --batch: '33'");
+    expect_run("bench fx --seed -1", 2, "invalid value for --seed: '-1'");
+    expect_run("bench fx --bogus", 2, "tinyq bench fx: unknown option '--bogus'");
+    expect_run("bench fx 5", 2, "tinyq bench fx: unexpected argument '5'");
     expect_run("infer --kernels x --model m --input i", 2,
                "tinyq infer: invalid value for --kernels: 'x' (ref or fast)");
     /* option numbers are parsed strictly (main.c): no sign or space before a u64 */

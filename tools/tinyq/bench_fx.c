@@ -24,7 +24,6 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "cli.h"
 #include "cmds.h"
@@ -37,13 +36,6 @@
 
 #define NP TQ_NET_N_PARAMS
 #define CMD "bench fx"
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static int cmp_double(const void *a, const void *b)
 {
@@ -400,15 +392,15 @@ static int part_synthetic(nets *nn, nets *ctl, nets *gq, batch *b, batch *bc, in
         if ((st = batch_convert(b, n)) != TQ_OK || (st = batch_convert(bc, n)) != TQ_OK)
             return tq_cli_fail(CMD, "batch", st);
         float lf;
-        double t0 = now_s();
+        double t0 = tq_cli_now_s();
         st = f32_learn(nn, &lf, b->s, b->a, b->r, b->done, b->s2, n);
-        double t1 = now_s();
+        double t1 = tq_cli_now_s();
         tq_net_fx_learn_stats ls;
         if (st == TQ_OK)
             st = tq_net_learn_fx(&ls, nn->px, &nn->sc, &nn->opt, nn->gx, &nn->gsc, nn->wsx, &rng,
                                  nn->tpx, &nn->tsc, b->x, TQ_NET_FX_OBS_EXP, b->a, b->rx, b->e_r,
                                  b->done, b->x2, n, &nn->cfg);
-        double t2 = now_s();
+        double t2 = tq_cli_now_s();
         if (st != TQ_OK)
             return tq_cli_fail(CMD, "learn step", st);
         float lc;
