@@ -339,7 +339,7 @@ static void test_ws_sizes_pinned(void **state)
     (void)state;
     assert_int_equal(TQ_MAX_BATCH, 32);
     assert_int_equal(tq_net_train_ws_size_fx(), 2668672);
-    assert_int_equal(tq_net_infer_ws_size_fx(), 508096);
+    assert_int_equal(tq_net_infer_ws_size_fx(), 274624);
 }
 
 /* Several learn steps on one fixed batch, fx (stochastic update rounding) and f32 from the

@@ -20,9 +20,10 @@
  * Memory (caller-owned; the workspace is a byte block, 8-byte aligned, e.g. an int64_t array):
  *   tq_net_train_ws_size_fx()  bytes for the batch forward + backward at n <= TQ_MAX_BATCH
  *   tq_net_infer_ws_size_fx()  bytes for the batch-1 forward (tq_net_infer_fx)
- * Layout of a workspace of capacity C samples:
- *   stamp | h1 int16 (C,6400) | h2 int16 (C,2592) | h3 int16 (C,256) | col int16 (25600*4)
- *   | dcol int64 (20736) | wide int64 (C*6400) | wdw int64 (8192) | wdb int64 (256)
+ * Layout of a workspace of capacity C samples (C = TQ_MAX_BATCH for training, 1 for infer):
+ *   stamp (128 bytes) | h1 int16 (C,6400) | h2 int16 (C,2592) | h3 int16 (C,256)
+ *   | col int16 (256*400) | wide int64 (C*6400) | and for the backward only: dcol int64
+ *   (256*81) | wdw int64 (32*256) | wdb int64 (256)
  * fc1's weight gradient (663,552 values) does not fit the wide buffer: it is formed in row
  * chunks twice, once for its maximum (the exponent) and once to requantize.
  *

@@ -47,21 +47,23 @@ typedef struct ws_parts {
     size_t wide_elems;
 } ws_parts;
 
-static size_t ws_bytes(int cap)
+/* bytes of a workspace of capacity cap; the forward-only one (infer) stops after `wide` */
+static size_t ws_bytes(int cap, int backward)
 {
     const size_t c = (size_t)cap;
     return STAMP_BYTES + 2 * c * (TQ_NET_H1_SIZE + TQ_NET_H2_SIZE + TQ_NET_H3_SIZE) +
-           2 * COL_ELEMS + 8 * (DCOL_ELEMS + c * TQ_NET_H1_SIZE + WDW_ELEMS + WDB_ELEMS);
+           2 * COL_ELEMS + 8 * c * TQ_NET_H1_SIZE +
+           (backward ? 8 * (DCOL_ELEMS + WDW_ELEMS + WDB_ELEMS) : 0);
 }
 
 size_t tq_net_train_ws_size_fx(void)
 {
-    return ws_bytes(TQ_MAX_BATCH);
+    return ws_bytes(TQ_MAX_BATCH, 1);
 }
 
 size_t tq_net_infer_ws_size_fx(void)
 {
-    return ws_bytes(1);
+    return ws_bytes(1, 0);
 }
 
 static ws_parts split_ws(void *ws, int cap)
@@ -74,10 +76,10 @@ static ws_parts split_ws(void *ws, int cap)
     w.h2 = w.h1 + c * TQ_NET_H1_SIZE;
     w.h3 = w.h2 + c * TQ_NET_H2_SIZE;
     w.col = w.h3 + c * TQ_NET_H3_SIZE;
-    w.dcol = (int64_t *)(void *)(w.col + COL_ELEMS);
-    w.wide = w.dcol + DCOL_ELEMS;
+    w.wide = (int64_t *)(void *)(w.col + COL_ELEMS);
     w.wide_elems = c * TQ_NET_H1_SIZE;
-    w.wdw = w.wide + w.wide_elems;
+    w.dcol = w.wide + w.wide_elems; /* backward only: past the end of an infer workspace */
+    w.wdw = w.dcol + DCOL_ELEMS;
     w.wdb = w.wdw + WDW_ELEMS;
     return w;
 }
