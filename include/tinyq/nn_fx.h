@@ -155,7 +155,8 @@ tq_status tq_td_loss_fx(int32_t *loss,         /* scalar */
 
 /* ---- gradient norm and clipping ---------------------------------------------------------------------
  * A parameter or gradient block is a list of tensors: tensor t is elements
- * bounds[t] .. bounds[t+1]-1 of the block, with exponent e[t]. */
+ * bounds[t] .. bounds[t+1]-1 of the block, with exponent e[t]; n_tensors in 1..64, each
+ * tensor under 2^32 elements. */
 
 /* ||grad||_2 over all tensors: exact per-tensor int64 sums of squares, added at a common
  * exponent (the smaller tensors' sums rounded to nearest to it), integer square root rounded
