@@ -8,10 +8,9 @@
  *
  *   fx16  int16_t, q in -32767..32767 (symmetric: -32768 is never produced, so negation and
  *         |q| never overflow and a product of two fx16 is below 2^30 in magnitude).
- *         Storage of parameters, activations, gradients, Adam's first moment, Q-values,
- *         TD targets and rewards.
- *   fx32  int32_t, q in -(2^31-1)..2^31-1. Adam's second moment (v ~ g^2 needs twice the
- *         range of g), losses.
+ *         Storage of parameters, activations, gradients, Q-values, TD targets, rewards.
+ *   fx32  int32_t, q in -(2^31-1)..2^31-1. Adam's moments (m and r = sqrt(v), nn_fx.h),
+ *         losses.
  *   wide  int64_t with the exponent of its inputs' product (e_a + e_b): the exact result of a
  *         GEMM, convolution or dense layer before it is requantized to fx16. Sums of up to
  *         2^32 products of two fx16 values cannot overflow it (2^32 * 2^30 < 2^63).
