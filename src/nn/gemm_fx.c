@@ -70,6 +70,19 @@ void tq_gemm_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n, in
         for (int i = 0; i < m; i++) {
             int64_t *ci = c + (size_t)i * ldc;
             int p = 0;
+            for (; p + 3 < k; p += 4) { /* four rows of B per pass over C: two int32 pairs */
+                const int32_t a0 = ta ? a[(size_t)p * lda + i] : a[(size_t)i * lda + p];
+                const int32_t a1 = ta ? a[(size_t)(p + 1) * lda + i] : a[(size_t)i * lda + p + 1];
+                const int32_t a2 = ta ? a[(size_t)(p + 2) * lda + i] : a[(size_t)i * lda + p + 2];
+                const int32_t a3 = ta ? a[(size_t)(p + 3) * lda + i] : a[(size_t)i * lda + p + 3];
+                if ((a0 | a1 | a2 | a3) == 0)
+                    continue;
+                const int16_t *b0 = b + (size_t)p * ldb, *b1 = b0 + ldb, *b2 = b1 + ldb,
+                              *b3 = b2 + ldb;
+                for (int j = 0; j < n; j++)
+                    ci[j] += (int64_t)(a0 * b0[j] + a1 * b1[j]) +
+                             (int64_t)(a2 * b2[j] + a3 * b3[j]);
+            }
             for (; p + 1 < k; p += 2) { /* two rows of B at a time, pairs in int32 as dot16 */
                 const int32_t a0 = ta ? a[(size_t)p * lda + i] : a[(size_t)i * lda + p];
                 const int32_t a1 = ta ? a[(size_t)(p + 1) * lda + i] : a[(size_t)i * lda + p + 1];

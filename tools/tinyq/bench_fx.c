@@ -19,7 +19,8 @@
  * gradient rounding alone causes. Every 50 steps: mean losses, the rms Q error
  * against f32 on a fixed probe batch (fx and control), and each tensor's drift
  * ||p - p_f32|| / ||p_f32 - p_0|| (how far each strays, relative to how far training moved
- * the parameters). Then the median ms of the f32 and fx learn steps. */
+ * the parameters). Then the median ms of the f32 and fx learn steps (f32: the portable
+ * kernels, tq_net_*_f32 without an exec context). */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
