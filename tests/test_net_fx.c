@@ -328,6 +328,19 @@ static void test_stamp_and_arguments(void **state)
     assert_int_equal(tq_net_forward_fx(q, &e_q, f->ws, f->p, &other, f->x, f->e_x, 1), TQ_ERR_ARG);
     assert_int_equal(tq_net_forward_fx(NULL, &e_q, f->ws, f->p, &f->sc, f->x, f->e_x, 1),
                      TQ_ERR_ARG);
+    /* -32768 is outside fx16: refused in inputs, parameters and dq */
+    int16_t keep = f->x[100];
+    f->x[100] = INT16_MIN;
+    assert_int_equal(tq_net_forward_fx(q, &e_q, f->ws, f->p, &f->sc, f->x, f->e_x, 1), TQ_ERR_RANGE);
+    f->x[100] = keep;
+    keep = f->p[NP - 1];
+    f->p[NP - 1] = INT16_MIN;
+    assert_int_equal(tq_net_forward_fx(q, &e_q, f->ws, f->p, &f->sc, f->x, f->e_x, 1), TQ_ERR_RANGE);
+    f->p[NP - 1] = keep;
+    assert_int_equal(tq_net_forward_fx(q, &e_q, f->ws, f->p, &f->sc, f->x, f->e_x, 2), TQ_OK);
+    dq[3] = INT16_MIN;
+    assert_int_equal(tq_net_backward_fx(g, &gs, f->ws, f->p, &f->sc, f->x, dq, -10, 2),
+                     TQ_ERR_RANGE);
     free(g);
     fixture_free(f);
 }

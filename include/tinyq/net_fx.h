@@ -74,7 +74,8 @@ void tq_net_init_fx(int16_t *params,         /* (TQ_NET_N_PARAMS) */
                     tq_rng *rng);
 
 /* Q-values of a batch, keeping the activations in ws for tq_net_backward_fx.
- * TQ_ERR_ARG for n outside 1..TQ_MAX_BATCH, a NULL pointer or an exponent out of range. */
+ * TQ_ERR_ARG for n outside 1..TQ_MAX_BATCH, a NULL pointer or an exponent out of range;
+ * TQ_ERR_RANGE for an input or parameter of -32768 (outside fx16; also dq in the backward). */
 tq_status tq_net_forward_fx(int16_t *q,                     /* (N, 5) */
                             int *e_q,                       /* scalar out */
                             void *ws,                       /* (tq_net_train_ws_size_fx() bytes) */

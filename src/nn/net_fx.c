@@ -135,6 +135,15 @@ static int scales_ok(const tq_net_fx_scales *s)
 
 #define N_ TQ_FX_ROUND_NEAREST
 
+/* 1 if x holds -32768, outside fx16 (the GEMM's int32 pair sums rely on the symmetric range) */
+static int has_int16_min(const int16_t *x, size_t n)
+{
+    int bad = 0;
+    for (size_t i = 0; i < n; i++)
+        bad |= x[i] == INT16_MIN;
+    return bad;
+}
+
 /* ReLU on a wide result and its requantization to fx16, keeping the ReLU mask exact: a
  * positive value that would round to 0 is stored as 1 unit (error below 1 unit instead of
  * 1/2), so the backward masks exactly where the exact pre-activation was positive. */
@@ -154,6 +163,8 @@ static tq_status forward_cap(int16_t *q, int *e_q, void *ws, int cap, const int1
     if (!q || !e_q || !ws || !params || !sc || !x || n < 1 || n > cap || !exp_ok(e_x) ||
         !scales_ok(sc))
         return TQ_ERR_ARG;
+    if (has_int16_min(x, (size_t)n * TQ_NET_IN_SIZE) || has_int16_min(params, TQ_NET_N_PARAMS))
+        return TQ_ERR_RANGE;
     ws_parts w = split_ws(ws, cap);
     const int *e = sc->e;
     size_t cnt = (size_t)n * TQ_NET_H1_SIZE;
@@ -253,6 +264,8 @@ tq_status tq_net_backward_fx(int16_t *grads, tq_net_fx_scales *gs, void *ws,
     if (!grads || !gs || !ws || !params || !sc || !x || !dq || n < 1 || n > TQ_MAX_BATCH ||
         !exp_ok(e_dq))
         return TQ_ERR_ARG;
+    if (has_int16_min(dq, (size_t)n * FC2_OUT))
+        return TQ_ERR_RANGE;
     ws_stamp st;
     memcpy(&st, ws, sizeof st);
     if (st.magic != STAMP_VALID || st.cap != TQ_MAX_BATCH || st.n != n || st.params != params ||
