@@ -89,6 +89,8 @@ $(BUILD)/obj/tests/%.o: | $(BUILD)/deps-test.stamp
 # carry the Makefile's VERSION in their metadata
 TOOL_LIBS := -linih
 $(BUILD)/obj/tools/tinyq/model_file.o: CFLAGS = $(CFLAGS_HOST) -DTQ_VERSION_STRING='"$(VERSION)"'
+# bench_fx.c compiles the tests' golden inputs in (tests/util/net_golden.c)
+$(BUILD)/obj/tools/tinyq/bench_fx.o: tests/util/net_golden.c
 
 $(BUILD)/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
