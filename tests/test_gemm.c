@@ -12,6 +12,7 @@
 
 #include "tinyq/exec.h"
 #include "tinyq/gemm.h"
+#include "util/skip.h"
 #include "util/nn_check.h"
 
 /* 2x3 * 3x2 by hand, in all four storage combinations */
@@ -285,9 +286,7 @@ static void test_fast_matches_model_and_reference(void **state)
     int isas[2];
     const int n_isa = fast_isas(isas);
     if (n_isa == 0) {
-        print_message("no fast kernel on this CPU (%s): skipped\n",
-                      tq_exec_isa_name(tq_exec_detect_isa()));
-        skip();
+        tqt_skip("no fast kernel (AVX2 or AVX-512) on this CPU");
     }
     /* edge tiles of both ISAs (m % 8, m % 4, n % 48, n % 24, n % 12), k across the depth
      * block (128) and not a multiple of 16 (dot lanes), m > 128 (row blocks), the network's
@@ -314,7 +313,7 @@ static void test_fast_threads_same_bits(void **state)
     int isas[2];
     const int n_isa = fast_isas(isas);
     if (n_isa == 0)
-        skip();
+        tqt_skip("no fast kernel (AVX2 or AVX-512) on this CPU");
     const int dims[][3] = {{32, 256, 2592}, {16, 419, 256}, {256, 2592, 32}, {5, 1000, 300}};
     for (int i = 0; i < n_isa; i++)
         for (size_t d = 0; d < sizeof dims / sizeof dims[0]; d++)

@@ -22,4 +22,8 @@
 #include "tinyq/checkpoint.h"
 #include "tinyq/safetensors.h"
 
+#include "tinyq/fixed.h"
+#include "tinyq/nn_fx.h"
+#include "tinyq/net_fx.h"
+
 #endif /* TINYQ_TINYQ_H */

@@ -127,7 +127,10 @@ tq_status tq_racing_create(tq_racing **out, const tq_racing_config *cfg, char *e
     set_default_colors(e);
     if (c.render) {
         tq_status st = tq_renderer_create(&e->renderer, err, err_len);
+        if (st == TQ_OK && c.obs_osmesa) /* fail here, not at the first reset */
+            st = tq_renderer_load_gl(e->renderer, err, err_len);
         if (st != TQ_OK) {
+            tq_renderer_destroy(e->renderer);
             free(e);
             return st;
         }

@@ -14,7 +14,8 @@
  * ids, contact lists) carries history from earlier episodes, so a Gymnasium env that has
  * already run episodes may differ slightly from a fresh one with the same seed.
  *
- * Memory: everything is allocated at create (env, track, draw list, observation, renderer)
+ * Memory: everything is allocated at create (env, track, draw list, observation, renderer;
+ * OSMesa and its GL buffers only with obs_osmesa, else at the first tq_racing_render_view)
  * or at reset (the Box2D world and its bodies, ~40 mallocs). step allocates nothing in this
  * code, and Box2D serves contacts from the small-block pool it allocated with the world
  * (tests/test_render.c counts the calls of an interposed malloc over 600 steps: 0).
@@ -58,8 +59,10 @@ typedef struct tq_racing_config {
                                     so the wheel may overshoot 0.4 rad for a step), which
                                     keeps trajectories much closer to Gymnasium's; 0: Box2D
                                     2.4's own speculative limit (default 1) */
-    int obs_osmesa;              /* 1: draw the observation through OSMesa (tq_render_obs_gl,
-                                    ~0.7 ms a frame); 0: the software rasterizer (default) */
+    int obs_osmesa;              /* with render: 1 draws the observation through OSMesa
+                                    (tq_render_obs_gl, ~0.7 ms a frame; OSMesa is loaded at
+                                    create); 0: the software rasterizer, which needs no OSMesa
+                                    (default) */
 } tq_racing_config;
 
 typedef struct tq_racing tq_racing; /* opaque */
