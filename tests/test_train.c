@@ -147,6 +147,14 @@ static void test_deterministic(void **state)
     assert_true(strcmp(a, b) != 0);
     free(a);
     free(b);
+    /* the fast kernels: 1 and 2 threads give the same bytes (exec.h) */
+    assert_int_equal(tq("train --episodes 4 --out fast1 --seed 3 --kernels fast " TINY), 0);
+    assert_int_equal(tq("train --episodes 4 --out fast2 --seed 3 --kernels fast --threads 2 "
+                        TINY), 0);
+    same_file("fast1/log.csv", "fast2/log.csv");
+    same_file("fast1/model.safetensors", "fast2/model.safetensors");
+    assert_int_equal(tq("train --episodes 1 --out x --kernels avx"), 2);
+    expect_err("invalid value for kernels: 'avx' (expected ref or fast)");
     /* config.txt reads back to the same run */
     assert_int_equal(tq("train --episodes 4 --out viacfg --config ref/config.txt"), 0);
     same_file("ref/log.csv", "viacfg/log.csv");

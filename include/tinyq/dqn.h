@@ -24,6 +24,7 @@
 
 #include "tinyq/adam.h"
 #include "tinyq/env.h"
+#include "tinyq/exec.h"
 #include "tinyq/loss.h"
 #include "tinyq/net.h"
 #include "tinyq/preprocess.h"
@@ -110,6 +111,8 @@ typedef struct tq_dqn {
     uint64_t target_syncs;    /* target copies made */
     uint32_t steps_no_reward; /* consecutive agent steps without positive reward */
     int in_episode;           /* 1 between episode_begin and the step that ends it */
+    const tq_exec *ex;        /* execution context of every network call (exec.h); NULL
+                                 after tq_dqn_init: the portable reference kernels */
 } tq_dqn;
 
 /* Bytes of memory for an agent with this config (0 if the config is invalid). */
@@ -120,6 +123,12 @@ size_t tq_dqn_mem_size(const tq_dqn_config *cfg);
  * (seed, stream 1). TQ_ERR_ARG for an invalid config, TQ_ERR_SIZE if mem_bytes is short. */
 tq_status tq_dqn_init(tq_dqn *a, void *mem, size_t mem_bytes, const tq_dqn_config *cfg,
                       uint64_t seed);
+
+/* Runs the agent's network calls with ex (exec.h; kept by pointer, NULL = reference
+ * kernels, serial). The fast kernels round differently from the reference ones, so a run
+ * and its resumption must use the same kernel family (the thread count does not change
+ * results). */
+void tq_dqn_set_exec(tq_dqn *a, const tq_exec *ex);
 
 /* Exploration probability for the next action (linear schedule over agent_steps). */
 float tq_dqn_epsilon(const tq_dqn *a);

@@ -1,6 +1,6 @@
 /* tinyq — the DQN agent. Every network call goes through the three functions of the first
- * block (net_forward, net_backward, net_infer), so an execution context (threads, fast
- * kernels) can be passed through here later without touching the rest. */
+ * block (net_forward, net_backward, net_infer), which pass the agent's execution context
+ * (exec.h: fast kernels, threads; NULL = reference) to the network. */
 #include "tinyq/dqn.h"
 
 #include <math.h>
@@ -13,18 +13,23 @@
 static tq_status net_forward(tq_dqn *a, float *q, float *ws, const float *params,
                              const float *x, int n)
 {
-    (void)a;
-    return tq_net_forward_f32(q, ws, params, x, n);
+    return tq_net_forward_ex_f32(q, ws, params, x, n, a->ex);
 }
 
 static tq_status net_backward(tq_dqn *a, const float *x, const float *dq, int n)
 {
-    return tq_net_backward_f32(a->grads, a->ws, a->online, x, dq, n);
+    return tq_net_backward_ex_f32(a->grads, a->ws, a->online, x, dq, n, a->ex);
 }
 
 static tq_status net_infer(tq_dqn *a, float *q, const float *x)
 {
-    return tq_net_infer_f32(q, a->infer_ws, a->online, x);
+    return tq_net_infer_ex_f32(q, a->infer_ws, a->online, x, a->ex);
+}
+
+void tq_dqn_set_exec(tq_dqn *a, const tq_exec *ex)
+{
+    TQ_ASSERT(a != NULL);
+    a->ex = ex;
 }
 
 /* ---- config ----------------------------------------------------------------------------- */

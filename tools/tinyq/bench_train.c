@@ -2,7 +2,7 @@
  * settings (tq_dqn_default_config: action repeat 1, one gradient step per environment step,
  * batch 32, replay 100,000) on CarRacing with the software observation renderer. After the
  * first 64 agent steps (the first full batch, warm-up), N agent steps are timed; prints
- * env_steps_per_s and grad_steps_per_s. */
+ * env_steps_per_s and grad_steps_per_s. --kernels picks the network kernels (exec.h). */
 #include <getopt.h>
 #include <stdlib.h>
 #include <string.h>
@@ -15,22 +15,30 @@
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: tinyq bench train [--steps N]\n\n"
+    fprintf(f, "usage: tinyq bench train [--steps N] [--kernels ref|fast]\n\n"
                "Times N agent steps (default 200) of DQN training on CarRacing at the paper's\n"
-               "settings after 64 warm-up steps; prints env_steps_per_s and grad_steps_per_s.\n");
+               "settings after 64 warm-up steps; prints env_steps_per_s and grad_steps_per_s.\n"
+               "--kernels: the network kernels (exec.h), ref (default) or fast; one thread.\n");
 }
 
 int tq_bench_train(int argc, char **argv)
 {
     static const struct option opts[] = {
-        {"steps", required_argument, 0, 's'}, {"help", no_argument, 0, 'h'}, {0, 0, 0, 0}};
+        {"steps", required_argument, 0, 's'}, {"kernels", required_argument, 0, 'k'},
+        {"help", no_argument, 0, 'h'},        {0, 0, 0, 0}};
     long steps = 200;
-    int c;
+    int c, kernels = TQ_KERNELS_REF;
     optind = 1;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
         if (c == 's') {
             if (!tq_cli_parse_long("bench train", "--steps", optarg, 1, 100000000L, &steps))
                 return 2;
+        } else if (c == 'k' && (strcmp(optarg, "ref") == 0 || strcmp(optarg, "fast") == 0)) {
+            kernels = strcmp(optarg, "fast") == 0 ? TQ_KERNELS_FAST : TQ_KERNELS_REF;
+        } else if (c == 'k') {
+            fprintf(stderr, "tinyq bench train: invalid value for --kernels: '%s' (expected "
+                            "ref or fast)\n", optarg);
+            return 2;
         } else if (c == 'h') {
             usage(stdout);
             return 0;
@@ -51,6 +59,9 @@ int tq_bench_train(int argc, char **argv)
         free(mem);
         return tq_cli_fail("bench train", "allocation", TQ_ERR_NOMEM);
     }
+    tq_exec ex;
+    tq_exec_init(&ex, kernels, 1, NULL, NULL);
+    tq_dqn_set_exec(&a, &ex);
     tq_racing *env = NULL;
     char err[512];
     tq_racing_config rc = tq_racing_default_config();

@@ -26,14 +26,15 @@
 static void eval_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq eval --model FILE --episodes N --seed S [--video FILE]\n"
-               "                  [--renderer soft|osmesa] [--max-steps N]\n\n"
+               "                  [--renderer soft|osmesa] [--max-steps N] [--kernels ref|fast]\n\n"
                "Runs the model's greedy policy for N full episodes, episode i (0..N-1) on the\n"
                "track of seed S+i, with the action repeat of the model's metadata (1 without),\n"
                "and prints 'episode I seed S score V tiles T steps K' per episode, then\n"
                "'episodes N score_mean V score_std V tiles_mean V steps_mean V'.\n"
                "  --video FILE     record the 600x400 view of all episodes (MP4, or GIF)\n"
                "  --renderer R     observation renderer: soft (default) or osmesa\n"
-               "  --max-steps N    frames before truncation (default 1000, Gymnasium's)\n");
+               "  --max-steps N    frames before truncation (default 1000, Gymnasium's)\n"
+               "  --kernels K      network kernels: ref (default) or fast (exec.h)\n");
 }
 
 int tq_cmd_eval(int argc, char **argv)
@@ -42,12 +43,13 @@ int tq_cmd_eval(int argc, char **argv)
         {"model", required_argument, 0, 'm'},     {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},      {"video", required_argument, 0, 'v'},
         {"renderer", required_argument, 0, 'r'},  {"max-steps", required_argument, 0, 'x'},
-        {"help", no_argument, 0, 'h'},            {0, 0, 0, 0},
+        {"kernels", required_argument, 0, 'k'},   {"help", no_argument, 0, 'h'},
+        {0, 0, 0, 0},
     };
     const char *model = NULL, *video_path = NULL;
     long episodes = -1, max_steps = 1000;
     unsigned long long seed = 0;
-    int have_seed = 0, gl = 0, c;
+    int have_seed = 0, gl = 0, c, kernels = TQ_KERNELS_REF;
     optind = 1;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
         switch (c) {
@@ -77,6 +79,17 @@ int tq_cmd_eval(int argc, char **argv)
                 return 2;
             }
             break;
+        case 'k':
+            if (strcmp(optarg, "ref") == 0)
+                kernels = TQ_KERNELS_REF;
+            else if (strcmp(optarg, "fast") == 0)
+                kernels = TQ_KERNELS_FAST;
+            else {
+                fprintf(stderr, "tinyq " CMD ": invalid value for --kernels: '%s' (expected "
+                                "ref or fast)\n", optarg);
+                return 2;
+            }
+            break;
         case 'h': eval_usage(stdout); return 0;
         default: eval_usage(stderr); return 2;
         }
@@ -101,6 +114,9 @@ int tq_cmd_eval(int argc, char **argv)
         free(mem);
         return tq_cli_fail(CMD, "agent", TQ_ERR_NOMEM);
     }
+    tq_exec ex;
+    tq_exec_init(&ex, kernels, 1, NULL, NULL);
+    tq_dqn_set_exec(&agent, &ex);
     char err[4400];
     int repeat = 1;
     if (!model_load(model, agent.online, &repeat, err, sizeof err)) {

@@ -30,6 +30,7 @@
 #include "cmds.h"
 #include "fileio.h"
 #include "model_file.h"
+#include "threads.h"
 #include "train_cfg.h"
 #include "tinyq/checkpoint.h"
 #include "tinyq/dqn.h"
@@ -78,6 +79,8 @@ typedef struct run {
     long episodes, done;
     tq_dqn agent;
     void *mem;
+    tq_exec ex;
+    tq_pool *pool;
     tq_racing *env;
     tq_env tenv;
     FILE *log, *timing;
@@ -349,6 +352,14 @@ static int agent_alloc(run *r, uint64_t seed)
     tq_status st = tq_dqn_init(&r->agent, r->mem, bytes, &r->cfg.dqn, seed);
     if (st != TQ_OK)
         return fail("agent: %s%s", tq_status_str(st), "");
+    int threads = (int)r->cfg.threads;
+    if (threads > 1 && !(r->pool = tq_pool_create(threads)))
+        return fail("cannot start the threads%s%s", "", "");
+    st = tq_exec_init(&r->ex, r->cfg.kernels, threads,
+                      threads > 1 ? tq_pool_parallel_for : NULL, r->pool);
+    if (st != TQ_OK)
+        return fail("execution context: %s%s", tq_status_str(st), "");
+    tq_dqn_set_exec(&r->agent, &r->ex);
     return 0;
 }
 
@@ -713,6 +724,7 @@ done:
         close(r.ring_fd);
     tq_racing_destroy(r.env);
     free(r.mem);
+    tq_pool_destroy(r.pool);
     free(r.ck);
     for (size_t k = 0; k < nk; k++)
         free(dashed[k]);

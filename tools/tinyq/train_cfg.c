@@ -9,7 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef enum ktype { K_F32, K_U32, K_INT, K_U64, K_LONG, K_LOSS, K_RENDERER } ktype;
+typedef enum ktype { K_F32, K_U32, K_INT, K_U64, K_LONG, K_LOSS, K_RENDERER, K_KERNELS } ktype;
 
 typedef struct key {
     const char *name;
@@ -54,6 +54,10 @@ static const key keys[] = {
     {"model_every", K_LONG, T(model_every), 1, 1e9, "episodes between model writes, >= 1"},
     {"checkpoint_every", K_LONG, T(checkpoint_every), 1, 1e9,
      "episodes between checkpoints, >= 1"},
+    {"kernels", K_KERNELS, T(kernels), 0, 0,
+     "network kernels: ref (portable, default) or fast (FMA for this CPU; other bits)"},
+    {"threads", K_LONG, T(threads), 1, TQ_MAX_THREADS,
+     "threads of the fast kernels, 1..TQ_MAX_THREADS (results do not change)"},
 };
 #define N_KEYS (sizeof keys / sizeof keys[0])
 
@@ -67,6 +71,8 @@ train_cfg train_cfg_default(void)
     c.renderer = 0;
     c.model_every = 10;
     c.checkpoint_every = 1;
+    c.kernels = TQ_KERNELS_REF;
+    c.threads = 1;
     return c;
 }
 
@@ -143,6 +149,17 @@ int train_cfg_set(train_cfg *c, const char *name, const char *value, char *err, 
             *(tq_loss_kind *)(void *)p = TQ_LOSS_HUBER;
         else {
             snprintf(err, errcap, "invalid value for %s: '%s' (expected mse or huber)", name,
+                     value);
+            return 0;
+        }
+        return 1;
+    case K_KERNELS:
+        if (strcmp(value, "ref") == 0)
+            *(int *)(void *)p = TQ_KERNELS_REF;
+        else if (strcmp(value, "fast") == 0)
+            *(int *)(void *)p = TQ_KERNELS_FAST;
+        else {
+            snprintf(err, errcap, "invalid value for %s: '%s' (expected ref or fast)", name,
                      value);
             return 0;
         }
@@ -267,6 +284,10 @@ void train_cfg_write(FILE *f, const train_cfg *c)
             break;
         case K_RENDERER:
             fprintf(f, "%s\n", *(const int *)(const void *)p ? "osmesa" : "soft");
+            break;
+        case K_KERNELS:
+            fprintf(f, "%s\n",
+                    *(const int *)(const void *)p == TQ_KERNELS_FAST ? "fast" : "ref");
             break;
         }
     }

@@ -17,10 +17,12 @@ typedef struct train_cfg {
     int renderer;            /* 0 soft, 1 osmesa */
     long model_every;        /* episodes between model.safetensors writes, >= 1 */
     long checkpoint_every;   /* episodes between checkpoints, >= 1 */
+    int kernels;             /* TQ_KERNELS_REF (default) or TQ_KERNELS_FAST (exec.h) */
+    long threads;            /* tasks of the fast kernels, 1..TQ_MAX_THREADS (same results) */
 } train_cfg;
 
 /* Defaults: the paper's agent (tq_dqn_default_config), seed 0, 1000 steps, soft renderer,
- * model every 10 episodes, checkpoint every episode. */
+ * model every 10 episodes, checkpoint every episode, reference kernels, 1 thread. */
 train_cfg train_cfg_default(void);
 
 /* Number of keys, and key k's name / one-line help (unit and range). */
