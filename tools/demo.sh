@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job: what works end to end today. A drive through the simulator with pictures
-# (observations as PNG, the 600x400 view as a video), the track, the network's memory map and
-# the benchmarks. Everything lands in OUT (default out/).
+# (observations as PNG, the 600x400 view as a video), the track, a short DQN training run
+# (TRAIN_EPISODES, default 30) with its evaluation and video, the memory map and the
+# benchmarks. Everything lands in OUT (default out/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${BUILD:-build}
@@ -25,6 +26,19 @@ awk -F, 'NR > 1 {s += $8} END {printf "   episode reward %.2f\n", s}' "$OUT/roll
 ls "$OUT"/drive.* | sed 's/^/   video: /'
 echo "   observations: $(ls "$OUT/png" | wc -l) PNG files in $OUT/png"
 
+echo "== training: a short DQN run (action repeat 4, early end; fast kernels) -> $OUT/train/"
+rm -rf "$OUT/train"
+"$T" train --episodes "${TRAIN_EPISODES:-30}" --out "$OUT/train" \
+    --config tools/train/carracing-200.cfg --replay_capacity 20000 --kernels fast | tail -n 2
+echo "   files: $(cd "$OUT/train" && ls | tr '\n' ' ')"
+
+echo "== evaluation: the trained model, greedy, full episodes on tracks 1000..1002 -> $OUT/eval.txt"
+evideo="$OUT/eval.mp4"
+command -v ffmpeg >/dev/null 2>&1 || evideo="$OUT/eval.gif"
+"$T" eval --model "$OUT/train/model.safetensors" --episodes 3 --seed 1000 --video "$evideo" \
+    | tee "$OUT/eval.txt"
+ls "$OUT"/eval.mp4 "$OUT"/eval.gif 2>/dev/null | sed 's/^/   video: /'
+
 echo "== memory map of the reference network"
 "$T" report
 
@@ -33,3 +47,4 @@ echo "== benchmarks (one thread; compare ratios, the machine is shared)"
 "$T" bench env --steps 20000 --no-render
 "$T" bench env --steps 3000
 "$T" bench render
+"$T" bench train --steps 100

@@ -158,8 +158,10 @@ static int ring_write(run *r, uint64_t first, uint64_t n)
     for (uint64_t i = first; i < first + n; i++) {
         le64(slot, i);
         tq_status st = tq_replay_get_record(slot + 8, &r->agent.replay, i);
-        if (st != TQ_OK)
-            return fail("replay record %s missing (%s)", "", tq_status_str(st)) == 0;
+        if (st != TQ_OK) {
+            fail("replay record missing: %s%s", tq_status_str(st), "");
+            return 0;
+        }
         uint32_t crc = zcrc(0, slot, 8 + TQ_REPLAY_RECORD_BYTES);
         for (int k = 0; k < 4; k++)
             slot[8 + TQ_REPLAY_RECORD_BYTES + k] = (uint8_t)(crc >> (8 * k));
@@ -278,7 +280,10 @@ static int csv_keep(run *r, const char *path, long rows, int is_log)
             double ret;
             if (sscanf(s, "%ld,%llu,%lf", &ep, &es, &ret) != 3 || ep != line) {
                 free(d);
-                return fail("%s: row %s is not what the checkpoint expects", path, "");
+                char row[32];
+                snprintf(row, sizeof row, "%ld", line);
+                return fail("%s: row %s is not that episode's (log and checkpoint disagree)",
+                            path, row);
             }
             r->returns[r->n_returns++ % 50] = ret;
         }
@@ -524,11 +529,17 @@ static int train_loop(run *r)
                 if (tty)
                     printf("\n");
                 int e = ck_flush(r);
-                fprintf(stderr,
-                        "tinyq " CMD ": stopped by %s during episode %ld; %s holds episode %ld; "
-                        "resume with: tinyq train --resume %s --episodes %ld\n",
-                        stop_signal == SIGINT ? "SIGINT" : "SIGTERM", ep, r->p_ck,
-                        r->disk_episode, r->dir, r->episodes);
+                const char *sig = stop_signal == SIGINT ? "SIGINT" : "SIGTERM";
+                if (r->disk_episode == 0)
+                    fprintf(stderr,
+                            "tinyq " CMD ": stopped by %s during episode %ld, before any "
+                            "episode finished: no checkpoint; start the run again\n",
+                            sig, ep);
+                else
+                    fprintf(stderr,
+                            "tinyq " CMD ": stopped by %s during episode %ld; %s holds episode "
+                            "%ld; resume with: tinyq train --resume %s --episodes %ld\n",
+                            sig, ep, r->p_ck, r->disk_episode, r->dir, r->episodes);
                 return e;
             }
         } while (!info.done);
