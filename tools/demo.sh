@@ -37,7 +37,7 @@ evideo="$OUT/eval.mp4"
 command -v ffmpeg >/dev/null 2>&1 || evideo="$OUT/eval.gif"
 "$T" eval --model "$OUT/train/model.safetensors" --episodes 3 --seed 1000 --video "$evideo" \
     | tee "$OUT/eval.txt"
-ls "$OUT"/eval.mp4 "$OUT"/eval.gif 2>/dev/null | sed 's/^/   video: /'
+echo "   video: $evideo"
 
 echo "== memory map of the reference network"
 "$T" report
