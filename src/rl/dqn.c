@@ -306,8 +306,9 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
         *grad_norm = norm;
     if (!isfinite(l) || !isfinite(norm))
         return TQ_ERR_RANGE;
-    st = tq_adam_step_f32(a->online, a->adam_m, a->adam_v, &a->adam_step, a->grads,
-                          TQ_NET_N_PARAMS, &c->adam);
+    /* split over the exec's tasks, elementwise: the same bits as serial */
+    st = tq_adam_step_ex_f32(a->online, a->adam_m, a->adam_v, &a->adam_step, a->grads,
+                             TQ_NET_N_PARAMS, &c->adam, a->exec);
     if (st != TQ_OK)
         return st;
     a->grad_steps++;
