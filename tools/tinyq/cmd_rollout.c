@@ -15,6 +15,7 @@
 #include "cmds.h"
 #include "fileio.h"
 #include "tinyq/sim/image.h"
+#include "tinyq/sim/outfile.h"
 #include "tinyq/sim/racing.h"
 #include "tinyq/sim/render.h"
 #include "tinyq/sim/video.h"
@@ -24,7 +25,8 @@ static void rollout_usage(FILE *f)
     fprintf(f,
             "usage: tinyq rollout --seed S --actions FILE [--frames DIR] [--png DIR]\n"
             "                     [--video FILE] [--continuous]\n"
-            "                     [--fixed-lap-rule] [--max-steps N] [--box2d24-limit]\n\n"
+            "                     [--stacks FILE] [--fixed-lap-rule] [--max-steps N]\n"
+            "                     [--box2d24-limit]\n\n"
             "Resets CarRacing-v3 with seed S, steps through FILE (one action a line: a discrete\n"
             "action 0..4, or with --continuous 'steer gas brake'), prints CSV\n"
             "step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated and stops\n"
@@ -34,6 +36,10 @@ static void rollout_usage(FILE *f)
             "  --video FILE      record the 600x400 view (skid marks included) at 50 fps: MP4\n"
             "                    through ffmpeg, or an animated GIF (FILE.gif) without ffmpeg\n"
             "                    or when FILE ends in .gif\n"
+            "  --stacks FILE     write the network's observation stacks, one per step (step 0 =\n"
+            "                    the reset stack, its frame repeated 4 times): raw little-endian\n"
+            "                    float32 (N,4,84,84), gray/255, oldest frame first (the input of\n"
+            "                    tinyq infer and of int8 calibration); written whole or not at all\n"
             "  --continuous      continuous actions (default: discrete, Gymnasium's mapping)\n"
             "  --fixed-lap-rule  the corrected lap rule (Gymnasium PR #1670)\n"
             "  --max-steps N     episode step limit (default 1000, 0 = none)\n"
@@ -118,13 +124,58 @@ typedef struct frame_sinks {
     const char *ppm_dir;    /* --frames DIR, or NULL */
     const char *png_dir;    /* --png DIR, or NULL */
     const char *video_path; /* --video FILE, or NULL */
+    const char *stacks_path;/* --stacks FILE, or NULL */
+    tq_outfile stacks;      /* its temporary file while the rollout runs */
+    int stacks_open;
+    uint8_t frames[4][84 * 84]; /* the last 4 preprocessed frames, oldest first */
     tq_video *video;
     uint8_t *view;          /* TQ_VIEW_W x TQ_VIEW_H x 3, for the video */
 } frame_sinks;
 
 static int frames_wanted(const frame_sinks *fs)
 {
-    return fs->ppm_dir != NULL || fs->png_dir != NULL || fs->video_path != NULL;
+    return fs->ppm_dir != NULL || fs->png_dir != NULL || fs->video_path != NULL ||
+           fs->stacks_path != NULL;
+}
+
+/* The network's preprocessing (DESIGN.md, shared-contracts.md): gray = (299 R + 587 G + 114 B
+ * + 500) / 1000 in integers (round half up of 0.299R+0.587G+0.114B exactly), rows 0..83,
+ * columns 6..89 of the 96x96 observation. A local copy until include/tinyq/preprocess.h lands. */
+static void preprocess_frame(uint8_t *gray, const uint8_t *rgb)
+{
+    for (int r = 0; r < 84; r++)
+        for (int c = 0; c < 84; c++) {
+            const uint8_t *p = rgb + ((size_t)r * 96 + (size_t)(c + 6)) * 3;
+            gray[r * 84 + c] = (uint8_t)((299u * p[0] + 587u * p[1] + 114u * p[2] + 500u) / 1000u);
+        }
+}
+
+/* Appends the stack ending with this step's frame (at step 0 the frame fills all 4). */
+static int stacks_emit(frame_sinks *fs, const uint8_t *obs, int step)
+{
+    if (step == 0) {
+        preprocess_frame(fs->frames[3], obs);
+        for (int k = 0; k < 3; k++)
+            memcpy(fs->frames[k], fs->frames[3], sizeof fs->frames[3]);
+    } else {
+        memmove(fs->frames[0], fs->frames[1], 3 * sizeof fs->frames[0]);
+        preprocess_frame(fs->frames[3], obs);
+    }
+    static uint8_t buf[4 * 84 * 84 * 4]; /* program code: one buffer for the stack's bytes */
+    size_t n = 0;
+    for (int k = 0; k < 4; k++)
+        for (int i = 0; i < 84 * 84; i++) {
+            float v = (float)fs->frames[k][i] / 255.0f;
+            uint32_t u;
+            memcpy(&u, &v, 4);
+            for (int b = 0; b < 4; b++)
+                buf[n++] = (uint8_t)(u >> (8 * b));
+        }
+    if (fwrite(buf, 1, n, fs->stacks.f) != n) {
+        fprintf(stderr, "tinyq rollout: writing %s: %s\n", fs->stacks_path, strerror(errno));
+        return 0;
+    }
+    return 1;
 }
 
 static int frames_open(frame_sinks *fs)
@@ -136,6 +187,14 @@ static int frames_open(frame_sinks *fs)
             fprintf(stderr, "tinyq rollout: %s\n", err);
             return 0;
         }
+    }
+    if (fs->stacks_path) {
+        int e = tq_outfile_open(&fs->stacks, fs->stacks_path);
+        if (e != 0) {
+            fprintf(stderr, "tinyq rollout: cannot write %s: %s\n", fs->stacks_path, strerror(e));
+            return 0;
+        }
+        fs->stacks_open = 1;
     }
     if (!fs->video_path)
         return 1;
@@ -162,6 +221,19 @@ static int frames_open(frame_sinks *fs)
 static int frames_close(frame_sinks *fs, int failed)
 {
     int ok = 1;
+    if (fs->stacks_open) {
+        const char *step = NULL;
+        int e = tq_outfile_close(&fs->stacks, fs->stacks_path, !failed, 1, &step);
+        if (e != 0 && !failed) {
+            fprintf(stderr, "tinyq rollout: %s %s: %s\n", step ? step : "writing",
+                    fs->stacks_path, strerror(e));
+            ok = 0;
+        } else if (failed) {
+            fprintf(stderr, "tinyq rollout: incomplete stacks not written: %s\n",
+                    fs->stacks_path);
+        }
+        fs->stacks_open = 0;
+    }
     if (fs->video) {
         char err[4096];
         long n = tq_video_frames(fs->video);
@@ -183,9 +255,11 @@ static int frames_close(frame_sinks *fs, int failed)
     return ok;
 }
 
-static int frames_emit(const frame_sinks *fs, tq_racing *env, int step)
+static int frames_emit(frame_sinks *fs, tq_racing *env, int step)
 {
     const uint8_t *obs = tq_racing_obs(env);
+    if (fs->stacks_open && !stacks_emit(fs, obs, step))
+        return 0;
     if (fs->ppm_dir) {
         char path[4096];
         snprintf(path, sizeof path, "%s/obs_%d.ppm", fs->ppm_dir, step);
@@ -228,6 +302,7 @@ int tq_cmd_rollout(int argc, char **argv)
         {"fixed-lap-rule", no_argument, 0, 'l'}, {"max-steps", required_argument, 0, 'm'},
         {"box2d24-limit", no_argument, 0, 'n'},
         {"png", required_argument, 0, 'p'},    {"video", required_argument, 0, 'v'},
+        {"stacks", required_argument, 0, 'k'},
         {"help", no_argument, 0, 'h'},         {0, 0, 0, 0},
     };
     unsigned long long seed = 0;
@@ -255,6 +330,9 @@ int tq_cmd_rollout(int argc, char **argv)
             break;
         case 'v':
             fs.video_path = optarg;
+            break;
+        case 'k':
+            fs.stacks_path = optarg;
             break;
         case 'c':
             cfg.continuous = 1;
