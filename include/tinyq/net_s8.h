@@ -1,0 +1,79 @@
+/* tinyq — the paper's network (net.h) in int8, batch 1 (integer only).
+ *
+ *   x int8 (4,84,84), scale 1/255, zero point in_zp (-128: q = gray - 128)
+ *   conv1 -> ReLU -> h1 int8 (16,20,20)   conv2 -> ReLU -> h2 int8 (32,9,9) = fc1 input 2592
+ *   fc1 -> ReLU -> h3 int8 (256)          fc2 -> q int32 (5): raw accumulators
+ *
+ * Weights symmetric int8, per output channel for conv1, conv2 and fc1, one scale for fc2 (so
+ * the raw int32 Q accumulators of the 5 actions share a scale and compare directly: the
+ * greedy action is the argmax of q, and Q = q * q_scale, see quant.h). All parameters sit in
+ * one struct of fixed arrays (tq_net_s8): on a microcontroller a const object in flash (tinyq
+ * export --format c writes one), on a host filled by tq_quant_net_s8 (quant.h) or read from an
+ * exported safetensors file.
+ *
+ * Workspace (tq_net_infer_ws_size_s8() bytes, caller-owned, 4-byte alignment recommended):
+ *   [h1 6400][h2 2592][conv scratch 512][h3 256] — 9,760 bytes; the input stays where the
+ *   caller keeps it (RAM or flash). */
+#ifndef TINYQ_NET_S8_H
+#define TINYQ_NET_S8_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "tinyq/net.h"
+#include "tinyq/s8.h"
+#include "tinyq/status.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define TQ_NET_S8_LAYERS 4
+
+/* Every integer parameter of the int8 network (the float scales are in quant.h). */
+typedef struct tq_net_s8 {
+    int8_t conv1_w[16 * 4 * 8 * 8];  /* (16, 4, 8, 8) */
+    int8_t conv2_w[32 * 16 * 4 * 4]; /* (32, 16, 4, 4) */
+    int8_t fc1_w[256 * 2592];        /* (256, 2592), columns in (C, H, W) flatten order */
+    int8_t fc2_w[5 * 256];           /* (5, 256) */
+    int32_t conv1_b[16], conv2_b[32], fc1_b[256], fc2_b[5];         /* TFLite int32 bias */
+    int32_t conv1_kb[16], conv2_kb[32], fc1_kb[256], fc2_kb[5];     /* tq_s8_fold_bias */
+    int32_t conv1_m[16], conv2_m[32], fc1_m[256];  /* Q31 multipliers of h1, h2, h3 */
+    int32_t conv1_s[16], conv2_s[32], fc1_s[256];  /* their shifts */
+    int32_t in_zp, h1_zp, h2_zp, h3_zp;            /* zero points of x, h1, h2, h3 */
+} tq_net_s8;
+
+/* Bytes of the batch-1 workspace. */
+size_t tq_net_infer_ws_size_s8(void);
+
+/* One layer (0 conv1, 1 conv2, 2 fc1, 3 fc2) on the workspace: layer 0 reads x, every later
+ * layer its predecessor's output in ws; layer 3 writes q. tq_net_infer_s8 runs the four in
+ * order; this entry lets firmware time the layers one by one. */
+void tq_net_layer_s8(int layer, int32_t *q, /* (5), written by layer 3 only */
+                     int8_t *ws,            /* (tq_net_infer_ws_size_s8()) */
+                     const tq_net_s8 *m,
+                     const int8_t *x);      /* (4, 84, 84), read by layer 0 only */
+
+/* Q accumulators of one observation (Q-value a = q[a] * q_scale). TQ_ERR_ARG on NULL. */
+tq_status tq_net_infer_s8(int32_t *q,         /* (5) */
+                          int8_t *ws,         /* (tq_net_infer_ws_size_s8()) */
+                          const tq_net_s8 *m,
+                          const int8_t *x);   /* (4, 84, 84) */
+
+/* Index of the first largest of the 5 Q accumulators. */
+int tq_net_greedy_s8(const int32_t *q /* (5) */);
+
+/* Recomputes the folded biases (*_kb) from the TFLite biases, weights and zero points. */
+void tq_net_s8_fold(tq_net_s8 *m);
+
+/* Checks what a loaded network must satisfy for the kernels (zero points in range, shifts in
+ * TQ_S8_SHIFT_MIN..MAX, multipliers 0 or in [2^30, 2^31), weights -127..127, kbias consistent
+ * with the biases). Returns TQ_OK or TQ_ERR_RANGE with *what naming the first problem (static
+ * text) and *index its element. */
+tq_status tq_net_s8_check(const tq_net_s8 *m, const char **what, size_t *index);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* TINYQ_NET_S8_H */

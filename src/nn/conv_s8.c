@@ -1,0 +1,91 @@
+/* tinyq — int8 convolution: partial im2col (TQ_CONV_S8_COLS patches) + 2x2 dot blocks
+ * (integer only). */
+#include "tinyq/config.h"
+#include "tinyq/s8.h"
+
+#include "s8_dot.h"
+
+static int out_size(int in, int k, int s, int p)
+{
+    return (in + 2 * p - k) / s + 1;
+}
+
+size_t tq_conv_scratch_size_s8(const tq_conv_shape *g)
+{
+    TQ_ASSERT(g != NULL);
+    return (size_t)TQ_CONV_S8_COLS * (size_t)g->c_in * (size_t)g->k * (size_t)g->k;
+}
+
+/* patch p of x flattened in (c, ki, kj) order; taps in the padding are in_zp */
+static void gather(int8_t *col, const int8_t *x, int p, int w_out, int8_t pad_value,
+                   const tq_conv_shape *g)
+{
+    int oh = p / w_out, ow = p % w_out, k = g->k;
+    int h0 = oh * g->stride - g->pad, w0 = ow * g->stride - g->pad;
+    int inside = h0 >= 0 && w0 >= 0 && h0 + k <= g->h_in && w0 + k <= g->w_in;
+    for (int c = 0; c < g->c_in; c++) {
+        const int8_t *xc = x + (size_t)c * (size_t)g->h_in * (size_t)g->w_in;
+        for (int ki = 0; ki < k; ki++, col += k) {
+            int h = h0 + ki;
+            const int8_t *row = xc + (size_t)h * (size_t)g->w_in + w0;
+            if (inside) {
+                if (k == 8) /* the network's conv1 and conv2 runs: fixed-size copies */
+                    memcpy(col, row, 8);
+                else if (k == 4)
+                    memcpy(col, row, 4);
+                else
+                    memcpy(col, row, (size_t)k);
+                continue;
+            }
+            for (int kj = 0; kj < k; kj++) {
+                int wi = w0 + kj;
+                col[kj] = h >= 0 && h < g->h_in && wi >= 0 && wi < g->w_in ? row[kj]
+                                                                           : pad_value;
+            }
+        }
+    }
+}
+
+void tq_conv_forward_s8(int8_t *y, int8_t *scratch, const int8_t *x, const int8_t *w,
+                        const int32_t *kbias, int32_t in_zp, const tq_s8_requant *rq,
+                        const tq_conv_shape *g)
+{
+    TQ_ASSERT(y && scratch && x && w && kbias && rq && g);
+    TQ_ASSERT(g->c_in >= 1 && g->c_out >= 1 && g->k >= 1 && g->stride >= 1 && g->pad >= 0 &&
+              g->k <= g->h_in + 2 * g->pad && g->k <= g->w_in + 2 * g->pad);
+    TQ_ASSERT(in_zp >= -128 && in_zp <= 127);
+    int h_out = out_size(g->h_in, g->k, g->stride, g->pad);
+    int w_out = out_size(g->w_in, g->k, g->stride, g->pad);
+    int np = h_out * w_out, kk = g->c_in * g->k * g->k;
+    int8_t *c0 = scratch, *c1 = scratch + kk;
+    for (int p = 0; p < np; p += 2) {
+        int two = p + 1 < np;
+        gather(c0, x, p, w_out, (int8_t)in_zp, g);
+        if (two)
+            gather(c1, x, p + 1, w_out, (int8_t)in_zp, g);
+        else
+            c1 = c0; /* odd count: the second patch is a copy, its results dropped */
+        int o = 0;
+        for (; o + 2 <= g->c_out; o += 2) {
+            const int8_t *wa = w + (size_t)o * (size_t)kk;
+            int32_t acc[2][2] = {{kbias[o], kbias[o + 1]}, {kbias[o], kbias[o + 1]}};
+            tq_s8_dot_2x2(acc, c0, c1, wa, wa + kk, kk);
+            y[(size_t)o * (size_t)np + (size_t)p] = tq_s8_out(acc[0][0], rq, o);
+            y[(size_t)(o + 1) * (size_t)np + (size_t)p] = tq_s8_out(acc[0][1], rq, o + 1);
+            if (two) {
+                y[(size_t)o * (size_t)np + (size_t)p + 1] = tq_s8_out(acc[1][0], rq, o);
+                y[(size_t)(o + 1) * (size_t)np + (size_t)p + 1] =
+                    tq_s8_out(acc[1][1], rq, o + 1);
+            }
+        }
+        for (; o < g->c_out; o++) {
+            const int8_t *wa = w + (size_t)o * (size_t)kk;
+            y[(size_t)o * (size_t)np + (size_t)p] =
+                tq_s8_out(tq_s8_dot_1(kbias[o], c0, wa, kk), rq, o);
+            if (two)
+                y[(size_t)o * (size_t)np + (size_t)p + 1] =
+                    tq_s8_out(tq_s8_dot_1(kbias[o], c1, wa, kk), rq, o);
+        }
+        c1 = scratch + kk;
+    }
+}

@@ -1,0 +1,66 @@
+/* tinyq — int8 dense layer (integer only): four output rows per pass share each input word. */
+#include "tinyq/config.h"
+#include "tinyq/s8.h"
+
+#include "s8_dot.h"
+
+/* y[o] = kbias[o] + w[o] . x for o in [0, out) */
+static void dense_acc(int32_t *y, const int8_t *x, const int8_t *w, const int32_t *kbias,
+                      int in, int out)
+{
+    int o = 0;
+#if TQ_S8_DSP
+    for (; o + 4 <= out; o += 4) {
+        const int8_t *w0 = w + (size_t)o * (size_t)in, *w1 = w0 + in, *w2 = w1 + in,
+                     *w3 = w2 + in;
+        int32_t s0 = kbias[o], s1 = kbias[o + 1], s2 = kbias[o + 2], s3 = kbias[o + 3];
+        int t = 0;
+        for (; t + 4 <= in; t += 4) {
+            uint32_t v = tq_s8_ld4(x + t);
+            int32_t x02 = (int32_t)__sxtb16(v), x13 = (int32_t)__sxtb16(__ror(v, 8));
+            uint32_t u = tq_s8_ld4(w0 + t);
+            s0 = __smlad(x02, (int32_t)__sxtb16(u), s0);
+            s0 = __smlad(x13, (int32_t)__sxtb16(__ror(u, 8)), s0);
+            u = tq_s8_ld4(w1 + t);
+            s1 = __smlad(x02, (int32_t)__sxtb16(u), s1);
+            s1 = __smlad(x13, (int32_t)__sxtb16(__ror(u, 8)), s1);
+            u = tq_s8_ld4(w2 + t);
+            s2 = __smlad(x02, (int32_t)__sxtb16(u), s2);
+            s2 = __smlad(x13, (int32_t)__sxtb16(__ror(u, 8)), s2);
+            u = tq_s8_ld4(w3 + t);
+            s3 = __smlad(x02, (int32_t)__sxtb16(u), s3);
+            s3 = __smlad(x13, (int32_t)__sxtb16(__ror(u, 8)), s3);
+        }
+        for (; t < in; t++) {
+            int32_t xv = x[t];
+            s0 += xv * w0[t];
+            s1 += xv * w1[t];
+            s2 += xv * w2[t];
+            s3 += xv * w3[t];
+        }
+        y[o] = s0, y[o + 1] = s1, y[o + 2] = s2, y[o + 3] = s3;
+    }
+#endif
+    for (; o < out; o++)
+        y[o] = tq_s8_dot_1(kbias[o], x, w + (size_t)o * (size_t)in, in);
+}
+
+void tq_dense_acc_s8(int32_t *y, const int8_t *x, const int8_t *w, const int32_t *kbias,
+                     int in, int out)
+{
+    TQ_ASSERT(y && x && w && kbias && in >= 1 && out >= 1);
+    dense_acc(y, x, w, kbias, in, out);
+}
+
+void tq_dense_forward_s8(int8_t *y, const int8_t *x, const int8_t *w, const int32_t *kbias,
+                         const tq_s8_requant *rq, int in, int out)
+{
+    TQ_ASSERT(y && x && w && kbias && rq && in >= 1 && out >= 1);
+    for (int o0 = 0; o0 < out; o0 += 4) {
+        int32_t acc[4];
+        int n = out - o0 < 4 ? out - o0 : 4;
+        dense_acc(acc, x, w + (size_t)o0 * (size_t)in, kbias + o0, in, n);
+        for (int j = 0; j < n; j++)
+            y[o0 + j] = tq_s8_out(acc[j], rq, o0 + j);
+    }
+}

@@ -1,0 +1,382 @@
+/* tinyq tests — the int8 kernels and network (s8.h, net_s8.h) bit for bit against plain
+ * references written here from the TFLite definitions: the convolution as a direct 7-loop sum
+ * of (x - in_zp) * w with padding contributing nothing and the unfolded int32 bias, the
+ * requantization from its rounding rules in 64-bit arithmetic (round half up for the doubling
+ * high multiply, half away from zero for the power-of-two division). Scratch and workspace
+ * sizes are checked against what the kernels touch (guard bytes after the buffer stay, and
+ * the last byte of the buffer is used). */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "tinyq/net_s8.h"
+#include "tinyq/rng.h"
+#include "tinyq/s8.h"
+
+/* ---- references ---------------------------------------------------------------------- */
+
+static int64_t floor_div(int64_t a, int64_t b) /* b > 0 */
+{
+    int64_t q = a / b;
+    return (a % b != 0 && a < 0) ? q - 1 : q;
+}
+
+static int32_t ref_requant(int32_t acc, int32_t mult, int32_t shift)
+{
+    int64_t a = acc;
+    if (shift > 0) {
+        a *= (int64_t)1 << shift;
+        a = a > INT32_MAX ? INT32_MAX : a < INT32_MIN ? INT32_MIN : a;
+    }
+    int64_t hi;
+    if (a == INT32_MIN && mult == INT32_MIN)
+        hi = INT32_MAX;
+    else /* round half up of a * mult / 2^31 */
+        hi = floor_div(2 * a * (int64_t)mult + ((int64_t)1 << 31), (int64_t)1 << 32);
+    if (shift >= 0)
+        return (int32_t)hi;
+    int64_t d = (int64_t)1 << -shift, h = d / 2; /* half away from zero */
+    return (int32_t)(hi >= 0 ? (hi + h) / d : -((-hi + h) / d));
+}
+
+static int8_t ref_out(int64_t acc, const tq_s8_requant *rq, int c)
+{
+    int32_t v = ref_requant((int32_t)acc, rq->mult[c], rq->shift[c]) + rq->out_zp;
+    return (int8_t)(v < rq->act_min ? rq->act_min : v > rq->act_max ? rq->act_max : v);
+}
+
+static void ref_conv(int8_t *y, const int8_t *x, const int8_t *w, const int32_t *bias,
+                     int32_t in_zp, const tq_s8_requant *rq, const tq_conv_shape *g)
+{
+    int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g), k = g->k;
+    for (int o = 0; o < g->c_out; o++)
+        for (int i = 0; i < ho; i++)
+            for (int j = 0; j < wo; j++) {
+                int64_t acc = bias[o];
+                for (int c = 0; c < g->c_in; c++)
+                    for (int a = 0; a < k; a++)
+                        for (int b = 0; b < k; b++) {
+                            int h = i * g->stride - g->pad + a, v = j * g->stride - g->pad + b;
+                            if (h < 0 || h >= g->h_in || v < 0 || v >= g->w_in)
+                                continue;
+                            acc += (int64_t)(x[(c * g->h_in + h) * g->w_in + v] - in_zp) *
+                                   w[((o * g->c_in + c) * k + a) * k + b];
+                        }
+                y[(o * ho + i) * wo + j] = ref_out(acc, rq, o);
+            }
+}
+
+static void ref_dense_acc(int64_t *y, const int8_t *x, const int8_t *w, const int32_t *bias,
+                          int32_t in_zp, int in, int out)
+{
+    for (int o = 0; o < out; o++) {
+        int64_t acc = bias[o];
+        for (int i = 0; i < in; i++)
+            acc += (int64_t)(x[i] - in_zp) * w[o * in + i];
+        y[o] = acc;
+    }
+}
+
+/* ---- random data --------------------------------------------------------------------- */
+
+static tq_rng rng;
+
+static int32_t rnd(int32_t lo, int32_t hi) /* inclusive */
+{
+    return lo + (int32_t)tq_rng_below(&rng, (uint32_t)(hi - lo + 1));
+}
+
+static void fill_s8(int8_t *p, size_t n, int lo, int hi)
+{
+    for (size_t i = 0; i < n; i++)
+        p[i] = (int8_t)rnd(lo, hi);
+}
+
+/* multipliers and shifts that keep outputs spread over the int8 range for k taps */
+static void fill_requant(int32_t *mult, int32_t *shift, int n, int k)
+{
+    int base = 6; /* acc ~ sqrt(k) * 127 * 128 / 3: divide by about 2^(6 + log2 sqrt k) */
+    while ((1 << (2 * (base - 6))) < k)
+        base++;
+    for (int c = 0; c < n; c++) {
+        mult[c] = rnd(1 << 30, INT32_MAX);
+        shift[c] = -rnd(base - 2, base + 2);
+    }
+}
+
+/* ---- tests --------------------------------------------------------------------------- */
+
+static void test_requant(void **state)
+{
+    (void)state;
+    static const int32_t accs[] = {0,     1,      -1,      2,          -2,        3,
+                                   -3,    1 << 20, -(1 << 20), INT32_MAX, INT32_MIN, 12345,
+                                   -12345};
+    for (int s = TQ_S8_SHIFT_MIN; s <= TQ_S8_SHIFT_MAX; s++)
+        for (size_t i = 0; i < sizeof accs / sizeof accs[0]; i++) {
+            int32_t ms[] = {0, 1 << 30, INT32_MAX, 1518500250};
+            for (int j = 0; j < 4; j++)
+                assert_int_equal(tq_requant_s8(accs[i], ms[j], s),
+                                 ref_requant(accs[i], ms[j], s));
+        }
+    /* ties: acc * 2^30 / 2^31 = acc / 2 exactly, then a shift of 1: both roundings meet */
+    for (int32_t a = -9; a <= 9; a++) {
+        assert_int_equal(tq_requant_s8(a, 1 << 30, 0), ref_requant(a, 1 << 30, 0));
+        assert_int_equal(tq_requant_s8(a, 1 << 30, -1), ref_requant(a, 1 << 30, -1));
+    }
+    assert_int_equal(tq_requant_s8(1, 1 << 30, 0), 1);   /* 0.5 -> 1 (half up) */
+    assert_int_equal(tq_requant_s8(-1, 1 << 30, 0), 0);  /* -0.5 -> 0 (half up) */
+    assert_int_equal(tq_requant_s8(3, 1 << 30, -1), 1);  /* 1 (0.75 rounded) / 2 -> 1 */
+    assert_int_equal(tq_requant_s8(-6, 1 << 30, -1), -2); /* -3 / 2 = -1.5 -> -2 (away) */
+    for (int it = 0; it < 200000; it++) {
+        int32_t acc = (int32_t)tq_rng_u32(&rng) >> rnd(0, 31);
+        int32_t m = rnd(1 << 30, INT32_MAX);
+        int32_t s = rnd(TQ_S8_SHIFT_MIN, TQ_S8_SHIFT_MAX);
+        if (tq_requant_s8(acc, m, s) != ref_requant(acc, m, s))
+            fail_msg("requant(%d, %d, %d) = %d, reference %d", acc, m, s,
+                     tq_requant_s8(acc, m, s), ref_requant(acc, m, s));
+    }
+}
+
+#define GUARD 64
+
+/* one convolution against the reference, scratch exactly as large as the query says */
+static void check_conv(const tq_conv_shape *g)
+{
+    assert_true(tq_conv_shape_valid(g));
+    int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g), kk = g->c_in * g->k * g->k;
+    size_t nx = (size_t)g->c_in * g->h_in * g->w_in, ny = (size_t)g->c_out * ho * wo;
+    size_t nw = (size_t)g->c_out * kk, ns = tq_conv_scratch_size_s8(g);
+    int8_t *x = malloc(nx), *w = malloc(nw), *y = malloc(ny + GUARD), *yr = malloc(ny);
+    int8_t *scr = malloc(ns + GUARD);
+    int32_t *b = malloc(sizeof(int32_t) * g->c_out), *kb = malloc(sizeof(int32_t) * g->c_out);
+    int32_t *mult = malloc(sizeof(int32_t) * g->c_out), *shift = malloc(sizeof(int32_t) * g->c_out);
+    assert_true(x && w && y && yr && scr && b && kb && mult && shift);
+    fill_s8(x, nx, -128, 127);
+    fill_s8(w, nw, -127, 127);
+    for (int o = 0; o < g->c_out; o++)
+        b[o] = rnd(-20000, 20000);
+    fill_requant(mult, shift, g->c_out, kk);
+    int32_t in_zp = rnd(-128, 127);
+    tq_s8_requant rq = {mult, shift, rnd(-128, 0), 0, 127};
+    rq.act_min = rnd(0, 1) ? rq.out_zp : -128; /* ReLU folded, or none */
+    tq_s8_fold_bias(kb, b, w, in_zp, g->c_out, kk);
+    memset(scr, 0x5a, ns + GUARD);
+    memset(y, 0x5a, ny + GUARD);
+    tq_conv_forward_s8(y, scr, x, w, kb, in_zp, &rq, g);
+    ref_conv(yr, x, w, b, in_zp, &rq, g);
+    for (size_t i = 0; i < ny; i++)
+        if (y[i] != yr[i])
+            fail_msg("conv c_in %d %dx%d c_out %d k %d s %d p %d: y[%zu] = %d, reference %d",
+                     g->c_in, g->h_in, g->w_in, g->c_out, g->k, g->stride, g->pad, i, y[i],
+                     yr[i]);
+    for (int i = 0; i < GUARD; i++) {
+        assert_int_equal((uint8_t)scr[ns + (size_t)i], 0x5a); /* the query is not too small */
+        assert_int_equal((uint8_t)y[ny + (size_t)i], 0x5a);
+    }
+    /* the query is not too large: with two or more patches the last scratch byte is used */
+    if (ho * wo >= 2) {
+        memset(scr, 0x5a, ns); /* every tap and padding value below differs from 0x5a */
+        for (size_t i = 0; i < nx; i++)
+            x[i] = (int8_t)(0x5a ^ 0x7f);
+        tq_conv_forward_s8(y, scr, x, w, kb, (int8_t)(0x5a ^ 0x7f), &rq, g);
+        assert_int_not_equal((uint8_t)scr[ns - 1], 0x5a);
+    }
+    free(x), free(w), free(y), free(yr), free(scr), free(b), free(kb), free(mult), free(shift);
+}
+
+static void test_conv_shapes(void **state)
+{
+    (void)state;
+    /* the network's two layers */
+    const tq_conv_shape c1 = {4, 84, 84, 16, 8, 4, 0}, c2 = {16, 20, 20, 32, 4, 2, 0};
+    check_conv(&c1);
+    check_conv(&c2);
+    /* odd filter and patch counts, padding, K not a multiple of 4, 1x1 */
+    const tq_conv_shape fixed[] = {
+        {1, 5, 5, 1, 3, 1, 1}, {3, 7, 6, 5, 3, 2, 1}, {2, 4, 4, 3, 1, 1, 0},
+        {5, 9, 9, 7, 5, 2, 2}, {4, 8, 8, 2, 8, 4, 0}, {1, 1, 1, 1, 1, 1, 0},
+        {16, 6, 6, 3, 4, 2, 0}, {2, 3, 3, 4, 3, 1, 2},
+    };
+    for (size_t i = 0; i < sizeof fixed / sizeof fixed[0]; i++)
+        check_conv(&fixed[i]);
+    for (int it = 0; it < 60; it++) {
+        tq_conv_shape g;
+        g.c_in = rnd(1, 6);
+        g.k = rnd(1, 6);
+        g.pad = rnd(0, 2);
+        g.stride = rnd(1, 3);
+        g.h_in = rnd(g.k > 2 * g.pad ? g.k - 2 * g.pad : 1, 13);
+        g.w_in = rnd(g.k > 2 * g.pad ? g.k - 2 * g.pad : 1, 13);
+        g.c_out = rnd(1, 6);
+        check_conv(&g);
+    }
+}
+
+static void check_dense(int in, int out)
+{
+    int8_t *x = malloc((size_t)in), *w = malloc((size_t)in * out), *y = malloc((size_t)out);
+    int32_t *b = malloc(4 * (size_t)out), *kb = malloc(4 * (size_t)out),
+            *acc = malloc(4 * ((size_t)out + 4));
+    int32_t *mult = malloc(4 * (size_t)out), *shift = malloc(4 * (size_t)out);
+    int64_t *ra = malloc(8 * (size_t)out);
+    assert_true(x && w && y && b && kb && acc && mult && shift && ra);
+    fill_s8(x, (size_t)in, -128, 127);
+    fill_s8(w, (size_t)in * out, -127, 127);
+    for (int o = 0; o < out; o++)
+        b[o] = rnd(-50000, 50000);
+    fill_requant(mult, shift, out, in);
+    int32_t zp = rnd(-128, 127);
+    tq_s8_requant rq = {mult, shift, rnd(-128, 127), -128, 127};
+    rq.act_min = rq.out_zp;
+    tq_s8_fold_bias(kb, b, w, zp, out, in);
+    ref_dense_acc(ra, x, w, b, zp, in, out);
+    for (int i = 0; i < 4; i++)
+        acc[out + i] = 0x5a5a5a5a;
+    tq_dense_acc_s8(acc, x, w, kb, in, out);
+    tq_dense_forward_s8(y, x, w, kb, &rq, in, out);
+    for (int o = 0; o < out; o++) {
+        if (acc[o] != ra[o])
+            fail_msg("dense %d->%d: acc[%d] = %d, reference %lld", in, out, o, acc[o],
+                     (long long)ra[o]);
+        assert_int_equal(y[o], ref_out(ra[o], &rq, o));
+    }
+    for (int i = 0; i < 4; i++)
+        assert_int_equal(acc[out + i], 0x5a5a5a5a);
+    free(x), free(w), free(y), free(b), free(kb), free(acc), free(mult), free(shift), free(ra);
+}
+
+static void test_dense_shapes(void **state)
+{
+    (void)state;
+    check_dense(2592, 256);
+    check_dense(256, 5);
+    for (int it = 0; it < 100; it++)
+        check_dense(rnd(1, 40), rnd(1, 11));
+}
+
+/* a random int8 network whose activations stay spread (not all saturated or all zero) */
+static void random_net(tq_net_s8 *m)
+{
+    memset(m, 0, sizeof *m);
+    fill_s8(m->conv1_w, sizeof m->conv1_w, -127, 127);
+    fill_s8(m->conv2_w, sizeof m->conv2_w, -127, 127);
+    fill_s8(m->fc1_w, sizeof m->fc1_w, -127, 127);
+    fill_s8(m->fc2_w, sizeof m->fc2_w, -127, 127);
+    for (int i = 0; i < 16; i++)
+        m->conv1_b[i] = rnd(-30000, 30000);
+    for (int i = 0; i < 32; i++)
+        m->conv2_b[i] = rnd(-30000, 30000);
+    for (int i = 0; i < 256; i++)
+        m->fc1_b[i] = rnd(-30000, 30000);
+    for (int i = 0; i < 5; i++)
+        m->fc2_b[i] = rnd(-30000, 30000);
+    fill_requant(m->conv1_m, m->conv1_s, 16, 256);
+    fill_requant(m->conv2_m, m->conv2_s, 32, 256);
+    fill_requant(m->fc1_m, m->fc1_s, 256, 2592);
+    m->in_zp = -128;
+    m->h1_zp = rnd(-128, -100);
+    m->h2_zp = rnd(-128, -100);
+    m->h3_zp = rnd(-128, -100);
+    tq_net_s8_fold(m);
+}
+
+static void test_net(void **state)
+{
+    (void)state;
+    static tq_net_s8 m;
+    random_net(&m);
+    assert_int_equal(tq_net_s8_check(&m, NULL, NULL), TQ_OK);
+    size_t nws = tq_net_infer_ws_size_s8();
+    int8_t *ws = malloc(nws + GUARD), *x = malloc(TQ_NET_IN_SIZE);
+    assert_true(ws && x);
+    fill_s8(x, TQ_NET_IN_SIZE, -128, 127);
+    memset(ws, 0x5a, nws + GUARD);
+    int32_t q[5];
+    assert_int_equal(tq_net_infer_s8(q, ws, &m, x), TQ_OK);
+    for (int i = 0; i < GUARD; i++)
+        assert_int_equal((uint8_t)ws[nws + (size_t)i], 0x5a);
+    assert_int_not_equal((uint8_t)ws[nws - 1], 0x5a); /* h3 ends the workspace */
+    /* the same network from the reference kernels */
+    const tq_conv_shape c1 = {4, 84, 84, 16, 8, 4, 0}, c2 = {16, 20, 20, 32, 4, 2, 0};
+    static int8_t h1[6400], h2[2592], h3[256];
+    tq_s8_requant r1 = {m.conv1_m, m.conv1_s, m.h1_zp, m.h1_zp, 127};
+    tq_s8_requant r2 = {m.conv2_m, m.conv2_s, m.h2_zp, m.h2_zp, 127};
+    tq_s8_requant r3 = {m.fc1_m, m.fc1_s, m.h3_zp, m.h3_zp, 127};
+    ref_conv(h1, x, m.conv1_w, m.conv1_b, m.in_zp, &r1, &c1);
+    ref_conv(h2, h1, m.conv2_w, m.conv2_b, m.h1_zp, &r2, &c2);
+    int64_t a3[256], qr[5];
+    ref_dense_acc(a3, h2, m.fc1_w, m.fc1_b, m.h2_zp, 2592, 256);
+    int spread[3] = {0, 0, 0};
+    for (int i = 0; i < 256; i++) {
+        h3[i] = ref_out(a3[i], &r3, i);
+        spread[2] += h3[i] != m.h3_zp && h3[i] != 127;
+    }
+    for (int i = 0; i < 6400; i++)
+        spread[0] += h1[i] != m.h1_zp && h1[i] != 127;
+    for (int i = 0; i < 2592; i++)
+        spread[1] += h2[i] != m.h2_zp && h2[i] != 127;
+    /* the test data exercises the requantization (not everything clamped) */
+    assert_true(spread[0] > 640 && spread[1] > 259 && spread[2] > 25);
+    ref_dense_acc(qr, h3, m.fc2_w, m.fc2_b, m.h3_zp, 256, 5);
+    for (int a = 0; a < 5; a++)
+        assert_int_equal(q[a], qr[a]);
+    int best = 0;
+    for (int a = 1; a < 5; a++)
+        best = qr[a] > qr[best] ? a : best;
+    assert_int_equal(tq_net_greedy_s8(q), best);
+    int32_t tie[5] = {3, 7, 7, 1, 7};
+    assert_int_equal(tq_net_greedy_s8(tie), 1);
+    assert_int_equal(tq_net_infer_s8(NULL, ws, &m, x), TQ_ERR_ARG);
+    free(ws), free(x);
+}
+
+static void test_net_check(void **state)
+{
+    (void)state;
+    static tq_net_s8 m, bad;
+    random_net(&m);
+    const char *what;
+    size_t idx;
+    assert_int_equal(tq_net_s8_check(&m, &what, &idx), TQ_OK);
+    bad = m;
+    bad.fc1_w[1000] = -128;
+    assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
+    assert_string_equal(what, "fc1.weight value -128");
+    assert_int_equal(idx, 1000);
+    bad = m;
+    bad.conv2_s[3] = 9;
+    assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
+    assert_non_null(strstr(what, "conv2 shift"));
+    assert_int_equal(idx, 3);
+    bad = m;
+    bad.conv1_m[0] = 12345;
+    assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
+    assert_non_null(strstr(what, "conv1 multiplier"));
+    bad = m;
+    bad.fc2_b[4] += 1; /* biases changed without refolding */
+    assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
+    assert_non_null(strstr(what, "fc2 folded bias"));
+    bad = m;
+    bad.h2_zp = 128;
+    assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
+    assert_non_null(strstr(what, "h2 zero point"));
+}
+
+int main(void)
+{
+    tq_rng_seed(&rng, 20261215, 8);
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_requant),
+        cmocka_unit_test(test_conv_shapes),
+        cmocka_unit_test(test_dense_shapes),
+        cmocka_unit_test(test_net),
+        cmocka_unit_test(test_net_check),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
