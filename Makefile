@@ -49,6 +49,8 @@ TEST_UTIL:= $(sort $(wildcard tests/util/*.c))
 HEADERS  := $(wildcard include/tinyq/*.h include/tinyq/sim/*.h)
 # headers private to the program and the tests (host objects only)
 LOCAL_HDR:= $(wildcard tools/tinyq/*.h tests/util/*.h)
+# headers private to the core (src/nn/*.h)
+CORE_HDR := $(wildcard src/nn/*.h src/rl/*.h)
 
 CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
 SIM_OBJ  := $(SIM_SRC:%.c=$(BUILD)/obj/%.o) $(SIM_CXX:%.cpp=$(BUILD)/obj/%.o)
@@ -79,7 +81,7 @@ $(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
 # test_infer.c compiles the program's fileio.c in
 $(BUILD)/obj/tests/test_infer.o: tools/tinyq/fileio.c
 
-$(BUILD)/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
+$(BUILD)/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) $(CORE_HDR) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  CC      $<")
 	$(Q)$(CC) $(CFLAGS) -c $< -o $@
@@ -136,7 +138,7 @@ check-install: $(LIB) $(SIMLIB) $(TOOL)
 	    $$(PKG_CONFIG_PATH=$(STAGE)/lib/pkgconfig $(PKG_CONFIG) --cflags --libs tinyq)
 	$(Q)$(BUILD)/use_tinyq
 
-test: all check-heap check-install $(TEST_BIN)
+test: all check-heap check-install mcu-check $(TEST_BIN)
 	@bash tests/run.sh $(BUILD)
 
 asan:
@@ -149,7 +151,7 @@ M4_FLAGS   := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 ARM_CFLAGS := $(CSTD) $(WARN) -O2 -ffp-contract=off -ffunction-sections -fdata-sections -Iinclude
 M4_OBJ     := $(CORE_SRC:%.c=$(BUILD)/cortex-m4/obj/%.o)
 
-$(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) | $(BUILD)/deps.stamp
+$(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) $(CORE_HDR) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  ARM-CC  $<")
 	$(Q)$(ARM_CC) $(M4_FLAGS) $(ARM_CFLAGS) -c $< -o $@
@@ -158,6 +160,95 @@ $(BUILD)/cortex-m4/libtinyq.a: $(M4_OBJ)
 	rm -f $@ && $(ARM_AR) rcs $@ $^
 
 cross: $(BUILD)/cortex-m4/libtinyq.a
+
+# ---- firmware demo under QEMU (tools/mcu/, issue 10) -----------------------------------------
+# make mcu: build/mcu/demo-m4.elf (int8) and demo-m4-f32.elf (float32) from an exported model and
+# recorded observation stacks; make mcu-check (run by make test): both under qemu-system-arm,
+# output bit for bit against the host's tinyq infer, and the int8 demo's flash/RAM budgets.
+# MCU_MODEL: the trained model when it exists, else a Xavier-initialised network (seed 1).
+MCU        := $(BUILD)/mcu
+MCU_MODEL  ?= $(if $(wildcard tools/models/carracing-dqn.safetensors),tools/models/carracing-dqn.safetensors,)
+MCU_NOBS   := 8
+QEMU_ARM   ?= qemu-system-arm
+ARM_SIZE   ?= arm-none-eabi-size
+MCU_CFLAGS := $(CSTD) $(WARN) -O2 -ffp-contract=off -ffunction-sections -fdata-sections -Iinclude \
+              -Itools/mcu -I$(MCU) -DTQ_USER_CONFIG='"mcu_config.h"'
+MCU_LDFLAGS = -nostartfiles --specs=nosys.specs -Wl,--gc-sections -T tools/mcu/mps2-an386.ld
+MCU_S8_SRC := $(sort $(wildcard src/nn/*_s8.c))
+MCU_CORE_OBJ := $(CORE_SRC:%.c=$(MCU)/obj/%.o)
+MCU_S8_OBJ := $(MCU_S8_SRC:%.c=$(MCU)/obj/%.o)
+MCU_RT_OBJ := $(MCU)/obj/startup.o $(MCU)/obj/semihost.o
+MCU_QEMU    = timeout 120 $(QEMU_ARM) -M mps2-an386 -display none -monitor none -serial none -chardev stdio,id=sh0 \
+              -semihosting-config enable=on,target=native,chardev=sh0
+# budgets of the int8 demo: flash (model + code, the .obs test inputs excluded), static RAM
+MCU_FLASH_MAX := 716800
+MCU_RAM_MAX   := 40960
+
+.PHONY: mcu mcu-check mcu-tools
+mcu-tools:
+	@command -v $(ARM_CC) >/dev/null || { echo "mcu: $(ARM_CC) not found (Debian: gcc-arm-none-eabi, libnewlib-arm-none-eabi)"; exit 1; }
+	@command -v $(QEMU_ARM) >/dev/null || { echo "mcu: $(QEMU_ARM) not found (Debian: qemu-system-arm)"; exit 1; }
+
+$(MCU)/obj/%.o: %.c $(HEADERS) $(CORE_HDR) $(wildcard tools/mcu/*.h) | $(BUILD)/deps.stamp
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  MCU-CC  $<")
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -c $< -o $@
+$(MCU)/obj/%.o: tools/mcu/%.c tools/mcu/semihost.h
+	@mkdir -p $(dir $@)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -c $< -o $@
+
+$(MCU)/calib.f32: $(TOOL) tests/data/conformance/seed_0/actions.txt
+	@mkdir -p $(MCU)
+	$(Q)$(TOOL) rollout --seed 0 --actions tests/data/conformance/seed_0/actions.txt --stacks $@ >/dev/null
+$(MCU)/obs.f32: $(TOOL) tests/data/conformance/seed_1/actions.txt
+	@mkdir -p $(MCU)
+	$(Q)head -n $$(($(MCU_NOBS) - 1)) tests/data/conformance/seed_1/actions.txt > $(MCU)/obs_actions.txt
+	$(Q)$(TOOL) rollout --seed 1 --actions $(MCU)/obs_actions.txt --stacks $@ >/dev/null
+$(MCU)/model.safetensors: $(TOOL) $(MCU_MODEL)
+	@mkdir -p $(MCU)
+	$(Q)$(if $(MCU_MODEL),cp $(MCU_MODEL) $@,$(TOOL) export --xavier 1 --numeric f32 --format safetensors --out $@)
+$(MCU)/model_s8.h: $(MCU)/model.safetensors $(MCU)/calib.f32
+	$(Q)$(TOOL) export --model $< --numeric s8 --calib $(MCU)/calib.f32 --format c --target cortex-m4 --out $@
+$(MCU)/model_f32.h: $(MCU)/model.safetensors
+	$(Q)$(TOOL) export --model $< --numeric f32 --format c --out $@
+$(MCU)/obs.h: $(MCU)/obs.f32
+	$(Q)$(TOOL) export --stacks $< --out $@
+
+$(MCU)/obj/demo_s8.o: tools/mcu/demo.c $(MCU)/model_s8.h $(MCU)/obs.h $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -DTQ_MCU_S8 -c $< -o $@
+$(MCU)/obj/report_s8.o: tools/mcu/demo.c $(MCU)/model_s8.h $(MCU)/obs.h $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -DTQ_MCU_S8 -DTQ_MCU_REPORT -c $< -o $@
+$(MCU)/obj/demo_f32.o: tools/mcu/demo.c $(MCU)/model_f32.h $(MCU)/obs.h $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -DTQ_MCU_F32 -c $< -o $@
+
+$(MCU)/demo-m4.elf: $(MCU)/obj/demo_s8.o $(MCU_S8_OBJ) $(MCU_RT_OBJ)
+	@$(if $(Q),echo "  MCU-LD  $@")
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_LDFLAGS) -Wl,--defsym=TQ_MCU_STACK=1024 -o $@ $^
+$(MCU)/report-m4.elf: $(MCU)/obj/report_s8.o $(MCU_S8_OBJ) $(MCU_RT_OBJ)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_LDFLAGS) -Wl,--defsym=TQ_MCU_STACK=1024 -o $@ $^
+$(MCU)/demo-m4-f32.elf: $(MCU)/obj/demo_f32.o $(MCU_CORE_OBJ) $(MCU_RT_OBJ)
+	@$(if $(Q),echo "  MCU-LD  $@")
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_LDFLAGS) -Wl,--defsym=TQ_MCU_STACK=16384 -o $@ $^ -lm
+
+mcu: mcu-tools $(MCU)/demo-m4.elf $(MCU)/demo-m4-f32.elf $(MCU)/report-m4.elf
+
+# 'mcu-check: SKIPPED ...' is never printed: a missing toolchain or QEMU fails make test
+# (tools/install-deps.sh installs them), so a green suite always includes the firmware check.
+mcu-check: mcu
+	$(Q)$(MCU_QEMU) -kernel $(MCU)/demo-m4.elf > $(MCU)/demo-s8.out || { echo "mcu-check: demo-m4.elf failed under QEMU"; exit 1; }
+	$(Q)$(TOOL) infer --model $(MCU)/model.safetensors --numeric s8 --calib $(MCU)/calib.f32 --raw --input $(MCU)/obs.f32 > $(MCU)/host-s8.out
+	$(Q)cmp -s $(MCU)/demo-s8.out $(MCU)/host-s8.out || { echo "mcu-check: int8 firmware output differs from tinyq infer --numeric s8 --raw"; diff $(MCU)/demo-s8.out $(MCU)/host-s8.out | head; exit 1; }
+	$(Q)$(MCU_QEMU) -kernel $(MCU)/demo-m4-f32.elf > $(MCU)/demo-f32.out || { echo "mcu-check: demo-m4-f32.elf failed under QEMU"; exit 1; }
+	$(Q)$(TOOL) infer --model $(MCU)/model.safetensors --input $(MCU)/obs.f32 > $(MCU)/host-f32.out
+	$(Q)cmp -s $(MCU)/demo-f32.out $(MCU)/host-f32.out || { echo "mcu-check: float32 firmware output differs from tinyq infer --numeric f32"; diff $(MCU)/demo-f32.out $(MCU)/host-f32.out | head; exit 1; }
+	$(Q)$(ARM_SIZE) -A $(MCU)/demo-m4.elf | awk -v fmax=$(MCU_FLASH_MAX) -v rmax=$(MCU_RAM_MAX) \
+	    '$$1==".text"||$$1==".ARM.exidx"||$$1==".data"{f+=$$2} $$1==".data"||$$1==".bss"||$$1==".stack"{r+=$$2} \
+	     END{printf "mcu-check: int8 demo flash %d bytes (budget %d), static RAM %d bytes incl. 1 KiB stack (budget %d)\n",f,fmax,r,rmax; exit !(f<=fmax && r<=rmax)}' \
+	    || { echo "mcu-check: the int8 demo is over its budget"; exit 1; }
+	@echo "mcu-check: int8 and float32 firmware match the host bit for bit on $(MCU_NOBS) stacks"
 
 # ---- install ---------------------------------------------------------------------------------
 VERSION := 0.1.0

@@ -310,8 +310,8 @@ static void test_net_shape_message(void **state)
 /* ---- malformed files: a 2-tensor list, files built here ---------------------------------- */
 
 static const tq_st_tensor two_proto[2] = {
-    {"w", 2, {2, 3}, NULL, NULL},
-    {"b", 1, {3}, NULL, NULL},
+    {"w", 2, {2, 3}, NULL, NULL, TQ_ST_F32, NULL, NULL},
+    {"b", 1, {3}, NULL, NULL, TQ_ST_F32, NULL, NULL},
 };
 #define W_OK_HDR "\"w\":{\"dtype\":\"F32\",\"shape\":[2,3],\"data_offsets\":[0,24]}"
 #define B_OK_HDR "\"b\":{\"dtype\":\"F32\",\"shape\":[3],\"data_offsets\":[24,36]}"
@@ -481,7 +481,7 @@ static const bad_case bad_cases[] = {
      "tensor 'w': missing field 'dtype'"},
     /* dtype and shape */
     {"{\"w\":{\"dtype\":\"F16\",\"shape\":[2,3],\"data_offsets\":[0,12]}," B_OK_HDR "}", 36,
-     TQ_ERR_FORMAT, TQ_ST_E_DTYPE, "tensor 'w': dtype F16 (only F32 is supported)"},
+     TQ_ERR_FORMAT, TQ_ST_E_DTYPE, "tensor 'w': dtype F16 (expected F32)"},
     {"{\"w\":{\"dtype\":\"f32\",\"shape\":[2,3],\"data_offsets\":[0,24]}," B_OK_HDR "}", 36,
      TQ_ERR_FORMAT, TQ_ST_E_DTYPE, "dtype f32"},
     {"{\"w\":{\"dtype\":\"F32\",\"shape\":[3,2],\"data_offsets\":[0,24]}," B_OK_HDR "}", 36,

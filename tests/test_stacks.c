@@ -24,26 +24,9 @@
 
 static char tinyq_bin[512];
 
-/* `tinyq ARGS >/dev/null 2>DIR/stderr.txt` (Mesa's leak suppressed under make asan) */
 static int run_tinyq(const char *dir, const char *args, char *err, size_t cap)
 {
-    char cmd[2048], epath[600], supp[600];
-    snprintf(supp, sizeof supp, "%s/lsan.supp", dir);
-    FILE *sf = fopen(supp, "w");
-    assert_non_null(sf);
-    fputs("leak:libOSMesa.so\n", sf);
-    fclose(sf);
-    snprintf(epath, sizeof epath, "%s/stderr.txt", dir);
-    snprintf(cmd, sizeof cmd, "LSAN_OPTIONS=suppressions='%s' '%s' %s >/dev/null 2>'%s'", supp,
-             tinyq_bin, args, epath);
-    int rc = system(cmd);
-    assert_true(rc != -1 && WIFEXITED(rc));
-    FILE *f = fopen(epath, "r");
-    assert_non_null(f);
-    size_t n = fread(err, 1, cap - 1, f);
-    err[n] = '\0';
-    fclose(f);
-    return WEXITSTATUS(rc);
+    return tqt_run_tinyq(tinyq_bin, dir, args, "/dev/null", err, cap);
 }
 
 static float *read_f32(const char *path, size_t *n)

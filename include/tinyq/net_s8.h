@@ -11,9 +11,11 @@
  * export --format c writes one), on a host filled by tq_quant_net_s8 (quant.h) or read from an
  * exported safetensors file.
  *
- * Workspace (tq_net_infer_ws_size_s8() bytes, caller-owned, 4-byte alignment recommended):
- *   [h1 6400][h2 2592][conv scratch 512][h3 256] — 9,760 bytes; the input stays where the
- *   caller keeps it (RAM or flash). */
+ * Workspace (tq_net_infer_ws_size_s8() bytes, caller-owned, 4-byte aligned):
+ *   [h1 6400][h2 2592][conv scratch][h3 256]: the scratch holds 2 patches of 256 taps, as
+ *   int8 (512 bytes, 9,760 in all) or on DSP targets as int16 (1,024 bytes, 10,272 in all:
+ *   at most TQ_NET_S8_WS_MAX); the input stays where the caller keeps it (RAM or flash). */
+#define TQ_NET_S8_WS_MAX 10272
 #ifndef TINYQ_NET_S8_H
 #define TINYQ_NET_S8_H
 

@@ -59,12 +59,14 @@ void tq_s8_fold_bias(int32_t *kbias,      /* (m) out */
  * patches, so it stays small whatever the image size). */
 #define TQ_CONV_S8_COLS 2
 
-/* int8 elements of scratch tq_conv_forward_s8 needs: TQ_CONV_S8_COLS patches of C_in*K*K. */
+/* int8 elements (bytes) of scratch tq_conv_forward_s8 needs: TQ_CONV_S8_COLS patches of
+ * C_in*K*K taps, one byte per tap, or two on DSP targets (patches widened to int16 there).
+ * The scratch must be 4-byte aligned. */
 size_t tq_conv_scratch_size_s8(const tq_conv_shape *g);
 
 /* y = requant(conv(x - in_zp, w) + bias): strided, zero-padded convolution (padding taps are
  * in_zp) of one sample. g must be valid (tq_conv_shape_valid; checked with TQ_ASSERT). The kernel gathers
- * TQ_CONV_S8_COLS patches at a time into scratch (contiguous, C_in*K*K each, (c, ki, kj)
+ * TQ_CONV_S8_COLS patches at a time into scratch (contiguous, C_in*K*K taps each, (c, ki, kj)
  * order) and runs 2 patches x 2 filters per pass. */
 void tq_conv_forward_s8(int8_t *y,               /* (C_out, H_out, W_out) */
                         int8_t *scratch,         /* (tq_conv_scratch_size_s8(g)) */

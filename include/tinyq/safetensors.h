@@ -14,11 +14,12 @@
  *  - strict JSON (RFC 8259 strings with escapes, valid UTF-8, no duplicate keys, no trailing
  *    commas); tensor objects have exactly dtype, shape, data_offsets; shape and offsets are
  *    non-negative integers; __metadata__ values are strings (validated, then ignored);
- *  - exactly the expected tensors (none missing, none extra), each dtype F32 with the expected
- *    shape, end - begin == 4 * element count, offsets inside the data section;
+ *  - exactly the expected tensors (none missing, none extra), each with the expected dtype
+ *    (F32, I8 or I32) and shape, end - begin == element size * element count, offsets inside
+ *    the data section;
  *  - no two tensors overlap and every data byte belongs to a tensor (as the reference
  *    implementation demands: no holes, no trailing bytes);
- *  - tq_st_load also refuses non-finite values (NaN, inf).
+ *  - tq_st_load also refuses non-finite F32 values (NaN, inf).
  * Floats are assembled from little-endian bytes, so big-endian hosts read and write correct
  * files; float must be IEEE-754 binary32 (checked at compile time).
  *
@@ -55,19 +56,27 @@ extern "C" {
 #define TQ_ST_MAX_NDIM 8   /* most dimensions of an expected tensor */
 #define TQ_ST_ERR_NAME 64  /* bytes kept of a name in tq_st_error, NUL included */
 
+/* Element types (dtype in the header). A zero-initialised tq_st_tensor is F32. */
+#define TQ_ST_F32 0 /* "F32": dst / src */
+#define TQ_ST_I8 1  /* "I8": idst / isrc point to int8_t */
+#define TQ_ST_I32 2 /* "I32": idst / isrc point to int32_t (little-endian in the file) */
+
 /* One expected tensor. */
 typedef struct tq_st_tensor {
     const char *name;                /* UTF-8, NUL-terminated; not "__metadata__" */
     int ndim;                        /* 0..TQ_ST_MAX_NDIM (0 = scalar, one element) */
     uint64_t shape[TQ_ST_MAX_NDIM];  /* PyTorch shape; entries past ndim are ignored */
-    float *dst;                      /* load: (element count) receives the values, or NULL */
-    const float *src;                /* save: (element count) values to write */
+    float *dst;                      /* F32 load: (element count) receives the values, or NULL */
+    const float *src;                /* F32 save: (element count) values to write */
+    int dtype;                       /* TQ_ST_F32 (0), TQ_ST_I8 or TQ_ST_I32 */
+    void *idst;                      /* integer load: (element count) receives them, or NULL */
+    const void *isrc;                /* integer save: (element count) values to write */
 } tq_st_tensor;
 
 /* Where an expected tensor's data lies in the file (filled by parse and load). */
 typedef struct tq_st_span {
     size_t offset;  /* first byte, counted from the start of the file */
-    size_t nbytes;  /* 4 * element count */
+    size_t nbytes;  /* element size * element count */
     int found;      /* 1 once the header named this tensor */
 } tq_st_span;
 

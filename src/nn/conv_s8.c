@@ -13,12 +13,13 @@ static int out_size(int in, int k, int s, int p)
 size_t tq_conv_scratch_size_s8(const tq_conv_shape *g)
 {
     TQ_ASSERT(g != NULL);
-    return (size_t)TQ_CONV_S8_COLS * (size_t)g->c_in * (size_t)g->k * (size_t)g->k;
+    return (size_t)TQ_CONV_S8_COLS * TQ_S8_PATCH_BYTES * (size_t)g->c_in * (size_t)g->k *
+           (size_t)g->k;
 }
 
-/* patch p of x flattened in (c, ki, kj) order; taps in the padding are in_zp */
-static void gather(int8_t *col, const int8_t *x, int p, int w_out, int8_t pad_value,
-                   const tq_conv_shape *g)
+/* patch p of x as int8 in (c, ki, kj) order; taps in the padding are pad_value */
+static void gather_s8(int8_t *col, const int8_t *x, int p, int w_out, int8_t pad_value,
+                      const tq_conv_shape *g)
 {
     int oh = p / w_out, ow = p % w_out, k = g->k;
     int h0 = oh * g->stride - g->pad, w0 = ow * g->stride - g->pad;
@@ -29,12 +30,7 @@ static void gather(int8_t *col, const int8_t *x, int p, int w_out, int8_t pad_va
             int h = h0 + ki;
             const int8_t *row = xc + (size_t)h * (size_t)g->w_in + w0;
             if (inside) {
-                if (k == 8) /* the network's conv1 and conv2 runs: fixed-size copies */
-                    memcpy(col, row, 8);
-                else if (k == 4)
-                    memcpy(col, row, 4);
-                else
-                    memcpy(col, row, (size_t)k);
+                memcpy(col, row, (size_t)k);
                 continue;
             }
             for (int kj = 0; kj < k; kj++) {
@@ -44,6 +40,38 @@ static void gather(int8_t *col, const int8_t *x, int p, int w_out, int8_t pad_va
             }
         }
     }
+}
+
+/* patch p in the kernels' layout (s8_dot.h: int16 pairs on DSP targets) */
+static void gather(tq_s8_patch *col, const int8_t *x, int p, int w_out, int8_t pad_value,
+                   const tq_conv_shape *g)
+{
+#if TQ_S8_DSP
+    const int k = g->k, c_in = g->c_in, h_in = g->h_in, w_in = g->w_in, kk = c_in * k * k;
+    int oh = p / w_out, ow = p % w_out;
+    int h0 = oh * g->stride - g->pad, w0 = ow * g->stride - g->pad;
+    if (k % 4 == 0 && h0 >= 0 && w0 >= 0 && h0 + k <= h_in && w0 + k <= w_in) {
+        /* the network's case: runs of k taps widened straight from the image */
+        tq_s8_word *cw = (tq_s8_word *)(void *)col;
+        const int8_t *xc = x + (size_t)h0 * (size_t)w_in + (size_t)w0;
+        for (int c = 0; c < c_in; c++, xc += (size_t)h_in * (size_t)w_in) {
+            const int8_t *xr = xc;
+            for (int ki = 0; ki < k; ki++, xr += w_in)
+                for (int j = 0; j < k; j += 4, cw += 2) {
+                    uint32_t v = tq_s8_ld4(xr + j);
+                    cw[0] = __sxtb16(v);
+                    cw[1] = tq_s8_sxtb16_ror8(v);
+                }
+        }
+        return;
+    }
+    /* any other patch: int8 into the upper half of its column, widened in place */
+    int8_t *tmp = (int8_t *)col + kk;
+    gather_s8(tmp, x, p, w_out, pad_value, g);
+    tq_s8_widen(col, tmp, kk);
+#else
+    gather_s8(col, x, p, w_out, pad_value, g);
+#endif
 }
 
 void tq_conv_forward_s8(int8_t *y, int8_t *scratch, const int8_t *x, const int8_t *w,
@@ -57,35 +85,35 @@ void tq_conv_forward_s8(int8_t *y, int8_t *scratch, const int8_t *x, const int8_
     int h_out = out_size(g->h_in, g->k, g->stride, g->pad);
     int w_out = out_size(g->w_in, g->k, g->stride, g->pad);
     int np = h_out * w_out, kk = g->c_in * g->k * g->k;
-    int8_t *c0 = scratch, *c1 = scratch + kk;
+    tq_s8_patch *c0 = (tq_s8_patch *)(void *)scratch, *c1 = c0 + kk;
     for (int p = 0; p < np; p += 2) {
         int two = p + 1 < np;
         gather(c0, x, p, w_out, (int8_t)in_zp, g);
         if (two)
             gather(c1, x, p + 1, w_out, (int8_t)in_zp, g);
-        else
-            c1 = c0; /* odd count: the second patch is a copy, its results dropped */
+        else /* odd count: the second patch repeats the first, its results dropped */
+            memcpy(c1, c0, (size_t)kk * sizeof *c0);
+        int8_t *y0 = y + p;
         int o = 0;
-        for (; o + 2 <= g->c_out; o += 2) {
-            const int8_t *wa = w + (size_t)o * (size_t)kk;
+        for (; o + 2 <= g->c_out; o += 2, y0 += 2 * (size_t)np) {
             int32_t acc[2][2] = {{kbias[o], kbias[o + 1]}, {kbias[o], kbias[o + 1]}};
-            tq_s8_dot_2x2(acc, c0, c1, wa, wa + kk, kk);
-            y[(size_t)o * (size_t)np + (size_t)p] = tq_s8_out(acc[0][0], rq, o);
-            y[(size_t)(o + 1) * (size_t)np + (size_t)p] = tq_s8_out(acc[0][1], rq, o + 1);
+            const int8_t *wo = w + (size_t)o * (size_t)kk;
+            if (kk == 256) /* both layers of the network: constant offsets */
+                tq_s8_dot_2x2(acc, c0, wo, 256);
+            else
+                tq_s8_dot_2x2(acc, c0, wo, kk);
+            y0[0] = tq_s8_out(acc[0][0], rq, o);
+            y0[np] = tq_s8_out(acc[0][1], rq, o + 1);
             if (two) {
-                y[(size_t)o * (size_t)np + (size_t)p + 1] = tq_s8_out(acc[1][0], rq, o);
-                y[(size_t)(o + 1) * (size_t)np + (size_t)p + 1] =
-                    tq_s8_out(acc[1][1], rq, o + 1);
+                y0[1] = tq_s8_out(acc[1][0], rq, o);
+                y0[np + 1] = tq_s8_out(acc[1][1], rq, o + 1);
             }
         }
-        for (; o < g->c_out; o++) {
+        if (o < g->c_out) {
             const int8_t *wa = w + (size_t)o * (size_t)kk;
-            y[(size_t)o * (size_t)np + (size_t)p] =
-                tq_s8_out(tq_s8_dot_1(kbias[o], c0, wa, kk), rq, o);
+            y0[0] = tq_s8_out(tq_s8_dot_patch(kbias[o], c0, wa, kk), rq, o);
             if (two)
-                y[(size_t)o * (size_t)np + (size_t)p + 1] =
-                    tq_s8_out(tq_s8_dot_1(kbias[o], c1, wa, kk), rq, o);
+                y0[1] = tq_s8_out(tq_s8_dot_patch(kbias[o], c1, wa, kk), rq, o);
         }
-        c1 = scratch + kk;
     }
 }

@@ -17,19 +17,19 @@ static void dense_acc(int32_t *y, const int8_t *x, const int8_t *w, const int32_
         int t = 0;
         for (; t + 4 <= in; t += 4) {
             uint32_t v = tq_s8_ld4(x + t);
-            int32_t x02 = (int32_t)__sxtb16(v), x13 = (int32_t)__sxtb16(__ror(v, 8));
+            uint32_t x02 = __sxtb16(v), x13 = tq_s8_sxtb16_ror8(v);
             uint32_t u = tq_s8_ld4(w0 + t);
-            s0 = __smlad(x02, (int32_t)__sxtb16(u), s0);
-            s0 = __smlad(x13, (int32_t)__sxtb16(__ror(u, 8)), s0);
+            s0 = __smlad(x02, __sxtb16(u), s0);
+            s0 = __smlad(x13, tq_s8_sxtb16_ror8(u), s0);
             u = tq_s8_ld4(w1 + t);
-            s1 = __smlad(x02, (int32_t)__sxtb16(u), s1);
-            s1 = __smlad(x13, (int32_t)__sxtb16(__ror(u, 8)), s1);
+            s1 = __smlad(x02, __sxtb16(u), s1);
+            s1 = __smlad(x13, tq_s8_sxtb16_ror8(u), s1);
             u = tq_s8_ld4(w2 + t);
-            s2 = __smlad(x02, (int32_t)__sxtb16(u), s2);
-            s2 = __smlad(x13, (int32_t)__sxtb16(__ror(u, 8)), s2);
+            s2 = __smlad(x02, __sxtb16(u), s2);
+            s2 = __smlad(x13, tq_s8_sxtb16_ror8(u), s2);
             u = tq_s8_ld4(w3 + t);
-            s3 = __smlad(x02, (int32_t)__sxtb16(u), s3);
-            s3 = __smlad(x13, (int32_t)__sxtb16(__ror(u, 8)), s3);
+            s3 = __smlad(x02, __sxtb16(u), s3);
+            s3 = __smlad(x13, tq_s8_sxtb16_ror8(u), s3);
         }
         for (; t < in; t++) {
             int32_t xv = x[t];

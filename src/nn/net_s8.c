@@ -2,6 +2,8 @@
 #include "tinyq/config.h"
 #include "tinyq/net_s8.h"
 
+#include "s8_dot.h"
+
 static const tq_conv_shape conv1 = {4, 84, 84, 16, 8, 4, 0};
 static const tq_conv_shape conv2 = {16, 20, 20, 32, 4, 2, 0};
 
@@ -9,7 +11,7 @@ enum {
     WS_H1 = 0,
     WS_H2 = WS_H1 + TQ_NET_H1_SIZE,
     WS_COL = WS_H2 + TQ_NET_H2_SIZE,
-    WS_H3 = WS_COL + TQ_CONV_S8_COLS * 256, /* both convs gather 256-tap patches */
+    WS_H3 = WS_COL + TQ_CONV_S8_COLS * TQ_S8_PATCH_BYTES * 256, /* both convs: 256 taps */
     WS_END = WS_H3 + TQ_NET_H3_SIZE
 };
 

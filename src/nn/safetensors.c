@@ -52,9 +52,22 @@ static uint64_t spec_count(const tq_st_tensor *t)
     return c;
 }
 
-static uint64_t count_bytes(uint64_t count)
+/* bytes of one element, and the dtype's name in the header */
+static unsigned elem_size(int dtype)
 {
-    return count > UINT64_MAX / 4 ? UINT64_MAX : count * 4;
+    return dtype == TQ_ST_I8 ? 1u : 4u;
+}
+
+static const char *dtype_name(int dtype)
+{
+    return dtype == TQ_ST_I8 ? "I8" : dtype == TQ_ST_I32 ? "I32" : "F32";
+}
+
+/* data bytes of an expected tensor, saturating at UINT64_MAX */
+static uint64_t spec_bytes(const tq_st_tensor *t)
+{
+    uint64_t count = spec_count(t), es = elem_size(t->dtype);
+    return count > UINT64_MAX / es ? UINT64_MAX : count * es;
 }
 
 static void err_clear(tq_st_error *e)
@@ -553,10 +566,11 @@ static tq_status parse_tensor(jparse *p, tq_st_span *span, const tq_st_tensor *t
             return TQ_ERR_FORMAT;
         }
     tq_st_error *e = p->err;
-    if (!jstr_eq(p->s, dtype, "F32")) {
+    if (!jstr_eq(p->s, dtype, dtype_name(t->dtype))) {
         e->code = TQ_ST_E_DTYPE;
         name_copy(e->name, t->name);
         jstr_copy(e->dtype, sizeof e->dtype, p->s, dtype);
+        e->what = dtype_name(t->dtype);
         return TQ_ERR_FORMAT;
     }
     if (ndim != t->ndim)
@@ -571,7 +585,7 @@ static tq_status parse_tensor(jparse *p, tq_st_span *span, const tq_st_tensor *t
         name_copy(e->name, t->name);
         return TQ_ERR_FORMAT;
     }
-    uint64_t want = count_bytes(spec_count(t));
+    uint64_t want = spec_bytes(t);
     if (offs[1] - offs[0] != want) {
         e->code = TQ_ST_E_NBYTES;
         e->c = want;
@@ -600,6 +614,8 @@ static tq_status check_spec(tq_st_error *e, const tq_st_tensor *spec, size_t n)
         name_copy(e->name, t->name);
         if (t->ndim < 0 || t->ndim > TQ_ST_MAX_NDIM)
             e->what = "ndim out of range";
+        else if (t->dtype != TQ_ST_F32 && t->dtype != TQ_ST_I8 && t->dtype != TQ_ST_I32)
+            e->what = "unknown dtype";
         else if (t->name[0] == '\0')
             e->what = "empty name";
         else if (strcmp(t->name, META_KEY) == 0)
@@ -747,6 +763,8 @@ static tq_status st_load(tq_st_span *spans, tq_st_error *e, const tq_st_tensor *
     /* check every value before writing any, so a refused file changes nothing */
     for (size_t k = 0; k < n; k++) {
         const uint8_t *src = file + spans[k].offset;
+        if (spec[k].dtype != TQ_ST_F32)
+            continue; /* integers are all valid */
         for (size_t i = 0; i < spans[k].nbytes / 4; i++) {
             uint32_t u = rd_u32le(src + 4 * i);
             if (!bits_finite(u)) {
@@ -759,9 +777,21 @@ static tq_status st_load(tq_st_span *spans, tq_st_error *e, const tq_st_tensor *
         }
     }
     for (size_t k = 0; k < n; k++) {
+        const uint8_t *src = file + spans[k].offset;
+        if (spec[k].dtype == TQ_ST_I8) {
+            if (spec[k].idst)
+                memcpy(spec[k].idst, src, spans[k].nbytes);
+            continue;
+        }
+        if (spec[k].dtype == TQ_ST_I32) {
+            for (size_t i = 0; spec[k].idst && i < spans[k].nbytes / 4; i++) {
+                int32_t v = (int32_t)rd_u32le(src + 4 * i);
+                memcpy((uint8_t *)spec[k].idst + 4 * i, &v, 4);
+            }
+            continue;
+        }
         if (!spec[k].dst)
             continue;
-        const uint8_t *src = file + spans[k].offset;
         for (size_t i = 0; i < spans[k].nbytes / 4; i++) {
             uint32_t u = rd_u32le(src + 4 * i);
             memcpy(&spec[k].dst[i], &u, 4);
@@ -843,7 +873,7 @@ static tq_status emit_header(sink *s, uint64_t *data_len, tq_st_error *e,
     uint64_t off = 0;
     put(s, '{');
     for (size_t k = 0; k < n; k++) {
-        uint64_t nb = count_bytes(spec_count(&spec[k]));
+        uint64_t nb = spec_bytes(&spec[k]);
         if (nb > UINT64_MAX - off) {
             e->code = TQ_ST_E_TOO_BIG;
             name_copy(e->name, spec[k].name);
@@ -852,7 +882,9 @@ static tq_status emit_header(sink *s, uint64_t *data_len, tq_st_error *e,
         if (k)
             put(s, ',');
         put_json_str(s, spec[k].name);
-        put_str(s, ":{\"dtype\":\"F32\",\"shape\":[");
+        put_str(s, ":{\"dtype\":\"");
+        put_str(s, dtype_name(spec[k].dtype));
+        put_str(s, "\",\"shape\":[");
         for (int d = 0; d < spec[k].ndim; d++) {
             if (d)
                 put(s, ',');
@@ -911,6 +943,10 @@ static tq_status st_save(uint8_t *buf, size_t *written, tq_st_error *e, const tq
         return TQ_ERR_SIZE;
     for (size_t k = 0; k < n; k++) {
         uint64_t count = spec_count(&spec[k]);
+        if (spec[k].dtype != TQ_ST_F32) {
+            TQ_ASSERT(spec[k].isrc != NULL || count == 0);
+            continue;
+        }
         TQ_ASSERT(spec[k].src != NULL || count == 0);
         for (uint64_t i = 0; i < count; i++)
             if (!bits_finite(float_bits(spec[k].src[i]))) {
@@ -930,8 +966,19 @@ static tq_status st_save(uint8_t *buf, size_t *written, tq_st_error *e, const tq
     uint8_t *d = buf + 8 + s.len;
     for (size_t k = 0; k < n; k++) {
         uint64_t count = spec_count(&spec[k]);
-        for (uint64_t i = 0; i < count; i++, d += 4)
-            wr_u32le(d, float_bits(spec[k].src[i]));
+        if (spec[k].dtype == TQ_ST_I8) {
+            memcpy(d, spec[k].isrc, (size_t)count);
+            d += count;
+        } else if (spec[k].dtype == TQ_ST_I32) {
+            for (uint64_t i = 0; i < count; i++, d += 4) {
+                int32_t v;
+                memcpy(&v, (const uint8_t *)spec[k].isrc + 4 * i, 4);
+                wr_u32le(d, (uint32_t)v);
+            }
+        } else {
+            for (uint64_t i = 0; i < count; i++, d += 4)
+                wr_u32le(d, float_bits(spec[k].src[i]));
+        }
     }
     *written = total;
     return TQ_OK;
@@ -1124,7 +1171,9 @@ size_t tq_st_error_message(char *buf, const tq_st_error *e, size_t cap)
         m_tensor(&m, e);
         m_str(&m, "dtype ");
         m_esc(&m, e->dtype);
-        m_str(&m, " (only F32 is supported)");
+        m_str(&m, " (expected ");
+        m_str(&m, e->what ? e->what : "F32");
+        m_str(&m, ")");
         break;
     case TQ_ST_E_SHAPE:
         m_tensor(&m, e);

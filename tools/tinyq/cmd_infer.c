@@ -1,5 +1,5 @@
-/* tinyq program — `tinyq infer --model FILE --input FILE`: Q-values and greedy actions of a
- * safetensors network for raw float32 observations. */
+/* tinyq program — `tinyq infer --model FILE --input FILE [--numeric f32|s8]`: Q-values and
+ * greedy actions of a network for raw float32 observations, in float32 or int8. */
 #include <getopt.h>
 #include <stdlib.h>
 #include <string.h>
@@ -7,6 +7,7 @@
 #include "cli.h"
 #include "cmds.h"
 #include "fileio.h"
+#include "model.h"
 #include "tinyq/net.h"
 #include "tinyq/safetensors.h"
 
@@ -14,14 +15,25 @@
 
 static void infer_usage(FILE *f)
 {
-    fprintf(f, "usage: tinyq infer --model FILE --input FILE\n\n"
+    fprintf(f, "usage: tinyq infer --model FILE --input FILE [--numeric f32|s8] [--calib FILE]\n"
+               "                   [--raw] [--compare]\n\n"
                "Runs the network in FILE (safetensors, F32 tensors conv1.weight ... fc2.bias in\n"
-               "PyTorch layouts) on every sample of the input: raw little-endian float32 of\n"
-               "shape (N,4,84,84), N from the file size (%zu bytes per sample).\n"
+               "PyTorch layouts, or an int8 network from tinyq export --numeric s8) on every\n"
+               "sample of the input: raw little-endian float32 of shape (N,4,84,84), N from the\n"
+               "file size (%zu bytes per sample).\n"
                "Prints one line per sample: the 5 Q-values (%%.9g) separated by spaces, then\n"
                "the greedy action (index of the first largest Q-value).\n"
-               "  --model FILE   network weights (.safetensors), required\n"
-               "  --input FILE   observations, required\n",
+               "  --model FILE    network weights (.safetensors), required\n"
+               "  --input FILE    observations, required\n"
+               "  --numeric N     f32 (default for a float32 file) or s8: the int8 network\n"
+               "                  (TFLite convention; default for an int8 file). Its Q-values\n"
+               "                  are int32 accumulators times one scale.\n"
+               "  --calib FILE    observation stacks (tinyq rollout --stacks) calibrating the\n"
+               "                  int8 activation ranges of a float32 FILE (needed for s8)\n"
+               "  --raw           s8: print the int32 accumulators instead of Q-values (the\n"
+               "                  format of the firmware demo, build/mcu/demo-m4.elf)\n"
+               "  --compare       s8 from a float32 FILE: also run float32 and print to stderr\n"
+               "                  the largest Q error and the greedy-action agreement\n",
             SAMPLE_BYTES);
 }
 
@@ -29,27 +41,6 @@ static int fail_msg(const char *msg)
 {
     fprintf(stderr, "tinyq infer: %s\n", msg);
     return 1;
-}
-
-/* params <- the network in path; 0 on success, else prints why and returns 1 */
-static int load_model(float *params, const char *path)
-{
-    char err[512];
-    uint8_t *file;
-    size_t size;
-    /* the largest valid file: the data plus a header at its limit */
-    size_t max = 8 + (size_t)TQ_ST_MAX_HEADER + 4 * (size_t)TQ_NET_N_PARAMS;
-    if (tq_file_read(&file, &size, err, path, max, sizeof err) != TQ_OK)
-        return fail_msg(err);
-    tq_st_error e;
-    tq_status st = tq_st_net_load(params, &e, file, size);
-    free(file);
-    if (st != TQ_OK) {
-        tq_st_error_message(err, &e, sizeof err);
-        fprintf(stderr, "tinyq infer: %s: %s\n", path, err);
-        return 1;
-    }
-    return 0;
 }
 
 /* x <- one sample decoded from little-endian bytes (any host byte order); 0 if finite */
@@ -67,8 +58,21 @@ static int decode_sample(float *x, const uint8_t *b, size_t *bad)
     return 0;
 }
 
-static int run(float *params, float *infer_ws, float *x, uint8_t *raw, const char *input)
+typedef struct infer_opts {
+    int s8, raw, compare;
+} infer_opts;
+
+/* s8 against f32 over the samples */
+typedef struct compare_acc {
+    unsigned long long n, agree;
+    double max_err, q_min, q_max;
+} compare_acc;
+
+static int run(const tqm_model *m, const infer_opts *io, float *infer_ws, int8_t *ws8,
+               float *x, uint8_t *raw, const char *input)
 {
+    compare_acc cmp = {0, 0, 0.0, 0.0, 0.0};
+    static int8_t xq[TQ_NET_IN_SIZE];
     char err[512];
     FILE *in;
     uint64_t size;
@@ -107,7 +111,45 @@ static int run(float *params, float *infer_ws, float *x, uint8_t *raw, const cha
             break;
         }
         float q[TQ_NET_N_ACTIONS];
-        tq_status st = tq_net_infer_f32(q, infer_ws, params, x);
+        if (io->s8) {
+            int32_t q8[TQ_NET_N_ACTIONS];
+            if (tq_quant_input_s8(xq, x, TQ_NET_IN_SIZE) != TQ_OK) {
+                fprintf(stderr,
+                        "tinyq infer: %s: sample %llu has values outside [0, 1]: the int8 "
+                        "input is gray / 255\n",
+                        input, n);
+                rc = 1;
+                break;
+            }
+            tq_status st = tq_net_infer_s8(q8, ws8, m->s8, xq);
+            if (st != TQ_OK) {
+                rc = tq_cli_fail("infer", "int8 forward", st);
+                break;
+            }
+            tqm_print_s8(q8, &m->scales, io->raw);
+            if (!io->compare)
+                continue;
+            float qs[TQ_NET_N_ACTIONS];
+            tq_quant_q_f32(qs, q8, &m->scales);
+            if ((st = tq_net_infer_f32(q, infer_ws, m->params, x)) != TQ_OK) {
+                rc = tq_cli_fail("infer", "forward", st);
+                break;
+            }
+            int bf = 0;
+            for (int a = 0; a < TQ_NET_N_ACTIONS; a++) {
+                double e = (double)qs[a] - (double)q[a];
+                cmp.max_err = e > cmp.max_err ? e : -e > cmp.max_err ? -e : cmp.max_err;
+                if (cmp.n == 0 && a == 0)
+                    cmp.q_min = cmp.q_max = (double)q[a];
+                cmp.q_min = (double)q[a] < cmp.q_min ? (double)q[a] : cmp.q_min;
+                cmp.q_max = (double)q[a] > cmp.q_max ? (double)q[a] : cmp.q_max;
+                bf = q[a] > q[bf] ? a : bf;
+            }
+            cmp.agree += bf == tq_net_greedy_s8(q8);
+            cmp.n++;
+            continue;
+        }
+        tq_status st = tq_net_infer_f32(q, infer_ws, m->params, x);
         if (st != TQ_OK) {
             rc = tq_cli_fail("infer", "forward", st);
             break;
@@ -130,6 +172,12 @@ static int run(float *params, float *infer_ws, float *x, uint8_t *raw, const cha
         printf("%d\n", best);
     }
     fclose(in);
+    if (rc == 0 && io->compare && cmp.n > 0)
+        fprintf(stderr,
+                "tinyq infer: s8 against f32 on %llu samples: max |Q error| %.6g (f32 Q in "
+                "[%.6g, %.6g]), greedy agreement %llu/%llu (%.2f %%)\n",
+                cmp.n, cmp.max_err, cmp.q_min, cmp.q_max, cmp.agree, cmp.n,
+                100.0 * (double)cmp.agree / (double)cmp.n);
     if (fflush(stdout) != 0 || ferror(stdout)) {
         fprintf(stderr, "tinyq infer: writing the output failed\n");
         rc = 1;
@@ -142,10 +190,15 @@ int tq_cmd_infer(int argc, char **argv)
     static const struct option opts[] = {
         {"model", required_argument, 0, 'm'},
         {"input", required_argument, 0, 'i'},
+        {"numeric", required_argument, 0, 'n'},
+        {"calib", required_argument, 0, 'c'},
+        {"raw", no_argument, 0, 'r'},
+        {"compare", no_argument, 0, 'k'},
         {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0},
     };
-    const char *model = NULL, *input = NULL;
+    const char *model = NULL, *input = NULL, *numeric = NULL, *calib = NULL;
+    infer_opts io = {0, 0, 0};
     int c;
     optind = 1;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
@@ -155,6 +208,23 @@ int tq_cmd_infer(int argc, char **argv)
             break;
         case 'i':
             input = optarg;
+            break;
+        case 'n':
+            if (strcmp(optarg, "f32") != 0 && strcmp(optarg, "s8") != 0) {
+                fprintf(stderr, "tinyq infer: invalid value for --numeric: '%s' (expected f32 "
+                                "or s8)\n", optarg);
+                return 2;
+            }
+            numeric = optarg;
+            break;
+        case 'c':
+            calib = optarg;
+            break;
+        case 'r':
+            io.raw = 1;
+            break;
+        case 'k':
+            io.compare = 1;
             break;
         case 'h':
             infer_usage(stdout);
@@ -172,20 +242,39 @@ int tq_cmd_infer(int argc, char **argv)
         infer_usage(stderr);
         return 2;
     }
-    float *params = malloc((size_t)TQ_NET_N_PARAMS * sizeof *params);
+    int want_s8 = numeric && strcmp(numeric, "s8") == 0;
+    if ((io.raw || io.compare || calib) && numeric && !want_s8) {
+        fprintf(stderr, "tinyq infer: --raw, --compare and --calib go with --numeric s8\n");
+        return 2;
+    }
+    want_s8 |= io.raw || io.compare || calib != NULL;
+    tqm_model m;
+    if (tqm_load("infer", &m, model, want_s8, calib) != 0)
+        return 1;
+    if (numeric && !want_s8 && !m.has_f32) {
+        fprintf(stderr, "tinyq infer: %s is an int8 network: it runs with --numeric s8 only\n",
+                model);
+        tqm_free(&m);
+        return 1;
+    }
+    io.s8 = want_s8 || !m.has_f32;
+    if (io.compare && !m.has_f32) {
+        fprintf(stderr, "tinyq infer: --compare needs a float32 network (%s is int8)\n", model);
+        tqm_free(&m);
+        return 1;
+    }
     float *infer_ws = malloc(tq_net_infer_ws_size_f32() * sizeof *infer_ws);
+    int8_t *ws8 = malloc(tq_net_infer_ws_size_s8());
     float *x = malloc((size_t)TQ_NET_IN_SIZE * sizeof *x);
     uint8_t *raw = malloc(SAMPLE_BYTES);
     int rc;
-    if (!params || !infer_ws || !x || !raw)
+    if (!infer_ws || !ws8 || !x || !raw)
         rc = tq_cli_fail("infer", "allocating the network", TQ_ERR_NOMEM);
-    else {
-        rc = load_model(params, model);
-        if (rc == 0)
-            rc = run(params, infer_ws, x, raw, input);
-    }
-    free(params);
+    else
+        rc = run(&m, &io, infer_ws, ws8, x, raw, input);
+    tqm_free(&m);
     free(infer_ws);
+    free(ws8);
     free(x);
     free(raw);
     return rc;

@@ -6,6 +6,7 @@
 const tq_cmd tq_cmds[] = {
     /* CMD-TABLE: one line per subcommand, keep alphabetical */
     {"bench", tq_cmd_bench, "run a benchmark (nn, env, ...)"},
+    {"export", tq_cmd_export, "write a network as int8/float32 safetensors or a C header"},
     {"infer", tq_cmd_infer, "print Q-values and greedy actions of a network (safetensors)"},
     {"rollout", tq_cmd_rollout, "replay CarRacing actions, print the trajectory (CSV)"},
     {"report", tq_cmd_report, "print the memory map of the reference network"},

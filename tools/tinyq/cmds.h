@@ -8,6 +8,7 @@ int tq_cmd_bench(int argc, char **argv);
 int tq_cmd_track(int argc, char **argv);
 int tq_cmd_rollout(int argc, char **argv);
 int tq_cmd_report(int argc, char **argv);
+int tq_cmd_export(int argc, char **argv);
 
 /* BENCH-PROTOS: benchmarks run by tq_cmd_bench (argv[0] is the benchmark name) */
 int tq_bench_env(int argc, char **argv);

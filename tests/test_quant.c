@@ -1,0 +1,330 @@
+/* tinyq tests — quant.h (float <-> int8, calibration) and the int8 commands: tinyq infer
+ * --numeric s8, tinyq export (int8 safetensors round trip, C headers, stacks) and their bad
+ * input. Calibration and checks use real observation stacks recorded by `tinyq rollout
+ * --stacks` (seed 0 to calibrate, seed 1 to check), with a Xavier-initialised network. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+#include <math.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+
+#include "tinyq/net.h"
+#include "tinyq/net_s8.h"
+#include "tinyq/quant.h"
+#include "tinyq/rng.h"
+#include "util/program.h"
+#include "util/tmpdir.h"
+
+#define STACK_FLOATS ((size_t)TQ_NET_IN_SIZE)
+
+static char tinyq_bin[512], dir[64];
+static float *calib_x, *check_x;
+static size_t calib_n, check_n;
+
+/* `tinyq ARGS` with stdout to OUT (a path or /dev/null), stderr into err */
+static int run(const char *args, const char *out, char *err, size_t cap)
+{
+    return tqt_run_tinyq(tinyq_bin, dir, args, out, err, cap);
+}
+
+static uint8_t *slurp(const char *path, size_t *n)
+{
+    FILE *f = fopen(path, "rb");
+    assert_non_null(f);
+    fseek(f, 0, SEEK_END);
+    long len = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    uint8_t *b = malloc((size_t)len + 1);
+    assert_non_null(b);
+    assert_int_equal(fread(b, 1, (size_t)len, f), (size_t)len);
+    fclose(f);
+    b[len] = 0;
+    *n = (size_t)len;
+    return b;
+}
+
+static void spit(const char *path, const void *d, size_t n)
+{
+    FILE *f = fopen(path, "wb");
+    assert_non_null(f);
+    assert_int_equal(fwrite(d, 1, n, f), n);
+    fclose(f);
+}
+
+static float *stacks(const char *path, size_t *n)
+{
+    size_t bytes;
+    uint8_t *b = slurp(path, &bytes);
+    assert_true(bytes % (STACK_FLOATS * 4) == 0);
+    float *x = malloc(bytes);
+    assert_non_null(x);
+    memcpy(x, b, bytes); /* the test host is little-endian like the file */
+    free(b);
+    *n = bytes / (STACK_FLOATS * 4);
+    return x;
+}
+
+static int setup(void **state)
+{
+    (void)state;
+    char args[1024], err[4096], path[600];
+    if (tqt_tmpdir_make(dir, sizeof dir, "quant") != 0)
+        return -1;
+    for (int seed = 0; seed < 2; seed++) {
+        snprintf(args, sizeof args, "rollout --seed %d --actions "
+                 "tests/data/conformance/seed_%d/actions.txt --max-steps %d --stacks '%s/s%d.f32'",
+                 seed, seed, seed ? 150 : 200, dir, seed);
+        if (run(args, "/dev/null", err, sizeof err) != 0)
+            return -1;
+    }
+    snprintf(path, sizeof path, "%s/s0.f32", dir);
+    calib_x = stacks(path, &calib_n);
+    snprintf(path, sizeof path, "%s/s1.f32", dir);
+    check_x = stacks(path, &check_n);
+    snprintf(args, sizeof args, "export --xavier 7 --numeric f32 --format safetensors "
+             "--out '%s/x7.safetensors'", dir);
+    return run(args, "/dev/null", err, sizeof err) == 0 ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    free(calib_x);
+    free(check_x);
+    tqt_tmpdir_remove(dir);
+    return 0;
+}
+
+static void test_multiplier(void **state)
+{
+    (void)state;
+    int32_t m, s;
+    static const double reals[] = {1e-9, 3.1e-5, 0.001, 0.25, 0.5, 0.7071, 0.999999999, 1.0,
+                                   1.5, 100.0};
+    for (size_t i = 0; i < sizeof reals / sizeof reals[0]; i++) {
+        assert_int_equal(tq_quant_multiplier(&m, &s, reals[i]), TQ_OK);
+        assert_true(m >= (1 << 30));
+        double got = ldexp((double)m, s - 31);
+        assert_true(fabs(got - reals[i]) <= reals[i] * ldexp(1.0, -30));
+    }
+    assert_int_equal(tq_quant_multiplier(&m, &s, 0.0), TQ_OK);
+    assert_int_equal(m, 0);
+    assert_int_equal(tq_quant_multiplier(&m, &s, -0.5), TQ_ERR_RANGE);
+    assert_int_equal(tq_quant_multiplier(&m, &s, NAN), TQ_ERR_RANGE);
+    assert_int_equal(tq_quant_multiplier(&m, &s, 1e6), TQ_ERR_RANGE);
+}
+
+static void test_input(void **state)
+{
+    (void)state;
+    float x[256];
+    int8_t q[256];
+    for (int g = 0; g < 256; g++)
+        x[g] = (float)g / 255.0f;
+    assert_int_equal(tq_quant_input_s8(q, x, 256), TQ_OK);
+    for (int g = 0; g < 256; g++)
+        assert_int_equal(q[g], g - 128);
+    x[7] = 1.0001f;
+    assert_int_equal(tq_quant_input_s8(q, x, 256), TQ_ERR_RANGE);
+    x[7] = NAN;
+    assert_int_equal(tq_quant_input_s8(q, x, 256), TQ_ERR_RANGE);
+}
+
+/* calibrate on seed 0's stacks, check on seed 1's: the int8 network agrees with float32 */
+static void test_calibrated_accuracy(void **state)
+{
+    (void)state;
+    float *params = malloc(TQ_NET_N_PARAMS * sizeof(float));
+    float *ws = malloc(tq_quant_calib_ws_size_f32() * sizeof(float));
+    float *iws = malloc(tq_net_infer_ws_size_f32() * sizeof(float));
+    int8_t *ws8 = malloc(tq_net_infer_ws_size_s8()), *xq = malloc(STACK_FLOATS);
+    static tq_quant_calib c;
+    static tq_net_s8 m;
+    tq_net_s8_scales s;
+    assert_true(params && ws && iws && ws8 && xq);
+    tq_rng rng;
+    tq_rng_seed(&rng, 7, 0);
+    tq_net_init_f32(params, &rng);
+    tq_quant_config cfg = tq_quant_default_config();
+    tq_quant_calib_init(&c);
+    assert_int_equal(tq_quant_calib_next_pass(&c), TQ_ERR_STATE); /* nothing seen yet */
+    for (size_t i = 0; i < calib_n; i++)
+        assert_int_equal(tq_quant_calib_observe(&c, ws, params, calib_x + i * STACK_FLOATS),
+                         TQ_OK);
+    assert_int_equal(tq_quant_net_s8(&m, &s, params, &c, &cfg), TQ_ERR_STATE); /* one pass */
+    assert_int_equal(tq_quant_calib_next_pass(&c), TQ_OK);
+    for (size_t i = 0; i < calib_n; i++)
+        assert_int_equal(tq_quant_calib_observe(&c, ws, params, calib_x + i * STACK_FLOATS),
+                         TQ_OK);
+    assert_int_equal(tq_quant_net_s8(&m, &s, params, &c, &cfg), TQ_OK);
+    assert_int_equal(tq_quant_check(&m, &s, NULL, NULL), TQ_OK);
+    double max_err = 0.0, qmin = 1e30, qmax = -1e30;
+    size_t agree = 0;
+    for (size_t i = 0; i < check_n; i++) {
+        const float *x = check_x + i * STACK_FLOATS;
+        float qf[5], qs[5];
+        int32_t q8[5];
+        assert_int_equal(tq_net_infer_f32(qf, iws, params, x), TQ_OK);
+        assert_int_equal(tq_quant_input_s8(xq, x, STACK_FLOATS), TQ_OK);
+        assert_int_equal(tq_net_infer_s8(q8, ws8, &m, xq), TQ_OK);
+        tq_quant_q_f32(qs, q8, &s);
+        int bf = 0;
+        for (int a = 0; a < 5; a++) {
+            max_err = fmax(max_err, fabs((double)qs[a] - (double)qf[a]));
+            qmin = fmin(qmin, (double)qf[a]);
+            qmax = fmax(qmax, (double)qf[a]);
+            bf = qf[a] > qf[bf] ? a : bf;
+        }
+        agree += bf == tq_net_greedy_s8(q8);
+    }
+    printf("s8 vs f32 on %zu held-out stacks: max |dQ| %.4g of range %.4g, agreement %zu\n",
+           check_n, max_err, qmax - qmin, agree);
+    assert_true(max_err <= 0.03 * (qmax - qmin));
+    assert_true(agree * 100 >= check_n * 99); /* the issue's goal: >= 99 % */
+    /* a scale that does not match the multipliers is refused, naming it */
+    tq_net_s8_scales bad = s;
+    bad.h2 *= 1.01f;
+    const char *what;
+    size_t idx;
+    assert_int_equal(tq_quant_check(&m, &bad, &what, &idx), TQ_ERR_RANGE);
+    assert_non_null(strstr(what, "multiplier disagrees"));
+    bad = s;
+    bad.fc1_w[3] = -1.0f;
+    assert_int_equal(tq_quant_check(&m, &bad, &what, &idx), TQ_ERR_RANGE);
+    assert_non_null(strstr(what, "positive finite"));
+    free(params), free(ws), free(iws), free(ws8), free(xq);
+}
+
+static void test_commands(void **state)
+{
+    (void)state;
+    char args[2048], err[4096], a[600], b[600], p[600];
+    /* int8 from float32 + calibration == int8 from the exported int8 file, bit for bit */
+    snprintf(args, sizeof args, "export --model '%s/x7.safetensors' --numeric s8 --calib "
+             "'%s/s0.f32' --format safetensors --out '%s/x7s8.safetensors'", dir, dir, dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 0);
+    snprintf(a, sizeof a, "%s/a.txt", dir);
+    snprintf(b, sizeof b, "%s/b.txt", dir);
+    snprintf(args, sizeof args, "infer --model '%s/x7.safetensors' --numeric s8 --calib "
+             "'%s/s0.f32' --raw --compare --input '%s/s1.f32'", dir, dir, dir);
+    assert_int_equal(run(args, a, err, sizeof err), 0);
+    assert_non_null(strstr(err, "greedy agreement"));
+    snprintf(args, sizeof args, "infer --model '%s/x7s8.safetensors' --raw --input '%s/s1.f32'",
+             dir, dir);
+    assert_int_equal(run(args, b, err, sizeof err), 0);
+    size_t na, nb;
+    uint8_t *ta = slurp(a, &na), *tb = slurp(b, &nb);
+    assert_true(na > 0 && na == nb && memcmp(ta, tb, na) == 0);
+    free(ta);
+    free(tb);
+    /* an int8 file runs as s8 only, and is not exported as float32 */
+    snprintf(args, sizeof args, "infer --model '%s/x7s8.safetensors' --numeric f32 --input "
+             "'%s/s1.f32'", dir, dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
+    assert_non_null(strstr(err, "int8 network"));
+    /* s8 from a float32 file without calibration */
+    snprintf(args, sizeof args, "infer --model '%s/x7.safetensors' --numeric s8 --input "
+             "'%s/s1.f32'", dir, dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
+    assert_non_null(strstr(err, "--calib"));
+    /* a calibration set of the wrong size */
+    snprintf(p, sizeof p, "%s/short.f32", dir);
+    spit(p, calib_x, STACK_FLOATS * 4 + 100);
+    snprintf(args, sizeof args, "export --model '%s/x7.safetensors' --numeric s8 --calib '%s' "
+             "--format c --out '%s/m.h'", dir, p, dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
+    assert_non_null(strstr(err, "not a positive multiple of one observation stack"));
+    struct stat sb;
+    snprintf(p, sizeof p, "%s/m.h", dir);
+    assert_int_not_equal(stat(p, &sb), 0); /* nothing written */
+    /* calibration values that are not gray levels */
+    snprintf(p, sizeof p, "%s/neg.f32", dir);
+    float *neg = malloc(STACK_FLOATS * 4);
+    assert_non_null(neg);
+    memcpy(neg, calib_x, STACK_FLOATS * 4);
+    neg[1234] = -0.5f;
+    spit(p, neg, STACK_FLOATS * 4);
+    free(neg);
+    snprintf(args, sizeof args, "export --model '%s/x7.safetensors' --numeric s8 --calib '%s' "
+             "--format safetensors --out '%s/n.safetensors'", dir, p, dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
+    assert_non_null(strstr(err, "stack 0, element 1234"));
+    /* an int8 file with a wrong scale: the multipliers no longer agree */
+    size_t n;
+    snprintf(p, sizeof p, "%s/x7s8.safetensors", dir);
+    uint8_t *f = slurp(p, &n);
+    char *hdr = (char *)f + 8;
+    char *key = strstr(hdr, "\"h2.scale\"");
+    assert_non_null(key);
+    unsigned long long off0;
+    char *offs = strstr(key, "data_offsets\":[");
+    assert_non_null(offs);
+    assert_int_equal(sscanf(offs + 15, "%llu", &off0), 1);
+    uint64_t hlen = 0;
+    for (int i = 7; i >= 0; i--)
+        hlen = hlen << 8 | f[i];
+    float v;
+    memcpy(&v, f + 8 + hlen + off0, 4);
+    v *= 1.5f;
+    memcpy(f + 8 + hlen + off0, &v, 4);
+    snprintf(p, sizeof p, "%s/badscale.safetensors", dir);
+    spit(p, f, n);
+    snprintf(args, sizeof args, "infer --model '%s' --input '%s/s1.f32'", p, dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
+    assert_non_null(strstr(err, "conv2 multiplier disagrees with the scales"));
+    /* ... and one with a wrong shape */
+    snprintf(p, sizeof p, "%s/x7s8.safetensors", dir);
+    free(f);
+    f = slurp(p, &n);
+    char *sh = strstr((char *)f + 8, "\"shape\":[256,2592]");
+    assert_non_null(sh);
+    memcpy(sh, "\"shape\":[256,2593]", 18);
+    snprintf(p, sizeof p, "%s/badshape.safetensors", dir);
+    spit(p, f, n);
+    free(f);
+    snprintf(args, sizeof args, "infer --model '%s' --input '%s/s1.f32'", p, dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
+    assert_non_null(strstr(err, "fc1.weight"));
+    assert_non_null(strstr(err, "2593"));
+    /* a network over the target's flash budget */
+    snprintf(args, sizeof args, "export --model '%s/x7.safetensors' --numeric f32 --format c "
+             "--target cortex-m4 --out '%s/f.h'", dir, dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
+    assert_non_null(strstr(err, "over the cortex-m4 budget"));
+    snprintf(p, sizeof p, "%s/f.h", dir);
+    assert_int_not_equal(stat(p, &sb), 0);
+    /* usage errors */
+    snprintf(args, sizeof args, "export --model '%s/x7.safetensors' --numeric s4 --format c "
+             "--out '%s/g.h'", dir, dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 2);
+    assert_non_null(strstr(err, "--numeric"));
+    assert_int_equal(run("export --help", "/dev/null", err, sizeof err), 0);
+    /* the stacks header: each distinct frame once */
+    snprintf(args, sizeof args, "export --stacks '%s/s1.f32' --count 5 --out '%s/obs.h'", dir,
+             dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 0);
+    snprintf(p, sizeof p, "%s/obs.h", dir);
+    f = slurp(p, &n);
+    assert_non_null(strstr((char *)f, "#define TQ_OBS_N 5\n#define TQ_OBS_FRAMES 5\n"));
+    assert_non_null(strstr((char *)f, "{0, 0, 0, 0},\n    {0, 0, 0, 1},"));
+    free(f);
+}
+
+int main(int argc, char **argv)
+{
+    (void)argc;
+    tqt_tinyq_path(tinyq_bin, sizeof tinyq_bin, argv[0]);
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_multiplier),
+        cmocka_unit_test(test_input),
+        cmocka_unit_test(test_calibrated_accuracy),
+        cmocka_unit_test(test_commands),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
