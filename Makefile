@@ -48,8 +48,8 @@ TEST_SRC := $(sort $(wildcard tests/test_*.c))
 TEST_UTIL:= $(sort $(wildcard tests/util/*.c))
 HEADERS  := $(wildcard include/tinyq/*.h include/tinyq/sim/*.h)
 # headers private to the program and the tests (host objects only)
-LOCAL_HDR:= $(wildcard tools/tinyq/*.h tests/util/*.h)
-# headers private to the core (src/nn/*.h)
+LOCAL_HDR:= $(wildcard tools/tinyq/*.h tests/util/*.h src/nn/*.h src/rl/*.h src/sim/*.h)
+# headers private to the core (src/nn/*.h), for the firmware objects
 CORE_HDR := $(wildcard src/nn/*.h src/rl/*.h)
 
 CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
@@ -67,10 +67,15 @@ TOOL     := $(BUILD)/tinyq
 .SECONDARY:
 all: $(LIB) $(SIMLIB) $(TOOL)
 
-# deps.stamp records that tools/install-deps.sh ran (it installs only what is missing)
+# deps.stamp records that `tools/install-deps.sh build` ran (it installs only what is
+# missing); deps-TARGET.stamp the same for another of its targets (test, cross, ...).
 $(BUILD)/deps.stamp: tools/install-deps.sh
 	@mkdir -p $(BUILD)
-	bash tools/install-deps.sh
+	bash tools/install-deps.sh build
+	@touch $@
+$(BUILD)/deps-%.stamp: tools/install-deps.sh
+	@mkdir -p $(BUILD)
+	bash tools/install-deps.sh $*
 	@touch $@
 deps: $(BUILD)/deps.stamp
 
@@ -78,10 +83,12 @@ $(BUILD)/obj/src/nn/%.o $(BUILD)/obj/src/rl/%.o: CFLAGS = $(CFLAGS_CORE)
 $(BUILD)/obj/src/sim/%.o $(BUILD)/obj/tools/%.o: CFLAGS = $(CFLAGS_HOST)
 # cmocka's float asserts trip -Wdouble-promotion inside its own macros
 $(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
+# the tests need the test set (CMocka, ...), the rest of the build only the build set
+$(BUILD)/obj/tests/%.o: | $(BUILD)/deps-test.stamp
 # test_infer.c compiles the program's fileio.c in
 $(BUILD)/obj/tests/test_infer.o: tools/tinyq/fileio.c
 
-$(BUILD)/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) $(CORE_HDR) | $(BUILD)/deps.stamp
+$(BUILD)/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  CC      $<")
 	$(Q)$(CC) $(CFLAGS) -c $< -o $@
@@ -112,7 +119,7 @@ $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(TEST_UOBJ) $(SIMLIB) $(LIB)
 
 # The main job (README): a drive with pictures, the memory map, the benchmarks -> out/
 demo: all
-	bash tools/install-deps.sh --demo
+	bash tools/install-deps.sh demo
 	BUILD=$(BUILD) bash tools/demo.sh
 
 # The core must not touch the heap, print, do file I/O, exit or keep mutable global state
@@ -138,7 +145,26 @@ check-install: $(LIB) $(SIMLIB) $(TOOL)
 	    $$(PKG_CONFIG_PATH=$(STAGE)/lib/pkgconfig $(PKG_CONFIG) --cflags --libs tinyq)
 	$(Q)$(BUILD)/use_tinyq
 
-test: all check-heap check-install mcu-check $(TEST_BIN)
+# ---- the plain-C GEMM kernels (TQ_GEMM_PORTABLE: what a compiler without GCC's vector
+# extensions builds; every other build takes the vector path): the GEMM tests run on them too
+PORTABLE_GEMM_TEST := $(BUILD)/tests/test_gemm_portable
+$(BUILD)/obj/portable/gemm_f32.o: src/nn/gemm_f32.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  CC      $< (TQ_GEMM_PORTABLE)")
+	$(Q)$(CC) $(CFLAGS_CORE) -DTQ_GEMM_PORTABLE -c $< -o $@
+# the object comes before the library, so the library's gemm_f32.o is not linked
+$(PORTABLE_GEMM_TEST): $(BUILD)/obj/tests/test_gemm.o $(BUILD)/obj/portable/gemm_f32.o $(TEST_UOBJ) $(LIB)
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CXX) $(SAN) -o $@ $< $(BUILD)/obj/portable/gemm_f32.o $(TEST_UOBJ) $(LIB) -lcmocka $(LDLIBS)
+
+# test_threads tests the program's thread pool: it links that object
+$(BUILD)/tests/test_threads: $(BUILD)/obj/tests/test_threads.o $(BUILD)/obj/tools/tinyq/threads.o $(TEST_UOBJ) $(SIMLIB) $(LIB)
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CXX) $(SAN) -o $@ $< $(BUILD)/obj/tools/tinyq/threads.o $(TEST_UOBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
+
+test: $(BUILD)/deps-test.stamp all check-heap check-install mcu-check $(TEST_BIN) $(PORTABLE_GEMM_TEST)
 	@bash tests/run.sh $(BUILD)
 
 asan:
@@ -151,7 +177,7 @@ M4_FLAGS   := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 ARM_CFLAGS := $(CSTD) $(WARN) -O2 -ffp-contract=off -ffunction-sections -fdata-sections -Iinclude
 M4_OBJ     := $(CORE_SRC:%.c=$(BUILD)/cortex-m4/obj/%.o)
 
-$(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) $(CORE_HDR) | $(BUILD)/deps.stamp
+$(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps-cross.stamp
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  ARM-CC  $<")
 	$(Q)$(ARM_CC) $(M4_FLAGS) $(ARM_CFLAGS) -c $< -o $@
@@ -185,11 +211,11 @@ MCU_FLASH_MAX := 716800
 MCU_RAM_MAX   := 40960
 
 .PHONY: mcu mcu-check mcu-tools
-mcu-tools:
+mcu-tools: $(BUILD)/deps-firmware.stamp
 	@command -v $(ARM_CC) >/dev/null || { echo "mcu: $(ARM_CC) not found (Debian: gcc-arm-none-eabi, libnewlib-arm-none-eabi)"; exit 1; }
 	@command -v $(QEMU_ARM) >/dev/null || { echo "mcu: $(QEMU_ARM) not found (Debian: qemu-system-arm)"; exit 1; }
 
-$(MCU)/obj/%.o: %.c $(HEADERS) $(CORE_HDR) $(wildcard tools/mcu/*.h) | $(BUILD)/deps.stamp
+$(MCU)/obj/%.o: %.c $(HEADERS) $(CORE_HDR) $(wildcard tools/mcu/*.h) | $(BUILD)/deps-firmware.stamp
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  MCU-CC  $<")
 	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -c $< -o $@

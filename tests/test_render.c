@@ -23,6 +23,7 @@
 #include "tinyq/sim/render.h"
 #include "tinyq/sim/track.h"
 #include "util/pixels.h"
+#include "util/skip.h"
 
 /* Allocation counter for test_no_allocation_per_frame: the test binary interposes malloc and
  * friends (glibc's __libc_* do the work). Not under ASan, which owns the allocator there. */
@@ -171,28 +172,73 @@ static void load_ref(fixture *f, int seed, int step)
 }
 
 static const int seeds[] = {0, 1, 2, 36};
-static const int steps[] = {0, 1, 50, 100};
+static const int steps[] = {0, 1, 50, 100, 200, 299};
+#define N_SEEDS (sizeof seeds / sizeof seeds[0])
+#define N_STEPS (sizeof steps / sizeof steps[0])
+
+/* Window of the observation around the car (x0, y0, x1, y1) once the zoom is complete
+ * (t >= 1 s): the car sits at columns 45..51, rows 65..77. */
+static const int obs_car[4] = {42, 60, 55, 80};
+
+/* Per frame: at most this many playfield pixels more than 40 levels off in some channel
+ * (measured 0 to 3 on the 24 frames, on the car's outline). */
+#define MAX_FAR_PIXELS 4
+
+/* Each kind of object is present where Gymnasium draws it: of the reference's pixels of a
+ * kind (flat colour, tqt_obj_count), at least MIN_FOUND of them are of that kind in ours, and
+ * of ours at least MIN_FOUND are of that kind in the reference too, over all frames. Measured
+ * 0.87 (hull found, red kerb right) to 1.00. */
+#define MIN_FOUND 0.8
+
+static void check_objects(const tqt_obj_counts *c, const char *what, const long min_ref[],
+                          double min_found)
+{
+    char msg[256];
+    if (tqt_obj_check(c, what, min_ref, min_found, msg, sizeof msg) != 0)
+        fail_msg("%s", msg);
+}
 
 /* Issue 4 asks for at most 4 levels per channel on the playfield rows (rollouts, with physics
- * drift); on Gymnasium's own states the renderer alone must stay well below that. */
+ * drift); on Gymnasium's own states the renderer alone must stay well below that. A mean
+ * hides a missing object, so the far pixels are counted per frame and every kind of object
+ * is looked for where Gymnasium draws it. */
 static void test_conformance_scenes(void **state)
 {
     fixture *f = *state;
-    for (size_t i = 0; i < sizeof seeds / sizeof seeds[0]; i++)
-        for (size_t j = 0; j < sizeof steps / sizeof steps[0]; j++) {
+    tqt_obj_counts objs;
+    memset(&objs, 0, sizeof objs);
+    char far_msg[160] = "";
+    for (size_t i = 0; i < N_SEEDS; i++)
+        for (size_t j = 0; j < N_STEPS; j++) {
             load_scene(f, seeds[i], steps[j]);
             load_ref(f, seeds[i], steps[j]);
             assert_int_equal(tq_render_obs(f->r, &f->scene, f->obs), TQ_OK);
             double play[3], hud[3];
             tqt_mad_rows(play, f->obs, f->ref, TQ_OBS_W, 0, 84);
             tqt_mad_rows(hud, f->obs, f->ref, TQ_OBS_W, 84, 96);
-            printf("seed %2d step %3d: playfield MAD R %.2f G %.2f B %.2f | HUD %.2f %.2f %.2f\n",
-                   seeds[i], steps[j], play[0], play[1], play[2], hud[0], hud[1], hud[2]);
+            long far = tqt_far_pixels(f->obs, f->ref, TQ_OBS_W, 0, 84, 40);
+            tqt_obj_count(&objs, f->obs, f->ref, TQ_OBS_W, 0, 84,
+                          f->scene.t >= 1.0 ? obs_car : NULL);
+            printf("seed %2d step %3d: playfield MAD R %.2f G %.2f B %.2f, %ld px > 40 off | "
+                   "HUD %.2f %.2f %.2f\n",
+                   seeds[i], steps[j], play[0], play[1], play[2], far, hud[0], hud[1], hud[2]);
             for (int c = 0; c < 3; c++) {
                 assert_true(play[c] <= 1.5); /* issue goal 4; same state measures < 1 */
                 assert_true(hud[c] <= 2.0); /* score digits: measured <= 1.4 */
             }
+            if (far > MAX_FAR_PIXELS && far_msg[0] == '\0')
+                snprintf(far_msg, sizeof far_msg, "seed %d step %d: %ld playfield pixels more "
+                         "than 40 levels off (bound %d)", seeds[i], steps[j], far,
+                         MAX_FAR_PIXELS);
         }
+    /* every kind is seen in thousands of pixels, the car and the kerbs in tens */
+    static const long min_ref[TQT_OBJ_N] = {0, 10000, 10000, 10000, 20, 20, 50, 20};
+    char obj_msg[256];
+    int bad_objs = tqt_obj_check(&objs, "observations", min_ref, MIN_FOUND, obj_msg,
+                                 sizeof obj_msg);
+    /* both checks report before either fails */
+    if (far_msg[0] != '\0' || bad_objs)
+        fail_msg("%s%s%s", far_msg, far_msg[0] && bad_objs ? "; " : "", bad_objs ? obj_msg : "");
 }
 
 /* The OSMesa pass and the software rasterizer draw the same list on the same sample grid. */
@@ -376,7 +422,12 @@ static void test_view_and_trails(void **state)
  * tests/test_racing.c's test_observations_match_gymnasium. */
 
 /* The big view against Gymnasium's rgb_array (render_mode="rgb_array") after 100 steps of
- * seed 0, skid marks included; view_100.png was saved from env.render(). */
+ * seed 0, skid marks included; view_100.png was saved from env.render() (`dump_scene.py
+ * --seed 0 ... --steps 100` writes the same picture as gym_view_100.ppm). */
+/* measured 497, nearly all on the road's edges: at view scale an anti-aliased edge placed
+ * a fraction of a pixel apart differs by ~50 levels along its whole length; a wheel covers
+ * ~50 view pixels */
+#define MAX_VIEW_FAR_PIXELS 600
 static void test_view_conformance(void **state)
 {
     fixture *f = *state;
@@ -408,11 +459,23 @@ static void test_view_conformance(void **state)
     tqt_mad_rows(play, f->view, ref, TQ_VIEW_W, 0, 350);
     tqt_mad_rows(hud3, f->view, ref, TQ_VIEW_W, 350, TQ_VIEW_H);
     double hud = (hud3[0] + hud3[1] + hud3[2]) / 3.0;
-    printf("view seed 0 step 100: playfield MAD R %.2f G %.2f B %.2f | HUD %.2f\n", play[0],
-           play[1], play[2], hud);
+    long far = tqt_far_pixels(f->view, ref, TQ_VIEW_W, 0, 350, 40);
+    printf("view seed 0 step 100: playfield MAD R %.2f G %.2f B %.2f, %ld px > 40 off | "
+           "HUD %.2f\n", play[0], play[1], play[2], far, hud);
     for (int c = 0; c < 3; c++)
         assert_true(play[c] <= 1.0);
     assert_true(hud <= 3.0);
+    /* the car's parts at view scale (~10 px/m): hull and wheels where Gymnasium draws them */
+    static const int view_car[4] = {280, 270, 320, 325};
+    tqt_obj_counts objs;
+    memset(&objs, 0, sizeof objs);
+    tqt_obj_count(&objs, f->view, ref, TQ_VIEW_W, 0, 350, view_car);
+    static const long min_ref[TQT_OBJ_N] = {0, 10000, 10000, 10000, 0, 0, 300, 100};
+    /* measured 0.79 (wheel right: its stripe and outline pixels) to 1.00 */
+    check_objects(&objs, "view", min_ref, 0.7);
+    if (far > MAX_VIEW_FAR_PIXELS)
+        fail_msg("view: %ld playfield pixels more than 40 levels off (bound %d)", far,
+                 MAX_VIEW_FAR_PIXELS);
 }
 
 /* Rendering allocates nothing in tinyq or (for the software observation path) in Mesa. */
@@ -432,7 +495,7 @@ static void test_no_allocation_per_frame(void **state)
     assert_int_equal(n_allocs, 0);
 #else
     (void)state;
-    skip();
+    tqt_skip("under ASan, which owns the allocator, malloc cannot be counted");
 #endif
 }
 
@@ -460,7 +523,7 @@ static void test_no_allocation_per_step(void **state)
         tq_racing_destroy(env);
     }
 #else
-    skip();
+    tqt_skip("under ASan, which owns the allocator, malloc cannot be counted");
 #endif
 }
 
@@ -525,16 +588,33 @@ static void test_two_renderers(void **state)
     assert_memory_equal(vc, f->view, sizeof vc);
 }
 
+/* Without libOSMesa the software observation still works; the GL passes name the library. */
 static void test_missing_library(void **state)
 {
-    (void)state;
-    tq_renderer *r = (tq_renderer *)&r; /* must be reset to NULL */
+    fixture *f = *state;
+    tq_renderer *r = NULL;
     char err[256];
-    tq_status st = tq_renderer_create_lib(&r, "/nonexistent/libOSMesa.so.8", err, sizeof err);
-    assert_int_equal(st, TQ_ERR_BACKEND);
-    assert_null(r);
-    assert_non_null(strstr(err, "/nonexistent/libOSMesa.so.8"));
+    const char *lib = "/nonexistent/libOSMesa.so.8";
+    assert_int_equal(tq_renderer_create_lib(&r, lib, err, sizeof err), TQ_OK);
+    load_scene(f, 0, 50);
+    assert_int_equal(tq_render_obs(r, &f->scene, f->obs), TQ_OK);
+    assert_int_equal(tq_render_obs(f->r, &f->scene, f->obs2), TQ_OK);
+    assert_memory_equal(f->obs, f->obs2, OBS_BYTES); /* the same picture as with OSMesa */
+    assert_int_equal(tq_render_view(r, &f->scene, f->view), TQ_ERR_BACKEND);
+    assert_non_null(strstr(tq_renderer_error(r), lib));
+    assert_non_null(strstr(tq_renderer_error(r), "libosmesa6"));
+    assert_int_equal(tq_render_obs_gl(r, &f->scene, f->obs2), TQ_ERR_BACKEND);
+    assert_non_null(strstr(tq_renderer_error(r), lib));
+    err[0] = '\0';
+    assert_int_equal(tq_renderer_load_gl(r, err, sizeof err), TQ_ERR_BACKEND);
+    assert_non_null(strstr(err, lib));
+    assert_int_equal(tq_render_obs(r, &f->scene, f->obs2), TQ_OK); /* still usable */
+    tq_renderer_destroy(r);
+    assert_int_equal(tq_renderer_load_gl(f->r, err, sizeof err), TQ_OK);
+    assert_int_equal(tq_renderer_load_gl(NULL, err, sizeof err), TQ_ERR_ARG);
+    r = (tq_renderer *)&r; /* must be reset to NULL */
     assert_int_equal(tq_renderer_create_lib(&r, "", err, sizeof err), TQ_ERR_ARG);
+    assert_null(r);
     assert_int_equal(tq_renderer_create(NULL, err, sizeof err), TQ_ERR_ARG);
 }
 

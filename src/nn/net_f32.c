@@ -10,7 +10,7 @@
  * has read it, and one buffer g for the unmasked gradients dh3, dh2, dh1 in turn.
  *
  * Batch-1 workspace: h1 (6400) | h2 (2592) | h3 (256) | col (256, CHUNK = TQ_GEMM_NR = 12)
- * in the packed-B layout | GEMM scratch (packed A). */
+ * in the packed-B layout | the layer's packed weights (packed A). */
 #include "tinyq/net.h"
 
 #include "tinyq/act.h"
@@ -21,16 +21,7 @@
 
 #include <string.h>
 
-/* parameter block offsets: same order as the tensor table (net_tensors.c) */
-#define OFF_C1W 0
-#define OFF_C1B (OFF_C1W + 16 * 4 * 8 * 8)
-#define OFF_C2W (OFF_C1B + 16)
-#define OFF_C2B (OFF_C2W + 32 * 16 * 4 * 4)
-#define OFF_F1W (OFF_C2B + 32)
-#define OFF_F1B (OFF_F1W + 256 * 2592)
-#define OFF_F2W (OFF_F1B + 256)
-#define OFF_F2B (OFF_F2W + 5 * 256)
-typedef char net_offsets_cover_block[(OFF_F2B + 5 == TQ_NET_N_PARAMS) ? 1 : -1];
+#include "net_layout.h" /* OFF_* offsets of the parameter block */
 
 #define FC1_IN TQ_NET_H2_SIZE
 #define FC1_OUT TQ_NET_H3_SIZE
@@ -72,8 +63,9 @@ size_t tq_net_train_ws_size_f32(void)
 static size_t infer_scratch_floats(void)
 {
     size_t col = (size_t)zmax((size_t)tq_conv_col_rows(&conv1), (size_t)tq_conv_col_rows(&conv2));
-    size_t g = tq_gemm_scratch_size_f32(16, CHUNK, tq_conv_col_rows(&conv1), TQ_GEMM_B_PACKED);
-    g = zmax(g, tq_gemm_scratch_size_f32(32, CHUNK, tq_conv_col_rows(&conv2), TQ_GEMM_B_PACKED));
+    /* the packed weights of a layer (the GEMMs with packed A and B need no scratch) */
+    size_t g = tq_gemm_packed_a_size_f32(16, tq_conv_col_rows(&conv1));
+    g = zmax(g, tq_gemm_packed_a_size_f32(32, tq_conv_col_rows(&conv2)));
     g = zmax(g, tq_gemm_scratch_size_f32(1, FC1_OUT, FC1_IN, TQ_GEMM_TRANS_B));
     g = zmax(g, tq_gemm_scratch_size_f32(1, FC2_OUT, FC1_OUT, TQ_GEMM_TRANS_B));
     return col * CHUNK + g;
@@ -134,18 +126,26 @@ static ws_parts split_ws(float *ws)
 
 tq_status tq_net_forward_f32(float *q, float *ws, const float *params, const float *x, int n)
 {
+    return tq_net_forward_ex_f32(q, ws, params, x, n, NULL);
+}
+
+tq_status tq_net_forward_ex_f32(float *q, float *ws, const float *params, const float *x, int n,
+                                const tq_exec *ex)
+{
     if (!q || !ws || !params || !x || n < 1 || n > TQ_MAX_BATCH)
         return TQ_ERR_ARG;
     ws_parts w = split_ws(ws);
-    tq_conv_forward_f32(w.h1, w.scratch, x, params + OFF_C1W, params + OFF_C1B, n, &conv1);
+    tq_conv_forward_ex_f32(w.h1, w.scratch, x, params + OFF_C1W, params + OFF_C1B, n, &conv1,
+                           ex);
     tq_relu_forward_f32(w.h1, w.h1, (size_t)n * TQ_NET_H1_SIZE);
-    tq_conv_forward_f32(w.h2, w.scratch, w.h1, params + OFF_C2W, params + OFF_C2B, n, &conv2);
+    tq_conv_forward_ex_f32(w.h2, w.scratch, w.h1, params + OFF_C2W, params + OFF_C2B, n, &conv2,
+                           ex);
     tq_relu_forward_f32(w.h2, w.h2, (size_t)n * TQ_NET_H2_SIZE);
-    tq_dense_forward_f32(w.h3, w.scratch, w.h2, params + OFF_F1W, params + OFF_F1B, n, FC1_IN,
-                         FC1_OUT);
+    tq_dense_forward_ex_f32(w.h3, w.scratch, w.h2, params + OFF_F1W, params + OFF_F1B, n, FC1_IN,
+                            FC1_OUT, ex);
     tq_relu_forward_f32(w.h3, w.h3, (size_t)n * TQ_NET_H3_SIZE);
-    tq_dense_forward_f32(q, w.scratch, w.h3, params + OFF_F2W, params + OFF_F2B, n, FC1_OUT,
-                         FC2_OUT);
+    tq_dense_forward_ex_f32(q, w.scratch, w.h3, params + OFF_F2W, params + OFF_F2B, n, FC1_OUT,
+                            FC2_OUT, ex);
     ws_stamp st = {STAMP_VALID, n, params, x};
     memcpy(ws, &st, sizeof st);
     return TQ_OK;
@@ -153,6 +153,12 @@ tq_status tq_net_forward_f32(float *q, float *ws, const float *params, const flo
 
 tq_status tq_net_backward_f32(float *grads, float *ws, const float *params, const float *x,
                               const float *dq, int n)
+{
+    return tq_net_backward_ex_f32(grads, ws, params, x, dq, n, NULL);
+}
+
+tq_status tq_net_backward_ex_f32(float *grads, float *ws, const float *params, const float *x,
+                                 const float *dq, int n, const tq_exec *ex)
 {
     if (!grads || !ws || !params || !x || !dq || n < 1 || n > TQ_MAX_BATCH)
         return TQ_ERR_ARG;
@@ -164,41 +170,49 @@ tq_status tq_net_backward_f32(float *grads, float *ws, const float *params, cons
     memcpy(ws, &st, sizeof st);
     ws_parts w = split_ws(ws);
     /* fc2: dh3 into g, then the ReLU mask turns h3 into dz3 */
-    tq_dense_backward_f32(w.g, grads + OFF_F2W, grads + OFF_F2B, w.scratch, dq, w.h3,
-                          params + OFF_F2W, n, FC1_OUT, FC2_OUT);
+    tq_dense_backward_ex_f32(w.g, grads + OFF_F2W, grads + OFF_F2B, w.scratch, dq, w.h3,
+                             params + OFF_F2W, n, FC1_OUT, FC2_OUT, ex);
     tq_relu_backward_f32(w.h3, w.g, w.h3, (size_t)n * TQ_NET_H3_SIZE);
     /* fc1 (its input h2 is still intact): dh2 into g, h2 becomes dz2 */
-    tq_dense_backward_f32(w.g, grads + OFF_F1W, grads + OFF_F1B, w.scratch, w.h3, w.h2,
-                          params + OFF_F1W, n, FC1_IN, FC1_OUT);
+    tq_dense_backward_ex_f32(w.g, grads + OFF_F1W, grads + OFF_F1B, w.scratch, w.h3, w.h2,
+                             params + OFF_F1W, n, FC1_IN, FC1_OUT, ex);
     tq_relu_backward_f32(w.h2, w.g, w.h2, (size_t)n * TQ_NET_H2_SIZE);
     /* conv2: dh1 into g, h1 becomes dz1 */
-    tq_conv_backward_f32(w.g, grads + OFF_C2W, grads + OFF_C2B, w.scratch, w.h2, w.h1,
-                         params + OFF_C2W, n, &conv2);
+    tq_conv_backward_ex_f32(w.g, grads + OFF_C2W, grads + OFF_C2B, w.scratch, w.h2, w.h1,
+                            params + OFF_C2W, n, &conv2, ex);
     tq_relu_backward_f32(w.h1, w.g, w.h1, (size_t)n * TQ_NET_H1_SIZE);
     /* conv1: the input needs no gradient */
-    tq_conv_backward_f32(NULL, grads + OFF_C1W, grads + OFF_C1B, w.scratch, w.h1, x,
-                         params + OFF_C1W, n, &conv1);
+    tq_conv_backward_ex_f32(NULL, grads + OFF_C1W, grads + OFF_C1B, w.scratch, w.h1, x,
+                            params + OFF_C1W, n, &conv1, ex);
     return TQ_OK;
 }
 
-/* conv + bias + ReLU of one sample, CHUNK output positions at a time */
+/* conv + bias + ReLU of one sample, CHUNK output positions at a time; the weights are packed
+ * once (into gs) for all chunks */
 static void conv_relu_chunked(float *y, float *col, float *gs, const float *x, const float *wt,
-                              const float *b, const tq_conv_shape *g)
+                              const float *b, const tq_conv_shape *g, const tq_exec *ex)
 {
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
+    tq_gemm_pack_a_ex_f32(gs, wt, g->c_out, rows, rows, 0, ex);
     for (int p0 = 0; p0 < np; p0 += CHUNK) {
         int nc = np - p0 < CHUNK ? np - p0 : CHUNK;
         tq_im2col_packed_f32(col, x, p0, nc, g);
         for (int o = 0; o < g->c_out; o++)
             for (int j = 0; j < nc; j++)
                 y[(size_t)o * np + p0 + j] = b[o];
-        tq_gemm_f32(y + p0, gs, wt, col, g->c_out, nc, rows, rows, 0, np,
-                    TQ_GEMM_ACCUMULATE | TQ_GEMM_B_PACKED);
+        tq_gemm_ex_f32(y + p0, NULL, gs, col, g->c_out, nc, rows, 0, 0, np,
+                       TQ_GEMM_ACCUMULATE | TQ_GEMM_A_PACKED | TQ_GEMM_B_PACKED, ex);
     }
     tq_relu_forward_f32(y, y, (size_t)g->c_out * np);
 }
 
 tq_status tq_net_infer_f32(float *q, float *infer_ws, const float *params, const float *x)
+{
+    return tq_net_infer_ex_f32(q, infer_ws, params, x, NULL);
+}
+
+tq_status tq_net_infer_ex_f32(float *q, float *infer_ws, const float *params, const float *x,
+                              const tq_exec *ex)
 {
     if (!q || !infer_ws || !params || !x)
         return TQ_ERR_ARG;
@@ -206,11 +220,13 @@ tq_status tq_net_infer_f32(float *q, float *infer_ws, const float *params, const
     float *col = h3 + TQ_NET_H3_SIZE;
     float *gs = col + (size_t)CHUNK * (size_t)zmax((size_t)tq_conv_col_rows(&conv1),
                                                    (size_t)tq_conv_col_rows(&conv2));
-    conv_relu_chunked(h1, col, gs, x, params + OFF_C1W, params + OFF_C1B, &conv1);
-    conv_relu_chunked(h2, col, gs, h1, params + OFF_C2W, params + OFF_C2B, &conv2);
+    conv_relu_chunked(h1, col, gs, x, params + OFF_C1W, params + OFF_C1B, &conv1, ex);
+    conv_relu_chunked(h2, col, gs, h1, params + OFF_C2W, params + OFF_C2B, &conv2, ex);
     /* batch 1 dense layers run as dot products: no scratch */
-    tq_dense_forward_f32(h3, NULL, h2, params + OFF_F1W, params + OFF_F1B, 1, FC1_IN, FC1_OUT);
+    tq_dense_forward_ex_f32(h3, NULL, h2, params + OFF_F1W, params + OFF_F1B, 1, FC1_IN, FC1_OUT,
+                            ex);
     tq_relu_forward_f32(h3, h3, TQ_NET_H3_SIZE);
-    tq_dense_forward_f32(q, NULL, h3, params + OFF_F2W, params + OFF_F2B, 1, FC1_OUT, FC2_OUT);
+    tq_dense_forward_ex_f32(q, NULL, h3, params + OFF_F2W, params + OFF_F2B, 1, FC1_OUT, FC2_OUT,
+                            ex);
     return TQ_OK;
 }
