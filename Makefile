@@ -259,11 +259,23 @@ $(MCU)/demo-m4-f32.elf: $(MCU)/obj/demo_f32.o $(MCU_CORE_OBJ) $(MCU_RT_OBJ)
 	@$(if $(Q),echo "  MCU-LD  $@")
 	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_LDFLAGS) -Wl,--defsym=TQ_MCU_STACK=16384 -o $@ $^ -lm
 
-mcu: mcu-tools $(MCU)/demo-m4.elf $(MCU)/demo-m4-f32.elf $(MCU)/report-m4.elf
+# the kernels' DSP paths against the same sources built portable (TQ_S8_NO_DSP, ref_ names)
+MCU_REF_DEFS := -DTQ_S8_NO_DSP -Dtq_conv_forward_s8=ref_conv_forward_s8 \
+    -Dtq_conv_scratch_size_s8=ref_conv_scratch_size_s8 -Dtq_dense_forward_s8=ref_dense_forward_s8 \
+    -Dtq_dense_acc_s8=ref_dense_acc_s8 -Dtq_requant_s8=ref_requant_s8 -Dtq_s8_fold_bias=ref_s8_fold_bias
+MCU_REF_OBJ := $(patsubst src/nn/%.c,$(MCU)/obj/ref/%.o,$(filter-out src/nn/net_s8.c,$(MCU_S8_SRC)))
+$(MCU)/obj/ref/%.o: src/nn/%.c $(HEADERS) $(CORE_HDR) | $(BUILD)/deps-firmware.stamp
+	@mkdir -p $(dir $@)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) $(MCU_REF_DEFS) -c $< -o $@
+$(MCU)/kernel-check-m4.elf: $(MCU)/obj/kernel_check.o $(filter-out $(MCU)/obj/src/nn/net_s8.o,$(MCU_S8_OBJ)) $(MCU_REF_OBJ) $(MCU_RT_OBJ)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_LDFLAGS) -Wl,--defsym=TQ_MCU_STACK=4096 -o $@ $^
+
+mcu: mcu-tools $(MCU)/demo-m4.elf $(MCU)/demo-m4-f32.elf $(MCU)/report-m4.elf $(MCU)/kernel-check-m4.elf
 
 # 'mcu-check: SKIPPED ...' is never printed: a missing toolchain or QEMU fails make test
 # (tools/install-deps.sh installs them), so a green suite always includes the firmware check.
 mcu-check: mcu
+	$(Q)$(MCU_QEMU) -kernel $(MCU)/kernel-check-m4.elf || { echo "mcu-check: kernel-check-m4.elf failed"; exit 1; }
 	$(Q)$(MCU_QEMU) -kernel $(MCU)/demo-m4.elf > $(MCU)/demo-s8.out || { echo "mcu-check: demo-m4.elf failed under QEMU"; exit 1; }
 	$(Q)$(TOOL) infer --model $(MCU)/model.safetensors --numeric s8 --calib $(MCU)/calib.f32 --raw --input $(MCU)/obs.f32 > $(MCU)/host-s8.out
 	$(Q)cmp -s $(MCU)/demo-s8.out $(MCU)/host-s8.out || { echo "mcu-check: int8 firmware output differs from tinyq infer --numeric s8 --raw"; diff $(MCU)/demo-s8.out $(MCU)/host-s8.out | head; exit 1; }

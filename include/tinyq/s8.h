@@ -60,7 +60,8 @@ void tq_s8_fold_bias(int32_t *kbias,      /* (m) out */
 #define TQ_CONV_S8_COLS 2
 
 /* int8 elements (bytes) of scratch tq_conv_forward_s8 needs: TQ_CONV_S8_COLS patches of
- * C_in*K*K taps, one byte per tap, or two on DSP targets (patches widened to int16 there).
+ * C_in*K*K taps, one byte per tap, or on DSP targets two (patches widened to int16 there) with
+ * each patch's taps rounded up to a multiple of 4.
  * The scratch must be 4-byte aligned. */
 size_t tq_conv_scratch_size_s8(const tq_conv_shape *g);
 

@@ -13,8 +13,8 @@ static int out_size(int in, int k, int s, int p)
 size_t tq_conv_scratch_size_s8(const tq_conv_shape *g)
 {
     TQ_ASSERT(g != NULL);
-    return (size_t)TQ_CONV_S8_COLS * TQ_S8_PATCH_BYTES * (size_t)g->c_in * (size_t)g->k *
-           (size_t)g->k;
+    return (size_t)TQ_CONV_S8_COLS * TQ_S8_PATCH_BYTES *
+           (size_t)tq_s8_patch_pitch(g->c_in * g->k * g->k);
 }
 
 /* patch p of x as int8 in (c, ki, kj) order; taps in the padding are pad_value */
@@ -85,7 +85,7 @@ void tq_conv_forward_s8(int8_t *y, int8_t *scratch, const int8_t *x, const int8_
     int h_out = out_size(g->h_in, g->k, g->stride, g->pad);
     int w_out = out_size(g->w_in, g->k, g->stride, g->pad);
     int np = h_out * w_out, kk = g->c_in * g->k * g->k;
-    tq_s8_patch *c0 = (tq_s8_patch *)(void *)scratch, *c1 = c0 + kk;
+    tq_s8_patch *c0 = (tq_s8_patch *)(void *)scratch, *c1 = c0 + tq_s8_patch_pitch(kk);
     for (int p = 0; p < np; p += 2) {
         int two = p + 1 < np;
         gather(c0, x, p, w_out, (int8_t)in_zp, g);

@@ -111,9 +111,9 @@ typedef uint32_t __attribute__((may_alias, aligned(4))) tq_s8_word;
 /* two such words at once (one LDRD, which needs 4-byte alignment only) */
 typedef uint64_t __attribute__((may_alias, aligned(4))) tq_s8_dword;
 
-/* 4 taps of the patch words a (patch 0) and a + n/2 (patch 1) against weights w (filter 0)
- * and w + n (filter 1) */
-#define TQ_S8_STEP_2X2(a, w, n)                                                              \
+/* 4 taps of the patch words a (patch 0) and a + pitch/2 (patch 1) against weights w
+ * (filter 0) and w + n (filter 1) */
+#define TQ_S8_STEP_2X2(a, pitch, w, n)                                                       \
     do {                                                                                     \
         uint32_t wa = tq_s8_ld4(w), wb = tq_s8_ld4((w) + (n));                               \
         uint32_t wa02 = __sxtb16(wa), wa13 = tq_s8_sxtb16_ror8(wa);                          \
@@ -124,7 +124,7 @@ typedef uint64_t __attribute__((may_alias, aligned(4))) tq_s8_dword;
         s01 = __smlad(x0, wb02, s01);                                                        \
         s00 = __smlad(x1, wa13, s00);                                                        \
         s01 = __smlad(x1, wb13, s01);                                                        \
-        xx = *(const tq_s8_dword *)(const void *)((a) + (n) / 2);                            \
+        xx = *(const tq_s8_dword *)(const void *)((a) + (pitch) / 2);                        \
         x0 = (uint32_t)xx, x1 = (uint32_t)(xx >> 32);                                        \
         s10 = __smlad(x0, wa02, s10);                                                        \
         s11 = __smlad(x0, wb02, s11);                                                        \
@@ -133,26 +133,33 @@ typedef uint64_t __attribute__((may_alias, aligned(4))) tq_s8_dword;
     } while (0)
 #endif
 
-/* acc[j][i] += sum_t a_j[t] * w_i[t], t < n, for the two patches a0 and a1 = a0 + n (laid out
- * as TQ_S8_PATCH_BYTES says, 4-byte aligned) and the two filters w0 = w, w1 = w + n. Inlined
- * with a constant n (the network's 256 taps) every offset is an immediate. */
+/* Taps between the starts of two gathered patches: n rounded up to a multiple of 4 on DSP
+ * targets (so the second patch's words are aligned too), n in plain C. */
+static inline int tq_s8_patch_pitch(int n)
+{
+    return TQ_S8_DSP ? (n + 3) & ~3 : n;
+}
+
+/* acc[j][i] += sum_t a_j[t] * w_i[t], t < n, for the two patches a0 and a1 = a0 + pitch
+ * (pitch = tq_s8_patch_pitch(n); laid out as TQ_S8_PATCH_BYTES says, 4-byte aligned) and the
+ * two filters w0 = w, w1 = w + n. Inlined with a constant n (the network's 256 taps) every
+ * offset is an immediate. */
 static inline void tq_s8_dot_2x2(int32_t acc[2][2], const tq_s8_patch *a0, const int8_t *w,
                                  int n)
 {
     int32_t s00 = acc[0][0], s01 = acc[0][1], s10 = acc[1][0], s11 = acc[1][1];
-    const tq_s8_patch *a1 = a0 + n;
+    const int pitch = tq_s8_patch_pitch(n);
+    const tq_s8_patch *a1 = a0 + pitch;
     const int8_t *w1 = w + n;
     int t = 0;
 #if TQ_S8_DSP
     const tq_s8_word *pa = (const tq_s8_word *)(const void *)a0;
-    if (n % 2 == 0) { /* patch 1's words start a whole word after patch 0's */
-        for (; t + 8 <= n; t += 8, pa += 4) {
-            TQ_S8_STEP_2X2(pa, w + t, n);
-            TQ_S8_STEP_2X2(pa + 2, w + t + 4, n);
-        }
-        for (; t + 4 <= n; t += 4, pa += 2)
-            TQ_S8_STEP_2X2(pa, w + t, n);
+    for (; t + 8 <= n; t += 8, pa += 4) {
+        TQ_S8_STEP_2X2(pa, pitch, w + t, n);
+        TQ_S8_STEP_2X2(pa + 2, pitch, w + t + 4, n);
     }
+    for (; t + 4 <= n; t += 4, pa += 2)
+        TQ_S8_STEP_2X2(pa, pitch, w + t, n);
 #endif
     for (; t < n; t++) {
         int32_t x0 = a0[t], x1 = a1[t], u = w[t], v = w1[t];
