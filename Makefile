@@ -164,7 +164,7 @@ $(BUILD)/tests/test_threads: $(BUILD)/obj/tests/test_threads.o $(BUILD)/obj/tool
 	@$(if $(Q),echo "  LD      $@")
 	$(Q)$(CXX) $(SAN) -o $@ $< $(BUILD)/obj/tools/tinyq/threads.o $(TEST_UOBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
 
-test: $(BUILD)/deps-test.stamp all check-heap check-install mcu-check $(TEST_BIN) $(PORTABLE_GEMM_TEST)
+test: $(BUILD)/deps-test.stamp all check-heap check-install mcu-check $(BUILD)/cortex-m0/libtinyq_int.a $(TEST_BIN) $(PORTABLE_GEMM_TEST)
 	@bash tests/run.sh $(BUILD)
 
 asan:
@@ -185,7 +185,37 @@ $(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps-cross.st
 $(BUILD)/cortex-m4/libtinyq.a: $(M4_OBJ)
 	rm -f $@ && $(ARM_AR) rcs $@ $^
 
-cross: $(BUILD)/cortex-m4/libtinyq.a
+# ---- Cortex-M0 (no FPU) and 32-bit RISC-V builds (issue 10) --------------------------------
+# Cortex-M0: the integer-only files (every *_s8.c and *_fx.c) in build/cortex-m0/libtinyq_int.a;
+# the build fails if they reference a soft-float helper (__aeabi_f*, __aeabi_d*, __aeabi_*2f,
+# __aeabi_*2d, __addsf3 and the other libgcc float routines). RISC-V rv32imc with picolibc:
+# the whole core in build/rv32imc/libtinyq.a (floats in software there, which is allowed).
+INT_SRC    := $(sort $(wildcard src/nn/*_s8.c src/nn/*_fx.c src/rl/*_fx.c))
+M0_FLAGS   := -mcpu=cortex-m0 -mthumb -mfloat-abi=soft
+M0_OBJ     := $(INT_SRC:%.c=$(BUILD)/cortex-m0/obj/%.o)
+RV_CC      ?= riscv64-unknown-elf-gcc
+RV_AR      ?= riscv64-unknown-elf-ar
+RV_FLAGS   := -march=rv32imc -mabi=ilp32 --specs=picolibc.specs
+RV_OBJ     := $(CORE_SRC:%.c=$(BUILD)/rv32imc/obj/%.o)
+SOFTFLOAT_RE := __aeabi_([fd]|[a-z0-9]+2[fd]$$)|__[a-z]*(sf|df)[a-z0-9]*$$
+
+$(BUILD)/cortex-m0/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps-cross.stamp
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  M0-CC   $<")
+	$(Q)$(ARM_CC) $(M0_FLAGS) $(ARM_CFLAGS) -c $< -o $@
+$(BUILD)/cortex-m0/libtinyq_int.a: $(M0_OBJ)
+	$(Q)rm -f $@ && $(ARM_AR) rcs $@ $^
+	$(Q)if arm-none-eabi-nm -u $@ | awk '{print $$NF}' | grep -E '$(SOFTFLOAT_RE)'; then \
+	    echo "error: the integer-only core ($(INT_SRC)) references soft-float helpers on Cortex-M0"; \
+	    rm -f $@; exit 1; fi
+$(BUILD)/rv32imc/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps-cross.stamp
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  RV-CC   $<")
+	$(Q)$(RV_CC) $(RV_FLAGS) $(ARM_CFLAGS) -c $< -o $@
+$(BUILD)/rv32imc/libtinyq.a: $(RV_OBJ)
+	$(Q)rm -f $@ && $(RV_AR) rcs $@ $^
+
+cross: $(BUILD)/cortex-m4/libtinyq.a $(BUILD)/cortex-m0/libtinyq_int.a $(BUILD)/rv32imc/libtinyq.a
 
 # ---- firmware demo under QEMU (tools/mcu/, issue 10) -----------------------------------------
 # make mcu: build/mcu/demo-m4.elf (int8) and demo-m4-f32.elf (float32) from an exported model and
@@ -214,6 +244,8 @@ MCU_RAM_MAX   := 40960
 mcu-tools: $(BUILD)/deps-firmware.stamp
 	@command -v $(ARM_CC) >/dev/null || { echo "mcu: $(ARM_CC) not found (Debian: gcc-arm-none-eabi, libnewlib-arm-none-eabi)"; exit 1; }
 	@command -v $(QEMU_ARM) >/dev/null || { echo "mcu: $(QEMU_ARM) not found (Debian: qemu-system-arm)"; exit 1; }
+	@command -v $(RV_CC) >/dev/null || { echo "mcu: $(RV_CC) not found (Debian: gcc-riscv64-unknown-elf, picolibc-riscv64-unknown-elf)"; exit 1; }
+	@command -v $(QEMU_RV) >/dev/null || { echo "mcu: $(QEMU_RV) not found (Debian: qemu-system-misc)"; exit 1; }
 
 $(MCU)/obj/%.o: %.c $(HEADERS) $(CORE_HDR) $(wildcard tools/mcu/*.h) | $(BUILD)/deps-firmware.stamp
 	@mkdir -p $(dir $@)
@@ -270,7 +302,25 @@ $(MCU)/obj/ref/%.o: src/nn/%.c $(HEADERS) $(CORE_HDR) | $(BUILD)/deps-firmware.s
 $(MCU)/kernel-check-m4.elf: $(MCU)/obj/kernel_check.o $(filter-out $(MCU)/obj/src/nn/net_s8.o,$(MCU_S8_OBJ)) $(MCU_REF_OBJ) $(MCU_RT_OBJ)
 	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_LDFLAGS) -Wl,--defsym=TQ_MCU_STACK=4096 -o $@ $^
 
-mcu: mcu-tools $(MCU)/demo-m4.elf $(MCU)/demo-m4-f32.elf $(MCU)/report-m4.elf $(MCU)/kernel-check-m4.elf
+# the int8 demo on RISC-V (rv32imc, picolibc with semihosting) under qemu-system-riscv32
+QEMU_RV    ?= qemu-system-riscv32
+RV_LINK    := -Wl,--defsym=__flash=0x80000000 -Wl,--defsym=__flash_size=0x400000 \
+              -Wl,--defsym=__ram=0x80400000 -Wl,--defsym=__ram_size=0x400000
+MCU_RV_OBJ := $(MCU_S8_SRC:%.c=$(MCU)/rv32/%.o) $(MCU)/rv32/semihost.o
+$(MCU)/rv32/%.o: %.c $(HEADERS) $(CORE_HDR) $(wildcard tools/mcu/*.h) | $(BUILD)/deps-firmware.stamp
+	@mkdir -p $(dir $@)
+	$(Q)$(RV_CC) $(RV_FLAGS) $(MCU_CFLAGS) -c $< -o $@
+$(MCU)/rv32/semihost.o: tools/mcu/semihost.c tools/mcu/semihost.h
+	@mkdir -p $(dir $@)
+	$(Q)$(RV_CC) $(RV_FLAGS) $(MCU_CFLAGS) -c $< -o $@
+$(MCU)/rv32/demo_s8.o: tools/mcu/demo.c $(MCU)/model_s8.h $(MCU)/obs.h $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(Q)$(RV_CC) $(RV_FLAGS) $(MCU_CFLAGS) -DTQ_MCU_S8 -c $< -o $@
+$(MCU)/demo-rv32.elf: $(MCU)/rv32/demo_s8.o $(MCU_RV_OBJ)
+	@$(if $(Q),echo "  RV-LD   $@")
+	$(Q)$(RV_CC) $(RV_FLAGS) --oslib=semihost --crt0=semihost $(RV_LINK) -o $@ $^
+
+mcu: mcu-tools $(MCU)/demo-rv32.elf $(MCU)/demo-m4.elf $(MCU)/demo-m4-f32.elf $(MCU)/report-m4.elf $(MCU)/kernel-check-m4.elf
 
 # 'mcu-check: SKIPPED ...' is never printed: a missing toolchain or QEMU fails make test
 # (tools/install-deps.sh installs them), so a green suite always includes the firmware check.
@@ -279,6 +329,10 @@ mcu-check: mcu
 	$(Q)$(MCU_QEMU) -kernel $(MCU)/demo-m4.elf > $(MCU)/demo-s8.out || { echo "mcu-check: demo-m4.elf failed under QEMU"; exit 1; }
 	$(Q)$(TOOL) infer --model $(MCU)/model.safetensors --numeric s8 --calib $(MCU)/calib.f32 --raw --input $(MCU)/obs.f32 > $(MCU)/host-s8.out
 	$(Q)cmp -s $(MCU)/demo-s8.out $(MCU)/host-s8.out || { echo "mcu-check: int8 firmware output differs from tinyq infer --numeric s8 --raw"; diff $(MCU)/demo-s8.out $(MCU)/host-s8.out | head; exit 1; }
+	$(Q)timeout 120 $(QEMU_RV) -M virt -bios none -display none -monitor none -serial none -chardev stdio,id=sh0 \
+	    -semihosting-config enable=on,target=native,chardev=sh0 -kernel $(MCU)/demo-rv32.elf > $(MCU)/demo-rv32.out \
+	    || { echo "mcu-check: demo-rv32.elf failed under QEMU"; exit 1; }
+	$(Q)cmp -s $(MCU)/demo-rv32.out $(MCU)/host-s8.out || { echo "mcu-check: RISC-V int8 output differs from the host"; exit 1; }
 	$(Q)$(MCU_QEMU) -kernel $(MCU)/demo-m4-f32.elf > $(MCU)/demo-f32.out || { echo "mcu-check: demo-m4-f32.elf failed under QEMU"; exit 1; }
 	$(Q)$(TOOL) infer --model $(MCU)/model.safetensors --input $(MCU)/obs.f32 > $(MCU)/host-f32.out
 	$(Q)cmp -s $(MCU)/demo-f32.out $(MCU)/host-f32.out || { echo "mcu-check: float32 firmware output differs from tinyq infer --numeric f32"; diff $(MCU)/demo-f32.out $(MCU)/host-f32.out | head; exit 1; }
@@ -286,7 +340,7 @@ mcu-check: mcu
 	    '$$1==".text"||$$1==".ARM.exidx"||$$1==".data"{f+=$$2} $$1==".data"||$$1==".bss"||$$1==".stack"{r+=$$2} \
 	     END{printf "mcu-check: int8 demo flash %d bytes (budget %d), static RAM %d bytes incl. 1 KiB stack (budget %d)\n",f,fmax,r,rmax; exit !(f<=fmax && r<=rmax)}' \
 	    || { echo "mcu-check: the int8 demo is over its budget"; exit 1; }
-	@echo "mcu-check: int8 and float32 firmware match the host bit for bit on $(MCU_NOBS) stacks"
+	@echo "mcu-check: int8 (Cortex-M4 DSP, RISC-V rv32imc) and float32 firmware match the host bit for bit on $(MCU_NOBS) stacks"
 
 # ---- install ---------------------------------------------------------------------------------
 VERSION := 0.1.0

@@ -41,6 +41,7 @@ void tq_mcu_assert_fail(const char *file, int line)
 
 /* the stack, painted so its high-water mark can be read at the end (addresses as integers:
  * the linker symbols are not C objects one may walk between) */
+#if defined(__arm__)
 extern uint32_t _sstack[], _estack[];
 static void stack_paint(void)
 {
@@ -56,6 +57,15 @@ static uint32_t stack_used(void)
         a += 4;
     return (uint32_t)(end - a);
 }
+#else /* other targets link with their C library's start-up: no painted stack */
+static void stack_paint(void)
+{
+}
+static uint32_t stack_used(void)
+{
+    return 0;
+}
+#endif
 
 #if defined(TQ_MCU_S8)
 static int8_t x[TQ_NET_IN_SIZE];           /* the input, in RAM as a sensor would leave it */

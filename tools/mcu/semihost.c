@@ -1,5 +1,8 @@
-/* tinyq firmware — semihosting calls (BKPT 0xAB, operation in r0, argument in r1). */
+/* tinyq firmware — semihosting: on Arm our own calls (BKPT 0xAB, operation in r0, argument
+ * in r1); on RISC-V picolibc's (its libsemihost behind stdio and exit). */
 #include "semihost.h"
+
+#if defined(__arm__)
 
 static uint32_t sh_call(uint32_t op, const void *arg)
 {
@@ -21,6 +24,22 @@ void tq_sh_exit(int status)
     for (;;)
         sh_call(0x18, (const void *)0x20026u);
 }
+
+#else /* picolibc: --oslib=semihost --crt0=semihost */
+#include <stdio.h>
+#include <stdlib.h>
+
+void tq_sh_puts(const char *s)
+{
+    fputs(s, stdout);
+    fflush(stdout);
+}
+
+void tq_sh_exit(int status)
+{
+    exit(status);
+}
+#endif
 
 char *tq_sh_fmt_i32(char *p, int32_t v)
 {
