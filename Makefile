@@ -85,6 +85,8 @@ $(BUILD)/obj/src/sim/%.o $(BUILD)/obj/tools/%.o: CFLAGS = $(CFLAGS_HOST)
 $(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
 # the tests need the test set (CMocka, ...), the rest of the build only the build set
 $(BUILD)/obj/tests/%.o: | $(BUILD)/deps-test.stamp
+# tinyq report --target finds the firmware sources where the program was built
+$(BUILD)/obj/tools/tinyq/report_mcu.o: CFLAGS += -DTQ_SOURCE_DIR='"$(CURDIR)"'
 # test_infer.c compiles the program's fileio.c in
 $(BUILD)/obj/tests/test_infer.o: tools/tinyq/fileio.c
 

@@ -23,7 +23,7 @@
 
 #define STACK_FLOATS ((size_t)TQ_NET_IN_SIZE)
 
-static char tinyq_bin[512], dir[64];
+static char tinyq_bin[1024], dir[64];
 static float *calib_x, *check_x;
 static size_t calib_n, check_n;
 
@@ -316,6 +316,54 @@ static void test_commands(void **state)
     free(f);
 }
 
+/* the deployment report: firmware built and timed under QEMU; bad input */
+static void test_report(void **state)
+{
+    (void)state;
+    char args[2048], err[4096], out[600];
+    snprintf(out, sizeof out, "%s/report.txt", dir);
+    snprintf(args, sizeof args, "report --model '%s/x7.safetensors' --target cortex-m4 --calib "
+             "'%s/s0.f32' --input '%s/s1.f32'", dir, dir, dir);
+    assert_int_equal(run(args, out, err, sizeof err), 0);
+    size_t n;
+    char *r = (char *)slurp(out, &n);
+    char *last = r + n - 1;
+    while (last > r && last[-1] != '\n')
+        last--;
+    long v = 0;
+    assert_int_equal(sscanf(last, "mcu_forward_instructions %ld", &v), 1);
+    printf("mcu_forward_instructions %ld (CMSIS-NN: 6826040)\n", v);
+    assert_true(v > 2966784 && v <= 6826040); /* more than one per MAC; at most CMSIS-NN's */
+    for (int l = 0; l < 4; l++) {
+        static const char *const names[4] = {"layer conv1 ", "layer conv2 ", "layer fc1 ",
+                                              "layer fc2 "};
+        assert_non_null(strstr(r, names[l]));
+    }
+    assert_non_null(strstr(r, "variant s8 stacks 151"));
+    assert_non_null(strstr(r, "40 instructions per tick (checked"));
+    free(r);
+    /* no calibration for a float32 model */
+    snprintf(args, sizeof args, "report --model '%s/x7.safetensors' --target cortex-m4", dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
+    assert_non_null(strstr(err, "--calib"));
+    /* a missing cross toolchain */
+    snprintf(args, sizeof args, "report --model '%s/x7.safetensors' --target cortex-m4 --calib "
+             "'%s/s0.f32'", dir, dir);
+    char cmd[2100];
+    snprintf(cmd, sizeof cmd, "%s", args);
+    char bin_saved[1024];
+    snprintf(bin_saved, sizeof bin_saved, "%s", tinyq_bin);
+    snprintf(tinyq_bin, sizeof tinyq_bin, "/usr/bin/env' PATH=/nonexistent '%.900s", bin_saved);
+    int rc = run(cmd, "/dev/null", err, sizeof err);
+    snprintf(tinyq_bin, sizeof tinyq_bin, "%s", bin_saved);
+    assert_int_equal(rc, 1);
+    assert_non_null(strstr(err, "arm-none-eabi-gcc not found"));
+    /* an unknown target */
+    snprintf(args, sizeof args, "report --model '%s/x7.safetensors' --target cortex-m0", dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 2);
+    assert_non_null(strstr(err, "unknown --target"));
+}
+
 int main(int argc, char **argv)
 {
     (void)argc;
@@ -325,6 +373,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_input),
         cmocka_unit_test(test_calibrated_accuracy),
         cmocka_unit_test(test_commands),
+        cmocka_unit_test(test_report),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -5,26 +5,66 @@
 #include "cmds.h"
 #include "tinyq/net.h"
 
+int tq_report_mcu(const char *model, const char *calib, const char *input, const char *src);
+
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: tinyq report\n\n"
-               "Prints the memory map of the float32 reference network as 'name value' lines\n"
-               "(bytes): one parameter block, gradients, Adam state, and the activations and\n"
+    fprintf(f, "usage: tinyq report\n"
+               "       tinyq report --model FILE --target cortex-m4 --calib STACKS [--input STACKS]\n"
+               "                    [--source DIR]\n\n"
+               "Without options: the memory map of the float32 reference network as 'name value'\n"
+               "lines (bytes): one parameter block, gradients, Adam state, and the activations and\n"
                "scratch of the training workspace at the compile-time TQ_MAX_BATCH and of the\n"
-               "batch-1 forward, then the parameter tensors (name shape offset count).\n");
+               "batch-1 forward, then the parameter tensors (name shape offset count).\n\n"
+               "With --model: the deployment report of the int8 network on a Cortex-M4F. The\n"
+               "float32 FILE is quantized (activation ranges from --calib STACKS, observation\n"
+               "stacks of tinyq rollout --stacks), the firmware tools/mcu/demo.c is built with\n"
+               "arm-none-eabi-gcc and run under qemu-system-arm -M mps2-an386 -icount shift=0;\n"
+               "the CMSDK TIMER0 (25 MHz: 40 instructions a tick, checked on known loops) times\n"
+               "every layer. Prints per layer params, MACs, weight and constant bytes, input,\n"
+               "output and scratch bytes, instructions; totals; the firmware's flash and RAM; the\n"
+               "error of each numeric variant against float32 on --input STACKS (default the\n"
+               "calibration stacks); last 'mcu_forward_instructions V' (one whole int8 forward).\n"
+               "  --source DIR   the tinyq source tree (default: where this program was built)\n");
 }
 
 int tq_cmd_report(int argc, char **argv)
 {
+    const char *model = NULL, *target = NULL, *calib = NULL, *input = NULL,
+               *src = NULL;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             usage(stdout);
             return 0;
         }
+        const char **dst = !strcmp(argv[i], "--model")    ? &model
+                           : !strcmp(argv[i], "--target") ? &target
+                           : !strcmp(argv[i], "--calib")  ? &calib
+                           : !strcmp(argv[i], "--input")  ? &input
+                           : !strcmp(argv[i], "--source") ? &src
+                                                          : NULL;
+        if (dst && i + 1 < argc) {
+            *dst = argv[++i];
+            continue;
+        }
         fprintf(stderr, "tinyq report: %s '%s'\n",
-                argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
+                dst ? "missing the value of" : argv[i][0] == '-' ? "unknown option"
+                                                                : "unexpected argument",
+                argv[i]);
         usage(stderr);
         return 2;
+    }
+    if (model || target || calib || input) {
+        if (!model || !target) {
+            fprintf(stderr, "tinyq report: the deployment report needs --model FILE and "
+                            "--target cortex-m4\n");
+            return 2;
+        }
+        if (strcmp(target, "cortex-m4") != 0) {
+            fprintf(stderr, "tinyq report: unknown --target '%s' (known: cortex-m4)\n", target);
+            return 2;
+        }
+        return tq_report_mcu(model, calib, input, src);
     }
     tq_net_mem_map m;
     tq_net_mem_map_get(&m);
