@@ -154,6 +154,47 @@ static inline void tq_s8_dot_2x2(int32_t acc[2][2], const tq_s8_patch *a0, const
     int t = 0;
 #if TQ_S8_DSP
     const tq_s8_word *pa = (const tq_s8_word *)(const void *)a0;
+#if defined(__GNUC__) && defined(__thumb2__)
+    if (n == 256) {
+        /* the network's layers (256 taps, pitch 256: patch 1 at +512 bytes, filter 1 at +256):
+         * GCC schedules the C step below with all loads first and spills two accumulators
+         * (48 instructions per 32 MACs); written out, 4 taps x 2 patches x 2 filters are 16
+         * instructions: LDRD of both patches' words, per filter LDR + 2 SXTB16 + 4 SMLAD,
+         * 8 taps a round (36 instructions per 32 MACs with the loop) */
+        const int8_t *pw = w, *end = w + 256;
+        do {
+            uint32_t x0, x1, y0, y1, wv, we;
+#define TQ_S8_ASM_4TAPS(PA, PB, WA, WB)                                                        \
+    __asm("ldrd   %[x0], %[x1], [%[pa], #" PA "]\n\t"                                         \
+          "ldrd   %[y0], %[y1], [%[pa], #" PB "]\n\t"                                         \
+          "ldr    %[wv], [%[pw], #" WA "]\n\t"                                                \
+          "sxtb16 %[we], %[wv]\n\t"                                                           \
+          "sxtb16 %[wv], %[wv], ror #8\n\t"                                                   \
+          "smlad  %[s00], %[x0], %[we], %[s00]\n\t"                                           \
+          "smlad  %[s10], %[y0], %[we], %[s10]\n\t"                                           \
+          "smlad  %[s00], %[x1], %[wv], %[s00]\n\t"                                           \
+          "smlad  %[s10], %[y1], %[wv], %[s10]\n\t"                                           \
+          "ldr    %[wv], [%[pw], #" WB "]\n\t"                                                \
+          "sxtb16 %[we], %[wv]\n\t"                                                           \
+          "sxtb16 %[wv], %[wv], ror #8\n\t"                                                   \
+          "smlad  %[s01], %[x0], %[we], %[s01]\n\t"                                           \
+          "smlad  %[s11], %[y0], %[we], %[s11]\n\t"                                           \
+          "smlad  %[s01], %[x1], %[wv], %[s01]\n\t"                                           \
+          "smlad  %[s11], %[y1], %[wv], %[s11]"                                                 \
+          : [s00] "+r"(s00), [s01] "+r"(s01), [s10] "+r"(s10), [s11] "+r"(s11),                \
+            [x0] "=&r"(x0), [x1] "=&r"(x1), [y0] "=&r"(y0), [y1] "=&r"(y1), [wv] "=&r"(wv),    \
+            [we] "=&r"(we)                                                                     \
+          : [pa] "r"(pa), [pw] "r"(pw)                                                         \
+          : "memory")
+            TQ_S8_ASM_4TAPS("0", "512", "0", "256");
+            TQ_S8_ASM_4TAPS("8", "520", "4", "260");
+#undef TQ_S8_ASM_4TAPS
+            pa += 4;
+            pw += 8;
+        } while (pw != end);
+        t = 256;
+    }
+#endif
     for (; t + 8 <= n; t += 8, pa += 4) {
         TQ_S8_STEP_2X2(pa, pitch, w + t, n);
         TQ_S8_STEP_2X2(pa + 2, pitch, w + t + 4, n);
