@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "cli.h"
+#include "tinyq/exec.h"
 #include "cmds.h"
 #include "fileio.h"
 #include "model.h"
@@ -15,8 +16,8 @@
 
 static void infer_usage(FILE *f)
 {
-    fprintf(f, "usage: tinyq infer --model FILE --input FILE [--numeric f32|s8] [--calib FILE]\n"
-               "                   [--raw] [--compare]\n\n"
+    fprintf(f, "usage: tinyq infer --model FILE --input FILE [--kernels ref|fast]\n"
+               "                   [--numeric f32|s8] [--calib FILE] [--raw] [--compare]\n\n"
                "Runs the network in FILE (safetensors, F32 tensors conv1.weight ... fc2.bias in\n"
                "PyTorch layouts, or an int8 network from tinyq export --numeric s8) on every\n"
                "sample of the input: raw little-endian float32 of shape (N,4,84,84), N from the\n"
@@ -25,6 +26,8 @@ static void infer_usage(FILE *f)
                "the greedy action (index of the first largest Q-value).\n"
                "  --model FILE    network weights (.safetensors), required\n"
                "  --input FILE    observations, required\n"
+               "  --kernels K     float32: ref (default), the portable reference kernels; fast:\n"
+               "                  the FMA kernels for this CPU (Q-values differ in the last bits)\n"
                "  --numeric N     f32 (default for a float32 file) or s8: the int8 network\n"
                "                  (TFLite convention; default for an int8 file). Its Q-values\n"
                "                  are int32 accumulators times one scale.\n"
@@ -60,6 +63,7 @@ static int decode_sample(float *x, const uint8_t *b, size_t *bad)
 
 typedef struct infer_opts {
     int s8, raw, compare;
+    const tq_exec *ex; /* float32 kernels */
 } infer_opts;
 
 /* s8 against f32 over the samples */
@@ -131,7 +135,7 @@ static int run(const tqm_model *m, const infer_opts *io, float *infer_ws, int8_t
                 continue;
             float qs[TQ_NET_N_ACTIONS];
             tq_quant_q_f32(qs, q8, &m->scales);
-            if ((st = tq_net_infer_f32(q, infer_ws, m->params, x)) != TQ_OK) {
+            if ((st = tq_net_infer_ex_f32(q, infer_ws, m->params, x, io->ex)) != TQ_OK) {
                 rc = tq_cli_fail("infer", "forward", st);
                 break;
             }
@@ -149,7 +153,7 @@ static int run(const tqm_model *m, const infer_opts *io, float *infer_ws, int8_t
             cmp.n++;
             continue;
         }
-        tq_status st = tq_net_infer_f32(q, infer_ws, m->params, x);
+        tq_status st = tq_net_infer_ex_f32(q, infer_ws, m->params, x, io->ex);
         if (st != TQ_OK) {
             rc = tq_cli_fail("infer", "forward", st);
             break;
@@ -193,12 +197,14 @@ int tq_cmd_infer(int argc, char **argv)
         {"numeric", required_argument, 0, 'n'},
         {"calib", required_argument, 0, 'c'},
         {"raw", no_argument, 0, 'r'},
-        {"compare", no_argument, 0, 'k'},
+        {"compare", no_argument, 0, 'C'},
+        {"kernels", required_argument, 0, 'k'},
         {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0},
     };
     const char *model = NULL, *input = NULL, *numeric = NULL, *calib = NULL;
-    infer_opts io = {0, 0, 0};
+    infer_opts io = {0, 0, 0, NULL};
+    int kernels = TQ_KERNELS_REF;
     int c;
     optind = 1;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
@@ -223,8 +229,12 @@ int tq_cmd_infer(int argc, char **argv)
         case 'r':
             io.raw = 1;
             break;
-        case 'k':
+        case 'C':
             io.compare = 1;
+            break;
+        case 'k':
+            if (!tq_cli_parse_kernels("infer", optarg, &kernels))
+                return 2;
             break;
         case 'h':
             infer_usage(stdout);
@@ -258,6 +268,12 @@ int tq_cmd_infer(int argc, char **argv)
         return 1;
     }
     io.s8 = want_s8 || !m.has_f32;
+    tq_exec ex;
+    if (tq_exec_init(&ex, kernels, 1, NULL, NULL) != TQ_OK) {
+        tqm_free(&m);
+        return tq_cli_fail("infer", "execution context", TQ_ERR_ARG);
+    }
+    io.ex = &ex;
     if (io.compare && !m.has_f32) {
         fprintf(stderr, "tinyq infer: --compare needs a float32 network (%s is int8)\n", model);
         tqm_free(&m);

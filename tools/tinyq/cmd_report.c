@@ -3,19 +3,24 @@
 
 #include "cli.h"
 #include "cmds.h"
+#include "tinyq/dqn.h"
 #include "tinyq/net.h"
+#include "tinyq/replay.h"
 
 int tq_report_mcu(const char *model, const char *calib, const char *input, const char *src);
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: tinyq report\n"
+    fprintf(f, "usage: tinyq report [--replay-capacity N]\n"
                "       tinyq report --model FILE --target cortex-m4 --calib STACKS [--input STACKS]\n"
                "                    [--source DIR]\n\n"
-               "Without options: the memory map of the float32 reference network as 'name value'\n"
-               "lines (bytes): one parameter block, gradients, Adam state, and the activations and\n"
+               "Prints the memory map of the float32 reference network as 'name value' lines\n"
+               "(bytes): one parameter block, gradients, Adam state, and the activations and\n"
                "scratch of the training workspace at the compile-time TQ_MAX_BATCH and of the\n"
-               "batch-1 forward, then the parameter tensors (name shape offset count).\n\n"
+               "batch-1 forward, then the parameter tensors (name shape offset count), then the\n"
+               "DQN agent of tq_dqn_default_config() (batch 32) with a replay of N entries\n"
+               "(default 100,000, the paper's): replay bytes per entry and in all, the rest of\n"
+               "the agent (networks, Adam, workspaces, minibatch) and the total.\n\n"
                "With --model: the deployment report of the int8 network on a Cortex-M4F. The\n"
                "float32 FILE is quantized (activation ranges from --calib STACKS, observation\n"
                "stacks of tinyq rollout --stacks), the firmware tools/mcu/demo.c is built with\n"
@@ -30,12 +35,20 @@ static void usage(FILE *f)
 
 int tq_cmd_report(int argc, char **argv)
 {
-    const char *model = NULL, *target = NULL, *calib = NULL, *input = NULL,
-               *src = NULL;
+    tq_dqn_config dc = tq_dqn_default_config();
+    const char *model = NULL, *target = NULL, *calib = NULL, *input = NULL, *src = NULL;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             usage(stdout);
             return 0;
+        }
+        if (strcmp(argv[i], "--replay-capacity") == 0 && i + 1 < argc) {
+            long cap;
+            if (!tq_cli_parse_long("report", "--replay-capacity", argv[++i],
+                                   TQ_REPLAY_MIN_CAPACITY, 2147483647L, &cap))
+                return 2;
+            dc.replay_capacity = (uint32_t)cap;
+            continue;
         }
         const char **dst = !strcmp(argv[i], "--model")    ? &model
                            : !strcmp(argv[i], "--target") ? &target
@@ -48,13 +61,11 @@ int tq_cmd_report(int argc, char **argv)
             continue;
         }
         fprintf(stderr, "tinyq report: %s '%s'\n",
-                dst ? "missing the value of" : argv[i][0] == '-' ? "unknown option"
-                                                                : "unexpected argument",
-                argv[i]);
+                argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
         usage(stderr);
         return 2;
     }
-    if (model || target || calib || input) {
+    if (model || target || calib || input || src) {
         if (!model || !target) {
             fprintf(stderr, "tinyq report: the deployment report needs --model FILE and "
                             "--target cortex-m4\n");
@@ -92,5 +103,14 @@ int tq_cmd_report(int argc, char **argv)
                                     (int)t[i].shape[d]);
         printf("tensor %s %s %zu %zu\n", t[i].name, shape, t[i].offset, t[i].count);
     }
+    /* the agent (dqn.h): replay + networks, Adam, two training workspaces, the batch-1
+     * workspace, the minibatch and the frame stack, in one block */
+    size_t total = tq_dqn_mem_size(&dc), replay = tq_replay_mem_size(dc.replay_capacity);
+    printf("agent_replay_bytes_per_entry %d\n", TQ_REPLAY_BYTES_PER_ENTRY);
+    printf("agent_replay_capacity %u\n", (unsigned)dc.replay_capacity);
+    printf("agent_replay_bytes %zu\n", replay);
+    printf("agent_batch %d\n", dc.batch);
+    printf("agent_workspace_bytes %zu\n", total - replay);
+    printf("agent_total_bytes %zu\n", total);
     return 0;
 }
