@@ -14,6 +14,8 @@
 #include "cli.h"
 #include "cmds.h"
 #include "fileio.h"
+#include "tinyq/net.h"
+#include "tinyq/preprocess.h"
 #include "tinyq/sim/image.h"
 #include "tinyq/sim/outfile.h"
 #include "tinyq/sim/racing.h"
@@ -127,7 +129,7 @@ typedef struct frame_sinks {
     const char *stacks_path;/* --stacks FILE, or NULL */
     tq_outfile stacks;      /* its temporary file while the rollout runs */
     int stacks_open;
-    uint8_t frames[4][84 * 84]; /* the last 4 preprocessed frames, oldest first */
+    tq_frame_stack stack;   /* the last 4 preprocessed frames, oldest first */
     tq_video *video;
     uint8_t *view;          /* TQ_VIEW_W x TQ_VIEW_H x 3, for the video */
 } frame_sinks;
@@ -138,39 +140,28 @@ static int frames_wanted(const frame_sinks *fs)
            fs->stacks_path != NULL;
 }
 
-/* The network's preprocessing (DESIGN.md, shared-contracts.md): gray = (299 R + 587 G + 114 B
- * + 500) / 1000 in integers (round half up of 0.299R+0.587G+0.114B exactly), rows 0..83,
- * columns 6..89 of the 96x96 observation. A local copy until include/tinyq/preprocess.h lands. */
-static void preprocess_frame(uint8_t *gray, const uint8_t *rgb)
-{
-    for (int r = 0; r < 84; r++)
-        for (int c = 0; c < 84; c++) {
-            const uint8_t *p = rgb + ((size_t)r * 96 + (size_t)(c + 6)) * 3;
-            gray[r * 84 + c] = (uint8_t)((299u * p[0] + 587u * p[1] + 114u * p[2] + 500u) / 1000u);
-        }
-}
-
 /* Appends the stack ending with this step's frame (at step 0 the frame fills all 4). */
 static int stacks_emit(frame_sinks *fs, const uint8_t *obs, int step)
 {
-    if (step == 0) {
-        preprocess_frame(fs->frames[3], obs);
-        for (int k = 0; k < 3; k++)
-            memcpy(fs->frames[k], fs->frames[3], sizeof fs->frames[3]);
-    } else {
-        memmove(fs->frames[0], fs->frames[1], 3 * sizeof fs->frames[0]);
-        preprocess_frame(fs->frames[3], obs);
+    uint8_t frame[TQ_PP_FRAME];
+    if (tq_preprocess_frame(frame, obs, 96, 96, 3) != TQ_OK) {
+        fprintf(stderr, "tinyq rollout: preprocessing the observation failed\n");
+        return 0;
     }
-    static uint8_t buf[4 * 84 * 84 * 4]; /* program code: one buffer for the stack's bytes */
+    if (step == 0)
+        tq_stack_reset(&fs->stack, frame);
+    else
+        tq_stack_push(&fs->stack, frame);
+    static float x[TQ_NET_IN_SIZE];             /* program code: one stack at a time */
+    static uint8_t buf[4 * (size_t)TQ_NET_IN_SIZE];
+    tq_stack_to_f32(x, &fs->stack);
     size_t n = 0;
-    for (int k = 0; k < 4; k++)
-        for (int i = 0; i < 84 * 84; i++) {
-            float v = (float)fs->frames[k][i] / 255.0f;
-            uint32_t u;
-            memcpy(&u, &v, 4);
-            for (int b = 0; b < 4; b++)
-                buf[n++] = (uint8_t)(u >> (8 * b));
-        }
+    for (size_t i = 0; i < (size_t)TQ_NET_IN_SIZE; i++) {
+        uint32_t u;
+        memcpy(&u, &x[i], 4);
+        for (int b = 0; b < 4; b++)
+            buf[n++] = (uint8_t)(u >> (8 * b));
+    }
     if (fwrite(buf, 1, n, fs->stacks.f) != n) {
         fprintf(stderr, "tinyq rollout: writing %s: %s\n", fs->stacks_path, strerror(errno));
         return 0;
