@@ -15,6 +15,39 @@ static void dense_acc(int32_t *y, const int8_t *x, const int8_t *w, const int32_
                      *w3 = w2 + in;
         int32_t s0 = kbias[o], s1 = kbias[o + 1], s2 = kbias[o + 2], s3 = kbias[o + 3];
         int t = 0;
+#if defined(__GNUC__) && defined(__thumb2__)
+        if (in == 2592) {
+            /* the network's fc1: GCC's schedule of the loop below is 30 instructions per
+             * 16 MACs; written out with post-indexed loads (rows 1 and 3 at +2592 from rows 0
+             * and 2, i.e. +2588 after the increment) it is 24: per 4 taps LDR + 2 SXTB16 of
+             * the input, per row LDR + 2 SXTB16 + 2 SMLAD, 8 taps a round */
+            const int8_t *px = x, *pa = w0, *pb = w2, *end = x + 2592;
+            uint32_t v, xe, xo, we;
+#define TQ_S8_ASM_FC_ROW(P, OFF, S)                                                            \
+    "ldr    %[v], [%[" P "]" OFF "\n\t"                                                         \
+    "sxtb16 %[we], %[v]\n\t"                                                                  \
+    "sxtb16 %[v], %[v], ror #8\n\t"                                                           \
+    "smlad  %[" S "], %[xe], %[we], %[" S "]\n\t"                                               \
+    "smlad  %[" S "], %[xo], %[v], %[" S "]\n\t"
+#define TQ_S8_ASM_FC_4TAPS                                                                     \
+    "ldr    %[v], [%[px]], #4\n\t"                                                            \
+    "sxtb16 %[xe], %[v]\n\t"                                                                  \
+    "sxtb16 %[xo], %[v], ror #8\n\t"                                                          \
+    TQ_S8_ASM_FC_ROW("pa", "], #4", "s0") TQ_S8_ASM_FC_ROW("pa", ", #2588]", "s1")            \
+    TQ_S8_ASM_FC_ROW("pb", "], #4", "s2") TQ_S8_ASM_FC_ROW("pb", ", #2588]", "s3")
+            do {
+                __asm(TQ_S8_ASM_FC_4TAPS TQ_S8_ASM_FC_4TAPS
+                      : [s0] "+r"(s0), [s1] "+r"(s1), [s2] "+r"(s2), [s3] "+r"(s3),
+                        [px] "+r"(px), [pa] "+r"(pa), [pb] "+r"(pb), [v] "=&r"(v),
+                        [xe] "=&r"(xe), [xo] "=&r"(xo), [we] "=&r"(we)
+                      :
+                      : "memory");
+            } while (px != end);
+#undef TQ_S8_ASM_FC_4TAPS
+#undef TQ_S8_ASM_FC_ROW
+            t = 2592;
+        }
+#endif
         for (; t + 4 <= in; t += 4) {
             uint32_t v = tq_s8_ld4(x + t);
             uint32_t x02 = __sxtb16(v), x13 = tq_s8_sxtb16_ror8(v);

@@ -41,6 +41,7 @@ static int8_t x[2 * 16 * 20 * 20 + 8], w[32 * 256 + 8], y[32 * 100], yr[32 * 100
 static int8_t scr[4 * 16 * 4 * 4 * 16] __attribute__((aligned(4)));
 static int8_t scr_r[4 * 16 * 4 * 4 * 16] __attribute__((aligned(4)));
 static int32_t kb[64], mult[64], shift[64], acc[64], acc_r[64];
+static int8_t wbig[2592 * 9 + 8]; /* fc1's input length (its written-out loop), 9 rows */
 
 static int fail(const char *what, int c)
 {
@@ -107,6 +108,21 @@ int main(void)
         ref_dense_forward_s8(yr, x + xo, w + wofs, kb, &rq, kk, g.c_out);
         if (memcmp(y, yr, (size_t)g.c_out) != 0)
             return fail("dense, case", it);
+        cases++;
+    }
+    /* fc1's length: 2 blocks of 4 rows + 1, aligned and not */
+    for (int it = 0; it < 4; it++) {
+        int xo = it % 2, wofs = it / 2;
+        for (int i = 0; i < 2592; i++)
+            x[xo + i] = (int8_t)rnd(-128, 127);
+        for (int i = 0; i < 2592 * 9; i++)
+            wbig[wofs + i] = (int8_t)rnd(-127, 127);
+        for (int c = 0; c < 9; c++)
+            kb[c] = rnd(-100000, 100000);
+        tq_dense_acc_s8(acc, x + xo, wbig + wofs, kb, 2592, 9);
+        ref_dense_acc_s8(acc_r, x + xo, wbig + wofs, kb, 2592, 9);
+        if (memcmp(acc, acc_r, sizeof(int32_t) * 9) != 0)
+            return fail("dense 2592 acc, case", it);
         cases++;
     }
     char b[96] = "kernel-check: ", *p = b + 14;
