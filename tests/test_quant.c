@@ -364,6 +364,32 @@ static void test_report(void **state)
     assert_non_null(strstr(err, "unknown --target"));
 }
 
+/* make mcu without the cross compiler or QEMU: an error naming the package, not a skip */
+static void test_make_mcu_without_tools(void **state)
+{
+    (void)state;
+    char build[1024], cmd[4096], path[1100];
+    snprintf(build, sizeof build, "%s", tinyq_bin); /* BUILD/tests/../tinyq */
+    char *cut = strstr(build, "/tests/../tinyq");
+    assert_non_null(cut);
+    *cut = '\0';
+    snprintf(path, sizeof path, "%s/make.txt", dir);
+    static const char *const vars[2] = {"ARM_CC=tq-no-such-gcc", "QEMU_ARM=tq-no-such-qemu"};
+    static const char *const want[2] = {"tq-no-such-gcc not found (Debian: gcc-arm-none-eabi",
+                                        "tq-no-such-qemu not found (Debian: qemu-system-arm)"};
+    for (int i = 0; i < 2; i++) {
+        snprintf(cmd, sizeof cmd, "make -s --no-print-directory BUILD='%s' %s mcu-tools >'%s' 2>&1",
+                 build, vars[i], path);
+        int rc = system(cmd);
+        assert_true(rc != -1 && WIFEXITED(rc) && WEXITSTATUS(rc) != 0);
+        size_t n;
+        char *out = (char *)slurp(path, &n);
+        if (!strstr(out, want[i]))
+            fail_msg("make mcu-tools said: %s", out);
+        free(out);
+    }
+}
+
 int main(int argc, char **argv)
 {
     (void)argc;
@@ -374,6 +400,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_calibrated_accuracy),
         cmocka_unit_test(test_commands),
         cmocka_unit_test(test_report),
+        cmocka_unit_test(test_make_mcu_without_tools),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
