@@ -1,6 +1,7 @@
 /* tinyq firmware — the int8 kernels' DSP paths (SXTB16/SMLAD, int16 patches) against their
  * portable C build on the target: conv and dense on random shapes (padding, strides, K not a
- * multiple of 4, odd patch and channel counts, unaligned rows) and data, bit for bit. The
+ * multiple of 4, odd patch and channel counts, unaligned rows) and data, bit for bit, and the
+ * DSP scratch-size query against what the kernel writes. The
  * portable objects are the same sources built with TQ_S8_NO_DSP and the ref_ prefix. Prints
  * one line and exits 0 when every output matches, 1 at the first difference. */
 #include <stdint.h>
@@ -95,7 +96,12 @@ int main(void)
         tq_s8_requant rq = {mult, shift, rnd(-128, 0), -128, 127};
         rq.act_min = rnd(0, 1) ? rq.out_zp : -128;
         int32_t zp = rnd(-128, 127);
+        size_t ns = tq_conv_scratch_size_s8(&g); /* the DSP query: guard bytes after it */
+        memset(scr, 0x5a, sizeof scr);
         tq_conv_forward_s8(y, scr, x + xo, w + wofs, kb, zp, &rq, &g);
+        for (size_t i = ns; i < ns + 64 && i < sizeof scr; i++)
+            if ((uint8_t)scr[i] != 0x5a)
+                return fail("conv scratch beyond its size query, case", it);
         ref_conv_forward_s8(yr, scr_r, x + xo, w + wofs, kb, zp, &rq, &g);
         if (memcmp(y, yr, (size_t)(ho * wo * g.c_out)) != 0)
             return fail("conv, case", it);
