@@ -56,6 +56,24 @@ static void gather(tq_s8_patch *col, const int8_t *x, int p, int w_out, int8_t p
         const int8_t *xc = x + (size_t)h0 * (size_t)w_in + (size_t)w0;
         for (int c = 0; c < c_in; c++, xc += (size_t)h_in * (size_t)w_in) {
             const int8_t *xr = xc;
+            if (k == 8) { /* conv1: two words a row, no inner loop */
+                for (int ki = 0; ki < 8; ki++, xr += w_in, cw += 4) {
+                    uint32_t v = tq_s8_ld4(xr), u = tq_s8_ld4(xr + 4);
+                    cw[0] = __sxtb16(v);
+                    cw[1] = tq_s8_sxtb16_ror8(v);
+                    cw[2] = __sxtb16(u);
+                    cw[3] = tq_s8_sxtb16_ror8(u);
+                }
+                continue;
+            }
+            if (k == 4) { /* conv2: one word a row */
+                for (int ki = 0; ki < 4; ki++, xr += w_in, cw += 2) {
+                    uint32_t v = tq_s8_ld4(xr);
+                    cw[0] = __sxtb16(v);
+                    cw[1] = tq_s8_sxtb16_ror8(v);
+                }
+                continue;
+            }
             for (int ki = 0; ki < k; ki++, xr += w_in)
                 for (int j = 0; j < k; j += 4, cw += 2) {
                     uint32_t v = tq_s8_ld4(xr + j);
@@ -85,6 +103,8 @@ void tq_conv_forward_s8(int8_t *y, int8_t *scratch, const int8_t *x, const int8_
     int h_out = out_size(g->h_in, g->k, g->stride, g->pad);
     int w_out = out_size(g->w_in, g->k, g->stride, g->pad);
     int np = h_out * w_out, kk = g->c_in * g->k * g->k;
+    const tq_s8_requant rql = *rq; /* a copy the output stores (int8, may alias) cannot change */
+    rq = &rql;
     tq_s8_patch *c0 = (tq_s8_patch *)(void *)scratch, *c1 = c0 + tq_s8_patch_pitch(kk);
     for (int p = 0; p < np; p += 2) {
         int two = p + 1 < np;
