@@ -1,7 +1,6 @@
 /* tinyq tests — `tinyq infer` end to end (the program next to this test's directory:
  * BUILD/tinyq for BUILD/tests/test_infer), `tinyq report`, the usage of every command, and
- * the program's file helpers (fileio.c, compiled in here since the program's objects are not
- * linked into tests). */
+ * the program's file helpers (tools/tinyq/fileio.c, linked into the tests). */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -15,16 +14,17 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "../tools/tinyq/fileio.c"
+#include "../tools/tinyq/fileio.h"
 #include "tinyq/exec.h"
 #include "tinyq/net.h"
 #include "tinyq/rng.h"
 #include "tinyq/safetensors.h"
 #include "util/program.h"
+#include "util/tmpdir.h"
 
 #define SAMPLE_BYTES ((size_t)TQ_NET_IN_SIZE * 4)
 
-static char tinyq_bin[4096]; /* set from argv[0] in main */
+static const char *tinyq_bin; /* BUILD/tinyq, set from argv[0] in main */
 static char tmp_dir[256];
 static float *params;        /* the network written to model.safetensors */
 
@@ -57,23 +57,15 @@ static char *slurp(const char *path)
     return s;
 }
 
-/* Runs `tinyq ARGS` through the shell; stdout and stderr into *out, *err (free them).
- * prefix goes before the program (e.g. "cat x |"). Returns the exit status. */
+/* Runs `tinyq ARGS`; stdout and stderr into *out, *err (free them). prefix goes before the
+ * program (e.g. "cat x |"). Returns the exit status. */
 static int run_tinyq(char **out, char **err, const char *prefix, const char *args)
 {
-    char o[512], e[512];
-    path_in_tmp(o, sizeof o, "stdout.txt");
-    path_in_tmp(e, sizeof e, "stderr.txt");
-    size_t cap = strlen(prefix) + strlen(tinyq_bin) + strlen(args) + strlen(o) + strlen(e) + 32;
-    char *cmd = malloc(cap);
-    assert_non_null(cmd);
-    snprintf(cmd, cap, "%s '%s' %s >'%s' 2>'%s'", prefix, tinyq_bin, args, o, e);
-    int rc = system(cmd);
-    free(cmd);
-    assert_true(rc != -1 && WIFEXITED(rc));
-    *out = slurp(o);
-    *err = slurp(e);
-    return WEXITSTATUS(rc);
+    int rc = tqt_run_tinyq(tmp_dir, prefix, args, NULL, out, err);
+    assert_true(rc >= 0);
+    assert_non_null(*out);
+    assert_non_null(*err);
+    return rc;
 }
 
 /* `tinyq infer ARGS` */
@@ -108,9 +100,7 @@ static uint8_t *make_input(size_t n, uint64_t seed)
 static int setup(void **state)
 {
     (void)state;
-    snprintf(tmp_dir, sizeof tmp_dir, "%s/tinyq_test_infer_XXXXXX",
-             getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp");
-    if (!mkdtemp(tmp_dir))
+    if (tqt_tmpdir_make(tmp_dir, sizeof tmp_dir, "infer") != 0)
         return -1;
     params = malloc((size_t)TQ_NET_N_PARAMS * sizeof *params);
     if (!params)
@@ -141,10 +131,9 @@ static int setup(void **state)
 static int teardown(void **state)
 {
     (void)state;
-    char cmd[600];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmp_dir);
+    tqt_tmpdir_remove(tmp_dir);
     free(params);
-    return system(cmd) == 0 ? 0 : -1;
+    return 0;
 }
 
 /* ---- tinyq infer ------------------------------------------------------------------------ */
@@ -390,7 +379,7 @@ static void test_usage_of_every_command(void **state)
 {
     (void)state;
     static const char *const cmds[] = {"bench", "infer", "report", "rollout", "track",
-                                       "bench env", "bench render", "bench nn"};
+                                       "bench env", "bench render", "bench nn", "bench fx"};
     for (size_t k = 0; k < sizeof cmds / sizeof cmds[0]; k++) {
         char args[64], want[64];
         snprintf(args, sizeof args, "%s --help", cmds[k]);
@@ -398,7 +387,26 @@ static void test_usage_of_every_command(void **state)
         expect_run(args, 0, want);
     }
     expect_run("--help", 0, "usage: tinyq <command>");
+    /* the command list is alphabetical */
+    char *out, *err;
+    assert_int_equal(run_tinyq(&out, &err, "", "--help"), 0);
+    const char *line = strstr(out, "commands:\n");
+    assert_non_null(line);
+    char prev[32] = "";
+    int n = 0;
+    for (line = strchr(line, '\n') + 1; *line == ' '; line = strchr(line, '\n') + 1, n++) {
+        char name[32];
+        assert_int_equal(sscanf(line, "%31s", name), 1);
+        if (strcmp(prev, name) >= 0)
+            fail_msg("tinyq --help lists '%s' after '%s'", name, prev);
+        snprintf(prev, sizeof prev, "%s", name);
+    }
+    assert_true(n >= 5);
+    free(out);
+    free(err);
     expect_run("", 2, "usage: tinyq <command>");
+    expect_run("", 2, "tinyq: missing the command");
+    expect_run("bench", 2, "tinyq bench: missing the benchmark to run");
     expect_run("nosuch", 2, "tinyq: unknown command 'nosuch'");
     expect_run("bench", 2, "usage: tinyq bench <what>");
     expect_run("bench nosuch", 2, "tinyq bench: unknown benchmark 'nosuch'");
@@ -407,6 +415,9 @@ static void test_usage_of_every_command(void **state)
     expect_run("bench nn --iters 5x", 2, "invalid value for --iters: '5x'");
     expect_run("bench nn --bogus", 2, "tinyq bench nn: unknown option '--bogus'");
     expect_run("bench nn 5", 2, "tinyq bench nn: unexpected argument '5'");
+    expect_run("bench env 5", 2, "tinyq bench env: unexpected argument '5'");
+    expect_run("bench render 5", 2, "tinyq bench render: unexpected argument '5'");
+    expect_run("bench env --bogus", 2, "tinyq bench env: unrecognized option '--bogus'");
     expect_run("bench nn --kernels avx", 2,
                "tinyq bench nn: invalid value for --kernels: 'avx' (ref or fast)");
     expect_run("bench nn --kernels", 2, "tinyq bench nn: option '--kernels' requires a value");
@@ -415,6 +426,12 @@ static void test_usage_of_every_command(void **state)
     expect_run("bench nn --batch 0", 2, "invalid value for --batch: '0'");
     expect_run("bench nn --threads 2 --kernels ref", 2,
                "tinyq bench nn: --threads 2 needs --kernels fast");
+    expect_run("bench fx --steps", 2, "tinyq bench fx: option '--steps' requires a value");
+    expect_run("bench fx --steps 0", 2, "invalid value for --steps: '0'");
+    expect_run("bench fx --batch 33", 2, "invalid value for --batch: '33'");
+    expect_run("bench fx --seed -1", 2, "invalid value for --seed: '-1'");
+    expect_run("bench fx --bogus", 2, "tinyq bench fx: unknown option '--bogus'");
+    expect_run("bench fx 5", 2, "tinyq bench fx: unexpected argument '5'");
     expect_run("infer --kernels x --model m --input i", 2,
                "tinyq infer: invalid value for --kernels: 'x' (ref or fast)");
     /* option numbers are parsed strictly (main.c): no sign or space before a u64 */
@@ -525,7 +542,7 @@ static void test_dir_make(void **state)
 int main(int argc, char **argv)
 {
     (void)argc;
-    tqt_tinyq_path(tinyq_bin, sizeof tinyq_bin, argv[0]);
+    tinyq_bin = tqt_program_init(argv[0]);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_infer_matches_forward),
         cmocka_unit_test(test_infer_refuses_bad_input_size),

@@ -23,14 +23,21 @@
 
 #define STACK_FLOATS ((size_t)TQ_NET_IN_SIZE)
 
-static char tinyq_bin[1024], dir[64];
+static char dir[64];
+static const char *tinyq_bin; /* absolute path of BUILD/tinyq */
+static const char *run_prefix = ""; /* before the program on the command line (env settings) */
 static float *calib_x, *check_x;
 static size_t calib_n, check_n;
 
 /* `tinyq ARGS` with stdout to OUT (a path or /dev/null), stderr into err */
 static int run(const char *args, const char *out, char *err, size_t cap)
 {
-    return tqt_run_tinyq(tinyq_bin, dir, args, out, err, cap);
+    char to[700], *e = NULL;
+    snprintf(to, sizeof to, ">'%s'", out);
+    int rc = tqt_run_tinyq(dir, run_prefix, args, to, NULL, &e);
+    snprintf(err, cap, "%s", e ? e : "");
+    free(e);
+    return rc;
 }
 
 static uint8_t *slurp(const char *path, size_t *n)
@@ -349,13 +356,9 @@ static void test_report(void **state)
     /* a missing cross toolchain */
     snprintf(args, sizeof args, "report --model '%s/x7.safetensors' --target cortex-m4 --calib "
              "'%s/s0.f32'", dir, dir);
-    char cmd[2100];
-    snprintf(cmd, sizeof cmd, "%s", args);
-    char bin_saved[1024];
-    snprintf(bin_saved, sizeof bin_saved, "%s", tinyq_bin);
-    snprintf(tinyq_bin, sizeof tinyq_bin, "/usr/bin/env' PATH=/nonexistent '%.900s", bin_saved);
-    int rc = run(cmd, "/dev/null", err, sizeof err);
-    snprintf(tinyq_bin, sizeof tinyq_bin, "%s", bin_saved);
+    run_prefix = "PATH=/nonexistent";
+    int rc = run(args, "/dev/null", err, sizeof err);
+    run_prefix = "";
     assert_int_equal(rc, 1);
     assert_non_null(strstr(err, "arm-none-eabi-gcc not found"));
     /* an unknown target */
@@ -369,8 +372,8 @@ static void test_make_mcu_without_tools(void **state)
 {
     (void)state;
     char build[1024], cmd[4096], path[1100];
-    snprintf(build, sizeof build, "%s", tinyq_bin); /* BUILD/tests/../tinyq */
-    char *cut = strstr(build, "/tests/../tinyq");
+    snprintf(build, sizeof build, "%s", tinyq_bin); /* BUILD/tinyq */
+    char *cut = strrchr(build, '/');
     assert_non_null(cut);
     *cut = '\0';
     snprintf(path, sizeof path, "%s/make.txt", dir);
@@ -393,7 +396,7 @@ static void test_make_mcu_without_tools(void **state)
 int main(int argc, char **argv)
 {
     (void)argc;
-    tqt_tinyq_path(tinyq_bin, sizeof tinyq_bin, argv[0]);
+    tinyq_bin = tqt_program_init(argv[0]);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_multiplier),
         cmocka_unit_test(test_input),

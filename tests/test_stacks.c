@@ -22,11 +22,14 @@
 #define FRAME (84 * 84)
 #define STACK (4 * FRAME)
 
-static char tinyq_bin[512];
-
+/* `tinyq ARGS >/dev/null`, stderr into err (cap bytes) */
 static int run_tinyq(const char *dir, const char *args, char *err, size_t cap)
 {
-    return tqt_run_tinyq(tinyq_bin, dir, args, "/dev/null", err, cap);
+    char *e = NULL;
+    int rc = tqt_run_tinyq(dir, "", args, ">/dev/null", NULL, &e);
+    snprintf(err, cap, "%s", e ? e : "");
+    free(e);
+    return rc;
 }
 
 static float *read_f32(const char *path, size_t *n)
@@ -127,7 +130,7 @@ static void test_stacks_match_frames(void **state)
 int main(int argc, char **argv)
 {
     (void)argc;
-    tqt_tinyq_path(tinyq_bin, sizeof tinyq_bin, argv[0]);
+    tqt_program_init(argv[0]);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_stacks_match_frames),
     };

@@ -25,6 +25,15 @@
 /* dW of every layer, dX of all but conv1 */
 #define BWD_FLOPS (2.0 * (16 * 400 * 256 + 2 * 32 * 81 * 256 + 2 * 256 * 2592 + 2 * 5 * 256))
 
+/* CPU time of the whole process (all its threads): with other work on the machine it leaves
+ * out the time this process waited for a core */
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 static int cmp_double(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
@@ -77,8 +86,8 @@ static tq_status train_step(bench_state *b, double *ph)
         tq_clip_grad_norm_f32(b->grads, TQ_NET_N_PARAMS, 10.0f);
     t[5] = ph ? tq_cli_now_s() : 0.0;
     if (st == TQ_OK)
-        st = tq_adam_step_f32(b->params, b->m, b->v, &b->step, b->grads, TQ_NET_N_PARAMS,
-                              &b->cfg);
+        st = tq_adam_step_ex_f32(b->params, b->m, b->v, &b->step, b->grads, TQ_NET_N_PARAMS,
+                                 &b->cfg, b->ex);
     t[6] = ph ? tq_cli_now_s() : 0.0;
     if (ph)
         for (int i = 0; i < PH_COUNT; i++)
@@ -147,7 +156,8 @@ static void usage(FILE *f)
             "                      [--profile]\n\n"
             "Times the DQN train step (target forward, online forward + backward, clipping,\n"
             "Adam) at batch B (default and most %d) and the batch-1 forward; prints\n"
-            "train_step_ms, train_gflops, forward_ms, forward_gflops (medians of N runs,\n"
+            "train_step_ms, train_step_cpu_ms (process CPU time, all threads: less disturbed\n"
+            "by other work on the machine), train_gflops, forward_ms, forward_gflops (medians of N runs,\n"
             "default 30; the forward runs 10N times), then peak_gflops_<mix> for each\n"
             "instruction mix this CPU runs (one core, independent FMA chains) and\n"
             "train_peak_share / forward_peak_share: the GFLOP/s over the peak of the mix the\n"
@@ -213,18 +223,10 @@ int tq_bench_nn(int argc, char **argv)
                 argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
         return 2;
     }
-    if (kernels == TQ_KERNELS_REF && threads > 1) {
-        fprintf(stderr, "tinyq bench nn: --threads %ld needs --kernels fast (the reference "
-                        "kernels are serial)\n", threads);
-        return 2;
-    }
-    tq_pool *pool = NULL;
-    if (threads > 1 && !(pool = tq_pool_create((int)threads)))
-        return tq_cli_fail("bench nn", "starting threads", TQ_ERR_NOMEM);
+    tq_pool *pool;
     tq_exec ex;
-    tq_status st = tq_exec_init(&ex, kernels, (int)threads, tq_pool_parallel_for, pool);
-    if (st != TQ_OK)
-        return tq_cli_fail("bench nn", "execution context", st);
+    if (!tq_exec_make(&ex, &pool, "bench nn", kernels, threads))
+        return 2;
 
     bench_state *b = calloc(1, sizeof *b);
     const size_t in = (size_t)TQ_MAX_BATCH * TQ_NET_IN_SIZE;
@@ -260,18 +262,21 @@ int tq_bench_nn(int argc, char **argv)
     printf("threads %ld\n", threads);
     printf("batch %ld\n", batch);
 
+    tq_status st = TQ_OK;
     for (int w = 0; w < 3 && st == TQ_OK; w++)
         st = train_step(b, NULL);
     for (long i = 0; i < iters && st == TQ_OK; i++) {
-        double t0 = tq_cli_now_s();
+        double t0 = tq_cli_now_s(), c0 = cpu_s();
         st = train_step(b, NULL);
         t[i] = tq_cli_now_s() - t0;
+        t[iters + i] = cpu_s() - c0;
     }
     if (st != TQ_OK)
         return tq_cli_fail("bench nn", "train step", st);
     const double ms = 1e3 * median(t, iters);
     const double train_gflops = batch * (2 * FWD_FLOPS + BWD_FLOPS) / (ms * 1e6);
     printf("train_step_ms %.3f\n", ms);
+    printf("train_step_cpu_ms %.3f\n", 1e3 * median(t + iters, iters));
     printf("train_gflops %.2f\n", train_gflops);
     if (profile) {
         double ph[PH_COUNT], ly[LY_COUNT];
