@@ -49,6 +49,8 @@ TEST_UTIL:= $(sort $(wildcard tests/util/*.c))
 HEADERS  := $(wildcard include/tinyq/*.h include/tinyq/sim/*.h)
 # headers private to the program and the tests (host objects only)
 LOCAL_HDR:= $(wildcard tools/tinyq/*.h tests/util/*.h src/nn/*.h src/rl/*.h src/sim/*.h)
+# headers private to the core (src/nn/*.h), for the firmware objects
+CORE_HDR := $(wildcard src/nn/*.h src/rl/*.h)
 
 CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
 SIM_OBJ  := $(SIM_SRC:%.c=$(BUILD)/obj/%.o) $(SIM_CXX:%.cpp=$(BUILD)/obj/%.o)
@@ -85,6 +87,8 @@ $(BUILD)/obj/src/sim/%.o $(BUILD)/obj/tools/%.o: CFLAGS = $(CFLAGS_HOST)
 $(BUILD)/obj/tests/%.o: CFLAGS = $(CFLAGS_HOST) -Wno-double-promotion
 # the tests need the test set (CMocka, ...), the rest of the build only the build set
 $(BUILD)/obj/tests/%.o: | $(BUILD)/deps-test.stamp
+# tinyq report --target finds the firmware sources where the program was built
+$(BUILD)/obj/tools/tinyq/report_mcu.o: CFLAGS += -DTQ_SOURCE_DIR='"$(CURDIR)"'
 # ---- the agent's program pieces (issue 7): the config file parser is libinih; model files
 # carry the Makefile's VERSION in their metadata
 TOOL_LIBS := -linih
@@ -168,7 +172,7 @@ $(BUILD)/tests/test_threads: $(BUILD)/obj/tests/test_threads.o $(BUILD)/obj/tool
 	@$(if $(Q),echo "  LD      $@")
 	$(Q)$(CXX) $(SAN) -o $@ $< $(BUILD)/obj/tools/tinyq/threads.o $(TEST_UOBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
 
-test: $(BUILD)/deps-test.stamp all check-heap check-install $(TEST_BIN) $(PORTABLE_GEMM_TEST)
+test: $(BUILD)/deps-test.stamp all check-heap check-install mcu-check $(BUILD)/cortex-m0/libtinyq_int.a $(TEST_BIN) $(PORTABLE_GEMM_TEST)
 	@bash tests/run.sh $(BUILD)
 
 asan:
@@ -189,7 +193,162 @@ $(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps-cross.st
 $(BUILD)/cortex-m4/libtinyq.a: $(M4_OBJ)
 	rm -f $@ && $(ARM_AR) rcs $@ $^
 
-cross: $(BUILD)/cortex-m4/libtinyq.a
+# ---- Cortex-M0 (no FPU) and 32-bit RISC-V builds (issue 10) --------------------------------
+# Cortex-M0: the integer-only files (every *_s8.c and *_fx.c) in build/cortex-m0/libtinyq_int.a;
+# the build fails if they reference a soft-float helper (__aeabi_f*, __aeabi_d*, __aeabi_*2f,
+# __aeabi_*2d, __addsf3 and the other libgcc float routines). RISC-V rv32imc with picolibc:
+# the whole core in build/rv32imc/libtinyq.a (floats in software there, which is allowed).
+INT_SRC    := $(sort $(wildcard src/nn/*_s8.c src/nn/*_fx.c src/rl/*_fx.c))
+M0_FLAGS   := -mcpu=cortex-m0 -mthumb -mfloat-abi=soft
+M0_OBJ     := $(INT_SRC:%.c=$(BUILD)/cortex-m0/obj/%.o)
+RV_CC      ?= riscv64-unknown-elf-gcc
+RV_AR      ?= riscv64-unknown-elf-ar
+RV_FLAGS   := -march=rv32imc -mabi=ilp32 --specs=picolibc.specs
+RV_OBJ     := $(CORE_SRC:%.c=$(BUILD)/rv32imc/obj/%.o)
+SOFTFLOAT_RE := __aeabi_([fd]|[a-z0-9]+2[fd]$$)|__[a-z]*(sf|df)[a-z0-9]*$$
+
+$(BUILD)/cortex-m0/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps-cross.stamp
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  M0-CC   $<")
+	$(Q)$(ARM_CC) $(M0_FLAGS) $(ARM_CFLAGS) -c $< -o $@
+$(BUILD)/cortex-m0/libtinyq_int.a: $(M0_OBJ)
+	$(Q)rm -f $@ && $(ARM_AR) rcs $@ $^
+	$(Q)if arm-none-eabi-nm -u $@ | awk '{print $$NF}' | grep -E '$(SOFTFLOAT_RE)'; then \
+	    echo "error: the integer-only core ($(INT_SRC)) references soft-float helpers on Cortex-M0"; \
+	    rm -f $@; exit 1; fi
+$(BUILD)/rv32imc/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps-cross.stamp
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  RV-CC   $<")
+	$(Q)$(RV_CC) $(RV_FLAGS) $(ARM_CFLAGS) -c $< -o $@
+$(BUILD)/rv32imc/libtinyq.a: $(RV_OBJ)
+	$(Q)rm -f $@ && $(RV_AR) rcs $@ $^
+
+cross: $(BUILD)/cortex-m4/libtinyq.a $(BUILD)/cortex-m0/libtinyq_int.a $(BUILD)/rv32imc/libtinyq.a
+
+# ---- firmware demo under QEMU (tools/mcu/, issue 10) -----------------------------------------
+# make mcu: build/mcu/demo-m4.elf (int8) and demo-m4-f32.elf (float32) from an exported model and
+# recorded observation stacks; make mcu-check (run by make test): both under qemu-system-arm,
+# output bit for bit against the host's tinyq infer, and the int8 demo's flash/RAM budgets.
+# MCU_MODEL: the trained model when it exists, else a Xavier-initialised network (seed 1).
+MCU        := $(BUILD)/mcu
+MCU_MODEL  ?= $(if $(wildcard tools/models/carracing-dqn.safetensors),tools/models/carracing-dqn.safetensors,)
+MCU_NOBS   := 8
+QEMU_ARM   ?= qemu-system-arm
+ARM_SIZE   ?= arm-none-eabi-size
+MCU_CFLAGS := $(CSTD) $(WARN) -O2 -ffp-contract=off -ffunction-sections -fdata-sections -Iinclude \
+              -Itools/mcu -I$(MCU) -DTQ_USER_CONFIG='"mcu_config.h"'
+MCU_LDFLAGS = -nostartfiles --specs=nosys.specs -Wl,--gc-sections -T tools/mcu/mps2-an386.ld
+MCU_S8_SRC := $(sort $(wildcard src/nn/*_s8.c))
+MCU_CORE_OBJ := $(CORE_SRC:%.c=$(MCU)/obj/%.o)
+MCU_S8_OBJ := $(MCU_S8_SRC:%.c=$(MCU)/obj/%.o)
+MCU_RT_OBJ := $(MCU)/obj/startup.o $(MCU)/obj/semihost.o
+MCU_QEMU    = timeout 120 $(QEMU_ARM) -M mps2-an386 -display none -monitor none -serial none -chardev stdio,id=sh0 \
+              -semihosting-config enable=on,target=native,chardev=sh0
+# budgets of the int8 demo: flash (model + code, the .obs test inputs excluded), static RAM
+MCU_FLASH_MAX := 716800
+MCU_RAM_MAX   := 40960
+
+.PHONY: mcu mcu-check mcu-tools
+mcu-tools: $(BUILD)/deps-firmware.stamp
+	@command -v $(ARM_CC) >/dev/null || { echo "mcu: $(ARM_CC) not found (Debian: gcc-arm-none-eabi, libnewlib-arm-none-eabi)"; exit 1; }
+	@command -v $(QEMU_ARM) >/dev/null || { echo "mcu: $(QEMU_ARM) not found (Debian: qemu-system-arm)"; exit 1; }
+	@command -v $(RV_CC) >/dev/null || { echo "mcu: $(RV_CC) not found (Debian: gcc-riscv64-unknown-elf, picolibc-riscv64-unknown-elf)"; exit 1; }
+	@command -v $(QEMU_RV) >/dev/null || { echo "mcu: $(QEMU_RV) not found (Debian: qemu-system-misc)"; exit 1; }
+
+$(MCU)/obj/%.o: %.c $(HEADERS) $(CORE_HDR) $(wildcard tools/mcu/*.h) | $(BUILD)/deps-firmware.stamp
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  MCU-CC  $<")
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -c $< -o $@
+$(MCU)/obj/%.o: tools/mcu/%.c tools/mcu/semihost.h
+	@mkdir -p $(dir $@)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -c $< -o $@
+
+$(MCU)/calib.f32: $(TOOL) tests/data/conformance/seed_0/actions.txt
+	@mkdir -p $(MCU)
+	$(Q)$(TOOL) rollout --seed 0 --actions tests/data/conformance/seed_0/actions.txt --stacks $@ >/dev/null
+$(MCU)/obs.f32: $(TOOL) tests/data/conformance/seed_1/actions.txt
+	@mkdir -p $(MCU)
+	$(Q)head -n $$(($(MCU_NOBS) - 1)) tests/data/conformance/seed_1/actions.txt > $(MCU)/obs_actions.txt
+	$(Q)$(TOOL) rollout --seed 1 --actions $(MCU)/obs_actions.txt --stacks $@ >/dev/null
+$(MCU)/model.safetensors: $(TOOL) $(MCU_MODEL)
+	@mkdir -p $(MCU)
+	$(Q)$(if $(MCU_MODEL),cp $(MCU_MODEL) $@,$(TOOL) export --xavier 1 --numeric f32 --format safetensors --out $@)
+$(MCU)/model_s8.h: $(MCU)/model.safetensors $(MCU)/calib.f32
+	$(Q)$(TOOL) export --model $< --numeric s8 --calib $(MCU)/calib.f32 --format c --target cortex-m4 --out $@
+$(MCU)/model_f32.h: $(MCU)/model.safetensors
+	$(Q)$(TOOL) export --model $< --numeric f32 --format c --out $@
+$(MCU)/obs.h: $(MCU)/obs.f32
+	$(Q)$(TOOL) export --stacks $< --out $@
+
+$(MCU)/obj/demo_s8.o: tools/mcu/demo.c $(MCU)/model_s8.h $(MCU)/obs.h $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -DTQ_MCU_S8 -c $< -o $@
+$(MCU)/obj/report_s8.o: tools/mcu/demo.c $(MCU)/model_s8.h $(MCU)/obs.h $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -DTQ_MCU_S8 -DTQ_MCU_REPORT -c $< -o $@
+$(MCU)/obj/demo_f32.o: tools/mcu/demo.c $(MCU)/model_f32.h $(MCU)/obs.h $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -DTQ_MCU_F32 -c $< -o $@
+
+$(MCU)/demo-m4.elf: $(MCU)/obj/demo_s8.o $(MCU_S8_OBJ) $(MCU_RT_OBJ)
+	@$(if $(Q),echo "  MCU-LD  $@")
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_LDFLAGS) -Wl,--defsym=TQ_MCU_STACK=1024 -o $@ $^
+$(MCU)/report-m4.elf: $(MCU)/obj/report_s8.o $(MCU_S8_OBJ) $(MCU_RT_OBJ)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_LDFLAGS) -Wl,--defsym=TQ_MCU_STACK=1024 -o $@ $^
+$(MCU)/demo-m4-f32.elf: $(MCU)/obj/demo_f32.o $(MCU_CORE_OBJ) $(MCU_RT_OBJ)
+	@$(if $(Q),echo "  MCU-LD  $@")
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_LDFLAGS) -Wl,--defsym=TQ_MCU_STACK=16384 -o $@ $^ -lm
+
+# the kernels' DSP paths against the same sources built portable (TQ_S8_NO_DSP, ref_ names)
+MCU_REF_DEFS := -DTQ_S8_NO_DSP -Dtq_conv_forward_s8=ref_conv_forward_s8 \
+    -Dtq_conv_scratch_size_s8=ref_conv_scratch_size_s8 -Dtq_dense_forward_s8=ref_dense_forward_s8 \
+    -Dtq_dense_acc_s8=ref_dense_acc_s8 -Dtq_requant_s8=ref_requant_s8 -Dtq_s8_fold_bias=ref_s8_fold_bias
+MCU_REF_OBJ := $(patsubst src/nn/%.c,$(MCU)/obj/ref/%.o,$(filter-out src/nn/net_s8.c,$(MCU_S8_SRC)))
+$(MCU)/obj/ref/%.o: src/nn/%.c $(HEADERS) $(CORE_HDR) | $(BUILD)/deps-firmware.stamp
+	@mkdir -p $(dir $@)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) $(MCU_REF_DEFS) -c $< -o $@
+$(MCU)/kernel-check-m4.elf: $(MCU)/obj/kernel_check.o $(filter-out $(MCU)/obj/src/nn/net_s8.o,$(MCU_S8_OBJ)) $(MCU_REF_OBJ) $(MCU_RT_OBJ)
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_LDFLAGS) -Wl,--defsym=TQ_MCU_STACK=4096 -o $@ $^
+
+# the int8 demo on RISC-V (rv32imc, picolibc with semihosting) under qemu-system-riscv32
+QEMU_RV    ?= qemu-system-riscv32
+RV_LINK    := -Wl,--defsym=__flash=0x80000000 -Wl,--defsym=__flash_size=0x400000 \
+              -Wl,--defsym=__ram=0x80400000 -Wl,--defsym=__ram_size=0x400000
+MCU_RV_OBJ := $(MCU_S8_SRC:%.c=$(MCU)/rv32/%.o) $(MCU)/rv32/semihost.o
+$(MCU)/rv32/%.o: %.c $(HEADERS) $(CORE_HDR) $(wildcard tools/mcu/*.h) | $(BUILD)/deps-firmware.stamp
+	@mkdir -p $(dir $@)
+	$(Q)$(RV_CC) $(RV_FLAGS) $(MCU_CFLAGS) -c $< -o $@
+$(MCU)/rv32/semihost.o: tools/mcu/semihost.c tools/mcu/semihost.h
+	@mkdir -p $(dir $@)
+	$(Q)$(RV_CC) $(RV_FLAGS) $(MCU_CFLAGS) -c $< -o $@
+$(MCU)/rv32/demo_s8.o: tools/mcu/demo.c $(MCU)/model_s8.h $(MCU)/obs.h $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(Q)$(RV_CC) $(RV_FLAGS) $(MCU_CFLAGS) -DTQ_MCU_S8 -c $< -o $@
+$(MCU)/demo-rv32.elf: $(MCU)/rv32/demo_s8.o $(MCU_RV_OBJ)
+	@$(if $(Q),echo "  RV-LD   $@")
+	$(Q)$(RV_CC) $(RV_FLAGS) --oslib=semihost --crt0=semihost $(RV_LINK) -o $@ $^
+
+mcu: mcu-tools $(MCU)/demo-rv32.elf $(MCU)/demo-m4.elf $(MCU)/demo-m4-f32.elf $(MCU)/report-m4.elf $(MCU)/kernel-check-m4.elf
+
+# 'mcu-check: SKIPPED ...' is never printed: a missing toolchain or QEMU fails make test
+# (tools/install-deps.sh installs them), so a green suite always includes the firmware check.
+mcu-check: mcu
+	$(Q)$(MCU_QEMU) -kernel $(MCU)/kernel-check-m4.elf || { echo "mcu-check: kernel-check-m4.elf failed"; exit 1; }
+	$(Q)$(MCU_QEMU) -kernel $(MCU)/demo-m4.elf > $(MCU)/demo-s8.out || { echo "mcu-check: demo-m4.elf failed under QEMU"; exit 1; }
+	$(Q)$(TOOL) infer --model $(MCU)/model.safetensors --numeric s8 --calib $(MCU)/calib.f32 --raw --input $(MCU)/obs.f32 > $(MCU)/host-s8.out
+	$(Q)cmp -s $(MCU)/demo-s8.out $(MCU)/host-s8.out || { echo "mcu-check: int8 firmware output differs from tinyq infer --numeric s8 --raw"; diff $(MCU)/demo-s8.out $(MCU)/host-s8.out | head; exit 1; }
+	$(Q)timeout 120 $(QEMU_RV) -M virt -bios none -display none -monitor none -serial none -chardev stdio,id=sh0 \
+	    -semihosting-config enable=on,target=native,chardev=sh0 -kernel $(MCU)/demo-rv32.elf > $(MCU)/demo-rv32.out \
+	    || { echo "mcu-check: demo-rv32.elf failed under QEMU"; exit 1; }
+	$(Q)cmp -s $(MCU)/demo-rv32.out $(MCU)/host-s8.out || { echo "mcu-check: RISC-V int8 output differs from the host"; exit 1; }
+	$(Q)$(MCU_QEMU) -kernel $(MCU)/demo-m4-f32.elf > $(MCU)/demo-f32.out || { echo "mcu-check: demo-m4-f32.elf failed under QEMU"; exit 1; }
+	$(Q)$(TOOL) infer --model $(MCU)/model.safetensors --input $(MCU)/obs.f32 > $(MCU)/host-f32.out
+	$(Q)cmp -s $(MCU)/demo-f32.out $(MCU)/host-f32.out || { echo "mcu-check: float32 firmware output differs from tinyq infer --numeric f32"; diff $(MCU)/demo-f32.out $(MCU)/host-f32.out | head; exit 1; }
+	$(Q)$(ARM_SIZE) -A $(MCU)/demo-m4.elf | awk -v fmax=$(MCU_FLASH_MAX) -v rmax=$(MCU_RAM_MAX) \
+	    '$$1==".text"||$$1==".ARM.exidx"||$$1==".data"{f+=$$2} $$1==".data"||$$1==".bss"||$$1==".stack"{r+=$$2} \
+	     END{printf "mcu-check: int8 demo flash %d bytes (budget %d), static RAM %d bytes incl. 1 KiB stack (budget %d)\n",f,fmax,r,rmax; exit !(f<=fmax && r<=rmax)}' \
+	    || { echo "mcu-check: the int8 demo is over its budget"; exit 1; }
+	@echo "mcu-check: int8 (Cortex-M4 DSP, RISC-V rv32imc) and float32 firmware match the host bit for bit on $(MCU_NOBS) stacks"
 
 # ---- install ---------------------------------------------------------------------------------
 VERSION := 0.1.0

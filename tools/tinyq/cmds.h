@@ -8,6 +8,7 @@ int tq_cmd_bench(int argc, char **argv);
 int tq_cmd_track(int argc, char **argv);
 int tq_cmd_rollout(int argc, char **argv);
 int tq_cmd_report(int argc, char **argv);
+int tq_cmd_export(int argc, char **argv);
 int tq_cmd_train(int argc, char **argv);
 int tq_cmd_eval(int argc, char **argv);
 
