@@ -26,6 +26,7 @@
 #include <zlib.h>
 
 #include "util/program.h"
+#include "util/skip.h"
 #include "util/tmpdir.h"
 
 static char bin[1024];
@@ -34,18 +35,18 @@ static char dir[256];
 #define TINY "--replay_capacity 50 --max_episode_steps 40 --batch_size 4 --action_repeat 2 " \
              "--learning_starts 10 --target_sync 7 --epsilon_decay_steps 100 --checkpoint_every 2"
 
-/* runs `tinyq ARGS` (printf-style), stdout/stderr to dir/out.txt, dir/err.txt */
+/* runs `tinyq ARGS` (printf-style) in dir, stdout/stderr to dir/out.txt, dir/stderr.txt */
 static int tq(const char *fmt, ...)
 {
-    char args[2048], cmd[8192];
+    char args[2048], prefix[512];
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(args, sizeof args, fmt, ap);
     va_end(ap);
-    snprintf(cmd, sizeof cmd, "cd '%s' && '%s' %s >out.txt 2>err.txt", dir, bin, args);
-    int rc = system(cmd);
-    assert_true(rc != -1 && WIFEXITED(rc));
-    return WEXITSTATUS(rc);
+    snprintf(prefix, sizeof prefix, "cd '%s' &&", dir);
+    int rc = tqt_run_tinyq(dir, prefix, args, ">out.txt", NULL, NULL);
+    assert_true(rc >= 0);
+    return rc;
 }
 
 static long read_file(const char *name, char **out)
@@ -81,7 +82,7 @@ static void write_file(const char *name, const void *data, size_t n)
 static void expect_err(const char *want)
 {
     char *e;
-    read_file("err.txt", &e);
+    read_file("stderr.txt", &e);
     if (!e || !strstr(e, want))
         fail_msg("stderr lacks '%s': %s", want, e ? e : "(none)");
     free(e);
@@ -105,11 +106,10 @@ static int setup(void **state)
     if (tqt_tmpdir_make(dir, sizeof dir, "train") != 0)
         return -1;
     /* the reference: 4 uninterrupted episodes */
-    char cmd[8192];
-    snprintf(cmd, sizeof cmd,
-             "cd '%s' && '%s' train --episodes 4 --out ref --seed 3 " TINY " >/dev/null 2>&1", dir,
-             bin);
-    return system(cmd) == 0 ? 0 : -1;
+    char prefix[512];
+    snprintf(prefix, sizeof prefix, "cd '%s' &&", dir);
+    return tqt_run_tinyq(dir, prefix, "train --episodes 4 --out ref --seed 3 " TINY, ">/dev/null",
+                         NULL, NULL) == 0 ? 0 : -1;
 }
 
 static int teardown(void **state)
@@ -247,10 +247,8 @@ static void test_sigint_then_resume(void **state)
     held = strtol(h + 14, NULL, 10);
     free(err);
     assert_true(held >= 2);
-    if (held > 3) {
-        skip(); /* the machine ran far ahead before the signal: nothing to compare with */
-        return;
-    }
+    if (held > 3) /* nothing to compare with */
+        tqt_skip("the run was past episode 3 when SIGINT came (a loaded machine)");
     assert_int_equal(tq("train --resume sig --episodes 4"), 0);
     same_file("ref/log.csv", "sig/log.csv");
     same_file("ref/model.safetensors", "sig/model.safetensors");
@@ -461,11 +459,9 @@ static void test_report_and_help(void **state)
 int main(int argc, char **argv)
 {
     (void)argc;
-    char rel[4096];
-    static char full[PATH_MAX];
-    tqt_tinyq_path(rel, sizeof rel, argv[0]);
-    if (!realpath(rel, full) || strlen(full) >= sizeof bin) {
-        fprintf(stderr, "test_train: %s not found\n", rel);
+    const char *full = tqt_program_init(argv[0]); /* absolute: the runs cd into dir */
+    if (full[0] != '/' || strlen(full) >= sizeof bin) {
+        fprintf(stderr, "test_train: %s not found\n", full);
         return 1;
     }
     snprintf(bin, sizeof bin, "%s", full);

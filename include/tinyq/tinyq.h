@@ -16,10 +16,17 @@
 #include "tinyq/adam.h"
 #include "tinyq/init.h"
 #include "tinyq/net.h"
+#include "tinyq/s8.h"
+#include "tinyq/net_s8.h"
+#include "tinyq/quant.h"
 #include "tinyq/preprocess.h"
 #include "tinyq/replay.h"
 #include "tinyq/dqn.h"
 #include "tinyq/checkpoint.h"
 #include "tinyq/safetensors.h"
+
+#include "tinyq/fixed.h"
+#include "tinyq/nn_fx.h"
+#include "tinyq/net_fx.h"
 
 #endif /* TINYQ_TINYQ_H */

@@ -1,6 +1,6 @@
 /* tinyq — the network's parameter-block layout, the one definition: each tensor's size (the
  * product of its PyTorch shape) and its first float in the block, in block order. net_f32.c
- * addresses the block with these offsets; net_tensors.c's exchange table (names, shapes) is
+ * and net_fx.c address the block with these offsets; net_tensors.c's exchange table (names, shapes) is
  * built from them. Private to src/nn. */
 #ifndef TINYQ_NN_NET_LAYOUT_H
 #define TINYQ_NN_NET_LAYOUT_H

@@ -1,4 +1,5 @@
 /* tinyq program — `tinyq bench <what>`: benchmarks print "name value" lines. */
+#include <stdio.h>
 #include <string.h>
 
 #include "cli.h"
@@ -15,6 +16,7 @@ static const bench_entry benches[] = {
     {"env", tq_bench_env, "CarRacing steps/s, random actions (--no-render: physics only)"},
     {"render", tq_bench_render, "ms per observation (software, OSMesa) and per 600x400 view"},
     {"nn", tq_bench_nn, "float32 network: DQN train step (batch 32) and batch-1 forward"},
+    {"fx", tq_bench_fx, "fixed-point network: error against float32 per layer and phase; speed"},
     {"train", tq_bench_train, "DQN training on CarRacing at the paper's settings (steps/s)"},
     {0, 0, 0},
 };
@@ -29,6 +31,7 @@ static void bench_usage(FILE *f)
 int tq_cmd_bench(int argc, char **argv)
 {
     if (argc < 2) {
+        fprintf(stderr, "tinyq bench: missing the benchmark to run\n");
         bench_usage(stderr);
         return 2;
     }
@@ -36,9 +39,13 @@ int tq_cmd_bench(int argc, char **argv)
         bench_usage(stdout);
         return 0;
     }
+    static char prog[TQ_CLI_PROG_MAX];
     for (const bench_entry *b = benches; b->name; b++)
-        if (strcmp(argv[1], b->name) == 0)
+        if (strcmp(argv[1], b->name) == 0) {
+            snprintf(prog, sizeof prog, "tinyq bench %s", b->name);
+            argv[1] = prog; /* for getopt's messages */
             return b->run(argc - 1, argv + 1);
+        }
     fprintf(stderr, "tinyq bench: unknown benchmark '%s'\n", argv[1]);
     bench_usage(stderr);
     return 2;

@@ -15,7 +15,10 @@
 #include "cli.h"
 #include "cmds.h"
 #include "fileio.h"
+#include "tinyq/net.h"
+#include "tinyq/preprocess.h"
 #include "tinyq/sim/image.h"
+#include "tinyq/sim/outfile.h"
 #include "tinyq/sim/racing.h"
 #include "tinyq/sim/render.h"
 #include "tinyq/sim/video.h"
@@ -25,7 +28,8 @@ static void rollout_usage(FILE *f)
     fprintf(f,
             "usage: tinyq rollout --seed S --actions FILE [--frames DIR] [--png DIR]\n"
             "                     [--video FILE] [--continuous]\n"
-            "                     [--fixed-lap-rule] [--max-steps N] [--box2d24-limit]\n\n"
+            "                     [--stacks FILE] [--fixed-lap-rule] [--max-steps N]\n"
+            "                     [--box2d24-limit] [--renderer soft|osmesa]\n\n"
             "Resets CarRacing-v3 with seed S, steps through FILE (one action a line: a discrete\n"
             "action 0..4, or with --continuous 'steer gas brake'), prints CSV\n"
             "step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated and stops\n"
@@ -35,11 +39,18 @@ static void rollout_usage(FILE *f)
             "  --video FILE      record the 600x400 view (skid marks included) at 50 fps: MP4\n"
             "                    through ffmpeg, or an animated GIF (FILE.gif) without ffmpeg\n"
             "                    or when FILE ends in .gif\n"
+            "  --stacks FILE     write the network's observation stacks, one per step (step 0 =\n"
+            "                    the reset stack, its frame repeated 4 times): raw little-endian\n"
+            "                    float32 (N,4,84,84), gray/255, oldest frame first (the input of\n"
+            "                    tinyq infer and of int8 calibration); written whole or not at all\n"
             "  --continuous      continuous actions (default: discrete, Gymnasium's mapping)\n"
             "  --fixed-lap-rule  the corrected lap rule (Gymnasium PR #1670)\n"
             "  --max-steps N     episode step limit (default 1000, 0 = none)\n"
             "  --box2d24-limit   Box2D 2.4's own joint limit instead of 2.3's activation\n"
-            "                    (further from Gymnasium; see sim/racing.h)\n");
+            "                    (further from Gymnasium; see sim/racing.h)\n"
+            "  --renderer R      observations by soft, the software rasterizer (default, needs\n"
+            "                    no OSMesa), or by osmesa (OSMesa's GL pass, for comparison);\n"
+            "                    OSMesa is loaded only for this or --video\n");
 }
 
 /* Shortest %g that reads back to the same double (Python repr's digits). */
@@ -78,13 +89,47 @@ typedef struct frame_sinks {
     const char *ppm_dir;    /* --frames DIR, or NULL */
     const char *png_dir;    /* --png DIR, or NULL */
     const char *video_path; /* --video FILE, or NULL */
+    const char *stacks_path;/* --stacks FILE, or NULL */
+    tq_outfile stacks;      /* its temporary file while the rollout runs */
+    int stacks_open;
+    tq_frame_stack stack;   /* the last 4 preprocessed frames, oldest first */
     tq_video *video;
     uint8_t *view;          /* TQ_VIEW_W x TQ_VIEW_H x 3, for the video */
 } frame_sinks;
 
 static int frames_wanted(const frame_sinks *fs)
 {
-    return fs->ppm_dir != NULL || fs->png_dir != NULL || fs->video_path != NULL;
+    return fs->ppm_dir != NULL || fs->png_dir != NULL || fs->video_path != NULL ||
+           fs->stacks_path != NULL;
+}
+
+/* Appends the stack ending with this step's frame (at step 0 the frame fills all 4). */
+static int stacks_emit(frame_sinks *fs, const uint8_t *obs, int step)
+{
+    uint8_t frame[TQ_PP_FRAME];
+    if (tq_preprocess_frame(frame, obs, 96, 96, 3) != TQ_OK) {
+        fprintf(stderr, "tinyq rollout: preprocessing the observation failed\n");
+        return 0;
+    }
+    if (step == 0)
+        tq_stack_reset(&fs->stack, frame);
+    else
+        tq_stack_push(&fs->stack, frame);
+    static float x[TQ_NET_IN_SIZE];             /* program code: one stack at a time */
+    static uint8_t buf[4 * (size_t)TQ_NET_IN_SIZE];
+    tq_stack_to_f32(x, &fs->stack);
+    size_t n = 0;
+    for (size_t i = 0; i < (size_t)TQ_NET_IN_SIZE; i++) {
+        uint32_t u;
+        memcpy(&u, &x[i], 4);
+        for (int b = 0; b < 4; b++)
+            buf[n++] = (uint8_t)(u >> (8 * b));
+    }
+    if (fwrite(buf, 1, n, fs->stacks.f) != n) {
+        fprintf(stderr, "tinyq rollout: writing %s: %s\n", fs->stacks_path, strerror(errno));
+        return 0;
+    }
+    return 1;
 }
 
 static int frames_open(frame_sinks *fs)
@@ -96,6 +141,14 @@ static int frames_open(frame_sinks *fs)
             fprintf(stderr, "tinyq rollout: %s\n", err);
             return 0;
         }
+    }
+    if (fs->stacks_path) {
+        int e = tq_outfile_open(&fs->stacks, fs->stacks_path);
+        if (e != 0) {
+            fprintf(stderr, "tinyq rollout: cannot write %s: %s\n", fs->stacks_path, strerror(e));
+            return 0;
+        }
+        fs->stacks_open = 1;
     }
     if (!fs->video_path)
         return 1;
@@ -122,6 +175,19 @@ static int frames_open(frame_sinks *fs)
 static int frames_close(frame_sinks *fs, int failed)
 {
     int ok = 1;
+    if (fs->stacks_open) {
+        const char *step = NULL;
+        int e = tq_outfile_close(&fs->stacks, fs->stacks_path, !failed, 1, &step);
+        if (e != 0 && !failed) {
+            fprintf(stderr, "tinyq rollout: %s %s: %s\n", step ? step : "writing",
+                    fs->stacks_path, strerror(e));
+            ok = 0;
+        } else if (failed) {
+            fprintf(stderr, "tinyq rollout: incomplete stacks not written: %s\n",
+                    fs->stacks_path);
+        }
+        fs->stacks_open = 0;
+    }
     if (fs->video) {
         char err[4096];
         long n = tq_video_frames(fs->video);
@@ -143,9 +209,11 @@ static int frames_close(frame_sinks *fs, int failed)
     return ok;
 }
 
-static int frames_emit(const frame_sinks *fs, tq_racing *env, int step)
+static int frames_emit(frame_sinks *fs, tq_racing *env, int step)
 {
     const uint8_t *obs = tq_racing_obs(env);
+    if (fs->stacks_open && !stacks_emit(fs, obs, step))
+        return 0;
     if (fs->ppm_dir) {
         char path[4096];
         snprintf(path, sizeof path, "%s/obs_%d.ppm", fs->ppm_dir, step);
@@ -186,8 +254,9 @@ int tq_cmd_rollout(int argc, char **argv)
         {"seed", required_argument, 0, 's'},   {"actions", required_argument, 0, 'a'},
         {"frames", required_argument, 0, 'f'}, {"continuous", no_argument, 0, 'c'},
         {"fixed-lap-rule", no_argument, 0, 'l'}, {"max-steps", required_argument, 0, 'm'},
-        {"box2d24-limit", no_argument, 0, 'n'},
+        {"box2d24-limit", no_argument, 0, 'n'}, {"renderer", required_argument, 0, 'r'},
         {"png", required_argument, 0, 'p'},    {"video", required_argument, 0, 'v'},
+        {"stacks", required_argument, 0, 'k'},
         {"help", no_argument, 0, 'h'},         {0, 0, 0, 0},
     };
     unsigned long long seed = 0;
@@ -216,6 +285,9 @@ int tq_cmd_rollout(int argc, char **argv)
         case 'v':
             fs.video_path = optarg;
             break;
+        case 'k':
+            fs.stacks_path = optarg;
+            break;
         case 'c':
             cfg.continuous = 1;
             break;
@@ -229,6 +301,14 @@ int tq_cmd_rollout(int argc, char **argv)
         case 'n':
             cfg.box2d23_limit = 0;
             break;
+        case 'r':
+            if (strcmp(optarg, "soft") != 0 && strcmp(optarg, "osmesa") != 0) {
+                fprintf(stderr, "tinyq rollout: invalid value for --renderer: '%s' (expected "
+                                "soft or osmesa)\n", optarg);
+                return 2;
+            }
+            cfg.obs_osmesa = strcmp(optarg, "osmesa") == 0;
+            break;
         case 'h':
             rollout_usage(stdout);
             return 0;
@@ -237,7 +317,8 @@ int tq_cmd_rollout(int argc, char **argv)
             return 2;
         }
     }
-    if (!have_seed || !actions_path || optind != argc) {
+    if (!tq_cli_args_done("rollout", argc, argv, optind,
+                          !have_seed ? "--seed S" : !actions_path ? "--actions FILE" : NULL)) {
         rollout_usage(stderr);
         return 2;
     }

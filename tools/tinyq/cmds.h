@@ -9,6 +9,7 @@ int tq_cmd_track(int argc, char **argv);
 int tq_cmd_rollout(int argc, char **argv);
 int tq_cmd_report(int argc, char **argv);
 int tq_cmd_plot(int argc, char **argv);
+int tq_cmd_export(int argc, char **argv);
 int tq_cmd_train(int argc, char **argv);
 int tq_cmd_eval(int argc, char **argv);
 
@@ -16,6 +17,7 @@ int tq_cmd_eval(int argc, char **argv);
 int tq_bench_env(int argc, char **argv);
 int tq_bench_render(int argc, char **argv);
 int tq_bench_nn(int argc, char **argv);
+int tq_bench_fx(int argc, char **argv);
 int tq_bench_train(int argc, char **argv);
 
 #endif /* TINYQ_CMDS_H */
