@@ -122,8 +122,8 @@ $(SIMLIB): $(SIM_OBJ)
 PLPLOT_CFLAGS := $(patsubst -I%,-isystem %,$(shell $(PKG_CONFIG) --cflags plplot 2>/dev/null))
 PLPLOT_LIBS   := $(or $(shell $(PKG_CONFIG) --libs plplot 2>/dev/null),-lplplot)
 $(BUILD)/obj/tools/tinyq/cmd_plot.o: CFLAGS += $(PLPLOT_CFLAGS)
-# test_plot.c compiles the program's plot_data.c and fileio.c in
-$(BUILD)/obj/tests/test_plot.o: tools/tinyq/plot_data.c tools/tinyq/fileio.c
+# test_plot.c compiles the program's plot_data.c in (fileio.o is linked into every test)
+$(BUILD)/obj/tests/test_plot.o: tools/tinyq/plot_data.c
 
 # ---- fuzzing (issue 12): libFuzzer targets -------------------------------------------------
 # A target is tests/fuzz/fuzz_<name>.c (it #includes the program files it tests), its seed

@@ -15,7 +15,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "../tools/tinyq/fileio.c"
+#include "../tools/tinyq/fileio.h"
 #include "../tools/tinyq/plot_data.c"
 #include "tinyq/net.h"
 #include "tinyq/rng.h"
