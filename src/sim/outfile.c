@@ -1,6 +1,7 @@
 /* tinyq host — write to a temporary sibling, rename into place when complete. */
 #include "tinyq/sim/outfile.h"
 
+#include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <stdint.h>
@@ -73,4 +74,36 @@ int tq_outfile_close(tq_outfile *o, const char *path, int ok, int durable, const
         return ok ? e : EIO;
     }
     return 0;
+}
+
+int tq_outfile_remove_stale(const char *path)
+{
+    char folder[TQ_OUTFILE_PATH_MAX], victim[TQ_OUTFILE_PATH_MAX + 16];
+    size_t n = strlen(path);
+    if (n >= sizeof folder) {
+        errno = ENAMETOOLONG;
+        return -1;
+    }
+    const char *slash = strrchr(path, '/');
+    const char *base = slash ? slash + 1 : path;
+    if (slash)
+        snprintf(folder, sizeof folder, "%.*s", (int)(slash - path + (slash == path)), path);
+    else
+        snprintf(folder, sizeof folder, ".");
+    size_t nb = strlen(base);
+    DIR *d = opendir(folder);
+    if (!d)
+        return -1;
+    int removed = 0;
+    for (struct dirent *e; (e = readdir(d)) != NULL;) {
+        const char *s = e->d_name;
+        if (strncmp(s, base, nb) != 0 || strncmp(s + nb, ".tmp.", 5) != 0 ||
+            strlen(s + nb + 5) != 6 || strspn(s + nb + 5, "0123456789abcdef") != 6)
+            continue;
+        snprintf(victim, sizeof victim, "%.*s%s", (int)(base - path), path, s);
+        if (unlink(victim) == 0)
+            removed++;
+    }
+    closedir(d);
+    return removed;
 }

@@ -34,6 +34,7 @@
 #include "train_cfg.h"
 #include "tinyq/checkpoint.h"
 #include "tinyq/dqn.h"
+#include "tinyq/sim/outfile.h"
 #include "tinyq/sim/racing.h"
 
 #define CMD "train"
@@ -126,6 +127,26 @@ static uint64_t rd64(const uint8_t *p)
     return v;
 }
 
+/* pwrite of all n bytes (a short write, e.g. at a file-size limit, is followed by one that
+ * fails with the reason in errno); 0 on success, -1 with errno set */
+static int pwrite_all(int fd, const uint8_t *p, size_t n, off_t at)
+{
+    while (n > 0) {
+        ssize_t w = pwrite(fd, p, n, at);
+        if (w < 0 && errno == EINTR)
+            continue;
+        if (w <= 0) {
+            if (w == 0)
+                errno = EIO;
+            return -1;
+        }
+        p += w;
+        n -= (size_t)w;
+        at += w;
+    }
+    return 0;
+}
+
 static int ring_open(run *r, int create)
 {
     r->ring_fd = open(r->p_ring, O_RDWR | (create ? O_CREAT | O_TRUNC : 0), 0666);
@@ -138,7 +159,7 @@ static int ring_open(run *r, int create)
         memcpy(h, RING_MAGIC, 8);
         h[8] = 1; /* version */
         le64(h + 16, r->cfg.dqn.replay_capacity);
-        if (pwrite(r->ring_fd, h, sizeof h, 0) != (ssize_t)sizeof h) {
+        if (pwrite_all(r->ring_fd, h, sizeof h, 0) != 0) {
             fprintf(stderr, "tinyq " CMD ": %s: write: %s\n", r->p_ring, strerror(errno));
             return 0;
         }
@@ -168,7 +189,7 @@ static int ring_write(run *r, uint64_t first, uint64_t n)
         for (int k = 0; k < 4; k++)
             slot[8 + TQ_REPLAY_RECORD_BYTES + k] = (uint8_t)(crc >> (8 * k));
         off_t at = (off_t)RING_HEADER + (off_t)(i % r->cfg.dqn.replay_capacity) * RING_SLOT;
-        if (pwrite(r->ring_fd, slot, RING_SLOT, at) != (ssize_t)RING_SLOT) {
+        if (pwrite_all(r->ring_fd, slot, RING_SLOT, at) != 0) {
             fprintf(stderr, "tinyq " CMD ": %s: write: %s\n", r->p_ring, strerror(errno));
             return 0;
         }
@@ -400,6 +421,13 @@ static int resume(run *r)
         return fail("--episodes is below the %s episodes the checkpoint in %s holds", e,
                     r->dir);
     }
+    /* a run killed while writing a file leaves its temporary file (sim/outfile.h): remove */
+    const char *own[] = {r->p_ck, r->p_log, r->p_timing, r->p_model, r->p_cfg};
+    for (int k = 0; k < 5; k++)
+        if (tq_outfile_remove_stale(own[k]) < 0) {
+            free(d);
+            return fail("%s: cannot read the folder: %s", r->dir, strerror(errno));
+        }
     if (agent_alloc(r, r->cfg.seed)) {
         free(d);
         return 1;
@@ -582,6 +610,13 @@ static int train_loop(run *r)
             if (!model_save(r->p_model, a->online, r->cfg.dqn.action_repeat, err, sizeof err))
                 return fail("%s%s", err, "");
         }
+    }
+    if (start_done == r->episodes) {
+        /* nothing left to train: a run killed after its last checkpoint but before the
+         * model write gets its model now (the checkpoint's weights are the final ones) */
+        char err[4400];
+        if (!model_save(r->p_model, a->online, r->cfg.dqn.action_repeat, err, sizeof err))
+            return fail("%s%s", err, "");
     }
     if (tty)
         printf("\n");

@@ -2,6 +2,7 @@
 #include <ctype.h>
 #include <errno.h>
 #include <math.h>
+#include <signal.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -114,6 +115,9 @@ double tq_cli_now_s(void)
 
 int main(int argc, char **argv)
 {
+    /* Over a file-size limit (ulimit -f) a write fails with EFBIG and the command reports it
+     * naming the file; by default SIGXFSZ would kill the process without a word. */
+    signal(SIGXFSZ, SIG_IGN);
     if (argc < 2) {
         fprintf(stderr, "tinyq: missing the command\n");
         usage(stderr);

@@ -30,6 +30,12 @@ int tq_outfile_open(tq_outfile *o, const char *path);
  * "rename"; NULL when ok was 0). */
 int tq_outfile_close(tq_outfile *o, const char *path, int ok, int durable, const char **step);
 
+/* Removes the temporary files a killed writer of path left behind (PATH.tmp.XXXXXX, six hex
+ * digits: the names tq_outfile_open makes). Only for a caller that knows no other process is
+ * writing path (e.g. `tinyq train --resume` on its own run). Returns how many it removed, or
+ * -1 with errno set when path's folder cannot be read. */
+int tq_outfile_remove_stale(const char *path);
+
 #ifdef __cplusplus
 }
 #endif
