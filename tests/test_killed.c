@@ -308,6 +308,17 @@ static void test_killed_and_resumed(void **state)
     assert_true(left_ck >= 1);
 }
 
+/* a kill after the last checkpoint and before the model's write: the resume, with nothing
+ * left to train, still writes the model (the random schedule rarely lands in that window) */
+static void test_killed_before_last_model(void **state)
+{
+    (void)state;
+    sh("rm -rf %s && cp -r ref %s && rm %s/model.safetensors", "nomodel");
+    assert_int_equal(run("train --resume nomodel --episodes 6", "nomodel", -1), 0);
+    same_file("ref/model.safetensors", "nomodel/model.safetensors");
+    same_file("ref/log.csv", "nomodel/log.csv");
+}
+
 /* ---- full disk, unwritable folder ------------------------------------------------------- */
 
 /* the checkpoint of a 2-episode run in dir/NAME (model every episode), saved in NAME.ck0 */
@@ -375,7 +386,8 @@ static void test_full_disk(void **state)
 
 int main(int argc, char **argv)
 {
-    (void)argc;
+    if (argc > 1) /* one test by name (tools/kill-soak.sh) */
+        cmocka_set_test_filter(argv[1]);
     const char *full = tqt_program_init(argv[0]); /* absolute: the runs cd into dir */
     if (full[0] != '/' || strlen(full) >= sizeof bin) {
         fprintf(stderr, "test_killed: %s not found\n", full);
@@ -384,6 +396,7 @@ int main(int argc, char **argv)
     snprintf(bin, sizeof bin, "%s", full);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_killed_and_resumed),
+        cmocka_unit_test(test_killed_before_last_model),
         cmocka_unit_test(test_full_disk),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
