@@ -468,13 +468,15 @@ static int part_synthetic(nets *nn, nets *ctl, nets *gq, batch *b, batch *bc, in
     return 0;
 }
 
+#define FX_USAGE "usage: tinyq bench fx [--steps N] [--batch B] [--golden-batch G] [--seed S]\n"
+
 int tq_bench_fx(int argc, char **argv)
 {
     long steps = 300, bsz = 8, gbatch = TQ_MAX_BATCH;
     unsigned long long seed = 1;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
-            printf("usage: tinyq bench fx [--steps N] [--batch B] [--golden-batch G] [--seed S]\n\n"
+            printf(FX_USAGE "\n"
                    "Error of the fixed-point network against float32: per layer (forward),\n"
                    "per gradient (backward) and per update (one clipped Adam step) on the\n"
                    "golden inputs of the tests (batch G, default %d), then N (default 300) learn\n"
@@ -500,7 +502,7 @@ int tq_bench_fx(int argc, char **argv)
                 return 2;
             continue;
         }
-        fprintf(stderr, "tinyq bench fx: %s '%s' (tinyq bench fx --help)\n",
+        fprintf(stderr, "tinyq bench fx: %s '%s'\n" FX_USAGE,
                 argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
         return 2;
     }

@@ -219,8 +219,9 @@ int tq_bench_nn(int argc, char **argv)
                 return 2;
             continue;
         }
-        fprintf(stderr, "tinyq bench nn: %s '%s' (tinyq bench nn --help)\n",
+        fprintf(stderr, "tinyq bench nn: %s '%s'\n",
                 argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
+        usage(stderr);
         return 2;
     }
     tq_pool *pool;

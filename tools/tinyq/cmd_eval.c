@@ -33,7 +33,7 @@ static void eval_usage(FILE *f)
                "'episodes N score_mean V score_std V tiles_mean V steps_mean V'.\n"
                "  --video FILE     record the 600x400 view of all episodes (MP4, or GIF)\n"
                "  --renderer R     observation renderer: soft (default) or osmesa\n"
-               "  --max-steps N    frames before truncation (default 1000, Gymnasium's)\n");
+               "  --max-steps N    frames before truncation (default 1000, Gymnasium's; 0: none)\n");
 }
 
 int tq_cmd_eval(int argc, char **argv)
