@@ -36,6 +36,7 @@
 #include <unistd.h>
 
 #include "util/program.h"
+#include "util/slurp.h"
 #include "util/tmpdir.h"
 
 static char bin[1024];
@@ -93,22 +94,7 @@ static int run(const char *args, const char *name, long fsize)
 
 static long read_file(const char *name, char **out)
 {
-    char path[512];
-    snprintf(path, sizeof path, "%s/%s", dir, name);
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        *out = NULL;
-        return -1;
-    }
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    *out = malloc((size_t)n + 1);
-    assert_non_null(*out);
-    assert_int_equal(fread(*out, 1, (size_t)n, f), (size_t)n);
-    (*out)[n] = '\0';
-    fclose(f);
-    return n;
+    return tqt_slurp(dir, name, out); /* -1 and NULL when missing */
 }
 
 static int exists(const char *name)

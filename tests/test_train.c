@@ -26,6 +26,7 @@
 #include <zlib.h>
 
 #include "util/program.h"
+#include "util/slurp.h"
 #include "util/skip.h"
 #include "util/tmpdir.h"
 
@@ -51,22 +52,7 @@ static int tq(const char *fmt, ...)
 
 static long read_file(const char *name, char **out)
 {
-    char path[512];
-    snprintf(path, sizeof path, "%s/%s", dir, name);
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        *out = NULL;
-        return -1;
-    }
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    *out = malloc((size_t)n + 1);
-    assert_non_null(*out);
-    assert_int_equal(fread(*out, 1, (size_t)n, f), (size_t)n);
-    (*out)[n] = '\0';
-    fclose(f);
-    return n;
+    return tqt_slurp(dir, name, out); /* -1 and NULL when missing */
 }
 
 static void write_file(const char *name, const void *data, size_t n)

@@ -1,0 +1,27 @@
+/* tinyq tests — reading a whole file into memory. */
+#include "slurp.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+
+long tqt_slurp(const char *dir, const char *name, char **out)
+{
+    char path[1024];
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    *out = NULL;
+    FILE *f = fopen(path, "rb");
+    if (!f)
+        return -1;
+    long n = -1;
+    if (fseek(f, 0, SEEK_END) == 0 && (n = ftell(f)) >= 0 && fseek(f, 0, SEEK_SET) == 0 &&
+        (*out = malloc((size_t)n + 1)) != NULL) {
+        if (fread(*out, 1, (size_t)n, f) == (size_t)n) {
+            (*out)[n] = '\0';
+        } else {
+            free(*out);
+            *out = NULL;
+        }
+    }
+    fclose(f);
+    return *out ? n : -1;
+}
