@@ -13,7 +13,8 @@
  *    file fails with a message naming the file and exit 1; the previous checkpoint keeps its
  *    bytes and resuming from it gives the uninterrupted run. An --out below a regular file
  *    is an error naming the path. (The tests run as root, where permission bits are not
- *    enforced, so "unwritable" is a parent that is a regular file.) */
+ *    enforced, so "unwritable" is a parent that is a regular file.) Pictures (PNG, PPM) and
+ *    videos (GIF, MP4 through ffmpeg) of `tinyq rollout` too. */
 #define _GNU_SOURCE /* inotify, dirent, setrlimit */
 #include <stdarg.h>
 #include <stddef.h>
@@ -370,6 +371,29 @@ static void test_full_disk(void **state)
     expect_err("plain", "tinyq train: plain.file: exists and is not a directory");
 }
 
+/* pictures and video past a file-size limit (2 KB): an error naming the file, exit 1, and
+ * no partial file; the MP4 only where ffmpeg is installed (tinyq ignores SIGXFSZ but gives
+ * ffmpeg the default back: ignoring it, ffmpeg exits 0 with a truncated file) */
+static void test_full_disk_pictures(void **state)
+{
+    (void)state;
+    sh("printf '3\\n3\\n3\\n' >%s.txt", "acts");
+    assert_int_equal(run("rollout --seed 1 --actions acts.txt --png png", "png", 2048), 1);
+    expect_err("png", "tinyq rollout: cannot write PNG 'png/obs_0.png': File too large");
+    assert_int_equal(count_tmp("png", NULL, 0) + exists("png/obs_0.png"), 0);
+    assert_int_equal(run("rollout --seed 1 --actions acts.txt --frames ppm", "ppm", 2048), 1);
+    expect_err("ppm", "tinyq rollout: cannot write 'ppm/obs_0.ppm': File too large");
+    assert_int_equal(run("rollout --seed 1 --actions acts.txt --video v.gif", "gif", 2048), 1);
+    expect_err("gif", "v.gif");
+    assert_false(exists("v.gif"));
+    if (system("command -v ffmpeg >/dev/null 2>&1") == 0) {
+        assert_int_equal(run("rollout --seed 1 --actions acts.txt --video v.mp4", "mp4", 2048),
+                         1);
+        expect_err("mp4", "tinyq rollout: ffmpeg failed to write 'v.mp4'");
+        assert_false(exists("v.mp4"));
+    }
+}
+
 int main(int argc, char **argv)
 {
     if (argc > 1) /* one test by name (tools/kill-soak.sh) */
@@ -384,6 +408,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_killed_and_resumed),
         cmocka_unit_test(test_killed_before_last_model),
         cmocka_unit_test(test_full_disk),
+        cmocka_unit_test(test_full_disk_pictures),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -4,6 +4,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <gif_lib.h>
+#include <signal.h>
 #include <spawn.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -289,7 +290,18 @@ static tq_status ffmpeg_open(tq_video *v, const char *program, char *err, size_t
     posix_spawn_file_actions_adddup2(&fa, ep[1], 2);
     posix_spawn_file_actions_addclose(&fa, sv[0]);
     posix_spawn_file_actions_addclose(&fa, ep[0]);
-    int rc = posix_spawnp(&v->pid, program, &fa, NULL, argv, environ);
+    /* SIGXFSZ back to its default in ffmpeg: a program that ignores it (tinyq does, to report
+     * writes past a file-size limit) passes SIG_IGN on, and ffmpeg then exits 0 with a
+     * truncated file; killed by the signal, it is seen as a failed write */
+    posix_spawnattr_t at;
+    sigset_t def;
+    posix_spawnattr_init(&at);
+    sigemptyset(&def);
+    sigaddset(&def, SIGXFSZ);
+    posix_spawnattr_setsigdefault(&at, &def);
+    posix_spawnattr_setflags(&at, POSIX_SPAWN_SETSIGDEF);
+    int rc = posix_spawnp(&v->pid, program, &fa, &at, argv, environ);
+    posix_spawnattr_destroy(&at);
     posix_spawn_file_actions_destroy(&fa);
     close(sv[1]);
     close(ep[1]);
