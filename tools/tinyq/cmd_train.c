@@ -392,7 +392,9 @@ static int resume(run *r)
     if (stat(r->dir, &sb) != 0 || !S_ISDIR(sb.st_mode))
         return fail("--resume %s: not a directory", r->dir, "");
     if (tq_file_read(&d, &n, err, r->p_ck, (size_t)1 << 40, sizeof err) != TQ_OK)
-        return fail("--resume %s: no valid checkpoint (%s)", r->dir, err);
+        return fail("--resume %s: no valid checkpoint (%s); a run stopped before its first "
+                    "checkpoint has nothing to resume: remove the folder and start it again",
+                    r->dir, err);
     tq_checkpoint_info info;
     const char *what = NULL;
     tq_status st = tq_checkpoint_peek(&info, &what, d, n, zcrc);
