@@ -323,6 +323,10 @@ int tq_cmd_plot(int argc, char **argv)
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
         switch (c) {
         case 'o':
+            if (optarg[0] == '\0') {
+                fprintf(stderr, "tinyq plot: invalid value for --out: '' (expected a directory)\n");
+                return 2;
+            }
             out = optarg;
             break;
         case 'h':
