@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job: what works end to end today. A drive through the simulator with pictures
 # (observations as PNG, the 600x400 view as a video), the track, a short DQN training run
-# (TRAIN_EPISODES, default 30) with its evaluation and video, the memory map and the
+# (TRAIN_EPISODES, default 30) with its plots (score, loss, conv1 filters), evaluation and video, the memory map and the
 # benchmarks. Everything lands in OUT (default out/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -31,6 +31,7 @@ rm -rf "$OUT/train"
 "$T" train --episodes "${TRAIN_EPISODES:-30}" --out "$OUT/train" \
     --config tools/train/carracing-200.cfg --replay_capacity 20000 --kernels fast | tail -n 2
 echo "   files: $(cd "$OUT/train" && ls | tr '\n' ' ')"
+"$T" plot "$OUT/train" --out "$OUT/plots"
 
 echo "== evaluation: the trained model, greedy, full episodes on tracks 1000..1002 -> $OUT/eval.txt"
 evideo="$OUT/eval.mp4"
