@@ -20,6 +20,7 @@
 #include "tinyq/rng.h"
 #include "tinyq/safetensors.h"
 #include "util/program.h"
+#include "util/slurp.h"
 #include "util/tmpdir.h"
 
 #define SAMPLE_BYTES ((size_t)TQ_NET_IN_SIZE * 4)
@@ -44,16 +45,9 @@ static void write_bytes(const char *name, const void *data, size_t n)
 /* whole file into a NUL-terminated malloc()ed string */
 static char *slurp(const char *path)
 {
-    uint8_t *d;
-    size_t n;
-    char err[512];
-    if (tq_file_read(&d, &n, err, path, 1 << 24, sizeof err) != TQ_OK)
-        fail_msg("%s", err);
-    char *s = malloc(n + 1);
-    assert_non_null(s);
-    memcpy(s, d, n);
-    s[n] = '\0';
-    free(d);
+    char *s;
+    if (tqt_slurp_path(path, &s) < 0)
+        fail_msg("cannot read %s", path);
     return s;
 }
 

@@ -8,6 +8,11 @@ long tqt_slurp(const char *dir, const char *name, char **out)
 {
     char path[1024];
     snprintf(path, sizeof path, "%s/%s", dir, name);
+    return tqt_slurp_path(path, out);
+}
+
+long tqt_slurp_path(const char *path, char **out)
+{
     *out = NULL;
     FILE *f = fopen(path, "rb");
     if (!f)
