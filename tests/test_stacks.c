@@ -17,6 +17,7 @@
 
 #include "tinyq/sim/image.h"
 #include "util/program.h"
+#include "util/slurp.h"
 #include "util/tmpdir.h"
 
 #define FRAME (84 * 84)
@@ -34,24 +35,18 @@ static int run_tinyq(const char *dir, const char *args, char *err, size_t cap)
 
 static float *read_f32(const char *path, size_t *n)
 {
-    FILE *f = fopen(path, "rb");
-    assert_non_null(f);
-    fseek(f, 0, SEEK_END);
-    long len = ftell(f);
-    fseek(f, 0, SEEK_SET);
+    char *raw;
+    long len = tqt_slurp_path(path, &raw);
     assert_true(len > 0 && len % 4 == 0);
-    uint8_t *b = malloc((size_t)len);
+    const uint8_t *b = (const uint8_t *)raw;
     float *v = malloc((size_t)len);
-    assert_non_null(b);
     assert_non_null(v);
-    assert_int_equal(fread(b, 1, (size_t)len, f), (size_t)len);
-    fclose(f);
     for (long i = 0; i < len / 4; i++) {
         uint32_t u = (uint32_t)b[4 * i] | (uint32_t)b[4 * i + 1] << 8 |
                      (uint32_t)b[4 * i + 2] << 16 | (uint32_t)b[4 * i + 3] << 24;
         memcpy(&v[i], &u, 4);
     }
-    free(b);
+    free(raw);
     *n = (size_t)len / 4;
     return v;
 }
