@@ -3,7 +3,8 @@
  *    lit: action 2) is learned in a few hundred gradient steps;
  *  - action repeat stores the last frame of each block, the early end fires after K steps
  *    without reward, termination ends the episode, same seed -> same weights,
- *  - a non-finite reward stops learning with TQ_ERR_RANGE and the weights untouched,
+ *  - a non-finite reward stops learning with TQ_ERR_RANGE and the weights untouched, a weight
+ *    made non-finite by the Adam step is caught at that step,
  *  - the default config is the paper's, invalid configs are named. */
 #include <stdarg.h>
 #include <stddef.h>
@@ -186,6 +187,38 @@ static void test_nonfinite_stops(void **state)
     free(mem);
 }
 
+/* a weight that turns non-finite inside the Adam step (here a corrupt first moment: loss and
+ * gradient stay finite) is caught at that gradient step, not at the episode's end */
+static void test_nonfinite_weight_at_step(void **state)
+{
+    (void)state;
+    tq_dqn_config c = small_config();
+    c.learning_starts = 0;
+    c.batch = 4;
+    c.train_freq = 1;
+    tq_dqn a;
+    void *mem = new_agent(&a, &c, 3);
+    tqt_side_env e;
+    tq_env env;
+    tqt_side_env_make(&env, &e, 100);
+    assert_int_equal(tq_dqn_episode_begin(&a, &env, 1, 1), TQ_OK);
+    tq_dqn_step_info info;
+    long learned = 0;
+    for (int k = 0; k < 6; k++) {
+        assert_int_equal(tq_dqn_episode_step(&info, &a, &env), TQ_OK);
+        learned += info.learned;
+    }
+    assert_true(learned > 0);
+    uint64_t grads = a.grad_steps;
+    a.adam_m[TQ_NET_N_PARAMS - 1] = NAN; /* fc2's last bias: updated at every step */
+    tq_status st = tq_dqn_episode_step(&info, &a, &env);
+    assert_int_equal(st, TQ_ERR_RANGE);
+    assert_int_equal(a.grad_steps, grads + 1);
+    assert_true(isfinite(info.loss) && isfinite(info.grad_norm));
+    assert_false(tq_dqn_weights_finite(&a));
+    free(mem);
+}
+
 static void test_config(void **state)
 {
     (void)state;
@@ -253,6 +286,7 @@ int main(void)
         cmocka_unit_test(test_config),
         cmocka_unit_test(test_repeat_early_end_termination),
         cmocka_unit_test(test_nonfinite_stops),
+        cmocka_unit_test(test_nonfinite_weight_at_step),
         cmocka_unit_test(test_deterministic),
         cmocka_unit_test(test_learns_bandit),
     };

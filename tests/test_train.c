@@ -364,10 +364,11 @@ static void test_bad_checkpoints(void **state)
 static void test_nonfinite_stops(void **state)
 {
     (void)state;
-    /* learning starts in episode 2 (20 agent steps per episode); lr 1e30 blows it up */
+    /* learning starts in episode 2 (20 agent steps per episode); lr 1e30 blows it up; the
+     * in-memory checkpoint of episode 1 (checkpoint_every 5: not yet on disk) is written */
     assert_int_equal(tq("train --episodes 5 --out nan --seed 3 --replay_capacity 50 "
                         "--max_episode_steps 40 --batch_size 4 --action_repeat 2 "
-                        "--learning_starts 24 --lr 1e30"),
+                        "--learning_starts 24 --lr 1e30 --checkpoint_every 5"),
                      1);
     expect_err("non-finite");
     expect_err("at episode 2");

@@ -149,12 +149,15 @@ tq_status tq_dqn_episode_begin(tq_dqn *a, const tq_env *env, uint64_t seed, int 
 
 /* One agent step as described above. TQ_ERR_STATE outside an
  * episode; TQ_ERR_RANGE if the gradient step met a non-finite loss or gradient (nothing was
- * updated; info says which step); the env's errors are passed on. */
+ * updated; info says which step) or made a weight non-finite (tq_dqn_learn); the env's
+ * errors are passed on. */
 tq_status tq_dqn_episode_step(tq_dqn_step_info *info, tq_dqn *a, const tq_env *env);
 
 /* One gradient step on a minibatch from the replay (eq. 8, then clip and Adam). Returns
  * TQ_ERR_STATE if the replay has no transition, TQ_ERR_RANGE with the weights untouched if
- * the loss or the gradient norm is not finite. loss and grad_norm may be NULL. */
+ * the loss or the gradient norm is not finite, and TQ_ERR_RANGE after the step if Adam left
+ * an online weight non-finite (the agent is then unusable: stop and go back to the last
+ * checkpoint). loss and grad_norm may be NULL. */
 tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a);
 
 /* Copies the online weights to the target network. */

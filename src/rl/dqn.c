@@ -312,6 +312,11 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
     if (st != TQ_OK)
         return st;
     a->grad_steps++;
+    /* numeric health at the step it happens: a finite gradient can still carry a weight out
+     * of range (an overflowing update, a corrupt moment); the target is a copy of these */
+    for (size_t i = 0; i < TQ_NET_N_PARAMS; i++)
+        if (!isfinite(a->online[i]))
+            return TQ_ERR_RANGE;
     return TQ_OK;
 }
 
