@@ -29,6 +29,10 @@ static const row rows[] = {
     {"bench train", "--steps 0", "invalid value for --steps: '0'"},
     {"bench fx", "--batch 0", "invalid value for --batch: '0'"},
     {"eval", "--model m --episodes 0 --seed 1", "invalid value for --episodes: '0'"},
+    /* no "no limit": a greedy policy that stops the car would run forever */
+    {"eval", "--model m --episodes 1 --seed 1 --max-steps 0", "--max-steps 0 (no limit) is refused"},
+    {"eval", "--model m --episodes 1 --seed 1 --max-steps 100000001",
+     "invalid value for --max-steps: '100000001'"},
     {"export", "--xavier 1 --numeric s9 --format c --out x.h", "invalid value for --numeric: 's9'"},
     {"infer", "--model m --input i --kernels turbo", "invalid value for --kernels: 'turbo'"},
     {"plot", "run --out ''", "invalid value for --out: ''"},

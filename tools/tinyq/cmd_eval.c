@@ -33,7 +33,7 @@ static void eval_usage(FILE *f)
                "'episodes N score_mean V score_std V tiles_mean V steps_mean V'.\n"
                "  --video FILE     record the 600x400 view of all episodes (MP4, or GIF)\n"
                "  --renderer R     observation renderer: soft (default) or osmesa\n"
-               "  --max-steps N    frames before truncation (default 1000, Gymnasium's; 0: none)\n");
+               "  --max-steps N    frames before truncation, 1..100000000 (default 1000, Gymnasium's)\n");
 }
 
 int tq_cmd_eval(int argc, char **argv)
@@ -63,7 +63,13 @@ int tq_cmd_eval(int argc, char **argv)
             have_seed = 1;
             break;
         case 'x':
-            if (!tq_cli_parse_long(CMD, "--max-steps", optarg, 0, 100000000L, &max_steps))
+            if (strcmp(optarg, "0") == 0) { /* a car that stops would never end its episode */
+                fprintf(stderr, "tinyq " CMD ": --max-steps 0 (no limit) is refused: a greedy "
+                                "policy that stops the car never ends its episode; give "
+                                "1..100000000 frames\n");
+                return 2;
+            }
+            if (!tq_cli_parse_long(CMD, "--max-steps", optarg, 1, 100000000L, &max_steps))
                 return 2;
             break;
         case 'r':
