@@ -141,6 +141,10 @@ FUZZ_DIR     := build/fuzz
 FUZZ_SAN     := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
 FUZZ_OPTS_st_net  := -max_len=16384
 FUZZ_OPTS_obsfile := -max_len=240000 -len_control=0
+FUZZ_OPTS_checkpoint := -max_len=131072
+FUZZ_OPTS_s8model := -max_len=65536
+FUZZ_LIBS_checkpoint := -linih
+FUZZ_LIBS_config := -linih
 FUZZ_REPLAY  := $(FUZZ_NAMES:%=$(BUILD)/tests/test_fuzz_%)
 TEST_BIN     += $(FUZZ_REPLAY)
 
@@ -155,16 +159,35 @@ $(BUILD)/tests/test_fuzz_%: $(BUILD)/obj/tests/fuzz/replay_%.o $(LIB)
 	@$(if $(Q),echo "  LD      $@")
 	$(Q)$(CXX) $(SAN) -o $@ $< $(LIB) -lcmocka -lm $(FUZZ_LIBS_$*)
 
+# ---- soak (issue 12): the replay checker of tools/soak.sh ---------------------------------
+# BUILD/tools/replay_check DIR: a tinyq train run's replay against log.csv's episode
+# boundaries (tools/soak/replay_check.c); tests/test_soak.c runs it on a short run.
+REPLAY_CHECK := $(BUILD)/tools/replay_check
+$(REPLAY_CHECK): tools/soak/replay_check.c $(BUILD)/obj/tools/tinyq/train_cfg.o $(LIB) $(HEADERS) \
+        $(LOCAL_HDR)
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CC) $(CFLAGS_HOST) -o $@ $< $(BUILD)/obj/tools/tinyq/train_cfg.o $(LIB) -linih -lm
+test: $(REPLAY_CHECK)
+
 .PHONY: fuzz fuzz-build
 # the core built with clang and instrumented for coverage, less the files written with GCC's
-# vector extensions (clang has no __builtin_shuffle); no target needs those kernels
-FUZZ_CORE_SRC := $(filter-out src/nn/conv_f32.c src/nn/gemm_f32.c,$(CORE_SRC))
-FUZZ_CORE_OBJ := $(FUZZ_CORE_SRC:%.c=$(FUZZ_DIR)/obj/%.o)
-$(FUZZ_DIR)/obj/%.o: %.c $(HEADERS) | $(BUILD)/deps-fuzz.stamp
+# vector extensions (clang has no __builtin_shuffle): those are built by GCC, without
+# sanitizers or coverage (only the checkpoint target links them, through the agent, and runs
+# none of their kernels)
+FUZZ_GCC_SRC  := src/nn/conv_f32.c src/nn/gemm_f32.c
+FUZZ_CORE_SRC := $(filter-out $(FUZZ_GCC_SRC),$(CORE_SRC))
+FUZZ_CORE_OBJ := $(FUZZ_CORE_SRC:%.c=$(FUZZ_DIR)/obj/%.o) $(FUZZ_GCC_SRC:%.c=$(FUZZ_DIR)/obj-gcc/%.o)
+$(FUZZ_DIR)/obj-gcc/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  CC      $< (fuzz, GCC)")
+	$(Q)$(CC) $(CSTD) $(WARN) $(OPT) -fno-math-errno -Iinclude -c $< -o $@
+$(FUZZ_DIR)/obj/%.o: %.c $(HEADERS) tests/fuzz/coverage-ignore.txt | $(BUILD)/deps-fuzz.stamp
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  FUZZ-CC $<")
 	$(Q)$(FUZZ_CC) $(CSTD) $(WARN) -O2 -g -fno-math-errno -Iinclude $(FUZZ_SAN) \
-	    -fsanitize=fuzzer-no-link -c $< -o $@
+	    -fsanitize=fuzzer-no-link -fsanitize-coverage-ignorelist=tests/fuzz/coverage-ignore.txt \
+	    -c $< -o $@
 $(FUZZ_DIR)/libtinyq_fuzz.a: $(FUZZ_CORE_OBJ)
 	$(Q)rm -f $@ && ar rcs $@ $^
 $(FUZZ_DIR)/fuzz_%: tests/fuzz/fuzz_%.c tests/fuzz/fuzz.h $(HEADERS) $(LOCAL_HDR) $(TOOL_SRC) \
@@ -245,10 +268,20 @@ asan:
 	$(MAKE) BUILD=build/asan SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" test
 
 # ---- valgrind (issue 12): the whole suite under memcheck, the tinyq runs of the tests included
-# (tests/valgrind.sh; suppressions in tests/valgrind.supp: leaks inside PLplot, fontconfig, Mesa)
-.PHONY: valgrind
+# (tests/valgrind.sh; suppressions in tests/valgrind.supp: leaks inside PLplot, fontconfig, Mesa),
+# then a short training run of its own (valgrind-train: 3 episodes with learning, then a resume
+# to a 4th); any memory error or definite leak fails
+.PHONY: valgrind valgrind-train
 valgrind: $(BUILD)/deps-test.stamp $(BUILD)/deps-valgrind.stamp all $(TEST_BIN)
 	@TQ_TEST_WRAPPER=tests/valgrind.sh bash tests/run.sh $(BUILD)
+	@$(MAKE) --no-print-directory valgrind-train
+VALGRIND_TRAIN := --replay_capacity 300 --max_episode_steps 200 --batch_size 8 --action_repeat 4 \
+                  --learning_starts 16 --train_freq 2 --target_sync 20 --seed 1
+valgrind-train: $(BUILD)/deps-valgrind.stamp all
+	@rm -rf $(BUILD)/valgrind-train
+	tests/valgrind.sh $(TOOL) train --episodes 3 --out $(BUILD)/valgrind-train $(VALGRIND_TRAIN) >/dev/null
+	tests/valgrind.sh $(TOOL) train --resume $(BUILD)/valgrind-train --episodes 4 >/dev/null
+	@echo "valgrind-train: 3 episodes + a resume to 4 under memcheck: no error, no definite leak"
 
 # ---- Cortex-M4F cross build of the portable core -------------------------------------------
 ARM_CC     ?= arm-none-eabi-gcc

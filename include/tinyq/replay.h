@@ -96,6 +96,9 @@ tq_status tq_replay_sample_f32(float *s,         /* (N, 4, 84, 84) gray / 255 */
  * open (the ring's bookkeeping) once every stored entry has been put. */
 tq_status tq_replay_get_record(uint8_t *rec, /* (TQ_REPLAY_RECORD_BYTES) out */
                                const tq_replay *rb, uint64_t i);
+/* 1 if rec is a well-formed record (done 0/1, distance 0..3), as tq_replay_put_record
+ * requires. */
+int tq_replay_record_ok(const uint8_t *rec /* (TQ_REPLAY_RECORD_BYTES) */);
 tq_status tq_replay_put_record(tq_replay *rb, uint64_t i,
                                const uint8_t *rec /* (TQ_REPLAY_RECORD_BYTES) */);
 tq_status tq_replay_set_count(tq_replay *rb, uint64_t total, int open);

@@ -46,7 +46,9 @@ typedef struct tq_s8_requant {
     int32_t act_max;
 } tq_s8_requant;
 
-/* kbias[c] = bias[c] - in_zp * sum_k w[c][k]: the accumulator start the kernels use. */
+/* kbias[c] = bias[c] - in_zp * sum_k w[c][k]: the accumulator start the kernels use. Computed
+ * in 64 bits; a value outside int32 (a bad file) wraps, with no undefined behaviour, and
+ * tq_net_s8_check refuses it. */
 void tq_s8_fold_bias(int32_t *kbias,      /* (m) out */
                      const int32_t *bias, /* (m) TFLite int32 bias */
                      const int8_t *w,     /* (m, k) */

@@ -15,9 +15,13 @@ void tq_s8_fold_bias(int32_t *kbias, const int32_t *bias, const int8_t *w, int32
 {
     TQ_ASSERT(kbias && bias && w && m >= 0 && k >= 0);
     for (int o = 0; o < m; o++) {
-        int32_t s = 0;
+        int64_t s = 0;
         for (int i = 0; i < k; i++)
             s += w[(size_t)o * (size_t)k + (size_t)i];
-        kbias[o] = bias[o] - in_zp * s;
+        /* in 64 bits: a bias or zero point read from a file may overflow int32 here; the
+         * result wraps to int32 without undefined behaviour, and tq_net_s8_check (which
+         * recomputes it in 64 bits) refuses the network */
+        int64_t v = (int64_t)bias[o] - (int64_t)in_zp * s;
+        kbias[o] = (int32_t)(uint32_t)(uint64_t)v;
     }
 }

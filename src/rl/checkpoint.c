@@ -80,14 +80,35 @@ static void put_block(cur *c, const float *p, size_t n)
     for (size_t i = 0; i < n; i++)
         put_f32(c, p[i]);
 }
+static uint32_t rd32(const uint8_t *q)
+{
+    return (uint32_t)q[0] | (uint32_t)q[1] << 8 | (uint32_t)q[2] << 16 | (uint32_t)q[3] << 24;
+}
 static void get_block(cur *c, float *p, size_t n)
 {
     if (c->at + 4 * n > c->end) {
         c->bad = 1;
         return;
     }
-    for (size_t i = 0; i < n; i++)
-        p[i] = get_f32(c);
+    const uint8_t *q = c->r + c->at;
+    for (size_t i = 0; i < n; i++) {
+        uint32_t u = rd32(q + 4 * i);
+        memcpy(&p[i], &u, 4);
+    }
+    c->at += 4 * n;
+}
+
+/* 1 if the n floats at q are finite (and, with nonneg, have no sign bit: Adam's second
+ * moment); branch-free over the block */
+static int block_ok(const uint8_t *q, size_t n, int nonneg)
+{
+    uint32_t bad = 0, sign = nonneg ? 1u : 0u;
+    for (size_t i = 0; i < n; i++) {
+        uint32_t u = rd32(q + 4 * i);
+        bad |= (((u >> 23) & 0xffu) + 1u) >> 8; /* exponent all ones: Inf or NaN */
+        bad |= (u >> 31) & sign;
+    }
+    return bad == 0;
 }
 
 /* ---- the body --------------------------------------------------------------------------- */
@@ -236,7 +257,10 @@ static tq_status parse(tq_checkpoint_info *info, const char **what, cur *c, cons
         st = TQ_ERR_UNSUPPORTED;
         goto out;
     }
-    (void)get_u32(c);
+    if (get_u32(c) != 0) {
+        w = "checkpoint header malformed (reserved field not 0)";
+        goto out;
+    }
     uint64_t body = get_u64(c);
     if (body != (uint64_t)(size - TQ_CHECKPOINT_HEADER - 4)) {
         w = "truncated checkpoint (length does not match)";
@@ -285,6 +309,10 @@ static tq_status parse(tq_checkpoint_info *info, const char **what, cur *c, cons
         w = "checkpoint body malformed";
         goto out;
     }
+    if (in_ep != 0) { /* tq_checkpoint_save refuses: the episode's frame stack is not saved */
+        w = "checkpoint taken during an episode (malformed)";
+        goto out;
+    }
     if (restore) {
         tq_dqn *a = restore;
         if (!cfg_equal(&a->cfg, &info->cfg)) {
@@ -295,10 +323,22 @@ static tq_status parse(tq_checkpoint_info *info, const char **what, cur *c, cons
         size_t rec_at = c->at;
         for (uint64_t i = 0; i < info->n_records; i++) {
             const uint8_t *rec = buf + rec_at + (size_t)i * TQ_REPLAY_RECORD_BYTES;
-            if (rec[TQ_PP_FRAME + 1] > 1 || rec[TQ_PP_FRAME + 2] > 3) {
+            uint8_t act = rec[TQ_PP_FRAME]; /* the agent's: one of its actions or none */
+            if (!tq_replay_record_ok(rec) ||
+                (act >= TQ_NET_N_ACTIONS && act != TQ_REPLAY_NO_ACTION)) {
                 w = "checkpoint replay record malformed";
                 goto out;
             }
+        }
+        const uint8_t *blocks = buf + at_params;
+        const size_t np = TQ_NET_N_PARAMS;
+        if (!block_ok(blocks, 2 * np, 0)) {
+            w = "checkpoint weights not finite";
+            goto out;
+        }
+        if (!block_ok(blocks + 8 * np, np, 0) || !block_ok(blocks + 12 * np, np, 1)) {
+            w = "checkpoint Adam moments not finite (or a negative second moment)";
+            goto out;
         }
         c->at = at_params;
         get_block(c, a->online, TQ_NET_N_PARAMS);

@@ -176,11 +176,17 @@ tq_status tq_replay_get_record(uint8_t *rec, const tq_replay *rb, uint64_t i)
     return TQ_OK;
 }
 
+int tq_replay_record_ok(const uint8_t *rec)
+{
+    TQ_ASSERT(rec != NULL);
+    return rec[TQ_PP_FRAME + 1] <= 1 && rec[TQ_PP_FRAME + 2] <= 3;
+}
+
 tq_status tq_replay_put_record(tq_replay *rb, uint64_t i, const uint8_t *rec)
 {
     if (rec == NULL || rb == NULL)
         return TQ_ERR_ARG;
-    if (rec[TQ_PP_FRAME + 1] > 1 || rec[TQ_PP_FRAME + 2] > 3)
+    if (!tq_replay_record_ok(rec))
         return TQ_ERR_FORMAT;
     size_t k = slot(rb, i);
     memcpy(rb->frames + k * TQ_PP_FRAME, rec, TQ_PP_FRAME);

@@ -408,16 +408,8 @@ static int resume(run *r)
         return fail("%s: %s", r->p_ck, what ? what : tq_status_str(st));
     }
     long episode = -1;
-    const char *text = (const char *)info.user;
-    size_t len = info.user_bytes;
-    const char *nl = memchr(text, '\n', len);
-    if (!nl || sscanf(text, "episode %ld", &episode) != 1 || episode < 1) {
-        free(d);
-        return fail("%s: %s", r->p_ck, "no episode number in the checkpoint");
-    }
-    r->cfg = train_cfg_default();
-    if (!train_cfg_read_text(&r->cfg, nl + 1, len - (size_t)(nl + 1 - text), err, sizeof err) ||
-        !train_cfg_check(&r->cfg, err, sizeof err)) {
+    if (!train_cfg_read_blob(&r->cfg, &episode, (const char *)info.user, info.user_bytes, err,
+                             sizeof err)) {
         free(d);
         return fail("%s: %s", r->p_ck, err);
     }
@@ -530,10 +522,11 @@ static int train_loop(run *r)
             step++;
             st = tq_dqn_episode_step(&info, a, &r->tenv);
             if (st == TQ_ERR_RANGE) {
+                (void)ck_flush(r); /* the last finished episode's checkpoint is good */
                 fprintf(stderr,
-                        "tinyq " CMD ": non-finite loss or gradient at episode %ld, step %ld "
-                        "(agent step %llu): training stopped; the last good checkpoint (episode "
-                        "%ld) is kept in %s\n",
+                        "tinyq " CMD ": non-finite loss, gradient or weight at episode %ld, step "
+                        "%ld (agent step %llu): training stopped; the last good checkpoint "
+                        "(episode %ld) is kept in %s\n",
                         ep, step, (unsigned long long)a->agent_steps, r->disk_episode, r->p_ck);
                 return 1;
             }

@@ -173,20 +173,12 @@ int tqm_quantize(const char *cmd, tqm_model *m, const float *x, size_t n)
     return 0;
 }
 
-int tqm_load(const char *cmd, tqm_model *m, const char *path, int want_s8, const char *calib)
+int tqm_load_buffer(const char *cmd, tqm_model *m, const uint8_t *file, size_t size,
+                    const char *path)
 {
     memset(m, 0, sizeof *m);
-    char err[4200];
-    uint8_t *file;
-    size_t size;
-    size_t max = 8 + (size_t)TQ_ST_MAX_HEADER + 4 * (size_t)TQ_NET_N_PARAMS;
-    if (tq_file_read(&file, &size, err, path, max, sizeof err) != TQ_OK) {
-        fprintf(stderr, "tinyq %s: %s\n", cmd, err);
-        return 1;
-    }
     m->params = malloc((size_t)TQ_NET_N_PARAMS * sizeof *m->params);
     if (!m->params) {
-        free(file);
         fprintf(stderr, "tinyq %s: out of memory\n", cmd);
         return 1;
     }
@@ -199,10 +191,28 @@ int tqm_load(const char *cmd, tqm_model *m, const char *path, int want_s8, const
                strcmp(e.dtype, "I8") == 0) {
         rc = load_s8(cmd, m, file, size, path);
     } else {
+        char err[600];
         tq_st_error_message(err, &e, sizeof err);
         fprintf(stderr, "tinyq %s: %s: %s\n", cmd, path, err);
         rc = 1;
     }
+    if (rc)
+        tqm_free(m);
+    return rc;
+}
+
+int tqm_load(const char *cmd, tqm_model *m, const char *path, int want_s8, const char *calib)
+{
+    memset(m, 0, sizeof *m);
+    char err[4200];
+    uint8_t *file;
+    size_t size;
+    size_t max = 8 + (size_t)TQ_ST_MAX_HEADER + 4 * (size_t)TQ_NET_N_PARAMS;
+    if (tq_file_read(&file, &size, err, path, max, sizeof err) != TQ_OK) {
+        fprintf(stderr, "tinyq %s: %s\n", cmd, err);
+        return 1;
+    }
+    int rc = tqm_load_buffer(cmd, m, file, size, path);
     free(file);
     if (rc == 0 && want_s8 && !m->has_s8) {
         if (!calib) {

@@ -29,6 +29,9 @@ int tqm_read_stacks(const char *cmd, float **x, size_t *n, const char *path);
  * tinyq export --numeric s8 --format safetensors (told apart by conv1.weight's dtype). With
  * want_s8 and an F32 file, quantizes it with calibration stacks calib (required then). */
 int tqm_load(const char *cmd, tqm_model *m, const char *path, int want_s8, const char *calib);
+/* The same from a file's bytes (path only names it in messages); no quantization. */
+int tqm_load_buffer(const char *cmd, tqm_model *m, const uint8_t *file, size_t size,
+                    const char *path);
 void tqm_free(tqm_model *m);
 
 /* Quantizes m->params (has_f32) with the stacks (n of them); sets has_s8. */

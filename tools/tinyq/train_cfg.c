@@ -228,22 +228,18 @@ static int finish(int rc, ini_state *s, const char *where, char *err, size_t err
     return 0;
 }
 
-int train_cfg_read_file(train_cfg *c, const char *path, char *err, size_t errcap)
+/* text (len bytes, no terminating NUL needed) parsed by libinih; where names it in messages */
+static int read_text(train_cfg *c, const char *text, size_t len, const char *where, char *err,
+                     size_t errcap)
 {
-    char reason[600] = "";
-    ini_state s = {c, path, reason, sizeof reason, 0};
-    FILE *f = fopen(path, "r");
-    if (!f) {
-        snprintf(err, errcap, "%s: cannot read: %s", path, strerror(errno));
+    const char *nul = memchr(text, '\0', len);
+    if (nul) { /* libinih would stop the line there and read on silently */
+        int line = 1;
+        for (const char *p = text; p < nul; p++)
+            line += *p == '\n';
+        snprintf(err, errcap, "%s:%d: NUL byte in the line", where, line);
         return 0;
     }
-    int rc = ini_parse_file(f, on_ini, &s);
-    fclose(f);
-    return finish(rc, &s, path, err, errcap);
-}
-
-int train_cfg_read_text(train_cfg *c, const char *text, size_t len, char *err, size_t errcap)
-{
     char *z = malloc(len + 1);
     if (!z) {
         snprintf(err, errcap, "out of memory");
@@ -252,10 +248,68 @@ int train_cfg_read_text(train_cfg *c, const char *text, size_t len, char *err, s
     memcpy(z, text, len);
     z[len] = '\0';
     char reason[600] = "";
-    ini_state s = {c, "config", reason, sizeof reason, 0};
+    ini_state s = {c, where, reason, sizeof reason, 0};
     int rc = ini_parse_string(z, on_ini, &s);
     free(z);
-    return finish(rc, &s, "checkpoint config", err, errcap);
+    return finish(rc, &s, where, err, errcap);
+}
+
+#define MAX_CFG_FILE ((size_t)1 << 20)
+
+int train_cfg_read_file(train_cfg *c, const char *path, char *err, size_t errcap)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        snprintf(err, errcap, "%s: cannot read: %s", path, strerror(errno));
+        return 0;
+    }
+    /* the whole file, then the same parse as a checkpoint's text */
+    char *buf = malloc(MAX_CFG_FILE + 1);
+    size_t len = buf ? fread(buf, 1, MAX_CFG_FILE + 1, f) : 0;
+    int bad = !buf || ferror(f);
+    fclose(f);
+    if (bad || len > MAX_CFG_FILE) {
+        snprintf(err, errcap, "%s: %s", path,
+                 !buf ? "out of memory" : bad ? "cannot read" : "larger than 1 MiB");
+        free(buf);
+        return 0;
+    }
+    int ok = read_text(c, buf, len, path, err, errcap);
+    free(buf);
+    return ok;
+}
+
+int train_cfg_read_text(train_cfg *c, const char *text, size_t len, char *err, size_t errcap)
+{
+    return read_text(c, text, len, "checkpoint config", err, errcap);
+}
+
+int train_cfg_read_blob(train_cfg *c, long *episode, const char *blob, size_t len, char *err,
+                        size_t errcap)
+{
+    static const char head[] = "episode ";
+    const size_t hl = sizeof head - 1;
+    const char *nl = len > hl ? memchr(blob, '\n', len) : NULL;
+    size_t digits = nl ? (size_t)(nl - blob) - hl : 0;
+    char num[24];
+    if (!nl || (size_t)(nl - blob) <= hl || memcmp(blob, head, hl) != 0 || digits > 18) {
+        snprintf(err, errcap, "no episode number in the checkpoint");
+        return 0;
+    }
+    memcpy(num, blob + hl, digits);
+    num[digits] = '\0';
+    long long e = 0;
+    if (strspn(num, "0123456789") != digits || !parse_int(num, 1, 1e18, &e)) {
+        snprintf(err, errcap, "no episode number in the checkpoint");
+        return 0;
+    }
+    *c = train_cfg_default();
+    const char *text = nl + 1;
+    if (!train_cfg_read_text(c, text, len - (size_t)(text - blob), err, errcap) ||
+        !train_cfg_check(c, err, errcap))
+        return 0;
+    *episode = (long)e;
+    return 1;
 }
 
 void train_cfg_write(FILE *f, const train_cfg *c)

@@ -38,11 +38,18 @@ int train_cfg_set(train_cfg *c, const char *key, const char *value, char *err, s
 int train_cfg_check(const train_cfg *c, char *err, size_t errcap);
 
 /* Reads a key = value file (libinih: '#' and ';' comments, no sections). 0 with a message
- * naming the file and line otherwise (unreadable file, unknown key, bad value, a section). */
+ * naming the file and line otherwise (unreadable file, unknown key, bad value, a section, a
+ * NUL byte, a file over 1 MiB). */
 int train_cfg_read_file(train_cfg *c, const char *path, char *err, size_t errcap);
 
 /* Parses key = value text (as written by train_cfg_write) from memory. */
 int train_cfg_read_text(train_cfg *c, const char *text, size_t len, char *err, size_t errcap);
+
+/* Reads the caller blob of tinyq train's checkpoints: "episode E\n" (E >= 1, decimal) then
+ * the config as key = value text, over the defaults, range-checked (train_cfg_check). 0 with a
+ * message otherwise ("no episode number in the checkpoint", or the config's problem). */
+int train_cfg_read_blob(train_cfg *c, long *episode, const char *blob, size_t len, char *err,
+                        size_t errcap);
 
 /* Writes every key as "key = value\n", floats so that they read back exactly. */
 void train_cfg_write(FILE *f, const train_cfg *c);

@@ -1,0 +1,190 @@
+/* Fuzz target: the agent checkpoint loader (src/rl/checkpoint.c: tq_checkpoint_peek and
+ * tq_checkpoint_load) and what `tinyq train --resume` does next with its caller blob
+ * (train_cfg_read_blob: "episode E" and the config text).
+ *
+ * A real checkpoint holds 10.8 MB of parameters, too big for a fuzzer, and a CRC no mutation
+ * keeps right, so the first input byte m picks a mode:
+ *   m bit 0 clear: the rest is a whole checkpoint, checked with the real CRC (tq_crc32);
+ *   m bit 0 set:   the rest is a checkpoint WITHOUT its four parameter blocks (and without its
+ *                  CRC): the target inserts the blocks (zeros) after the first PREFIX bytes and
+ *                  checks the CRC with a function that always gives 0 (the CRC itself is
+ *                  tested in test_checkpoint);
+ *     bit 1: the body length field is set to the right value;
+ *     bit 2: the 8 bytes after the prefix are a patch (u32 float index into the blocks, u32
+ *            float bits), not part of the checkpoint;
+ *     bit 3: a checkpoint peek accepts is also loaded into an agent (replay capacity <= 64);
+ *     bit 4: a loaded checkpoint is saved again and must give the same bytes.
+ * Checked: peek and load return only their documented codes with a message; what peek accepts
+ * is consistent (config in range, records inside the buffer and the replay window); a loaded
+ * agent has finite weights and moments, is between episodes, holds exactly the checkpoint's
+ * records, with actions 0..4 (or none); saved again it is the same file. */
+#include <math.h>
+#include <string.h>
+
+#include "fuzz.h"
+#include "tinyq/checkpoint.h"
+#include "../../tools/tinyq/train_cfg.c"
+
+#define PREFIX (TQ_CHECKPOINT_HEADER + 76 + 72) /* header, config, counters/RNG/bookkeeping */
+#define PARAM_BYTES ((size_t)16 * TQ_NET_N_PARAMS)
+#define MAX_TAIL ((size_t)1 << 17)
+#define MAX_CAP 64u
+
+static uint32_t crc_zero(uint32_t crc, const uint8_t *d, size_t n)
+{
+    (void)crc, (void)d, (void)n;
+    return 0;
+}
+
+static uint8_t big[PREFIX + PARAM_BYTES + MAX_TAIL + 4];
+static uint8_t again[PREFIX + PARAM_BYTES + MAX_TAIL + 4];
+
+static void le32(uint8_t *p, uint32_t v)
+{
+    for (int k = 0; k < 4; k++)
+        p[k] = (uint8_t)(v >> (8 * k));
+}
+
+static void le64(uint8_t *p, uint64_t v)
+{
+    for (int k = 0; k < 8; k++)
+        p[k] = (uint8_t)(v >> (8 * k));
+}
+
+/* one agent kept between inputs (tq_dqn_init is slow), laid out for batch 1 (loading uses no
+ * batch buffer) and remade when the replay capacity changes */
+static tq_dqn agent;
+static void *agent_mem;
+static uint32_t agent_cap;
+
+static tq_dqn *agent_for(const tq_dqn_config *cfg)
+{
+    if (!agent_mem || agent_cap != cfg->replay_capacity) {
+        free(agent_mem);
+        tq_dqn_config c1 = *cfg;
+        c1.batch = 1;
+        c1.learning_starts = 1;
+        size_t bytes = tq_dqn_mem_size(&c1);
+        agent_mem = bytes ? malloc(bytes) : NULL;
+        FUZZ_CHECK(agent_mem != NULL);
+        FUZZ_CHECK(tq_dqn_init(&agent, agent_mem, bytes, &c1, 1) == TQ_OK);
+        agent_cap = cfg->replay_capacity;
+    }
+    agent.cfg = *cfg; /* the fields the layout does not depend on */
+    return &agent;
+}
+
+/* the four blocks hold the file's floats (little-endian host assumed: the fuzz build runs on
+ * x86-64), all finite, moments v >= 0 */
+static void check_params(const tq_dqn *a, const uint8_t *blocks)
+{
+    const float *p[4] = {a->online, a->target, a->adam_m, a->adam_v};
+    for (int b = 0; b < 4; b++)
+        FUZZ_CHECK(memcmp(p[b], blocks + (size_t)b * 4 * TQ_NET_N_PARAMS,
+                          (size_t)4 * TQ_NET_N_PARAMS) == 0);
+}
+
+static void check_loaded(const tq_dqn *a, const tq_checkpoint_info *info, const uint8_t *buf,
+                         size_t size, int resave)
+{
+    FUZZ_CHECK(a->in_episode == 0);
+    FUZZ_CHECK(a->replay.total == info->replay_total);
+    FUZZ_CHECK(tq_replay_size(&a->replay) == info->replay_size);
+    check_params(a, buf + PREFIX);
+    const uint8_t *recs = buf + size - 4 - info->n_records * TQ_REPLAY_RECORD_BYTES;
+    static uint8_t rec[TQ_REPLAY_RECORD_BYTES];
+    for (uint64_t i = 0; i < info->n_records; i++) {
+        FUZZ_CHECK(tq_replay_get_record(rec, &a->replay, info->rec_first + i) == TQ_OK);
+        FUZZ_CHECK(memcmp(rec, recs + i * TQ_REPLAY_RECORD_BYTES, sizeof rec) == 0);
+        uint8_t act = rec[TQ_PP_FRAME];
+        FUZZ_CHECK(act < TQ_NET_N_ACTIONS || act == TQ_REPLAY_NO_ACTION);
+    }
+    if (resave) {
+        size_t w = 0;
+        tq_status st = tq_checkpoint_save(again, &w, a, info->user, info->user_bytes,
+                                          info->rec_first, info->n_records, crc_zero,
+                                          sizeof again);
+        FUZZ_CHECK(st == TQ_OK && w == size);
+        FUZZ_CHECK(memcmp(again, buf, size) == 0);
+    }
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    if (size < 1)
+        return 0;
+    const uint8_t m = data[0];
+    data++, size--;
+    const uint8_t *buf = data;
+    size_t n = size;
+    tq_crc32_fn crc = NULL;
+    uint32_t patch_at = 0;
+    int patched = 0;
+    if (m & 1) {
+        if (size < PREFIX)
+            return 0;
+        const uint8_t *tail = data + PREFIX;
+        size_t tail_n = size - PREFIX;
+        if ((m & 4) && tail_n >= 8) {
+            patch_at = (uint32_t)(((uint32_t)tail[0] | (uint32_t)tail[1] << 8 |
+                                   (uint32_t)tail[2] << 16 | (uint32_t)tail[3] << 24) %
+                                  (PARAM_BYTES / 4));
+            memcpy(big + PREFIX + 4 * (size_t)patch_at, tail + 4, 4);
+            patched = 1;
+            tail += 8, tail_n -= 8;
+        }
+        if (tail_n > MAX_TAIL)
+            tail_n = MAX_TAIL;
+        memcpy(big, data, PREFIX);
+        memcpy(big + PREFIX + PARAM_BYTES, tail, tail_n);
+        n = PREFIX + PARAM_BYTES + tail_n + 4;
+        le32(big + n - 4, 0);
+        if (m & 2)
+            le64(big + 16, (uint64_t)(n - TQ_CHECKPOINT_HEADER - 4));
+        buf = big;
+        crc = crc_zero;
+    }
+    tq_checkpoint_info info;
+    const char *what = NULL;
+    tq_status st = tq_checkpoint_peek(&info, &what, buf, n, crc);
+    FUZZ_CHECK(st == TQ_OK || st == TQ_ERR_FORMAT || st == TQ_ERR_UNSUPPORTED);
+    if (st != TQ_OK) {
+        FUZZ_CHECK(what != NULL && what[0] != '\0');
+        goto out;
+    }
+    FUZZ_CHECK(tq_dqn_config_check(&info.cfg, NULL) == TQ_OK);
+    FUZZ_CHECK(info.user >= buf && info.user + info.user_bytes <= buf + n);
+    FUZZ_CHECK(info.replay_size <= info.cfg.replay_capacity &&
+               info.replay_size <= info.replay_total);
+    FUZZ_CHECK(info.rec_first + info.n_records <= info.replay_total);
+    FUZZ_CHECK(info.rec_first >= info.replay_total - info.replay_size);
+    FUZZ_CHECK(info.n_records * TQ_REPLAY_RECORD_BYTES <= n);
+    /* what tinyq train --resume reads next */
+    train_cfg tc;
+    long episode = 0;
+    char err[700];
+    if (train_cfg_read_blob(&tc, &episode, (const char *)info.user, info.user_bytes, err,
+                            sizeof err))
+        FUZZ_CHECK(episode >= 1 && train_cfg_check(&tc, err, sizeof err));
+    else
+        FUZZ_CHECK(err[0] != '\0');
+    if ((m & 8) && info.cfg.replay_capacity <= MAX_CAP) {
+        tq_dqn *a = agent_for(&info.cfg);
+        st = tq_checkpoint_load(a, &what, buf, n, crc);
+        FUZZ_CHECK(st == TQ_OK || st == TQ_ERR_FORMAT);
+        if (st == TQ_OK) {
+            check_loaded(a, &info, buf, n, (m & 16) && (m & 1));
+            if (patched) { /* the one float that may not be 0 */
+                size_t b = patch_at / TQ_NET_N_PARAMS, i = patch_at % TQ_NET_N_PARAMS;
+                const float *p[4] = {a->online, a->target, a->adam_m, a->adam_v};
+                FUZZ_CHECK(isfinite(p[b][i]) && (b < 3 || p[b][i] >= 0.0f));
+            }
+        }
+        else
+            FUZZ_CHECK(what != NULL && what[0] != '\0');
+    }
+out:
+    if (patched)
+        memset(big + PREFIX + 4 * (size_t)patch_at, 0, 4);
+    return 0;
+}
