@@ -11,6 +11,11 @@
  * to the target network. "Steps" below are agent steps (actions) unless said otherwise;
  * with action_repeat 1 they are environment frames.
  *
+ * Numeric fx (cfg.numeric = TQ_NUMERIC_FX): the same loop, replay, epsilon schedule and
+ * checkpoints, with the network in fixed point (dqn_fx.h): acting from the uint8 stack with
+ * tq_net_infer_fx, learning with the fx learn step on replay minibatches, the target sync a
+ * copy of the int16 block; loss and gradient norm are reported as float for the log only.
+ *
  * Memory: tq_dqn_mem_size(cfg) bytes, owned by the caller, any alignment (blocks are aligned
  * inside): online and target parameters, gradients, Adam m and v, the training workspace
  * (online), a second training workspace (target forward: tq_net_backward_f32 refuses a
@@ -23,6 +28,7 @@
 #include <stdint.h>
 
 #include "tinyq/adam.h"
+#include "tinyq/dqn_fx.h"
 #include "tinyq/env.h"
 #include "tinyq/exec.h"
 #include "tinyq/loss.h"
@@ -35,6 +41,12 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* Numeric format of the agent's network. */
+typedef enum tq_numeric {
+    TQ_NUMERIC_F32 = 0, /* float32 (net.h) */
+    TQ_NUMERIC_FX = 1   /* fixed point, integer only (net_fx.h, dqn_fx.h) */
+} tq_numeric;
 
 typedef struct tq_dqn_config {
     tq_adam_config adam;      /* Adam: lr 1e-4 (> 0), beta1 0.9, beta2 0.999, eps 1e-8 */
@@ -61,7 +73,21 @@ typedef struct tq_dqn_config {
     uint32_t no_reward_steps; /* early end: an episode stops after this many consecutive agent
                                  steps without positive reward, treated as a truncation
                                  (bootstraps); 0 = off (default); 1..2^31 */
+    tq_numeric numeric;       /* TQ_NUMERIC_F32 (default) or TQ_NUMERIC_FX: the network, its
+                                 learning and the greedy action in fixed point; then lr < 1,
+                                 adam_eps <= 2^-10, huber_delta in [2^-16, 65536),
+                                 grad_clip < 65536 (the fx constants' ranges, fixed.h) */
+    int fx_reward_exp;        /* fx only: rewards enter the learner as int16 at
+                                 2^fx_reward_exp, rounded to nearest, -14..0; default -8
+                                 (unit 1/256, range +-127.99); a reward outside the range
+                                 saturates and is counted (tq_dqn.fx_reward_clamped) */
 } tq_dqn_config;
+
+/* The fx learner's config for an agent config with numeric fx (the float constants as
+ * fixed.h's binary fractions, rounded to nearest). TQ_ERR_ARG naming the field through *field
+ * when one does not fit its fx range. */
+tq_status tq_dqn_fx_config_of(tq_dqn_fx_config *fx, const char **field,
+                              const tq_dqn_config *cfg);
 
 /* The paper's settings (§V-A): Adam lr 1e-4, gamma 0.99, epsilon 1.0 -> 0.1 linearly over
  * 100,000 steps, batch 32, replay 100,000, target sync every 1,000 steps, MSE, one gradient
@@ -113,6 +139,9 @@ typedef struct tq_dqn {
     int in_episode;           /* 1 between episode_begin and the step that ends it */
     const tq_exec *exec;      /* kernels and threads of the network calls (exec.h); NULL =
                                  the portable reference kernels (tq_dqn_set_exec) */
+    tq_dqn_fx fx;             /* numeric fx: the network state (dqn_fx.h); the float blocks
+                                 above (online .. dq, x, bs, bs_next) are then NULL */
+    uint64_t fx_reward_clamped; /* numeric fx: rewards saturated to the int16 range */
 } tq_dqn;
 
 /* Bytes of memory for an agent with this config (0 if the config is invalid). */
@@ -137,6 +166,13 @@ float tq_dqn_epsilon(const tq_dqn *a);
  * (lowest index among ties). q may be NULL. */
 tq_status tq_dqn_greedy(int *action, float *q, /* (5) or NULL */
                         tq_dqn *a, const float *x /* (4, 84, 84) */);
+
+/* The greedy action (and Q-values, may be NULL) on the agent's current stack (a->stack),
+ * either numeric: f32 through a->x and tq_dqn_greedy, fx from the uint8 frames with
+ * tq_dqn_fx_greedy (q then the fx values as float). tq_dqn_greedy and tq_dqn_act take a float
+ * input and serve the f32 network only (TQ_ERR_STATE for numeric fx). */
+tq_status tq_dqn_greedy_stack(int *action, float *q, /* (5) or NULL */
+                              tq_dqn *a);
 
 /* Epsilon-greedy: one tq_rng_f32 draw u; u < epsilon: a uniform random action (a second
  * draw), else greedy. *explored (may be NULL) = 1 for a random action. */

@@ -182,6 +182,23 @@ tq_status tq_net_learn_fx(tq_net_fx_learn_stats *stats,         /* out, or NULL 
                           const int16_t *s_next,                /* (N, 4, 84, 84) at e_s */
                           int n, const tq_net_fx_learn_config *cfg);
 
+/* The part of tq_net_learn_fx after the TD target: online forward on s, loss against the
+ * given targets y (e.g. a double-DQN target built by the caller), backward, clipping, Adam.
+ * tq_net_learn_fx is the target forward, tq_td_target_fx and this call. */
+tq_status tq_net_learn_target_fx(tq_net_fx_learn_stats *stats,         /* out, or NULL */
+                                 int16_t *params,                      /* (TQ_NET_N_PARAMS) */
+                                 tq_net_fx_scales *scales,             /* updated */
+                                 tq_net_fx_opt *opt,                   /* updated */
+                                 int16_t *grads,                       /* (TQ_NET_N_PARAMS) */
+                                 tq_net_fx_scales *g_scales,           /* out */
+                                 void *ws,                             /* (tq_net_train_ws_size_fx()) */
+                                 tq_rng *rng,                          /* stochastic rounding */
+                                 const int16_t *s,                     /* (N, 4, 84, 84) at e_s */
+                                 int e_s,
+                                 const uint8_t *action,                /* (N) */
+                                 const int16_t *y,                     /* (N) TD targets at e_y */
+                                 int e_y, int n, const tq_net_fx_learn_config *cfg);
+
 #ifdef __cplusplus
 }
 #endif

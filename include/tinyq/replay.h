@@ -83,6 +83,10 @@ tq_status tq_replay_stack(const uint8_t **frames, /* (4) out */
  * uniform entry of the ring is drawn from rng and redrawn while it is not valid.
  * idx (optional) receives their logical indices. TQ_ERR_STATE if no valid transition was
  * found in 64 * capacity draws (an empty or nearly empty ring); n >= 1. */
+/* The draws of tq_replay_sample_f32 alone: n logical indices of valid transitions (the same
+ * rng calls, so the same indices). */
+tq_status tq_replay_sample_idx(uint64_t *idx, /* (N) */
+                               tq_replay *rb, tq_rng *rng, int n);
 tq_status tq_replay_sample_f32(float *s,         /* (N, 4, 84, 84) gray / 255 */
                                float *s_next,    /* (N, 4, 84, 84) */
                                uint8_t *action,  /* (N) */

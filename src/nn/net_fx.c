@@ -354,10 +354,8 @@ tq_status tq_net_learn_fx(tq_net_fx_learn_stats *stats, int16_t *params,
     for (int i = 0; i < n; i++)
         if (action[i] >= TQ_NET_N_ACTIONS)
             return TQ_ERR_ARG;
-    int16_t qn[TQ_MAX_BATCH * TQ_NET_N_ACTIONS], q[TQ_MAX_BATCH * TQ_NET_N_ACTIONS];
-    int16_t y[TQ_MAX_BATCH], dq[TQ_MAX_BATCH * TQ_NET_N_ACTIONS];
-    int e_qn, e_q, e_y, e_dq;
-    tq_net_fx_learn_stats out;
+    int16_t qn[TQ_MAX_BATCH * TQ_NET_N_ACTIONS], y[TQ_MAX_BATCH];
+    int e_qn, e_y;
     tq_status st = tq_net_forward_fx(qn, &e_qn, ws, target_params, target_scales, s_next, e_s, n);
     if (st != TQ_OK)
         return st;
@@ -365,7 +363,30 @@ tq_status tq_net_learn_fx(tq_net_fx_learn_stats *stats, int16_t *params,
                          TQ_NET_N_ACTIONS);
     if (st != TQ_OK)
         return st;
-    st = tq_net_forward_fx(q, &e_q, ws, params, scales, s, e_s, n);
+    return tq_net_learn_target_fx(stats, params, scales, opt, grads, g_scales, ws, rng, s, e_s,
+                                  action, y, e_y, n, cfg);
+}
+
+tq_status tq_net_learn_target_fx(tq_net_fx_learn_stats *stats, int16_t *params,
+                                 tq_net_fx_scales *scales, tq_net_fx_opt *opt, int16_t *grads,
+                                 tq_net_fx_scales *g_scales, void *ws, tq_rng *rng,
+                                 const int16_t *s, int e_s, const uint8_t *action,
+                                 const int16_t *y, int e_y, int n,
+                                 const tq_net_fx_learn_config *cfg)
+{
+    if (!params || !scales || !opt || !opt->m || !opt->r || !grads || !g_scales || !ws || !s ||
+        !action || !y || !cfg || n < 1 || n > TQ_MAX_BATCH || !exp_ok(e_y) ||
+        (cfg->loss == TQ_LOSS_HUBER && cfg->huber_delta_q16 < 1) ||
+        (cfg->loss != TQ_LOSS_MSE && cfg->loss != TQ_LOSS_HUBER) ||
+        (cfg->adam.rounding == TQ_FX_ROUND_STOCHASTIC && !rng))
+        return TQ_ERR_ARG;
+    for (int i = 0; i < n; i++)
+        if (action[i] >= TQ_NET_N_ACTIONS)
+            return TQ_ERR_ARG;
+    int16_t q[TQ_MAX_BATCH * TQ_NET_N_ACTIONS], dq[TQ_MAX_BATCH * TQ_NET_N_ACTIONS];
+    int e_q, e_dq;
+    tq_net_fx_learn_stats out;
+    tq_status st = tq_net_forward_fx(q, &e_q, ws, params, scales, s, e_s, n);
     if (st != TQ_OK)
         return st;
     st = tq_td_loss_fx(&out.loss, &out.e_loss, dq, &e_dq, q, e_q, action, y, e_y, n,

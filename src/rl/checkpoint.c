@@ -95,6 +95,17 @@ static void get_block(cur *c, float *p, size_t n)
 #define CFG_BYTES (4 * 4 + 3 * 4 + 4 + 4 + 4 * 4 + 4 + 4 + 4 + 4 + 4 + 4)
 #define STATE_BYTES (4 + 8 * 4 + 4 + 8 + 8 + 8 + 4 + 4)
 #define PARAM_BYTES ((size_t)4 * 4 * TQ_NET_N_PARAMS)
+/* fx: 4 x 8 exponents, Adam state (u32 step, 2 x u64 powers), u64 clamped rewards, then the
+ * int16 online and target blocks and the int32 m and r blocks */
+#define FX_SCALES_BYTES ((size_t)4 * 4 * TQ_NET_N_TENSORS)
+#define FX_HEAD_BYTES (FX_SCALES_BYTES + 4 + 8 + 8 + 8)
+#define FX_PARAM_BYTES (FX_HEAD_BYTES + (size_t)(2 + 2 + 4 + 4) * TQ_NET_N_PARAMS)
+#define FX_CFG_BYTES 4 /* i32 fx_reward_exp after the common config */
+
+static size_t param_bytes(uint32_t tag)
+{
+    return tag == TQ_CHECKPOINT_TAG_FX ? FX_CFG_BYTES + FX_PARAM_BYTES : PARAM_BYTES;
+}
 
 static void put_cfg(cur *c, const tq_dqn_config *g)
 {
@@ -152,10 +163,133 @@ static int cfg_equal(const tq_dqn_config *a, const tq_dqn_config *b)
     return cx.at == cy.at && memcmp(x, y, cx.at) == 0;
 }
 
+static size_t size_tag(uint32_t tag, size_t user_bytes, uint64_t n_records)
+{
+    return TQ_CHECKPOINT_HEADER + 4u * 19u + STATE_BYTES + param_bytes(tag) + 8 + user_bytes +
+           16 + (size_t)n_records * TQ_REPLAY_RECORD_BYTES + 4;
+}
+
 size_t tq_checkpoint_size(size_t user_bytes, uint64_t n_records)
 {
-    return TQ_CHECKPOINT_HEADER + 4u * 19u + STATE_BYTES + PARAM_BYTES + 8 + user_bytes + 16 +
-           (size_t)n_records * TQ_REPLAY_RECORD_BYTES + 4;
+    return size_tag(TQ_CHECKPOINT_TAG_F32, user_bytes, n_records);
+}
+
+size_t tq_checkpoint_size_numeric(tq_numeric numeric, size_t user_bytes, uint64_t n_records)
+{
+    return size_tag(numeric == TQ_NUMERIC_FX ? TQ_CHECKPOINT_TAG_FX : TQ_CHECKPOINT_TAG_F32,
+                    user_bytes, n_records);
+}
+
+/* ---- the fx blocks ------------------------------------------------------------------------ */
+
+static void put_scales(cur *c, const tq_net_fx_scales *s)
+{
+    for (int t = 0; t < TQ_NET_N_TENSORS; t++)
+        put_u32(c, (uint32_t)s->e[t]);
+}
+static void get_scales(cur *c, tq_net_fx_scales *s)
+{
+    for (int t = 0; t < TQ_NET_N_TENSORS; t++)
+        s->e[t] = (int)(int32_t)get_u32(c);
+}
+static void put_i16s(cur *c, const int16_t *p, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        uint16_t u = (uint16_t)p[i];
+        c->w[c->at++] = (uint8_t)u;
+        c->w[c->at++] = (uint8_t)(u >> 8);
+    }
+}
+static void put_i32s(cur *c, const int32_t *p, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        put_u32(c, (uint32_t)p[i]);
+}
+static int16_t rd_i16(const uint8_t *p)
+{
+    return (int16_t)(uint16_t)((uint16_t)p[0] | (uint16_t)p[1] << 8);
+}
+static int32_t rd_i32(const uint8_t *p)
+{
+    return (int32_t)((uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 |
+                     (uint32_t)p[3] << 24);
+}
+
+static void put_fx(cur *c, const tq_dqn *a)
+{
+    const tq_dqn_fx *f = &a->fx;
+    put_scales(c, &f->online_scales);
+    put_scales(c, &f->target_scales);
+    put_scales(c, &f->opt.m_scales);
+    put_scales(c, &f->opt.r_scales);
+    put_u32(c, f->opt.adam.step);
+    put_u64(c, f->opt.adam.beta1_pow_q32);
+    put_u64(c, f->opt.adam.beta2_pow_q32);
+    put_u64(c, a->fx_reward_clamped);
+    put_i16s(c, f->online, TQ_NET_N_PARAMS);
+    put_i16s(c, f->target, TQ_NET_N_PARAMS);
+    put_i32s(c, f->opt.m, TQ_NET_N_PARAMS);
+    put_i32s(c, f->opt.r, TQ_NET_N_PARAMS);
+}
+
+/* reads the fx head into f's scales and Adam state (f's blocks untouched) and checks the
+ * blocks' values in the buffer; c left after the head. NULL, or what is wrong. */
+static const char *check_fx(cur *c, tq_dqn_fx *f, uint64_t *clamped)
+{
+    get_scales(c, &f->online_scales);
+    get_scales(c, &f->target_scales);
+    get_scales(c, &f->opt.m_scales);
+    get_scales(c, &f->opt.r_scales);
+    f->opt.adam.step = get_u32(c);
+    f->opt.adam.beta1_pow_q32 = get_u64(c);
+    f->opt.adam.beta2_pow_q32 = get_u64(c);
+    *clamped = get_u64(c);
+    if (c->bad || c->at + (FX_PARAM_BYTES - FX_HEAD_BYTES) > c->end)
+        return "checkpoint body malformed";
+    const tq_net_fx_scales *all[4] = {&f->online_scales, &f->target_scales, &f->opt.m_scales,
+                                      &f->opt.r_scales};
+    static const char *const names[4] = {
+        "fx checkpoint: online parameter exponent out of range (-126..127)",
+        "fx checkpoint: target parameter exponent out of range (-126..127)",
+        "fx checkpoint: Adam m exponent out of range (-126..127)",
+        "fx checkpoint: Adam r exponent out of range (-126..127)"};
+    for (int k = 0; k < 4; k++)
+        for (int t = 0; t < TQ_NET_N_TENSORS; t++)
+            if (all[k]->e[t] < TQ_FX_EXP_MIN || all[k]->e[t] > TQ_FX_EXP_MAX)
+                return names[k];
+    if (f->opt.adam.beta1_pow_q32 > ((uint64_t)1 << 32) ||
+        f->opt.adam.beta2_pow_q32 > ((uint64_t)1 << 32))
+        return "fx checkpoint: Adam bias-correction power out of range (above 1)";
+    const uint8_t *p = c->r + c->at;
+    const size_t P = TQ_NET_N_PARAMS;
+    for (size_t i = 0; i < 2 * P; i++)
+        if (rd_i16(p + 2 * i) < TQ_FX16_MIN)
+            return "fx checkpoint: parameter -32768 (outside fx16)";
+    p += 4 * P;
+    for (size_t i = 0; i < 2 * P; i++) {
+        int32_t v = rd_i32(p + 4 * i);
+        if (v < TQ_FX32_MIN || (i >= P && v < 0))
+            return "fx checkpoint: Adam moment out of range";
+    }
+    return NULL;
+}
+
+static void get_fx_blocks(cur *c, tq_dqn_fx *f)
+{
+    const uint8_t *p = c->r + c->at;
+    const size_t P = TQ_NET_N_PARAMS;
+    for (size_t i = 0; i < P; i++)
+        f->online[i] = rd_i16(p + 2 * i);
+    p += 2 * P;
+    for (size_t i = 0; i < P; i++)
+        f->target[i] = rd_i16(p + 2 * i);
+    p += 2 * P;
+    for (size_t i = 0; i < P; i++)
+        f->opt.m[i] = rd_i32(p + 4 * i);
+    p += 4 * P;
+    for (size_t i = 0; i < P; i++)
+        f->opt.r[i] = rd_i32(p + 4 * i);
+    c->at += (FX_PARAM_BYTES - FX_HEAD_BYTES);
 }
 
 tq_status tq_checkpoint_save(uint8_t *buf, size_t *written, const tq_dqn *a,
@@ -171,14 +305,16 @@ tq_status tq_checkpoint_save(uint8_t *buf, size_t *written, const tq_dqn *a,
     if (n_records > 0 && (rec_first + n_records > rb->total ||
                           rec_first < rb->total - tq_replay_size(rb)))
         return TQ_ERR_ARG;
-    size_t total = tq_checkpoint_size(user_bytes, n_records);
+    const int fx = a->cfg.numeric == TQ_NUMERIC_FX;
+    const uint32_t tag = fx ? TQ_CHECKPOINT_TAG_FX : TQ_CHECKPOINT_TAG_F32;
+    size_t total = size_tag(tag, user_bytes, n_records);
     if (cap < total)
         return TQ_ERR_SIZE;
     cur c = {buf, NULL, 0, total, 0};
     memcpy(buf, TQ_CHECKPOINT_MAGIC, 8);
     c.at = 8;
-    put_u32(&c, TQ_CHECKPOINT_VERSION);
-    put_u32(&c, 0);
+    put_u32(&c, fx ? TQ_CHECKPOINT_FX_VERSION : TQ_CHECKPOINT_VERSION);
+    put_u32(&c, tag);
     put_u64(&c, (uint64_t)(total - TQ_CHECKPOINT_HEADER - 4));
     put_cfg(&c, &a->cfg);
     /* state */
@@ -193,10 +329,15 @@ tq_status tq_checkpoint_save(uint8_t *buf, size_t *written, const tq_dqn *a,
     put_u64(&c, rb->total);
     put_u32(&c, (uint32_t)rb->open);
     put_u32(&c, (uint32_t)a->in_episode);
-    put_block(&c, a->online, TQ_NET_N_PARAMS);
-    put_block(&c, a->target, TQ_NET_N_PARAMS);
-    put_block(&c, a->adam_m, TQ_NET_N_PARAMS);
-    put_block(&c, a->adam_v, TQ_NET_N_PARAMS);
+    if (fx) {
+        put_u32(&c, (uint32_t)a->cfg.fx_reward_exp);
+        put_fx(&c, a);
+    } else {
+        put_block(&c, a->online, TQ_NET_N_PARAMS);
+        put_block(&c, a->target, TQ_NET_N_PARAMS);
+        put_block(&c, a->adam_m, TQ_NET_N_PARAMS);
+        put_block(&c, a->adam_v, TQ_NET_N_PARAMS);
+    }
     put_u64(&c, (uint64_t)user_bytes);
     if (user_bytes)
         memcpy(buf + c.at, user, user_bytes);
@@ -231,12 +372,19 @@ static tq_status parse(tq_checkpoint_info *info, const char **what, cur *c, cons
     c->at = 8;
     c->end = size;
     info->version = get_u32(c);
-    if (info->version != TQ_CHECKPOINT_VERSION) {
+    const uint32_t tag = get_u32(c);
+    if (tag != TQ_CHECKPOINT_TAG_F32 && tag != TQ_CHECKPOINT_TAG_FX) {
+        w = "checkpoint of an unknown numeric format (format tag)";
+        st = TQ_ERR_UNSUPPORTED;
+        goto out;
+    }
+    if (info->version !=
+        (tag == TQ_CHECKPOINT_TAG_FX ? TQ_CHECKPOINT_FX_VERSION : TQ_CHECKPOINT_VERSION)) {
         w = "checkpoint of another version";
         st = TQ_ERR_UNSUPPORTED;
         goto out;
     }
-    (void)get_u32(c);
+    info->numeric = tag == TQ_CHECKPOINT_TAG_FX ? TQ_NUMERIC_FX : TQ_NUMERIC_F32;
     uint64_t body = get_u64(c);
     if (body != (uint64_t)(size - TQ_CHECKPOINT_HEADER - 4)) {
         w = "truncated checkpoint (length does not match)";
@@ -250,6 +398,17 @@ static tq_status parse(tq_checkpoint_info *info, const char **what, cur *c, cons
     }
     c->end = size - 4;
     get_cfg(c, &info->cfg);
+    info->cfg.numeric = info->numeric;
+    if (info->numeric == TQ_NUMERIC_FX) {
+        /* fx_reward_exp sits after the state fields, before the fx blocks */
+        cur t2 = *c;
+        t2.at += STATE_BYTES;
+        info->cfg.fx_reward_exp = (int)(int32_t)get_u32(&t2);
+        if (t2.bad) {
+            w = "truncated checkpoint (length does not match)";
+            goto out;
+        }
+    }
     if (tq_dqn_config_check(&info->cfg, NULL) != TQ_OK) {
         w = "checkpoint config out of range";
         goto out;
@@ -267,7 +426,21 @@ static tq_status parse(tq_checkpoint_info *info, const char **what, cur *c, cons
                             ? (uint32_t)info->replay_total
                             : info->cfg.replay_capacity;
     size_t at_params = c->at;
-    c->at += PARAM_BYTES;
+    tq_dqn_fx fx_head;
+    uint64_t clamped = 0;
+    memset(&fx_head, 0, sizeof fx_head);
+    if (info->numeric == TQ_NUMERIC_FX) {
+        c->at += FX_CFG_BYTES;
+        const char *bad = c->at > c->end ? "checkpoint body malformed"
+                                         : check_fx(c, &fx_head, &clamped);
+        if (bad) {
+            w = bad;
+            goto out;
+        }
+        c->at = at_params + param_bytes(TQ_CHECKPOINT_TAG_FX);
+    } else {
+        c->at += PARAM_BYTES;
+    }
     uint64_t ub = get_u64(c);
     if (c->bad || ub > c->end - c->at) {
         w = "checkpoint body malformed";
@@ -287,7 +460,16 @@ static tq_status parse(tq_checkpoint_info *info, const char **what, cur *c, cons
     }
     if (restore) {
         tq_dqn *a = restore;
-        if (!cfg_equal(&a->cfg, &info->cfg)) {
+        if (a->cfg.numeric != info->numeric) {
+            w = info->numeric == TQ_NUMERIC_FX
+                    ? "the checkpoint holds a fixed-point (numeric fx) agent, this agent is f32"
+                    : "the checkpoint holds a float32 (numeric f32) agent, this agent is fx";
+            st = TQ_ERR_ARG;
+            goto out;
+        }
+        if (!cfg_equal(&a->cfg, &info->cfg) ||
+            (info->numeric == TQ_NUMERIC_FX &&
+             a->cfg.fx_reward_exp != info->cfg.fx_reward_exp)) {
             w = "the agent's config differs from the checkpoint's";
             st = TQ_ERR_ARG;
             goto out;
@@ -301,10 +483,16 @@ static tq_status parse(tq_checkpoint_info *info, const char **what, cur *c, cons
             }
         }
         c->at = at_params;
-        get_block(c, a->online, TQ_NET_N_PARAMS);
-        get_block(c, a->target, TQ_NET_N_PARAMS);
-        get_block(c, a->adam_m, TQ_NET_N_PARAMS);
-        get_block(c, a->adam_v, TQ_NET_N_PARAMS);
+        if (info->numeric == TQ_NUMERIC_FX) {
+            c->at += FX_CFG_BYTES;
+            (void)check_fx(c, &a->fx, &a->fx_reward_clamped); /* checked above */
+            get_fx_blocks(c, &a->fx);
+        } else {
+            get_block(c, a->online, TQ_NET_N_PARAMS);
+            get_block(c, a->target, TQ_NET_N_PARAMS);
+            get_block(c, a->adam_m, TQ_NET_N_PARAMS);
+            get_block(c, a->adam_v, TQ_NET_N_PARAMS);
+        }
         a->adam_step = adam_step;
         a->agent_steps = info->agent_steps;
         a->env_steps = info->env_steps;

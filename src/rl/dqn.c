@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "tinyq/config.h"
+#include "tinyq/fixed.h"
 
 /* ---- the network calls (one place) ------------------------------------------------------ */
 
@@ -54,7 +55,56 @@ tq_dqn_config tq_dqn_default_config(void)
     c.double_dqn = 0;
     c.action_repeat = 1;
     c.no_reward_steps = 0;
+    c.numeric = TQ_NUMERIC_F32;
+    c.fx_reward_exp = -8;
     return c;
+}
+
+/* x * 2^frac rounded, or 0 when it is outside 1..max (not representable) */
+static uint64_t fx_const(float x, int frac, uint64_t max)
+{
+    if (!(x >= 0.0f) || !isfinite(x) || (double)x * ldexp(1.0, frac) >= (double)max + 0.5)
+        return 0;
+    return tq_fx_const_from_f32(x, frac, max);
+}
+
+tq_status tq_dqn_fx_config_of(tq_dqn_fx_config *fx, const char **field, const tq_dqn_config *c)
+{
+    const char *bad = NULL;
+    tq_dqn_fx_config o = tq_dqn_fx_default_config();
+    if (fx == NULL || c == NULL) {
+        bad = "config";
+        goto out;
+    }
+    o.learn.gamma_q30 = (uint32_t)tq_fx_const_from_f32(c->gamma, 30, 1u << 30);
+    o.learn.loss = c->loss;
+    o.learn.huber_delta_q16 = (uint32_t)fx_const(c->huber_delta, 16, 0xffffffffu);
+    o.learn.max_norm_q16 = (uint32_t)fx_const(c->grad_clip, 16, 0xffffffffu);
+    o.learn.adam.lr_q32 = (uint32_t)fx_const(c->adam.lr, 32, 0xffffffffu);
+    o.learn.adam.beta1_q32 = (uint32_t)fx_const(c->adam.beta1, 32, 0xffffffffu);
+    o.learn.adam.beta2_q32 = (uint32_t)fx_const(c->adam.beta2, 32, 0xffffffffu);
+    o.learn.adam.eps_q60 = fx_const(c->adam.eps, 60, (uint64_t)1 << 50);
+    o.reward_exp = c->fx_reward_exp;
+    o.double_dqn = c->double_dqn;
+    o.batch = c->batch;
+    if (o.learn.adam.lr_q32 == 0)
+        bad = "lr";
+    else if (o.learn.adam.beta1_q32 == 0 && c->adam.beta1 != 0.0f)
+        bad = "adam_beta1";
+    else if (o.learn.adam.beta2_q32 == 0 && c->adam.beta2 != 0.0f)
+        bad = "adam_beta2";
+    else if (o.learn.adam.eps_q60 == 0)
+        bad = "adam_eps";
+    else if (o.learn.huber_delta_q16 == 0)
+        bad = "huber_delta";
+    else if (o.learn.max_norm_q16 == 0 && c->grad_clip != 0.0f)
+        bad = "grad_clip";
+    else if (tq_dqn_fx_config_check(&o, &bad) == TQ_OK)
+        *fx = o;
+out:
+    if (field)
+        *field = bad;
+    return bad ? TQ_ERR_ARG : TQ_OK;
 }
 
 static int in01(float v) { return v >= 0.0f && v <= 1.0f; }
@@ -103,6 +153,15 @@ tq_status tq_dqn_config_check(const tq_dqn_config *c, const char **field)
         bad = "action_repeat";
     else if (c->no_reward_steps > big)
         bad = "no_reward_steps";
+    else if (c->numeric != TQ_NUMERIC_F32 && c->numeric != TQ_NUMERIC_FX)
+        bad = "numeric";
+    else if (c->fx_reward_exp < TQ_DQN_FX_REWARD_EXP_MIN ||
+             c->fx_reward_exp > TQ_DQN_FX_REWARD_EXP_MAX)
+        bad = "fx_reward_exp";
+    else if (c->numeric == TQ_NUMERIC_FX) {
+        tq_dqn_fx_config fx;
+        (void)tq_dqn_fx_config_of(&fx, &bad, c);
+    }
     if (field)
         *field = bad;
     return bad ? TQ_ERR_ARG : TQ_OK;
@@ -114,7 +173,7 @@ tq_status tq_dqn_config_check(const tq_dqn_config *c, const char **field)
 
 typedef struct layout {
     size_t online, target, grads, m, v, ws, ws_target, infer_ws, x, bs, bs_next, q, q_next, dq,
-        reward_b, target_b, action_b, done_b, frame, stack, replay, total;
+        reward_b, target_b, action_b, done_b, fx, fx_bytes, frame, stack, replay, total;
 } layout;
 
 static size_t take(size_t *at, size_t bytes)
@@ -124,20 +183,26 @@ static size_t take(size_t *at, size_t bytes)
     return off;
 }
 
+/* the float32 network's blocks have size 0 with numeric fx, which has fx_mem instead */
 static void make_layout(layout *l, const tq_dqn_config *c)
 {
-    const size_t P = (size_t)TQ_NET_N_PARAMS * 4, B = (size_t)c->batch;
+    const size_t f = c->numeric == TQ_NUMERIC_F32; /* 1: float blocks present */
+    const size_t P = f * TQ_NET_N_PARAMS * 4, B = f * (size_t)c->batch;
     const size_t X = (size_t)TQ_NET_IN_SIZE * 4;
+    tq_dqn_fx_config fx;
+    size_t fx_bytes = 0;
+    if (!f && tq_dqn_fx_config_of(&fx, NULL, c) == TQ_OK)
+        fx_bytes = tq_dqn_fx_mem_size(&fx);
     size_t at = 0;
     l->online = take(&at, P);
     l->target = take(&at, P);
     l->grads = take(&at, P);
     l->m = take(&at, P);
     l->v = take(&at, P);
-    l->ws = take(&at, tq_net_train_ws_size_f32() * 4);
-    l->ws_target = take(&at, tq_net_train_ws_size_f32() * 4);
-    l->infer_ws = take(&at, tq_net_infer_ws_size_f32() * 4);
-    l->x = take(&at, X);
+    l->ws = take(&at, f * tq_net_train_ws_size_f32() * 4);
+    l->ws_target = take(&at, f * tq_net_train_ws_size_f32() * 4);
+    l->infer_ws = take(&at, f * tq_net_infer_ws_size_f32() * 4);
+    l->x = take(&at, f * X);
     l->bs = take(&at, B * X);
     l->bs_next = take(&at, B * X);
     l->q = take(&at, B * TQ_NET_N_ACTIONS * 4);
@@ -147,6 +212,8 @@ static void make_layout(layout *l, const tq_dqn_config *c)
     l->target_b = take(&at, B * 4);
     l->action_b = take(&at, B);
     l->done_b = take(&at, B);
+    l->fx = take(&at, fx_bytes);
+    l->fx_bytes = fx_bytes;
     l->frame = take(&at, TQ_PP_FRAME);
     l->stack = take(&at, sizeof(tq_frame_stack));
     l->replay = take(&at, tq_replay_mem_size(c->replay_capacity));
@@ -174,6 +241,23 @@ tq_status tq_dqn_init(tq_dqn *a, void *mem, size_t mem_bytes, const tq_dqn_confi
     uint8_t *base = (uint8_t *)mem + (ALIGN - (uintptr_t)mem % ALIGN) % ALIGN;
     memset(a, 0, sizeof *a);
     a->cfg = *cfg;
+    a->frame = base + l.frame;
+    a->stack = (tq_frame_stack *)(void *)(base + l.stack);
+    tq_status st = tq_replay_init(&a->replay, base + l.replay,
+                                  tq_replay_mem_size(cfg->replay_capacity),
+                                  cfg->replay_capacity);
+    if (st != TQ_OK)
+        return st;
+    tq_rng init_rng;
+    tq_rng_seed(&init_rng, seed, 0);
+    if (cfg->numeric == TQ_NUMERIC_FX) {
+        tq_dqn_fx_config fx;
+        if ((st = tq_dqn_fx_config_of(&fx, NULL, cfg)) != TQ_OK ||
+            (st = tq_dqn_fx_init(&a->fx, base + l.fx, l.fx_bytes, &fx, &init_rng)) != TQ_OK)
+            return st;
+        tq_rng_seed(&a->rng, seed, 1);
+        return TQ_OK;
+    }
     a->online = (float *)(void *)(base + l.online);
     a->target = (float *)(void *)(base + l.target);
     a->grads = (float *)(void *)(base + l.grads);
@@ -192,15 +276,6 @@ tq_status tq_dqn_init(tq_dqn *a, void *mem, size_t mem_bytes, const tq_dqn_confi
     a->target_b = (float *)(void *)(base + l.target_b);
     a->action_b = base + l.action_b;
     a->done_b = base + l.done_b;
-    a->frame = base + l.frame;
-    a->stack = (tq_frame_stack *)(void *)(base + l.stack);
-    tq_status st = tq_replay_init(&a->replay, base + l.replay,
-                                  tq_replay_mem_size(cfg->replay_capacity),
-                                  cfg->replay_capacity);
-    if (st != TQ_OK)
-        return st;
-    tq_rng init_rng;
-    tq_rng_seed(&init_rng, seed, 0);
     tq_net_init_f32(a->online, &init_rng);
     memcpy(a->target, a->online, (size_t)TQ_NET_N_PARAMS * 4);
     memset(a->adam_m, 0, (size_t)TQ_NET_N_PARAMS * 4);
@@ -234,6 +309,8 @@ tq_status tq_dqn_greedy(int *action, float *q, tq_dqn *a, const float *x)
 {
     if (action == NULL || a == NULL || x == NULL)
         return TQ_ERR_ARG;
+    if (a->cfg.numeric != TQ_NUMERIC_F32)
+        return TQ_ERR_STATE; /* the fx network acts from frames: tq_dqn_greedy_stack */
     float qq[TQ_NET_N_ACTIONS];
     tq_status st = net_infer(a, qq, x);
     if (st != TQ_OK)
@@ -242,6 +319,39 @@ tq_status tq_dqn_greedy(int *action, float *q, tq_dqn *a, const float *x)
     if (q)
         memcpy(q, qq, sizeof qq);
     return TQ_OK;
+}
+
+tq_status tq_dqn_greedy_stack(int *action, float *q, tq_dqn *a)
+{
+    if (action == NULL || a == NULL)
+        return TQ_ERR_ARG;
+    if (a->cfg.numeric == TQ_NUMERIC_F32) {
+        tq_stack_to_f32(a->x, a->stack);
+        return tq_dqn_greedy(action, q, a, a->x);
+    }
+    const uint8_t *f[TQ_PP_STACK];
+    for (int k = 0; k < TQ_PP_STACK; k++)
+        f[k] = a->stack->frames[k];
+    int16_t qq[TQ_NET_N_ACTIONS];
+    int e = 0;
+    tq_status st = tq_dqn_fx_greedy(action, qq, &e, &a->fx, f);
+    if (st == TQ_OK && q)
+        for (int k = 0; k < TQ_NET_N_ACTIONS; k++)
+            q[k] = ldexpf((float)qq[k], e);
+    return st;
+}
+
+/* epsilon-greedy on the agent's stack (tq_dqn_act's draws) */
+static tq_status act_stack(int *action, int *explored, tq_dqn *a, float epsilon)
+{
+    float u = tq_rng_f32(&a->rng);
+    if (u < epsilon) {
+        *action = (int)tq_rng_below(&a->rng, TQ_NET_N_ACTIONS);
+        *explored = 1;
+        return TQ_OK;
+    }
+    *explored = 0;
+    return tq_dqn_greedy_stack(action, NULL, a);
 }
 
 tq_status tq_dqn_act(int *action, int *explored, tq_dqn *a, const float *x, float epsilon)
@@ -262,10 +372,55 @@ tq_status tq_dqn_act(int *action, int *explored, tq_dqn *a, const float *x, floa
 
 /* ---- learning --------------------------------------------------------------------------- */
 
+/* reward r as int16 at 2^e, rounded to nearest (half away from zero), saturated and counted */
+static int16_t reward_fx(tq_dqn *a, float r, int e)
+{
+    double v = ldexp((double)r, -e);
+    v = v < 0 ? -floor(-v + 0.5) : floor(v + 0.5);
+    if (v > TQ_FX16_MAX || v < TQ_FX16_MIN) {
+        a->fx_reward_clamped++;
+        return v > 0 ? TQ_FX16_MAX : TQ_FX16_MIN;
+    }
+    return (int16_t)v;
+}
+
+/* the fx learn step: the minibatch drawn as tq_replay_sample_f32 draws it */
+static tq_status learn_fx(float *loss, float *grad_norm, tq_dqn *a)
+{
+    const tq_replay *rb = &a->replay;
+    const int n = a->cfg.batch;
+    uint64_t idx[TQ_MAX_BATCH];
+    tq_status st = tq_replay_sample_idx(idx, &a->replay, &a->rng, n);
+    if (st != TQ_OK)
+        return st;
+    for (int b = 0; b < n; b++) {
+        const uint8_t *s[TQ_PP_STACK], *s2[TQ_PP_STACK];
+        size_t k = (size_t)(idx[b] % rb->capacity);
+        if ((st = tq_replay_stack(s, rb, idx[b])) != TQ_OK ||
+            (st = tq_replay_stack(s2, rb, idx[b] + 1)) != TQ_OK ||
+            (st = tq_dqn_fx_put_sample(&a->fx, b, s, s2, rb->action[k],
+                                       reward_fx(a, rb->reward[k], a->cfg.fx_reward_exp),
+                                       rb->done[k])) != TQ_OK)
+            return st;
+    }
+    tq_net_fx_learn_stats stats;
+    if ((st = tq_dqn_fx_learn(&stats, &a->fx, &a->rng)) != TQ_OK)
+        return st;
+    if (loss)
+        *loss = (float)ldexp((double)stats.loss, stats.e_loss);
+    if (grad_norm)
+        *grad_norm = (float)ldexp((double)stats.grad_norm, stats.e_grad_norm);
+    a->adam_step = a->fx.opt.adam.step;
+    a->grad_steps++;
+    return TQ_OK;
+}
+
 tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
 {
     if (a == NULL)
         return TQ_ERR_ARG;
+    if (a->cfg.numeric == TQ_NUMERIC_FX)
+        return learn_fx(loss, grad_norm, a);
     const tq_dqn_config *c = &a->cfg;
     const int n = c->batch, A = TQ_NET_N_ACTIONS;
     tq_status st = tq_replay_sample_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b,
@@ -318,12 +473,19 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
 void tq_dqn_sync_target(tq_dqn *a)
 {
     TQ_ASSERT(a != NULL);
+    if (a->cfg.numeric == TQ_NUMERIC_FX) {
+        tq_dqn_fx_sync_target(&a->fx);
+        a->target_syncs++;
+        return;
+    }
     memcpy(a->target, a->online, (size_t)TQ_NET_N_PARAMS * 4);
     a->target_syncs++;
 }
 
 int tq_dqn_weights_finite(const tq_dqn *a)
 {
+    if (a->cfg.numeric == TQ_NUMERIC_FX)
+        return 1; /* integers */
     for (size_t i = 0; i < TQ_NET_N_PARAMS; i++)
         if (!isfinite(a->online[i]) || !isfinite(a->target[i]))
             return 0;
@@ -367,8 +529,7 @@ tq_status tq_dqn_episode_step(tq_dqn_step_info *info, tq_dqn *a, const tq_env *e
     if (!a->in_episode)
         return TQ_ERR_STATE;
     const tq_dqn_config *c = &a->cfg;
-    tq_stack_to_f32(a->x, a->stack);
-    tq_status st = tq_dqn_act(&info->action, &info->explored, a, a->x, tq_dqn_epsilon(a));
+    tq_status st = act_stack(&info->action, &info->explored, a, tq_dqn_epsilon(a));
     if (st != TQ_OK)
         return st;
     for (int k = 0; k < c->action_repeat; k++) {

@@ -115,23 +115,43 @@ tq_status tq_replay_stack(const uint8_t **frames, const tq_replay *rb, uint64_t 
     return TQ_OK;
 }
 
+/* one uniform valid transition by rejection (0: none found in 64 * capacity draws) */
+static int draw_valid(uint64_t *i, const tq_replay *rb, tq_rng *rng)
+{
+    uint32_t size = tq_replay_size(rb);
+    uint64_t base = oldest(rb), max_draws = 64u * (uint64_t)rb->capacity, draws = 0;
+    do {
+        if (draws++ == max_draws)
+            return 0;
+        *i = base + tq_rng_below(rng, size - 1); /* the newest entry never has a next */
+    } while (!tq_replay_valid(rb, *i));
+    return 1;
+}
+
+tq_status tq_replay_sample_idx(uint64_t *idx, tq_replay *rb, tq_rng *rng, int n)
+{
+    if (idx == NULL || rb == NULL || rng == NULL || n < 1)
+        return TQ_ERR_ARG;
+    if (tq_replay_size(rb) < 2)
+        return TQ_ERR_STATE;
+    for (int b = 0; b < n; b++)
+        if (!draw_valid(&idx[b], rb, rng))
+            return TQ_ERR_STATE;
+    return TQ_OK;
+}
+
 tq_status tq_replay_sample_f32(float *s, float *s_next, uint8_t *action, float *reward,
                                uint8_t *done, uint64_t *idx, tq_replay *rb, tq_rng *rng, int n)
 {
     if (s == NULL || s_next == NULL || action == NULL || reward == NULL || done == NULL ||
         rb == NULL || rng == NULL || n < 1)
         return TQ_ERR_ARG;
-    uint32_t size = tq_replay_size(rb);
-    if (size < 2)
+    if (tq_replay_size(rb) < 2)
         return TQ_ERR_STATE;
-    uint64_t base = oldest(rb), max_draws = 64u * (uint64_t)rb->capacity;
     for (int b = 0; b < n; b++) {
-        uint64_t i = 0, draws = 0;
-        do {
-            if (draws++ == max_draws)
-                return TQ_ERR_STATE;
-            i = base + tq_rng_below(rng, size - 1); /* the newest entry never has a next */
-        } while (!tq_replay_valid(rb, i));
+        uint64_t i = 0;
+        if (!draw_valid(&i, rb, rng))
+            return TQ_ERR_STATE;
         const uint8_t *f[TQ_PP_STACK];
         tq_status st = tq_replay_stack(f, rb, i);
         TQ_ASSERT(st == TQ_OK);

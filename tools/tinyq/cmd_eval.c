@@ -1,6 +1,6 @@
 /* tinyq program — `tinyq eval --model FILE --episodes N --seed S [--video FILE]
  * [--renderer soft|osmesa] [--max-steps N]`: the greedy policy of a model (dqn.h's
- * tq_dqn_greedy), episode i (0..N-1) on the track of seed S + i, full episodes (no early
+ * tq_dqn_greedy_stack; float32 or fx models), episode i (0..N-1) on the track of seed S + i, full episodes (no early
  * end) with the model's own action repeat (its metadata; 1 without). Prints per episode
  *   episode I seed S score V tiles T steps K
  * and last
@@ -90,24 +90,45 @@ int tq_cmd_eval(int argc, char **argv)
         eval_usage(stderr);
         return 2;
     }
-    /* a minimal agent: only its batch-1 forward is used */
+    /* a minimal agent: only its batch-1 forward is used; its numeric format is the model's
+     * (an fx model runs tq_net_infer_fx, dqn_fx.h) */
+    char err[4400];
+    int repeat = 1, numeric = 0;
+    float *f32 = malloc((size_t)TQ_NET_N_PARAMS * sizeof *f32);
+    int16_t *fxq = malloc((size_t)TQ_NET_N_PARAMS * sizeof *fxq);
+    tq_net_fx_scales fxs;
+    if (!f32 || !fxq) {
+        free(f32);
+        free(fxq);
+        return tq_cli_fail(CMD, "model", TQ_ERR_NOMEM);
+    }
+    if (!model_load_ex(model, f32, fxq, &fxs, &numeric, &repeat, err, sizeof err)) {
+        fprintf(stderr, "tinyq " CMD ": %s\n", err);
+        free(f32);
+        free(fxq);
+        return 1;
+    }
     tq_dqn_config dc = tq_dqn_default_config();
     dc.replay_capacity = TQ_REPLAY_MIN_CAPACITY;
     dc.batch = 1;
+    dc.numeric = numeric ? TQ_NUMERIC_FX : TQ_NUMERIC_F32;
     size_t bytes = tq_dqn_mem_size(&dc);
     void *mem = malloc(bytes);
     tq_dqn agent;
     if (!mem || tq_dqn_init(&agent, mem, bytes, &dc, 0) != TQ_OK) {
         free(mem);
+        free(f32);
+        free(fxq);
         return tq_cli_fail(CMD, "agent", TQ_ERR_NOMEM);
     }
-    char err[4400];
-    int repeat = 1;
-    if (!model_load(model, agent.online, &repeat, err, sizeof err)) {
-        fprintf(stderr, "tinyq " CMD ": %s\n", err);
-        free(mem);
-        return 1;
+    if (numeric) {
+        memcpy(agent.fx.online, fxq, (size_t)TQ_NET_N_PARAMS * sizeof *fxq);
+        agent.fx.online_scales = fxs;
+    } else {
+        memcpy(agent.online, f32, (size_t)TQ_NET_N_PARAMS * sizeof *f32);
     }
+    free(f32);
+    free(fxq);
     tq_racing_config rc = tq_racing_default_config();
     rc.max_episode_steps = (int)max_steps;
     rc.obs_osmesa = gl;
@@ -148,8 +169,7 @@ int tq_cmd_eval(int argc, char **argv)
         int over = 0;
         while (!over) {
             int action;
-            tq_stack_to_f32(agent.x, agent.stack);
-            if ((st = tq_dqn_greedy(&action, NULL, &agent, agent.x)) != TQ_OK) {
+            if ((st = tq_dqn_greedy_stack(&action, NULL, &agent)) != TQ_OK) {
                 what = "forward";
                 goto env_fail;
             }

@@ -97,6 +97,7 @@ typedef struct run {
     double returns[50];        /* last 50 returns, for the average */
     long n_returns;
     double t_start;
+    int want_numeric;          /* --numeric given with --resume (0 f32, 1 fx), else -1 */
 } run;
 
 static void path_in(char *out, size_t cap, const char *dir, const char *name)
@@ -241,7 +242,7 @@ static int ck_make(run *r, long episode)
     if (first < r->disk_total)
         first = r->disk_total;
     uint64_t n = rb->total - first;
-    size_t need = tq_checkpoint_size(text_len, n);
+    size_t need = tq_checkpoint_size_numeric(r->cfg.dqn.numeric, text_len, n);
     if (need > r->ck_cap) {
         uint8_t *b = realloc(r->ck, need);
         if (!b) {
@@ -421,6 +422,24 @@ static int resume(run *r)
         free(d);
         return fail("%s: %s", r->p_ck, err);
     }
+    static const char *const num_name[2] = {"f32", "fx"};
+    if (r->cfg.dqn.numeric != info.numeric) {
+        free(d);
+        fprintf(stderr,
+                "tinyq " CMD ": %s: its config says numeric = %s but it holds a numeric = %s "
+                "agent (format tag): damaged checkpoint\n",
+                r->p_ck, num_name[r->cfg.dqn.numeric != 0], num_name[info.numeric != 0]);
+        return 1;
+    }
+    if (r->want_numeric >= 0 && r->want_numeric != (int)info.numeric) {
+        free(d);
+        fprintf(stderr,
+                "tinyq " CMD ": --numeric %s: %s holds a numeric = %s run, which resumes only "
+                "as %s (give --numeric %s or leave it out); nothing was changed\n",
+                num_name[r->want_numeric != 0], r->p_ck, num_name[info.numeric != 0],
+                num_name[info.numeric != 0], num_name[info.numeric != 0]);
+        return 1;
+    }
     if (r->episodes < episode) {
         free(d);
         char e[64];
@@ -503,6 +522,18 @@ static int fresh_start(run *r)
 }
 
 /* ---- the loop --------------------------------------------------------------------------- */
+
+/* model.safetensors in the run's numeric format */
+static int save_model(run *r)
+{
+    char err[4400];
+    const tq_dqn *a = &r->agent;
+    int ok = a->cfg.numeric == TQ_NUMERIC_FX
+                 ? model_save_fx(r->p_model, a->fx.online, &a->fx.online_scales,
+                                 a->cfg.action_repeat, err, sizeof err)
+                 : model_save(r->p_model, a->online, a->cfg.action_repeat, err, sizeof err);
+    return ok ? 0 : fail("%s%s", err, "");
+}
 
 static int train_loop(run *r)
 {
@@ -612,19 +643,13 @@ static int train_loop(run *r)
         if (ep % r->cfg.checkpoint_every == 0 || ep == r->episodes)
             if (ck_flush(r))
                 return 1;
-        if (ep % r->cfg.model_every == 0 || ep == r->episodes) {
-            char err[4400];
-            if (!model_save(r->p_model, a->online, r->cfg.dqn.action_repeat, err, sizeof err))
-                return fail("%s%s", err, "");
-        }
+        if ((ep % r->cfg.model_every == 0 || ep == r->episodes) && save_model(r))
+            return 1;
     }
-    if (start_done == r->episodes) {
-        /* nothing left to train: a run killed after its last checkpoint but before the
-         * model write gets its model now (the checkpoint's weights are the final ones) */
-        char err[4400];
-        if (!model_save(r->p_model, a->online, r->cfg.dqn.action_repeat, err, sizeof err))
-            return fail("%s%s", err, "");
-    }
+    /* nothing left to train: a run killed after its last checkpoint but before the model
+     * write gets its model now (the checkpoint's weights are the final ones) */
+    if (start_done == r->episodes && save_model(r))
+        return 1;
     if (tty)
         printf("\n");
     return 0;
@@ -707,6 +732,18 @@ int tq_cmd_train(int argc, char **argv)
         fprintf(stderr, "tinyq " CMD ": --episodes N is required\n");
         goto done;
     }
+    r.want_numeric = -1;
+    if (resume_dir && npairs == 1 && !config && strcmp(pairs[0].key, "numeric") == 0) {
+        /* --numeric with --resume: only checked against the checkpoint */
+        if (strcmp(pairs[0].value, "f32") == 0 || strcmp(pairs[0].value, "fx") == 0) {
+            r.want_numeric = strcmp(pairs[0].value, "fx") == 0;
+            npairs = 0;
+        } else {
+            fprintf(stderr, "tinyq " CMD ": --numeric: invalid value '%s' (expected f32 or fx)\n",
+                    pairs[0].value);
+            goto done;
+        }
+    }
     if (resume_dir) {
         if (config || npairs) {
             fprintf(stderr, "tinyq " CMD ": --%s: a resumed run takes its config from its "
@@ -739,6 +776,11 @@ int tq_cmd_train(int argc, char **argv)
             }
         if (!train_cfg_check(&r.cfg, err, sizeof err)) {
             fprintf(stderr, "tinyq " CMD ": %s\n", err);
+            goto done;
+        }
+        if (r.cfg.dqn.numeric == TQ_NUMERIC_FX && threads > 1) {
+            fprintf(stderr, "tinyq " CMD ": --threads %ld: numeric = fx runs serial integer "
+                            "kernels (use --threads 1)\n", threads);
             goto done;
         }
         if (r.cfg.kernels == TQ_KERNELS_REF && threads > 1) {
@@ -775,6 +817,10 @@ int tq_cmd_train(int argc, char **argv)
     if (rc == 0 && !stop_signal)
         fprintf(stderr, "tinyq " CMD ": %ld episodes done; wrote %s and %s\n", r.done, r.p_log,
                 r.p_model);
+    if (rc == 0 && r.agent.fx_reward_clamped)
+        fprintf(stderr, "tinyq " CMD ": warning: %llu rewards were outside the int16 range of "
+                        "fx_reward_frac = %d and saturated\n",
+                (unsigned long long)r.agent.fx_reward_clamped, -r.cfg.dqn.fx_reward_exp);
 done:
     if (r.log && fclose(r.log) != 0 && rc == 0)
         rc = fail("closing %s: %s", r.p_log, strerror(errno));

@@ -10,7 +10,8 @@
 #include <string.h>
 
 /* K_CHOICE: an int 0 or 1 written as one of two names */
-typedef enum ktype { K_F32, K_U32, K_INT, K_U64, K_LONG, K_LOSS, K_CHOICE } ktype;
+/* K_FRAC: an int stored negated (fractional bits 0..max written, exponent -bits kept) */
+typedef enum ktype { K_F32, K_U32, K_INT, K_U64, K_LONG, K_LOSS, K_CHOICE, K_FRAC } ktype;
 
 typedef struct key {
     const char *name;
@@ -54,6 +55,11 @@ static const key keys[] = {
     {"renderer", K_CHOICE, T(renderer), 0, 0, "observation renderer: soft or osmesa"},
     {"kernels", K_CHOICE, T(kernels), 0, 0,
      "network kernels: ref (portable, as the firmware) or fast (FMA for this CPU)"},
+    {"numeric", K_CHOICE, D(numeric), 0, 0,
+     "network numerics: f32 (float32) or fx (fixed point, integer only: act, learn, sync)"},
+    {"fx_reward_frac", K_FRAC, D(fx_reward_exp), 0, 14,
+     "numeric fx only: fractional bits of the int16 rewards, 0..14 (default 8: unit 1/256, "
+     "range +-128)"},
     {"model_every", K_LONG, T(model_every), 1, 1e9, "episodes between model writes, >= 1"},
     {"checkpoint_every", K_LONG, T(checkpoint_every), 1, 1e9,
      "episodes between checkpoints, >= 1"},
@@ -63,8 +69,11 @@ static const key keys[] = {
 /* the names of a K_CHOICE key's values 0 and 1 */
 static const char *const *choice_names(const key *k)
 {
-    static const char *const renderer[2] = {"soft", "osmesa"}, *const kernels[2] = {"ref", "fast"};
-    return strcmp(k->name, "renderer") == 0 ? renderer : kernels;
+    static const char *const renderer[2] = {"soft", "osmesa"}, *const kernels[2] = {"ref", "fast"},
+                             *const numeric[2] = {"f32", "fx"};
+    return strcmp(k->name, "renderer") == 0  ? renderer
+           : strcmp(k->name, "numeric") == 0 ? numeric
+                                             : kernels;
 }
 
 train_cfg train_cfg_default(void)
@@ -110,6 +119,10 @@ int train_cfg_set(train_cfg *c, const char *name, const char *value, char *err, 
     }
     char *p = (char *)c + k->off;
     long long iv = 0;
+    if (strcmp(name, "fx_reward_frac") == 0)
+        c->fx_key_set = 1;
+    if (strcmp(name, "kernels") == 0)
+        c->kernels_set = 1;
     switch (k->type) {
     case K_F32: {
         char *end;
@@ -138,9 +151,12 @@ int train_cfg_set(train_cfg *c, const char *name, const char *value, char *err, 
     case K_U32:
     case K_INT:
     case K_LONG:
+    case K_FRAC:
         if (k->type == K_U64 || !parse_int(value, k->min, k->max, &iv))
             goto bad_int;
-        if (k->type == K_U32)
+        if (k->type == K_FRAC)
+            *(int *)(void *)p = -(int)iv;
+        else if (k->type == K_U32)
             *(uint32_t *)(void *)p = (uint32_t)iv;
         else if (k->type == K_INT)
             *(int *)(void *)p = (int)iv;
@@ -177,6 +193,16 @@ bad_int:
 int train_cfg_check(const train_cfg *c, char *err, size_t errcap)
 {
     const char *field = NULL;
+    if (c->fx_key_set && c->dqn.numeric != TQ_NUMERIC_FX) {
+        snprintf(err, errcap, "fx_reward_frac applies only to numeric = fx (this run is numeric "
+                              "= f32)");
+        return 0;
+    }
+    if (c->kernels_set && c->dqn.numeric == TQ_NUMERIC_FX) {
+        snprintf(err, errcap, "kernels applies only to numeric = f32 (numeric = fx has one "
+                              "family of integer kernels)");
+        return 0;
+    }
     if (tq_dqn_config_check(&c->dqn, &field) == TQ_OK)
         return 1;
     for (size_t i = 0; i < N_KEYS; i++)
@@ -263,11 +289,16 @@ void train_cfg_write(FILE *f, const train_cfg *c)
     for (size_t i = 0; i < N_KEYS; i++) {
         const key *k = &keys[i];
         const char *p = (const char *)c + k->off;
+        int fx = c->dqn.numeric == TQ_NUMERIC_FX;
+        if ((fx && strcmp(k->name, "kernels") == 0) ||
+            (!fx && strcmp(k->name, "fx_reward_frac") == 0))
+            continue; /* meaningless for this numeric format (train_cfg_check refuses it) */
         fprintf(f, "%s = ", k->name);
         switch (k->type) {
         case K_F32: fprintf(f, "%.9g\n", (double)*(const float *)(const void *)p); break;
         case K_U32: fprintf(f, "%u\n", (unsigned)*(const uint32_t *)(const void *)p); break;
         case K_INT: fprintf(f, "%d\n", *(const int *)(const void *)p); break;
+        case K_FRAC: fprintf(f, "%d\n", -*(const int *)(const void *)p); break;
         case K_U64: fprintf(f, "%llu\n", *(const unsigned long long *)(const void *)p); break;
         case K_LONG: fprintf(f, "%ld\n", *(const long *)(const void *)p); break;
         case K_LOSS:
