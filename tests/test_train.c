@@ -442,6 +442,163 @@ static void test_report_and_help(void **state)
     expect_err("invalid value for --steps: '0'");
 }
 
+
+/* ---- numeric fx (dqn_fx.h): the same guarantees as f32 ------------------------------------ */
+
+/* offset of online exponent t in an fx checkpoint: header 24, config 76, state 72,
+ * fx_reward_exp 4 (checkpoint.h) */
+#define FX_CK_EXP(t) (24 + 76 + 72 + 4 + 4 * (t))
+
+static void rewrite_crc(char *ck, long n)
+{
+    uint32_t crc = (uint32_t)crc32(0, (const Bytef *)ck, (uInt)(n - 4));
+    for (int k = 0; k < 4; k++)
+        ck[n - 4 + k] = (char)(crc >> (8 * k));
+}
+
+/* file name's bytes equal want (n of them) */
+static void file_is(const char *name, const char *want, long n)
+{
+    char *got;
+    assert_int_equal(read_file(name, &got), n);
+    assert_memory_equal(got, want, (size_t)n);
+    free(got);
+}
+
+static void test_fx_deterministic_resume_eval(void **state)
+{
+    (void)state;
+    assert_int_equal(tq("train --episodes 4 --out fxref --seed 3 --numeric fx " TINY), 0);
+    assert_int_equal(tq("train --episodes 4 --out fxagain --seed 3 --numeric fx " TINY), 0);
+    same_file("fxref/log.csv", "fxagain/log.csv");
+    same_file("fxref/model.safetensors", "fxagain/model.safetensors");
+    /* stopped after 2 episodes and resumed: the uninterrupted run's bytes */
+    assert_int_equal(tq("train --episodes 2 --out fxpart --seed 3 --numeric fx " TINY), 0);
+    assert_int_equal(tq("train --resume fxpart --episodes 4 --numeric fx"), 0);
+    same_file("fxref/log.csv", "fxpart/log.csv");
+    same_file("fxref/model.safetensors", "fxpart/model.safetensors");
+    /* it learned (nonzero losses) and is not the f32 run */
+    char *a, *b;
+    read_file("fxref/log.csv", &a);
+    read_file("ref/log.csv", &b);
+    assert_true(strcmp(a, b) != 0);
+    assert_non_null(strstr(a, "\n4,160,"));
+    assert_null(strstr(a, ",0\n4,")); /* episode 3 learned: mean_loss not 0 */
+    free(a);
+    free(b);
+    char *c;
+    read_file("fxref/config.txt", &c);
+    assert_non_null(strstr(c, "numeric = fx\n"));
+    assert_non_null(strstr(c, "fx_reward_frac = 8\n"));
+    assert_null(strstr(c, "kernels"));
+    free(c);
+    read_file("ref/config.txt", &c);
+    assert_non_null(strstr(c, "numeric = f32\n"));
+    assert_null(strstr(c, "fx_reward_frac"));
+    free(c);
+    /* the model: int16 tensors with exponents, metadata numeric fx */
+    char *m;
+    long n = read_file("fxref/model.safetensors", &m);
+    assert_true(n > 1300000 && n < 1400000); /* 2 bytes per parameter */
+    assert_non_null(strstr(m + 8, "\"numeric\":\"fx\""));
+    assert_non_null(strstr(m + 8, "\"conv1.weight\":{\"dtype\":\"I16\",\"shape\":[16,4,8,8]"));
+    assert_non_null(strstr(m + 8, "\"fc2.bias_exp\":{\"dtype\":\"I32\",\"shape\":[1]"));
+    free(m);
+    /* eval runs the fx network */
+    assert_int_equal(tq("eval --model fxref/model.safetensors --episodes 1 --seed 5 "
+                        "--max-steps 40"),
+                     0);
+    char *out;
+    read_file("out.txt", &out);
+    assert_non_null(strstr(out, "episode 0 seed 5 score "));
+    free(out);
+}
+
+static void test_fx_bad_input(void **state)
+{
+    (void)state;
+    /* options that do not exist or do not apply */
+    assert_int_equal(tq("train --episodes 1 --out x --numeric fx16x " TINY), 2);
+    expect_err("invalid value for numeric: 'fx16x' (expected f32 or fx)");
+    assert_int_equal(tq("train --episodes 1 --out x --fx_reward_frac 8 " TINY), 2);
+    expect_err("fx_reward_frac applies only to numeric = fx");
+    assert_int_equal(tq("train --episodes 1 --out x --numeric fx --fx_reward_frac 15 " TINY), 2);
+    expect_err("invalid value for fx_reward_frac: '15'");
+    assert_int_equal(tq("train --episodes 1 --out x --numeric fx --kernels ref " TINY), 2);
+    expect_err("kernels applies only to numeric = f32");
+    assert_int_equal(tq("train --episodes 1 --out x --numeric fx --lr 2 " TINY), 2);
+    expect_err("lr out of range");
+    assert_int_equal(tq("train --episodes 1 --out x --numeric fx --threads 2 " TINY), 2);
+    expect_err("numeric = fx runs serial integer kernels");
+    struct stat sb;
+    assert_true(stat("x", &sb) != 0);
+    /* resuming in the other numeric format: refused by name, nothing changed */
+    char *ck, *log;
+    long n = read_file("fxref/checkpoint", &ck), nl = read_file("fxref/log.csv", &log);
+    assert_int_equal(tq("train --resume fxref --episodes 6 --numeric f32"), 1);
+    expect_err("--numeric f32: fxref/checkpoint holds a numeric = fx run");
+    file_is("fxref/checkpoint", ck, n);
+    file_is("fxref/log.csv", log, nl);
+    assert_int_equal(tq("train --resume ref --episodes 6 --numeric fx"), 1);
+    expect_err("--numeric fx: ref/checkpoint holds a numeric = f32 run");
+    assert_int_equal(tq("train --resume ref --episodes 6 --numeric fx9"), 2);
+    expect_err("--numeric: invalid value 'fx9'");
+    /* an exponent out of range, CRC valid: refused naming it, files untouched */
+    char cmd[1024];
+    snprintf(cmd, sizeof cmd, "cd '%s' && rm -rf fxexp && cp -r fxref fxexp", dir);
+    assert_int_equal(system(cmd), 0);
+    ck[FX_CK_EXP(4)] = (char)0xe8, ck[FX_CK_EXP(4) + 1] = 0x03; /* fc1.weight: 1000 */
+    rewrite_crc(ck, n);
+    write_file("fxexp/checkpoint", ck, (size_t)n);
+    assert_int_equal(tq("train --resume fxexp --episodes 6"), 1);
+    expect_err("fxexp/checkpoint: fx checkpoint: online parameter exponent out of range");
+    file_is("fxexp/checkpoint", ck, n);
+    file_is("fxexp/log.csv", log, nl);
+    free(ck);
+    free(log);
+    /* fx models: exponent out of range, -32768, wrong dtype, wrong shape */
+    char *m;
+    long mn = read_file("fxref/model.safetensors", &m);
+    uint64_t hl = 0;
+    for (int k = 0; k < 8; k++)
+        hl |= (uint64_t)(uint8_t)m[k] << (8 * k);
+    char *hdr = strndup(m + 8, (size_t)hl);
+    /* the data of fc1.weight_exp */
+    const char *e = strstr(hdr, "\"fc1.weight_exp\":{\"dtype\":\"I32\",\"shape\":[1],"
+                                "\"data_offsets\":[");
+    assert_non_null(e);
+    long off = strtol(e + strlen("\"fc1.weight_exp\":{\"dtype\":\"I32\",\"shape\":[1],"
+                                 "\"data_offsets\":["), NULL, 10);
+    char *bad = malloc((size_t)mn);
+    memcpy(bad, m, (size_t)mn);
+    memcpy(bad + 8 + (long)hl + off, "\x90\x01\x00\x00", 4); /* 400 */
+    write_file("exp.safetensors", bad, (size_t)mn);
+    assert_int_equal(tq("eval --model exp.safetensors --episodes 1 --seed 0"), 1);
+    expect_err("exp.safetensors: tensor 'fc1.weight_exp': exponent 400 outside -126..127");
+    memcpy(bad, m, (size_t)mn);
+    bad[8 + (long)hl + 2 * 3] = 0x00, bad[8 + (long)hl + 2 * 3 + 1] = (char)0x80;
+    write_file("min.safetensors", bad, (size_t)mn);
+    assert_int_equal(tq("eval --model min.safetensors --episodes 1 --seed 0"), 1);
+    expect_err("tensor 'conv1.weight': element 3 is -32768");
+    memcpy(bad, m, (size_t)mn);
+    char *d = strstr(bad + 8, "\"conv2.weight\":{\"dtype\":\"I16\"");
+    assert_non_null(d);
+    memcpy(d + strlen("\"conv2.weight\":{\"dtype\":\""), "I32", 3);
+    write_file("dtype.safetensors", bad, (size_t)mn);
+    assert_int_equal(tq("eval --model dtype.safetensors --episodes 1 --seed 0"), 1);
+    expect_err("tensor 'conv2.weight'");
+    memcpy(bad, m, (size_t)mn);
+    d = strstr(bad + 8, "\"conv1.weight\":{\"dtype\":\"I16\",\"shape\":[16,4,8,8]");
+    assert_non_null(d);
+    memcpy(d + strlen("\"conv1.weight\":{\"dtype\":\"I16\",\"shape\":["), "16,4,9,8", 8);
+    write_file("shape.safetensors", bad, (size_t)mn);
+    assert_int_equal(tq("eval --model shape.safetensors --episodes 1 --seed 0"), 1);
+    expect_err("tensor 'conv1.weight': shape [16, 4, 9, 8] expected [16, 4, 8, 8]");
+    free(bad);
+    free(hdr);
+    free(m);
+}
+
 int main(int argc, char **argv)
 {
     (void)argc;
@@ -462,6 +619,8 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_nonfinite_stops),
         cmocka_unit_test(test_eval),
         cmocka_unit_test(test_report_and_help),
+        cmocka_unit_test(test_fx_deterministic_resume_eval),
+        cmocka_unit_test(test_fx_bad_input),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
