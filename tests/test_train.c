@@ -17,6 +17,7 @@
 #include <signal.h>
 #include <stdio.h>
 #include <limits.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -512,6 +513,44 @@ static void test_fx_deterministic_resume_eval(void **state)
     read_file("out.txt", &out);
     assert_non_null(strstr(out, "episode 0 seed 5 score "));
     free(out);
+    /* infer runs it (tq_net_infer_fx); export converts fx -> f32 -> fx keeping the values */
+    write_file("acts.txt", "3\n3\n0\n1\n", 8);
+    assert_int_equal(tq("rollout --seed 5 --actions acts.txt --stacks st.f32"), 0);
+    assert_int_equal(tq("infer --model fxref/model.safetensors --input st.f32"), 0);
+    char *q_fx, *q_f32, *q_back;
+    read_file("out.txt", &q_fx);
+    assert_int_equal(tq("export --model fxref/model.safetensors --numeric f32 --format "
+                        "safetensors --out back.safetensors"),
+                     0);
+    assert_int_equal(tq("infer --model back.safetensors --input st.f32"), 0); /* float32 */
+    read_file("out.txt", &q_f32);
+    assert_int_equal(tq("export --model back.safetensors --numeric fx --format safetensors "
+                        "--out again.safetensors"),
+                     0);
+    assert_int_equal(tq("infer --model again.safetensors --input st.f32"), 0);
+    read_file("out.txt", &q_back);
+    assert_string_equal(q_fx, q_back);
+    /* the fx Q-values against float32 on the same (exact) parameters: within 1e-3 of scale */
+    const char *pa = q_fx, *pb = q_f32;
+    int rows = 0;
+    while (*pa && *pb) {
+        char *ea, *eb;
+        for (int k = 0; k < 5; k++) {
+            double x = strtod(pa, &ea), y = strtod(pb, &eb);
+            assert_true(ea != pa && eb != pb);
+            assert_true(fabs(x - y) <= 1e-3 * (fabs(y) > 1 ? fabs(y) : 1));
+            pa = ea, pb = eb;
+        }
+        pa = strchr(pa, '\n'), pb = strchr(pb, '\n');
+        assert_true(pa && pb);
+        pa++, pb++, rows++;
+    }
+    assert_int_equal(rows, 5);
+    free(q_fx), free(q_f32), free(q_back);
+    assert_int_equal(tq("export --xavier 1 --numeric fx --format c --out x.h"), 2);
+    expect_err("--numeric fx writes --format safetensors only");
+    assert_int_equal(tq("infer --model fxref/model.safetensors --input st.f32 --numeric fx8"), 2);
+    expect_err("invalid value for --numeric: 'fx8' (expected f32, s8 or fx)");
 }
 
 static void test_fx_bad_input(void **state)

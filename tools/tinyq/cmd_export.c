@@ -8,6 +8,7 @@
 #include "cli.h"
 #include "cmds.h"
 #include "model.h"
+#include "model_file.h"
 #include "tinyq/init.h"
 #include "tinyq/rng.h"
 
@@ -19,7 +20,7 @@
 static void usage(FILE *f)
 {
     fprintf(f,
-            "usage: tinyq export (--model FILE | --xavier SEED) --numeric s8|f32\n"
+            "usage: tinyq export (--model FILE | --xavier SEED) --numeric s8|f32|fx\n"
             "                    --format c|safetensors --out PATH [--calib STACKS]\n"
             "                    [--target cortex-m4]\n"
             "       tinyq export --stacks FILE --out PATH [--count N]\n\n"
@@ -27,7 +28,10 @@ static void usage(FILE *f)
             "  --numeric s8     int8, TFLite convention (a float32 FILE is quantized with the\n"
             "                   activation ranges of --calib STACKS, observation stacks from\n"
             "                   tinyq rollout --stacks)\n"
-            "  --numeric f32    float32 (from a float32 FILE only)\n"
+            "  --numeric f32    float32 (from a float32 FILE, or an fx FILE: its exact values)\n"
+            "  --numeric fx     fixed point (tinyq train --numeric fx's model format: I16\n"
+            "                   tensors and an I32 exponent <name>_exp each); a float32 FILE\n"
+            "                   is rounded to nearest at 14 bits per tensor; safetensors only\n"
             "  --format c       a C header of const arrays (flash): tq_net_s8 tq_model_s8 or\n"
             "                   float tq_model_f32[], with the quantization parameters\n"
             "  --format safetensors   int8: I8 weights, I32 biases/multipliers/shifts/zero\n"
@@ -109,7 +113,7 @@ int tq_cmd_export(int argc, char **argv)
         return export_stacks(stacks, out, count);
     }
     const char *missing = !model && !have_seed ? "--model FILE or --xavier SEED"
-                          : !numeric           ? "--numeric s8|f32"
+                          : !numeric           ? "--numeric s8|f32|fx"
                           : !format            ? "--format c|safetensors"
                           : !out               ? "--out PATH"
                                                : NULL;
@@ -122,9 +126,16 @@ int tq_cmd_export(int argc, char **argv)
         return 2;
     }
     int s8 = strcmp(numeric, "s8") == 0, cfmt = strcmp(format, "c") == 0;
-    if (!s8 && strcmp(numeric, "f32") != 0) {
-        fprintf(stderr, "tinyq export: invalid value for --numeric: '%s' (expected s8 or f32)\n",
+    int fx = strcmp(numeric, "fx") == 0;
+    if (!s8 && !fx && strcmp(numeric, "f32") != 0) {
+        fprintf(stderr,
+                "tinyq export: invalid value for --numeric: '%s' (expected s8, f32 or fx)\n",
                 numeric);
+        return 2;
+    }
+    if (fx && (cfmt || target)) {
+        fprintf(stderr, "tinyq export: --numeric fx writes --format safetensors only (no "
+                        "--format c or --target)\n");
         return 2;
     }
     if (!cfmt && strcmp(format, "safetensors") != 0) {
@@ -145,6 +156,7 @@ int tq_cmd_export(int argc, char **argv)
     char source[64];
     if (have_seed) {
         memset(&m, 0, sizeof m);
+        m.action_repeat = 1;
         m.params = malloc((size_t)TQ_NET_N_PARAMS * sizeof *m.params);
         if (!m.params)
             return tq_cli_fail("export", "allocating the network", TQ_ERR_NOMEM);
@@ -184,6 +196,20 @@ int tq_cmd_export(int argc, char **argv)
         }
     }
     int rc = 0;
+    if (fx) {
+        tq_status st = TQ_OK;
+        if (!m.has_fx) { /* float32: rounded to fx */
+            m.fx = malloc((size_t)TQ_NET_N_PARAMS * sizeof *m.fx);
+            st = m.fx ? tq_net_fx_from_f32(m.fx, &m.fx_scales, m.params) : TQ_ERR_NOMEM;
+        }
+        char err[4400];
+        if (st != TQ_OK)
+            rc = tq_cli_fail("export", "rounding the network to fx", st);
+        else if (!model_save_fx(out, m.fx, &m.fx_scales, m.action_repeat, err, sizeof err))
+            rc = fprintf(stderr, "tinyq export: %s\n", err) > 0;
+        tqm_free(&m);
+        return rc;
+    }
     if (target) {
         size_t need = s8 ? sizeof(tq_net_s8) : (size_t)TQ_NET_N_PARAMS * sizeof(float);
         if (need + M4_CODE_RESERVE > M4_FLASH_BUDGET) {
@@ -198,7 +224,11 @@ int tq_cmd_export(int argc, char **argv)
         if (s8)
             rc = cfmt ? tqm_write_c_s8("export", out, m.s8, &m.scales, source)
                       : tqm_save_s8("export", out, m.s8, &m.scales);
-        else
+        else if (m.has_fx && !cfmt) { /* an fx file's exact values, its metadata kept */
+            char err[4400];
+            if (!model_save(out, m.params, m.action_repeat, err, sizeof err))
+                rc = fprintf(stderr, "tinyq export: %s\n", err) > 0;
+        } else
             rc = cfmt ? tqm_write_c_f32("export", out, m.params, source)
                       : tqm_save_f32("export", out, m.params);
     }

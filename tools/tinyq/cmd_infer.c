@@ -1,6 +1,8 @@
-/* tinyq program — `tinyq infer --model FILE --input FILE [--numeric f32|s8]`: Q-values and
- * greedy actions of a network for raw float32 observations, in float32 or int8. */
+/* tinyq program — `tinyq infer --model FILE --input FILE [--numeric f32|s8|fx]`: Q-values
+ * and greedy actions of a network for raw float32 observations, in float32, int8 or fixed
+ * point (tq_net_infer_fx). */
 #include <getopt.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -11,6 +13,7 @@
 #include "model.h"
 #include "obsfile.h"
 #include "tinyq/net.h"
+#include "tinyq/net_fx.h"
 #include "tinyq/safetensors.h"
 
 #define SAMPLE_BYTES ((size_t)TQ_NET_IN_SIZE * 4)
@@ -18,7 +21,7 @@
 static void infer_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq infer --model FILE --input FILE [--kernels ref|fast]\n"
-               "                   [--numeric f32|s8] [--calib FILE] [--raw] [--compare]\n\n"
+               "                   [--numeric f32|s8|fx] [--calib FILE] [--raw] [--compare]\n\n"
                "Runs the network in FILE (safetensors, F32 tensors conv1.weight ... fc2.bias in\n"
                "PyTorch layouts, or an int8 network from tinyq export --numeric s8) on every\n"
                "sample of the input: raw little-endian float32 of shape (N,4,84,84), N from the\n"
@@ -31,7 +34,10 @@ static void infer_usage(FILE *f)
                "                  the FMA kernels for this CPU (Q-values differ in the last bits)\n"
                "  --numeric N     f32 (default for a float32 file) or s8: the int8 network\n"
                "                  (TFLite convention; default for an int8 file). Its Q-values\n"
-               "                  are int32 accumulators times one scale.\n"
+               "                  are int32 accumulators times one scale. fx: the fixed-point\n"
+               "                  network (default for an fx file from tinyq train --numeric\n"
+               "                  fx; a float32 FILE is rounded to 14 bits per tensor); the\n"
+               "                  input is rounded to 2^-14, Q-values are int16 times 2^e.\n"
                "  --calib FILE    observation stacks (tinyq rollout --stacks) calibrating the\n"
                "                  int8 activation ranges of a float32 FILE (needed for s8)\n"
                "  --raw           s8: print the int32 accumulators instead of Q-values (the\n"
@@ -48,7 +54,7 @@ static int fail_msg(const char *msg)
 }
 
 typedef struct infer_opts {
-    int s8, raw, compare;
+    int s8, fx, raw, compare;
     const tq_exec *ex; /* float32 kernels */
 } infer_opts;
 
@@ -83,6 +89,26 @@ static int run(const tqm_model *m, const infer_opts *io, float *infer_ws, int8_t
         }
         unsigned long long n = rd.n - 1;
         float q[TQ_NET_N_ACTIONS];
+        if (io->fx) {
+            static int16_t xf[TQ_NET_IN_SIZE];
+            int16_t q16[TQ_NET_N_ACTIONS];
+            int e_q = 0;
+            tq_status st = tq_fx16_from_f32_at(xf, x, TQ_NET_IN_SIZE, TQ_NET_FX_OBS_EXP);
+            if (st == TQ_OK)
+                st = tq_net_infer_fx(q16, &e_q, m->infer_ws_fx, m->fx, &m->fx_scales, xf,
+                                     TQ_NET_FX_OBS_EXP);
+            if (st != TQ_OK) {
+                rc = tq_cli_fail("infer", "fx forward", st);
+                break;
+            }
+            int best = 0;
+            for (int a = 0; a < TQ_NET_N_ACTIONS; a++) {
+                printf("%.9g ", ldexp((double)q16[a], e_q));
+                best = q16[a] > q16[best] ? a : best;
+            }
+            printf("%d\n", best);
+            continue;
+        }
         if (io->s8) {
             int32_t q8[TQ_NET_N_ACTIONS];
             if (tq_quant_input_s8(xq, x, TQ_NET_IN_SIZE) != TQ_OK) {
@@ -171,7 +197,7 @@ int tq_cmd_infer(int argc, char **argv)
         {0, 0, 0, 0},
     };
     const char *model = NULL, *input = NULL, *numeric = NULL, *calib = NULL;
-    infer_opts io = {0, 0, 0, NULL};
+    infer_opts io = {0, 0, 0, 0, NULL};
     int kernels = TQ_KERNELS_REF;
     int c;
     optind = 1;
@@ -184,9 +210,10 @@ int tq_cmd_infer(int argc, char **argv)
             input = optarg;
             break;
         case 'n':
-            if (strcmp(optarg, "f32") != 0 && strcmp(optarg, "s8") != 0) {
-                fprintf(stderr, "tinyq infer: invalid value for --numeric: '%s' (expected f32 "
-                                "or s8)\n", optarg);
+            if (strcmp(optarg, "f32") != 0 && strcmp(optarg, "s8") != 0 &&
+                strcmp(optarg, "fx") != 0) {
+                fprintf(stderr, "tinyq infer: invalid value for --numeric: '%s' (expected f32, "
+                                "s8 or fx)\n", optarg);
                 return 2;
             }
             numeric = optarg;
@@ -218,6 +245,7 @@ int tq_cmd_infer(int argc, char **argv)
         return 2;
     }
     int want_s8 = numeric && strcmp(numeric, "s8") == 0;
+    int want_fx = numeric && strcmp(numeric, "fx") == 0;
     if ((io.raw || io.compare || calib) && numeric && !want_s8) {
         fprintf(stderr, "tinyq infer: --raw, --compare and --calib go with --numeric s8\n");
         return 2;
@@ -232,7 +260,30 @@ int tq_cmd_infer(int argc, char **argv)
         tqm_free(&m);
         return 1;
     }
-    io.s8 = want_s8 || !m.has_f32;
+    if (want_fx && !m.has_fx && !m.has_f32) {
+        fprintf(stderr, "tinyq infer: %s is an int8 network: it runs with --numeric s8 only\n",
+                model);
+        tqm_free(&m);
+        return 1;
+    }
+    if (want_fx && !m.has_fx) { /* a float32 file: rounded to fx (14 bits per tensor) */
+        m.fx = malloc((size_t)TQ_NET_N_PARAMS * sizeof *m.fx);
+        tq_status st = m.fx ? tq_net_fx_from_f32(m.fx, &m.fx_scales, m.params) : TQ_ERR_NOMEM;
+        if (st != TQ_OK) {
+            tqm_free(&m);
+            return tq_cli_fail("infer", "rounding the network to fx", st);
+        }
+        m.has_fx = 1;
+    }
+    io.fx = want_fx || (!numeric && m.has_fx && !want_s8);
+    io.s8 = !io.fx && (want_s8 || !m.has_f32);
+    if (io.fx) {
+        m.infer_ws_fx = malloc(tq_net_infer_ws_size_fx());
+        if (!m.infer_ws_fx) {
+            tqm_free(&m);
+            return tq_cli_fail("infer", "allocating the network", TQ_ERR_NOMEM);
+        }
+    }
     tq_exec ex;
     if (tq_exec_init(&ex, kernels, 1, NULL, NULL) != TQ_OK) {
         tqm_free(&m);

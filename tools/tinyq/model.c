@@ -1,5 +1,6 @@
 /* tinyq program — networks in their numeric variants, stacks, calibration (model.h). */
 #include "model.h"
+#include "model_file.h"
 
 #include <errno.h>
 #include <inttypes.h>
@@ -176,6 +177,7 @@ int tqm_quantize(const char *cmd, tqm_model *m, const float *x, size_t n)
 int tqm_load(const char *cmd, tqm_model *m, const char *path, int want_s8, const char *calib)
 {
     memset(m, 0, sizeof *m);
+    m->action_repeat = 1;
     char err[4200];
     uint8_t *file;
     size_t size;
@@ -195,6 +197,27 @@ int tqm_load(const char *cmd, tqm_model *m, const char *path, int want_s8, const
     int rc = 0;
     if (st == TQ_OK) {
         m->has_f32 = 1;
+        char val[16];
+        int found = 0;
+        if (tq_st_meta_get(val, &found, file, "action_repeat", sizeof val, size) == TQ_OK &&
+            found) {
+            long r = strtol(val, NULL, 10);
+            m->action_repeat = r >= 1 && r <= 64 ? (int)r : 1; /* kept by export --numeric fx */
+        }
+    } else if (e.code == TQ_ST_E_DTYPE && strcmp(e.name, "conv1.weight") == 0 &&
+               strcmp(e.dtype, "I16") == 0) {
+        m->fx = malloc((size_t)TQ_NET_N_PARAMS * sizeof *m->fx);
+        int numeric = 0;
+        if (!m->fx) {
+            fprintf(stderr, "tinyq %s: out of memory\n", cmd);
+            rc = 1;
+        } else if (!model_load_ex(path, m->params, m->fx, &m->fx_scales, &numeric,
+                                  &m->action_repeat, err, sizeof err)) {
+            fprintf(stderr, "tinyq %s: %s\n", cmd, err);
+            rc = 1;
+        } else {
+            m->has_fx = m->has_f32 = 1;
+        }
     } else if (e.code == TQ_ST_E_DTYPE && strcmp(e.name, "conv1.weight") == 0 &&
                strcmp(e.dtype, "I8") == 0) {
         rc = load_s8(cmd, m, file, size, path);
@@ -229,6 +252,8 @@ int tqm_load(const char *cmd, tqm_model *m, const char *path, int want_s8, const
 void tqm_free(tqm_model *m)
 {
     free(m->params);
+    free(m->fx);
+    free(m->infer_ws_fx);
     free(m->s8);
     memset(m, 0, sizeof *m);
 }

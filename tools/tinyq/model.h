@@ -8,6 +8,7 @@
 #include <stdint.h>
 
 #include "tinyq/net.h"
+#include "tinyq/net_fx.h"
 #include "tinyq/net_s8.h"
 #include "tinyq/quant.h"
 
@@ -15,8 +16,12 @@
 
 /* A network in every form a command may need. */
 typedef struct tqm_model {
-    int has_f32, has_s8;
-    float *params;          /* (TQ_NET_N_PARAMS) when has_f32 */
+    int has_f32, has_s8, has_fx;
+    float *params;          /* (TQ_NET_N_PARAMS) when has_f32 (an fx file's exact values) */
+    int16_t *fx;            /* (TQ_NET_N_PARAMS) when has_fx: an fx file (model_file.h) */
+    tq_net_fx_scales fx_scales;
+    int action_repeat;      /* of an fx file's metadata (1 otherwise) */
+    void *infer_ws_fx;      /* (tq_net_infer_ws_size_fx() bytes) when a command runs fx */
     tq_net_s8 *s8;          /* when has_s8 */
     tq_net_s8_scales scales;
 } tqm_model;
@@ -25,8 +30,10 @@ typedef struct tqm_model {
  * [0, 1] (gray / 255). *x is malloc()ed. */
 int tqm_read_stacks(const char *cmd, float **x, size_t *n, const char *path);
 
-/* Loads path: an F32 network (tinyq's or PyTorch's safetensors) or an int8 network written by
- * tinyq export --numeric s8 --format safetensors (told apart by conv1.weight's dtype). With
+/* Loads path: an F32 network (tinyq's or PyTorch's safetensors), an fx network (tinyq train
+ * --numeric fx, tinyq export --numeric fx: has_fx and has_f32, its exact float values) or an
+ * int8 network written by tinyq export --numeric s8 --format safetensors (told apart by
+ * conv1.weight's dtype). With
  * want_s8 and an F32 file, quantizes it with calibration stacks calib (required then). */
 int tqm_load(const char *cmd, tqm_model *m, const char *path, int want_s8, const char *calib);
 void tqm_free(tqm_model *m);
