@@ -28,7 +28,10 @@
 
 #include "cli.h"
 #include "cmds.h"
+#include "fileio.h"
 #include "tinyq/adam.h"
+#include "tinyq/checkpoint.h"
+#include "tinyq/dqn.h"
 #include "tinyq/loss.h"
 #include "tinyq/net.h"
 #include "tinyq/net_fx.h"
@@ -63,6 +66,10 @@ static void print_err(const char *phase, const char *name, const float *fx, cons
 {
     double m1, r1, m2, r2;
     errs(&m1, &r1, fx, arith, n);
+    if (arith == total) { /* one reference (--checkpoint: f32 on the same values) */
+        printf("%s %-13s max %.2e rms %.2e\n", phase, name, m1, r1);
+        return;
+    }
     errs(&m2, &r2, fx, total, n);
     printf("%s %-13s arith_max %.2e arith_rms %.2e total_max %.2e total_rms %.2e\n", phase,
            name, m1, r1, m2, r2);
@@ -468,12 +475,262 @@ static int part_synthetic(nets *nn, nets *ctl, nets *gq, batch *b, batch *bc, in
     return 0;
 }
 
-#define FX_USAGE "usage: tinyq bench fx [--steps N] [--batch B] [--golden-batch G] [--seed S]\n"
+
+/* ---- part 3: the state of a training run (--checkpoint) ------------------------------------- */
+
+/* f32 forward activations of n samples in ws vs the fx ones left in wsx */
+static void print_acts(const char *phase, const void *wsx, const float *ws, int n)
+{
+    const size_t c1 = (size_t)n * TQ_NET_H1_SIZE, c2 = (size_t)n * TQ_NET_H2_SIZE,
+                 c3 = (size_t)n * TQ_NET_H3_SIZE;
+    float *a1 = malloc(c1 * 4), *a2 = malloc(c2 * 4), *a3 = malloc(c3 * 4);
+    float *f1 = malloc(c1 * 4), *f2 = malloc(c2 * 4), *f3 = malloc(c3 * 4);
+    tq_net_fx_acts acts;
+    if (a1 && a2 && a3 && f1 && f2 && f3 && tq_net_fx_activations(&acts, wsx) == TQ_OK) {
+        tq_fx16_to_f32(f1, acts.h1, c1, acts.e_h1);
+        tq_fx16_to_f32(f2, acts.h2, c2, acts.e_h2);
+        tq_fx16_to_f32(f3, acts.h3, c3, acts.e_h3);
+        f32_acts(ws, a1, a2, a3, n);
+        print_err(phase, "h1", f1, a1, a1, c1);
+        print_err(phase, "h2", f2, a2, a2, c2);
+        print_err(phase, "h3", f3, a3, a3, c3);
+    }
+    free(a1), free(a2), free(a3), free(f1), free(f2), free(f3);
+}
+
+/* The errors of fx against f32 at the state a `tinyq train --numeric fx` checkpoint holds:
+ * its online and target parameters, its Adam moments and step, on n transitions of the
+ * replay records it carries. f32 runs on the same values (exact float copies; v = r^2), so
+ * arith = total and only arith is meaningful. */
+static int part_checkpoint(const char *path, int n)
+{
+    uint8_t *file = NULL;
+    size_t size = 0;
+    char err[4400];
+    if (tq_file_read(&file, &size, err, path, (size_t)1 << 40, sizeof err) != TQ_OK) {
+        fprintf(stderr, "tinyq " CMD ": %s\n", err);
+        return 1;
+    }
+    tq_checkpoint_info info;
+    const char *what = NULL;
+    tq_status st = tq_checkpoint_peek(&info, &what, file, size, NULL);
+    if (st == TQ_OK && info.numeric != TQ_NUMERIC_FX) {
+        fprintf(stderr, "tinyq " CMD ": %s holds a float32 run: --checkpoint takes the "
+                        "checkpoint of a tinyq train --numeric fx run\n", path);
+        free(file);
+        return 1;
+    }
+    size_t bytes = st == TQ_OK ? tq_dqn_mem_size(&info.cfg) : 0;
+    void *mem = bytes ? malloc(bytes) : NULL;
+    tq_dqn a;
+    if (st == TQ_OK && !mem)
+        st = TQ_ERR_NOMEM;
+    if (st == TQ_OK && (st = tq_dqn_init(&a, mem, bytes, &info.cfg, 0)) == TQ_OK)
+        st = tq_checkpoint_load(&a, &what, file, size, NULL);
+    free(file);
+    if (st != TQ_OK) {
+        fprintf(stderr, "tinyq " CMD ": %s: %s\n", path, what ? what : tq_status_str(st));
+        free(mem);
+        return 1;
+    }
+    /* transitions whose stacks lie in the carried records, spread evenly */
+    const tq_replay *rb = &a.replay;
+    uint64_t cand[4096];
+    size_t nc = 0;
+    for (uint64_t i = info.rec_first; i + 1 < rb->total && nc < 4096; i++)
+        if (tq_replay_valid(rb, i) && i - rb->dist[i % rb->capacity] >= info.rec_first)
+            cand[nc++] = i;
+    if (nc == 0) {
+        fprintf(stderr, "tinyq " CMD ": %s carries no whole transition\n", path);
+        free(mem);
+        return 1;
+    }
+    if ((size_t)n > nc)
+        n = (int)nc;
+    nets nn;
+    batch b;
+    if (!nets_alloc(&nn, n) || !batch_alloc(&b)) {
+        free(mem);
+        return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
+    }
+    const size_t X = TQ_NET_IN_SIZE;
+    for (int k = 0; k < n; k++) {
+        uint64_t i = cand[(size_t)k * nc / (size_t)n];
+        const uint8_t *f[4], *f2[4];
+        (void)tq_replay_stack(f, rb, i);
+        (void)tq_replay_stack(f2, rb, i + 1);
+        for (int j = 0; j < 4; j++) {
+            memcpy(b.gs + (size_t)k * X + (size_t)j * TQ_PP_FRAME, f[j], TQ_PP_FRAME);
+            memcpy(b.gs2 + (size_t)k * X + (size_t)j * TQ_PP_FRAME, f2[j], TQ_PP_FRAME);
+        }
+        size_t sl = (size_t)(i % rb->capacity);
+        b.a[k] = rb->action[sl];
+        b.r[k] = rb->reward[sl];
+        b.done[k] = rb->done[sl];
+    }
+    const size_t cnt = (size_t)n * X;
+    for (size_t i = 0; i < cnt; i++)
+        b.s[i] = (float)b.gs[i] / 255.0f, b.s2[i] = (float)b.gs2[i] / 255.0f;
+    tq_net_fx_obs_from_u8(b.x, b.gs, cnt);
+    tq_net_fx_obs_from_u8(b.x2, b.gs2, cnt);
+    tq_fx16_to_f32(b.sd, b.x, cnt, TQ_NET_FX_OBS_EXP);
+    float *sd2 = malloc(cnt * 4);
+    float *ga = malloc(NP * 4), *gf = malloc(NP * 4), *p_before = malloc(NP * 4);
+    if (!sd2 || !ga || !gf || !p_before) {
+        free(mem);
+        return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
+    }
+    tq_fx16_to_f32(sd2, b.x2, cnt, TQ_NET_FX_OBS_EXP);
+    const tq_dqn_fx *fx = &a.fx;
+    const tq_dqn_config *c = &a.cfg;
+    const int e_r = c->fx_reward_exp;
+    for (int k = 0; k < n; k++) {
+        float v = ldexpf(b.r[k], -e_r);
+        b.rx[k] = (int16_t)(v < 0 ? -floorf(-v + 0.5f) : floorf(v + 0.5f));
+    }
+    /* the f32 copies: online p, target tp, m, v = r^2 */
+    params_to_f32(nn.p, fx->online, &fx->online_scales);
+    params_to_f32(nn.tp, fx->target, &fx->target_scales);
+    {
+        size_t nt;
+        const tq_net_tensor *t = tq_net_tensors(&nt);
+        for (size_t k = 0; k < nt; k++) {
+            tq_fx32_to_f32(nn.m + t[k].offset, fx->opt.m + t[k].offset, t[k].count,
+                           fx->opt.m_scales.e[k]);
+            tq_fx32_to_f32(nn.v + t[k].offset, fx->opt.r + t[k].offset, t[k].count,
+                           fx->opt.r_scales.e[k]);
+        }
+        for (size_t i = 0; i < NP; i++)
+            nn.v[i] *= nn.v[i];
+    }
+    memcpy(nn.px, fx->online, NP * 2);
+    nn.sc = fx->online_scales;
+    memcpy(nn.mx, fx->opt.m, NP * 4);
+    memcpy(nn.rx, fx->opt.r, NP * 4);
+    nn.opt.m_scales = fx->opt.m_scales;
+    nn.opt.r_scales = fx->opt.r_scales;
+    nn.opt.adam = fx->opt.adam;
+    nn.step = fx->opt.adam.step;
+    nn.acfg = c->adam;
+    const tq_net_fx_learn_config *lc = &fx->cfg.learn;
+    printf("checkpoint %s: agent step %llu, gradient steps %llu, Adam step %u; %d transitions "
+           "of its replay records (errors of fx against f32 on the same values)\n",
+           path, (unsigned long long)info.agent_steps, (unsigned long long)info.grad_steps,
+           (unsigned)fx->opt.adam.step, n);
+    /* TD targets: fx as tq_dqn_fx_learn, f32 the same way on the float copies */
+    int16_t qn[TQ_MAX_BATCH * 5], qo[TQ_MAX_BATCH * 5], q[TQ_MAX_BATCH * 5], y[TQ_MAX_BATCH];
+    int16_t dq[TQ_MAX_BATCH * 5];
+    float qnf[TQ_MAX_BATCH * 5], qof[TQ_MAX_BATCH * 5], yf[TQ_MAX_BATCH], yfx[TQ_MAX_BATCH];
+    float qa[TQ_MAX_BATCH * 5], qf[TQ_MAX_BATCH * 5], dqf[TQ_MAX_BATCH * 5];
+    int e_qn, e_qo = 0, e_q, e_y, e_dq, e_l;
+    int32_t loss;
+    st = tq_net_forward_fx(qn, &e_qn, nn.wsx, fx->target, &fx->target_scales, b.x2,
+                           TQ_NET_FX_OBS_EXP, n);
+    if (st == TQ_OK && c->double_dqn)
+        st = tq_net_forward_fx(qo, &e_qo, nn.wsx, nn.px, &nn.sc, b.x2, TQ_NET_FX_OBS_EXP, n);
+    if (st == TQ_OK)
+        st = tq_net_forward_f32(qnf, nn.wst, nn.tp, sd2, n);
+    if (st == TQ_OK && c->double_dqn)
+        st = tq_net_forward_f32(qof, nn.ws, nn.p, sd2, n);
+    if (st != TQ_OK)
+        return tq_cli_fail(CMD, "target forward", st);
+    float rf[TQ_MAX_BATCH];
+    tq_fx16_to_f32(rf, b.rx, (size_t)n, e_r); /* f32 gets the same (rounded) rewards */
+    for (int i = 0; i < n; i++) {
+        int bf = 0, bx = 0;
+        for (int k = 1; k < 5; k++) {
+            if (c->double_dqn ? qof[i * 5 + k] > qof[i * 5 + bf] : qnf[i * 5 + k] > qnf[i * 5 + bf])
+                bf = k;
+            if (c->double_dqn ? qo[i * 5 + k] > qo[i * 5 + bx] : qn[i * 5 + k] > qn[i * 5 + bx])
+                bx = k;
+        }
+        yf[i] = rf[i] + (b.done[i] ? 0.0f : c->gamma * qnf[i * 5 + bf]);
+        int16_t v = qn[i * 5 + bx];
+        for (int k = 0; k < 5; k++)
+            qn[i * 5 + k] = v;
+    }
+    st = tq_td_target_fx(y, &e_y, qn, e_qn, b.rx, e_r, b.done, lc->gamma_q30, n, 5);
+    if (st == TQ_OK)
+        st = tq_net_forward_fx(q, &e_q, nn.wsx, nn.px, &nn.sc, b.x, TQ_NET_FX_OBS_EXP, n);
+    if (st == TQ_OK)
+        st = tq_td_loss_fx(&loss, &e_l, dq, &e_dq, q, e_q, b.a, y, e_y, n, 5, lc->loss,
+                           lc->huber_delta_q16);
+    if (st == TQ_OK)
+        st = tq_net_forward_f32(qa, nn.ws, nn.p, b.sd, n);
+    if (st != TQ_OK)
+        return tq_cli_fail(CMD, "forward", st);
+    print_acts("forward", nn.wsx, nn.ws, n);
+    tq_fx16_to_f32(qf, q, (size_t)n * 5, e_q);
+    print_err("forward", "q", qf, qa, qa, (size_t)n * 5);
+    tq_fx16_to_f32(yfx, y, (size_t)n, e_y);
+    print_err("forward", "td_target", yfx, yf, yf, (size_t)n);
+    float lf = 0;
+    float dq32[TQ_MAX_BATCH * 5];
+    (void)tq_td_loss_f32(&lf, dq32, qa, b.a, yf, n, 5, c->loss, c->huber_delta);
+    printf("forward loss fx %.6g f32 %.6g\n", ldexp((double)loss, e_l), (double)lf);
+    /* backward from the same dq (fx's, as floats) */
+    tq_fx16_to_f32(dqf, dq, (size_t)n * 5, e_dq);
+    if ((st = tq_net_backward_f32(ga, nn.ws, nn.p, b.sd, dqf, n)) != TQ_OK ||
+        (st = tq_net_backward_fx(nn.gx, &nn.gsc, nn.wsx, nn.px, &nn.sc, b.x, dq, e_dq, n)) !=
+            TQ_OK)
+        return tq_cli_fail(CMD, "backward", st);
+    params_to_f32(gf, nn.gx, &nn.gsc);
+    size_t ntn;
+    const tq_net_tensor *t = tq_net_tensors(&ntn);
+    for (size_t i = 0; i < ntn; i++)
+        print_err("backward", t[i].name, gf + t[i].offset, ga + t[i].offset, ga + t[i].offset,
+                  t[i].count);
+    /* update: the run's clip and one Adam step from its moments, each side's own gradients */
+    uint64_t norm;
+    int en;
+    if (lc->max_norm_q16)
+        tq_clip_grad_norm_fx(nn.gx, nn.gsc.e, &norm, &en, tq_net_fx_bounds(), TQ_NET_N_TENSORS,
+                             lc->max_norm_q16, TQ_FX_ROUND_NEAREST, NULL);
+    else
+        tq_grad_norm_fx(&norm, &en, nn.gx, nn.gsc.e, tq_net_fx_bounds(), TQ_NET_N_TENSORS);
+    float na = c->grad_clip > 0 ? tq_clip_grad_norm_f32(ga, NP, c->grad_clip)
+                                : tq_grad_norm_f32(ga, NP);
+    printf("update grad_norm fx %.6g f32 %.6g\n", ldexp((double)norm, en), (double)na);
+    memcpy(p_before, nn.p, NP * 4);
+    tq_rng rng;
+    tq_rng_seed(&rng, 3, 3);
+    tq_adam_fx_config acfg = lc->adam;
+    acfg.rounding = TQ_FX_ROUND_NEAREST;
+    if ((st = tq_adam_step_fx(nn.px, nn.sc.e, nn.mx, nn.opt.m_scales.e, nn.rx,
+                              nn.opt.r_scales.e, &nn.opt.adam, nn.gx, nn.gsc.e,
+                              tq_net_fx_bounds(), TQ_NET_N_TENSORS, &acfg, &rng)) != TQ_OK ||
+        (st = tq_adam_step_f32(nn.p, nn.m, nn.v, &nn.step, ga, NP, &nn.acfg)) != TQ_OK)
+        return tq_cli_fail(CMD, "adam", st);
+    params_to_f32(gf, nn.px, &nn.sc);
+    const double lr = nn.acfg.lr;
+    for (size_t i = 0; i < ntn; i++) {
+        double mx = 0, sum = 0;
+        for (size_t j = t[i].offset; j < t[i].offset + t[i].count; j++) {
+            double du_fx = (double)gf[j] - (double)p_before[j];
+            double du_f = (double)nn.p[j] - (double)p_before[j];
+            double d = fabs(du_fx - du_f) / lr;
+            mx = d > mx ? d : mx;
+            sum += d;
+        }
+        printf("update %-13s max %.3f lr mean %.4f lr\n", t[i].name, mx,
+               sum / (double)t[i].count);
+    }
+    free(sd2), free(ga), free(gf), free(p_before);
+    nets_free(&nn);
+    batch_free(&b);
+    free(mem);
+    return 0;
+}
+
+#define FX_USAGE                                                                               \
+    "usage: tinyq bench fx [--steps N] [--batch B] [--golden-batch G] [--seed S]\n"           \
+    "       tinyq bench fx --checkpoint FILE [--golden-batch G]\n"
 
 int tq_bench_fx(int argc, char **argv)
 {
     long steps = 300, bsz = 8, gbatch = TQ_MAX_BATCH;
     unsigned long long seed = 1;
+    const char *ckpt = NULL;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             printf(FX_USAGE "\n"
@@ -483,7 +740,11 @@ int tq_bench_fx(int argc, char **argv)
                    "steps of both on a small synthetic DQN problem (batch B, default 8; replay\n"
                    "seed S, default 1) with losses, Q error and parameter drift every 50 steps\n"
                    "(against two f32 controls: batches reordered, and f32 with its gradients\n"
-                   "rounded to 15 bits), and the median learn-step time of f32 and fx.\n",
+                   "rounded to 15 bits), and the median learn-step time of f32 and fx.\n"
+                   "--checkpoint FILE: instead, the same per-layer and per-phase errors at the\n"
+                   "state of a tinyq train --numeric fx run (its checkpoint: parameters, target\n"
+                   "network, Adam moments) on G transitions of the replay records it carries,\n"
+                   "f32 running on the same values (TD target and loss included).\n",
                    TQ_MAX_BATCH);
             return 0;
         }
@@ -502,10 +763,20 @@ int tq_bench_fx(int argc, char **argv)
                 return 2;
             continue;
         }
+        if (strcmp(argv[i], "--checkpoint") == 0) {
+            if (i + 1 == argc) {
+                fprintf(stderr, "tinyq bench fx: option '%s' requires a value\n", argv[i]);
+                return 2;
+            }
+            ckpt = argv[++i];
+            continue;
+        }
         fprintf(stderr, "tinyq bench fx: %s '%s'\n" FX_USAGE,
                 argv[i][0] == '-' ? "unknown option" : "unexpected argument", argv[i]);
         return 2;
     }
+    if (ckpt)
+        return part_checkpoint(ckpt, (int)gbatch);
     nets n, c, g;
     batch b, bc;
     if (!nets_alloc(&n, (int)bsz) || !batch_alloc(&b) || !batch_alloc(&bc))
