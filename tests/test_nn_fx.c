@@ -59,14 +59,27 @@ static void expect_wide_close(const char *what, const int64_t *got, int e, const
     free(g);
 }
 
+/* magnitude classes of the operands: the int32 block length of tq_gemm_fx follows
+ * max|A| * max|B| (full range: blocks of 2; small values: blocks of thousands) */
+static int16_t rand_mag(tq_rng *r, int cls)
+{
+    static const int lim[5] = {32767, 32767, 127, 16383, 3};
+    int v = (int)tq_rng_below(r, 2u * (unsigned)lim[cls] + 1) - lim[cls];
+    if (cls == 0) /* extremes: +-32767 products */
+        v = tq_rng_u32(r) & 1 ? 32767 : -32767;
+    return (int16_t)v;
+}
+
 static void test_gemm_fast_equals_ref(void **state)
 {
     (void)state;
     tq_rng r;
     tq_rng_seed(&r, 11, 1);
-    for (int it = 0; it < 200; it++) {
-        const int m = 1 + (int)tq_rng_below(&r, 9), n = 1 + (int)tq_rng_below(&r, 13),
-                  k = (int)tq_rng_below(&r, 40);
+    for (int it = 0; it < 260; it++) {
+        const int big = it % 20 == 19; /* long sums and rows past the 512-column chunk */
+        const int m = 1 + (int)tq_rng_below(&r, big ? 3 : 9),
+                  n = 1 + (int)tq_rng_below(&r, big ? 1100 : 13),
+                  k = (int)tq_rng_below(&r, big ? 3000 : 40);
         const unsigned flags = tq_rng_below(&r, 8); /* TRANS_A | TRANS_B | ACCUMULATE */
         const int lda = ((flags & TQ_GEMM_TRANS_A) ? m : k) + (int)tq_rng_below(&r, 3);
         const int ldb = ((flags & TQ_GEMM_TRANS_B) ? k : n) + (int)tq_rng_below(&r, 3);
@@ -75,11 +88,11 @@ static void test_gemm_fast_equals_ref(void **state)
         const size_t nb = (size_t)ldb * ((flags & TQ_GEMM_TRANS_B) ? n : k) + 1;
         int16_t *a = xcalloc(na, 2), *b = xcalloc(nb, 2);
         int64_t *c1 = xcalloc((size_t)m * ldc, 8), *c2 = xcalloc((size_t)m * ldc, 8);
-        for (size_t i = 0; i < na; i++) /* extremes included: +-32767 products */
-            a[i] = (int16_t)(it % 3 == 0 ? (tq_rng_u32(&r) & 1 ? 32767 : -32767)
-                                         : (int)tq_rng_below(&r, 65535) - 32767);
+        const int ca = it % 5, cb = (it / 5) % 5;
+        for (size_t i = 0; i < na; i++)
+            a[i] = rand_mag(&r, ca);
         for (size_t i = 0; i < nb; i++)
-            b[i] = (int16_t)((int)tq_rng_below(&r, 65535) - 32767);
+            b[i] = rand_mag(&r, cb == 0 ? 1 : cb);
         for (size_t i = 0; i < (size_t)m * ldc; i++)
             c1[i] = c2[i] = (int64_t)tq_rng_u32(&r) - 2000000000;
         tq_gemm_ref_fx(c1, a, b, m, n, k, lda, ldb, ldc, flags);
