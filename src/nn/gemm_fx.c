@@ -33,50 +33,17 @@ void tq_gemm_ref_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n
         }
 }
 
-/* ---- int32 blocks -------------------------------------------------------------------------
- * Every product of fx16 operands is below 2^30 in magnitude, but a sum of them is formed in
- * int32 only as long as a bound proves it cannot overflow: with P = max|A| * max|B| over the
- * operands of the call (scanned first, O(mk + kn) next to the O(mnk) products), any L <=
- * floor((2^31 - 1) / P) products sum to at most L P <= 2^31 - 1 in magnitude. Blocks of L
- * products are summed in int32 (no check per element; gcc vectorizes them, pmaddwd on x86)
- * and each block total is added to the int64 result. Integer sums that never overflow are
- * exact in any order, so the results are the reference's bits (tested). Full-range operands
- * (P close to 2^30) give L = 2, the pairs of the plain loop; the network's parameters (max
- * |q| < 2^14) against 15-bit activations give L >= 4, observations (<= 2^14) L >= 8. */
-
-#define ROW_CHUNK 512 /* int32 scratch of the row updates, on the stack */
-
-static int32_t maxabs_strided(const int16_t *x, int rows, int cols, int ld)
-{
-    int32_t m = 0;
-    for (int r = 0; r < rows; r++)
-        for (int c = 0; c < cols; c++) {
-            int32_t v = x[(size_t)r * ld + c];
-            v = v < 0 ? -v : v;
-            m = v > m ? v : m;
-        }
-    return m;
-}
-
-/* products per int32 block for operand bounds ma, mb (>= 1; 2 or more for fx16) */
-static int block_len(int32_t ma, int32_t mb, int k)
-{
-    int64_t p = (int64_t)ma * mb;
-    int64_t l = p > 0 ? (int64_t)0x7fffffff / p : k;
-    return l > k ? (k > 0 ? k : 1) : (int)l;
-}
-
-/* sum_p x[p] y[p] over contiguous rows, in int32 blocks of L products */
-static int64_t dot16(const int16_t *x, const int16_t *y, int k, int L)
+/* sum_p x[p] y[p] over contiguous rows. Products pairwise in int32 first: |a b + c d| <=
+ * 2 * 32767^2 < 2^31 for the symmetric fx16 range (never -32768), so the pair cannot
+ * overflow (x86's pmaddwd does exactly this); the pairs add up in int64. */
+static int64_t dot16(const int16_t *x, const int16_t *y, int k)
 {
     int64_t s = 0;
-    for (int p0 = 0; p0 < k; p0 += L) {
-        const int p1 = p0 + L < k ? p0 + L : k;
-        int32_t t = 0;
-        for (int p = p0; p < p1; p++)
-            t += (int32_t)x[p] * y[p];
-        s += t;
-    }
+    int p = 0;
+    for (; p + 1 < k; p += 2)
+        s += (int32_t)x[p] * y[p] + (int32_t)x[p + 1] * y[p + 1];
+    if (p < k)
+        s += (int32_t)x[p] * y[p];
     return s;
 }
 
@@ -91,45 +58,45 @@ void tq_gemm_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n, in
                 c[(size_t)i * ldc + j] = 0;
     if (k == 0)
         return;
-    const int32_t ma = ta ? maxabs_strided(a, k, m, lda) : maxabs_strided(a, m, k, lda);
-    const int32_t mb = tb ? maxabs_strided(b, n, k, ldb) : maxabs_strided(b, k, n, ldb);
-    const int L = block_len(ma, mb, k);
     if (tb && !ta) {
         /* both rows contiguous along k: dot products */
         for (int i = 0; i < m; i++)
             for (int j = 0; j < n; j++)
-                c[(size_t)i * ldc + j] += dot16(a + (size_t)i * lda, b + (size_t)j * ldb, k, L);
+                c[(size_t)i * ldc + j] += dot16(a + (size_t)i * lda, b + (size_t)j * ldb, k);
         return;
     }
     if (!tb) {
-        /* c[i, j0:j1] += sum over a block of p of a[i, p] * b[p, j0:j1]: contiguous rows of B,
-         * the block's sums in int32 scratch, then added to C */
-        int32_t t[ROW_CHUNK];
+        /* c[i, :] += a[i, p] * b[p, :]: contiguous rows of B and C */
         for (int i = 0; i < m; i++) {
             int64_t *ci = c + (size_t)i * ldc;
-            for (int j0 = 0; j0 < n; j0 += ROW_CHUNK) {
-                const int nj = n - j0 < ROW_CHUNK ? n - j0 : ROW_CHUNK;
-                for (int p0 = 0; p0 < k; p0 += L) {
-                    const int p1 = p0 + L < k ? p0 + L : k;
-                    int any = 0;
-                    for (int p = p0; p < p1; p++) {
-                        const int32_t av = ta ? a[(size_t)p * lda + i] : a[(size_t)i * lda + p];
-                        if (av == 0)
-                            continue; /* exact: skipping zero terms changes nothing */
-                        const int16_t *bp = b + (size_t)p * ldb + j0;
-                        if (!any) {
-                            for (int j = 0; j < nj; j++)
-                                t[j] = av * bp[j];
-                            any = 1;
-                        } else {
-                            for (int j = 0; j < nj; j++)
-                                t[j] += av * bp[j];
-                        }
-                    }
-                    if (any)
-                        for (int j = 0; j < nj; j++)
-                            ci[j0 + j] += t[j];
-                }
+            int p = 0;
+            for (; p + 3 < k; p += 4) { /* four rows of B per pass over C: two int32 pairs */
+                const int32_t a0 = ta ? a[(size_t)p * lda + i] : a[(size_t)i * lda + p];
+                const int32_t a1 = ta ? a[(size_t)(p + 1) * lda + i] : a[(size_t)i * lda + p + 1];
+                const int32_t a2 = ta ? a[(size_t)(p + 2) * lda + i] : a[(size_t)i * lda + p + 2];
+                const int32_t a3 = ta ? a[(size_t)(p + 3) * lda + i] : a[(size_t)i * lda + p + 3];
+                if ((a0 | a1 | a2 | a3) == 0)
+                    continue;
+                const int16_t *b0 = b + (size_t)p * ldb, *b1 = b0 + ldb, *b2 = b1 + ldb,
+                              *b3 = b2 + ldb;
+                for (int j = 0; j < n; j++)
+                    ci[j] += (int64_t)(a0 * b0[j] + a1 * b1[j]) +
+                             (int64_t)(a2 * b2[j] + a3 * b3[j]);
+            }
+            for (; p + 1 < k; p += 2) { /* two rows of B at a time, pairs in int32 as dot16 */
+                const int32_t a0 = ta ? a[(size_t)p * lda + i] : a[(size_t)i * lda + p];
+                const int32_t a1 = ta ? a[(size_t)(p + 1) * lda + i] : a[(size_t)i * lda + p + 1];
+                if ((a0 | a1) == 0)
+                    continue; /* exact: skipping zero terms changes nothing */
+                const int16_t *b0 = b + (size_t)p * ldb, *b1 = b0 + ldb;
+                for (int j = 0; j < n; j++)
+                    ci[j] += (int64_t)(a0 * b0[j] + a1 * b1[j]);
+            }
+            if (p < k) {
+                const int32_t av = ta ? a[(size_t)p * lda + i] : a[(size_t)i * lda + p];
+                const int16_t *bp = b + (size_t)p * ldb;
+                for (int j = 0; j < n; j++)
+                    ci[j] += (int64_t)(av * bp[j]);
             }
         }
         return;
