@@ -22,6 +22,7 @@
  * the parameters). Then the median ms of the f32 and fx learn steps (f32: the portable
  * kernels, tq_net_*_f32 without an exec context). */
 #include <math.h>
+#include <time.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -40,6 +41,15 @@
 
 #define NP TQ_NET_N_PARAMS
 #define CMD "bench fx"
+
+/* CPU seconds of this process (one thread here): the machine is shared, so times are CPU
+ * time, not wall time */
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
 
 static int cmp_double(const void *a, const void *b)
 {
@@ -400,15 +410,15 @@ static int part_synthetic(nets *nn, nets *ctl, nets *gq, batch *b, batch *bc, in
         if ((st = batch_convert(b, n)) != TQ_OK || (st = batch_convert(bc, n)) != TQ_OK)
             return tq_cli_fail(CMD, "batch", st);
         float lf;
-        double t0 = tq_cli_now_s();
+        double t0 = cpu_s();
         st = f32_learn(nn, &lf, b->s, b->a, b->r, b->done, b->s2, n);
-        double t1 = tq_cli_now_s();
+        double t1 = cpu_s();
         tq_net_fx_learn_stats ls;
         if (st == TQ_OK)
             st = tq_net_learn_fx(&ls, nn->px, &nn->sc, &nn->opt, nn->gx, &nn->gsc, nn->wsx, &rng,
                                  nn->tpx, &nn->tsc, b->x, TQ_NET_FX_OBS_EXP, b->a, b->rx, b->e_r,
                                  b->done, b->x2, n, &nn->cfg);
-        double t2 = tq_cli_now_s();
+        double t2 = cpu_s();
         if (st != TQ_OK)
             return tq_cli_fail(CMD, "learn step", st);
         float lc;
@@ -468,8 +478,8 @@ static int part_synthetic(nets *nn, nets *ctl, nets *gq, batch *b, batch *bc, in
     }
     qsort(tf, (size_t)steps, sizeof *tf, cmp_double);
     qsort(tx, (size_t)steps, sizeof *tx, cmp_double);
-    printf("learn_step_ms_f32 %.2f\n", 1e3 * tf[steps / 2]);
-    printf("learn_step_ms_fx %.2f\n", 1e3 * tx[steps / 2]);
+    printf("learn_step_cpu_ms_f32 %.2f\n", 1e3 * tf[steps / 2]);
+    printf("learn_step_cpu_ms_fx %.2f\n", 1e3 * tx[steps / 2]);
     printf("learn_step_fx_over_f32 %.2f\n", tx[steps / 2] / tf[steps / 2]);
     free(rs), free(rs2), free(p0), free(pf), free(tf), free(tx), free(probe), free(probef);
     return 0;

@@ -4,7 +4,8 @@
 # episodes (resume is bit-identical, so the chunks change nothing) keeping the checkpoint
 # and model after each chunk for `tinyq bench fx --checkpoint` (errors of fx against f32
 # per layer and phase at that point of the run).
-#   usage: tools/train/fx-vs-f32.sh TINYQ OUTDIR [EPISODES] [CHUNK]
+#   usage: NUMERIC=f32|fx tools/train/fx-vs-f32.sh TINYQ OUTDIR [EPISODES] [CHUNK]
+# (run it once per NUMERIC; run again with more EPISODES to continue a finished run)
 set -eu
 TQ=$1
 OUT=$2
@@ -17,6 +18,10 @@ run() { # numeric dir
     dir=$OUT/$2
     e=$CHUNK
     while [ "$e" -le "$EPISODES" ]; do
+        if [ -f "$OUT/$2-model-$e.safetensors" ]; then # done before: the run continues
+            e=$((e + CHUNK))
+            continue
+        fi
         if [ -f "$dir/checkpoint" ]; then
             "$TQ" train --resume "$dir" --episodes "$e"
         else
@@ -28,4 +33,4 @@ run() { # numeric dir
         e=$((e + CHUNK))
     done
 }
-run "${NUMERIC:-f32}" "${NUMERIC:-f32}" >"$OUT/${NUMERIC:-f32}.out" 2>&1
+run "${NUMERIC:-f32}" "${NUMERIC:-f32}" >>"$OUT/${NUMERIC:-f32}.out" 2>&1
