@@ -336,6 +336,21 @@ void tq_net_fx_opt_init(tq_net_fx_opt *opt, int32_t *m, int32_t *r)
     tq_adam_fx_state_init(&opt->adam);
 }
 
+/* the arguments both learn calls check: config, rng, batch size and actions */
+static int learn_args_ok(const tq_net_fx_learn_config *cfg, const tq_rng *rng,
+                         const uint8_t *action, int n)
+{
+    if (!cfg || !action || n < 1 || n > TQ_MAX_BATCH ||
+        (cfg->loss == TQ_LOSS_HUBER && cfg->huber_delta_q16 < 1) ||
+        (cfg->loss != TQ_LOSS_MSE && cfg->loss != TQ_LOSS_HUBER) ||
+        (cfg->adam.rounding == TQ_FX_ROUND_STOCHASTIC && !rng))
+        return 0;
+    for (int i = 0; i < n; i++)
+        if (action[i] >= TQ_NET_N_ACTIONS)
+            return 0;
+    return 1;
+}
+
 tq_status tq_net_learn_fx(tq_net_fx_learn_stats *stats, int16_t *params,
                           tq_net_fx_scales *scales, tq_net_fx_opt *opt, int16_t *grads,
                           tq_net_fx_scales *g_scales, void *ws, tq_rng *rng,
@@ -345,15 +360,9 @@ tq_status tq_net_learn_fx(tq_net_fx_learn_stats *stats, int16_t *params,
                           const int16_t *s_next, int n, const tq_net_fx_learn_config *cfg)
 {
     if (!params || !scales || !opt || !opt->m || !opt->r || !grads || !g_scales || !ws ||
-        !target_params || !target_scales || !s || !action || !reward || !done || !s_next ||
-        !cfg || n < 1 || n > TQ_MAX_BATCH || !exp_ok(e_r) || cfg->gamma_q30 > (1u << 30) ||
-        (cfg->loss == TQ_LOSS_HUBER && cfg->huber_delta_q16 < 1) ||
-        (cfg->loss != TQ_LOSS_MSE && cfg->loss != TQ_LOSS_HUBER) ||
-        (cfg->adam.rounding == TQ_FX_ROUND_STOCHASTIC && !rng))
+        !target_params || !target_scales || !s || !reward || !done || !s_next ||
+        !learn_args_ok(cfg, rng, action, n) || !exp_ok(e_r) || cfg->gamma_q30 > (1u << 30))
         return TQ_ERR_ARG;
-    for (int i = 0; i < n; i++)
-        if (action[i] >= TQ_NET_N_ACTIONS)
-            return TQ_ERR_ARG;
     int16_t qn[TQ_MAX_BATCH * TQ_NET_N_ACTIONS], y[TQ_MAX_BATCH];
     int e_qn, e_y;
     tq_status st = tq_net_forward_fx(qn, &e_qn, ws, target_params, target_scales, s_next, e_s, n);
@@ -375,14 +384,8 @@ tq_status tq_net_learn_target_fx(tq_net_fx_learn_stats *stats, int16_t *params,
                                  const tq_net_fx_learn_config *cfg)
 {
     if (!params || !scales || !opt || !opt->m || !opt->r || !grads || !g_scales || !ws || !s ||
-        !action || !y || !cfg || n < 1 || n > TQ_MAX_BATCH || !exp_ok(e_y) ||
-        (cfg->loss == TQ_LOSS_HUBER && cfg->huber_delta_q16 < 1) ||
-        (cfg->loss != TQ_LOSS_MSE && cfg->loss != TQ_LOSS_HUBER) ||
-        (cfg->adam.rounding == TQ_FX_ROUND_STOCHASTIC && !rng))
+        !y || !learn_args_ok(cfg, rng, action, n) || !exp_ok(e_y))
         return TQ_ERR_ARG;
-    for (int i = 0; i < n; i++)
-        if (action[i] >= TQ_NET_N_ACTIONS)
-            return TQ_ERR_ARG;
     int16_t q[TQ_MAX_BATCH * TQ_NET_N_ACTIONS], dq[TQ_MAX_BATCH * TQ_NET_N_ACTIONS];
     int e_q, e_dq;
     tq_net_fx_learn_stats out;
