@@ -195,12 +195,14 @@ static void test_threads_and_kernels(void **state)
     expect_err("--threads");
 }
 
-static void test_sigint_then_resume(void **state)
+/* a run of `extra` options stopped by SIGINT after 2 episodes, resumed to 4: ref's bytes */
+static void sigint_case(const char *extra, const char *ref)
 {
-    (void)state;
     char cmd[8192];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s/sig'", dir); /* before the child: its log is awaited */
+    assert_int_equal(system(cmd), 0);
     snprintf(cmd, sizeof cmd, "cd '%s' && exec '%s' train --episodes 100000 --out sig --seed 3 "
-             TINY " >sig.out 2>sig.err", dir, bin);
+             "%s " TINY " >sig.out 2>sig.err", dir, bin, extra);
     pid_t pid = fork();
     assert_true(pid >= 0);
     if (pid == 0) {
@@ -237,8 +239,17 @@ static void test_sigint_then_resume(void **state)
     if (held > 3) /* nothing to compare with */
         tqt_skip("the run was past episode 3 when SIGINT came (a loaded machine)");
     assert_int_equal(tq("train --resume sig --episodes 4"), 0);
-    same_file("ref/log.csv", "sig/log.csv");
-    same_file("ref/model.safetensors", "sig/model.safetensors");
+    char a[64], b[64];
+    snprintf(a, sizeof a, "%s/log.csv", ref);
+    snprintf(b, sizeof b, "%s/model.safetensors", ref);
+    same_file(a, "sig/log.csv");
+    same_file(b, "sig/model.safetensors");
+}
+
+static void test_sigint_then_resume(void **state)
+{
+    (void)state;
+    sigint_case("", "ref");
 }
 
 static void test_bad_options_and_config(void **state)
@@ -473,7 +484,8 @@ static void test_fx_deterministic_resume_eval(void **state)
     assert_int_equal(tq("train --episodes 4 --out fxagain --seed 3 --numeric fx " TINY), 0);
     same_file("fxref/log.csv", "fxagain/log.csv");
     same_file("fxref/model.safetensors", "fxagain/model.safetensors");
-    /* stopped after 2 episodes and resumed: the uninterrupted run's bytes */
+    /* stopped by SIGINT, or after 2 episodes, and resumed: the uninterrupted run's bytes */
+    sigint_case("--numeric fx", "fxref");
     assert_int_equal(tq("train --episodes 2 --out fxpart --seed 3 --numeric fx " TINY), 0);
     assert_int_equal(tq("train --resume fxpart --episodes 4 --numeric fx"), 0);
     same_file("fxref/log.csv", "fxpart/log.csv");
