@@ -184,6 +184,31 @@ static const int obs_car[4] = {42, 60, 55, 80};
  * (measured 0 to 3 on the 24 frames, on the car's outline). */
 #define MAX_FAR_PIXELS 4
 
+/* The car window (obs_car) of the frames after the zoom: render_car.c draws the car as pygame
+ * does. Measured on the 16 frames with it: mean error R/B 0.22-0.41 levels, G 0.22-1.21 (the
+ * grass edge next to the road enters the window), largest error 22; with the 4x4 samples
+ * alone (tq_rnd_car_patch not called): R/B 1.28-1.78, G up to 3.45, largest 47. */
+#define CAR_MAX_MAD_RB 0.8
+#define CAR_MAX_MAD_G 1.6
+#define CAR_MAX_OFF 30
+
+static void car_window_error(const uint8_t *obs, const uint8_t *ref, double mad[3], int *worst)
+{
+    long n = 0;
+    double sum[3] = {0, 0, 0};
+    *worst = 0;
+    for (int y = obs_car[1]; y < obs_car[3]; y++)
+        for (int x = obs_car[0]; x < obs_car[2]; x++, n++)
+            for (int c = 0; c < 3; c++) {
+                int d = abs((int)obs[(y * TQ_OBS_W + x) * 3 + c] -
+                            (int)ref[(y * TQ_OBS_W + x) * 3 + c]);
+                sum[c] += d;
+                *worst = d > *worst ? d : *worst;
+            }
+    for (int c = 0; c < 3; c++)
+        mad[c] = sum[c] / (double)n;
+}
+
 /* Each kind of object is present where Gymnasium draws it: of the reference's pixels of a
  * kind (flat colour, tqt_obj_count), at least MIN_FOUND of them are of that kind in ours, and
  * of ours at least MIN_FOUND are of that kind in the reference too, over all frames. Measured
@@ -208,6 +233,8 @@ static void test_conformance_scenes(void **state)
     tqt_obj_counts objs;
     memset(&objs, 0, sizeof objs);
     char far_msg[160] = "";
+    double car_mad[3] = {0, 0, 0};
+    int car_worst = 0;
     for (size_t i = 0; i < N_SEEDS; i++)
         for (size_t j = 0; j < N_STEPS; j++) {
             load_scene(f, seeds[i], steps[j]);
@@ -220,8 +247,18 @@ static void test_conformance_scenes(void **state)
             tqt_obj_count(&objs, f->obs, f->ref, TQ_OBS_W, 0, 84,
                           f->scene.t >= 1.0 ? obs_car : NULL);
             printf("seed %2d step %3d: playfield MAD R %.2f G %.2f B %.2f, %ld px > 40 off | "
-                   "HUD %.2f %.2f %.2f\n",
+                   "HUD %.2f %.2f %.2f",
                    seeds[i], steps[j], play[0], play[1], play[2], far, hud[0], hud[1], hud[2]);
+            if (f->scene.t >= 1.0) {
+                double car[3];
+                int worst;
+                car_window_error(f->obs, f->ref, car, &worst);
+                printf(" | car MAD %.2f %.2f %.2f, max %d", car[0], car[1], car[2], worst);
+                for (int c = 0; c < 3; c++)
+                    car_mad[c] = car[c] > car_mad[c] ? car[c] : car_mad[c];
+                car_worst = worst > car_worst ? worst : car_worst;
+            }
+            printf("\n");
             for (int c = 0; c < 3; c++) {
                 assert_true(play[c] <= 1.5); /* issue goal 4; same state measures < 1 */
                 assert_true(hud[c] <= 2.0); /* score digits: measured <= 1.4 */
@@ -231,6 +268,12 @@ static void test_conformance_scenes(void **state)
                          "than 40 levels off (bound %d)", seeds[i], steps[j], far,
                          MAX_FAR_PIXELS);
         }
+    printf("car window: largest MAD R %.2f G %.2f B %.2f (bounds %.2f %.2f %.2f), largest error "
+           "%d (bound %d)\n", car_mad[0], car_mad[1], car_mad[2], CAR_MAX_MAD_RB, CAR_MAX_MAD_G,
+           CAR_MAX_MAD_RB, car_worst, CAR_MAX_OFF);
+    assert_true(car_mad[0] <= CAR_MAX_MAD_RB && car_mad[2] <= CAR_MAX_MAD_RB);
+    assert_true(car_mad[1] <= CAR_MAX_MAD_G);
+    assert_true(car_worst <= CAR_MAX_OFF);
     /* every kind is seen in thousands of pixels, the car and the kerbs in tens */
     static const long min_ref[TQT_OBJ_N] = {0, 10000, 10000, 10000, 20, 20, 50, 20};
     char obj_msg[256];
@@ -286,13 +329,13 @@ static void test_golden_hash(void **state)
      * renderer is changed on purpose (and the conformance figures are re-measured). This frame
      * (few polygons) takes the run path; building with SW_RUNS_MAX_POLYS 0 (sample path only)
      * gives the same two values, so the paths agree bit for bit. */
-    assert_int_equal(h, 0x21ea35d4f6a7b831ull);
+    assert_int_equal(h, 0x0e034ec19d62218aull);
     /* the reset frame (~680 visible polygons) goes through the sample path */
     load_scene(f, 0, 0);
     assert_int_equal(tq_render_obs(f->r, &f->scene, f->obs), TQ_OK);
     h = fnv1a(f->obs, OBS_BYTES);
     printf("golden hash seed 0 step 0: 0x%016llx\n", (unsigned long long)h);
-    assert_int_equal(h, 0x18caa0ce68d6370dull);
+    assert_int_equal(h, 0x6bc5a29f1dce93e3ull);
 }
 
 /* Orientation and flat colours: the car sits at obs (48, ~72) facing up; flat areas come out

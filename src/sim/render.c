@@ -37,13 +37,16 @@ tq_status tq_renderer_create_lib(tq_renderer **out, const char *osmesa_lib, char
     r->fb_cpu = malloc(sizeof(uint32_t) * OBS_FB_W * OBS_FB_H);
     r->polys = malloc(sizeof(poly_rec) * TQ_RENDER_MAX_POLYS);
     r->pv = malloc(sizeof(float) * 2 * MAX_POLY_VERTS * TQ_RENDER_MAX_POLYS);
+    r->car_patch = malloc(sizeof(uint32_t) * CAR_PATCH_MAX * CAR_PATCH_MAX);
+    r->car_xrows = malloc(sizeof(uint16_t) * CAR_PATCH_MAX * TQ_OBS_W * 3);
     r->hud_acc = malloc(sizeof(float) * 3 * HUD_MAX_ROWS * HUD_MAX_COLS);
     if (!r->sw || !r->row_list || !r->row_start || !r->fb_cpu || !r->polys || !r->pv ||
-        !r->hud_acc) {
+        !r->hud_acc || !r->car_patch || !r->car_xrows) {
         set_err(err, err_len, "renderer: out of memory for frame buffers");
         tq_renderer_destroy(r);
         return TQ_ERR_NOMEM;
     }
+    tq_rnd_car_init(r);
     *out = r;
     return TQ_OK;
 }
@@ -74,6 +77,8 @@ void tq_renderer_destroy(tq_renderer *r)
     free(r->polys);
     free(r->pv);
     free(r->hud_acc);
+    free(r->car_patch);
+    free(r->car_xrows);
     free(r);
 }
 
@@ -125,8 +130,10 @@ static tq_status render(tq_renderer *r, const tq_scene *sc, uint8_t *rgb, int pa
             return st;
         tq_rnd_downsample(r->fb_obs, OBS_FB_W, OBS_FB_H, TQ_RENDER_OBS_SS, rgb, TQ_OBS_W,
                    OBS_PLAY_ROWS, OBS_BIAS);
+        tq_rnd_car_patch(r, rgb);
     } else {
         tq_rnd_sw_draw_obs(r, rgb);
+        tq_rnd_car_patch(r, rgb);
     }
     tq_rnd_build_hud(r, sc);
     if (view)

@@ -82,6 +82,25 @@ typedef struct sw_poly {
     uint32_t col;                                   /* RGBA bytes in memory order */
 } sw_poly;
 
+/* A car polygon as Gymnasium hands it to pygame: canvas coordinates, x right, y = pygame's
+ * row before the vertical flip (y up in the final picture), without the +0.5 the draw list
+ * carries for the sample path. */
+#define CAR_MAX_POLYS 12 /* 4 wheels, 4 stripes, 4 hull parts */
+#define CAR_PATCH_MAX 256 /* canvas pixels per side of the exactly drawn car footprint */
+typedef struct car_poly {
+    int n;
+    double v[MAX_POLY_VERTS][2];
+    uint8_t rgb[3];
+} car_poly;
+
+/* smoothscale's shrink walk along one axis of the canvas, tabulated (render_car.c) */
+typedef struct car_axis {
+    int space, recip;          /* 14-bit source pixels per output, and its reciprocal */
+    int cnt[1000];             /* counter on arrival at each source index */
+    int16_t out[1000];         /* the output that index accumulates into */
+    int close[TQ_OBS_W + 1];   /* source index closing each output (-1: none) */
+} car_axis;
+
 /* Runs of one sample row; a row of OBS_FB_W samples holds at most OBS_FB_W runs. */
 typedef struct sw_runs {
     int n;
@@ -115,6 +134,12 @@ struct tq_renderer {
     int overflow;
     float *xy;          /* triangles expanded from polys for GL (GL passes) */
     uint8_t *rgba;      /* their colours (GL passes) */
+    car_poly car[CAR_MAX_POLYS]; /* the frame's car polygons (render_car.c) */
+    int n_car;
+    size_t car_first;   /* polys[0..car_first) are the scene under the car */
+    uint32_t *car_patch; /* CAR_PATCH_MAX^2 canvas pixels, RGBA bytes */
+    uint16_t *car_xrows; /* CAR_PATCH_MAX rows x TQ_OBS_W x RGB, smoothscale's X pass */
+    car_axis car_ax, car_ay; /* tq_rnd_car_init */
     hud_rect hud[HUD_MAX_RECTS];
     int n_hud;
     float *hud_acc;     /* HUD_MAX_ROWS x HUD_MAX_COLS x 3 accumulated colour x area */
@@ -150,6 +175,11 @@ tq_status tq_rnd_gl_draw(tq_renderer *r, int which, uint8_t *fb, int fw, int fh)
  * rows 0..rows-1, less bias */
 void tq_rnd_downsample(const uint8_t *fb, int fw, int fh, int ss, uint8_t *rgb, int w, int rows,
                        int bias);
+
+/* render_car.c: replaces the observation pixels under the car by pygame's own drawing of
+ * it (aliased fills on the canvas, smoothscale), after either observation pass */
+void tq_rnd_car_patch(tq_renderer *r, uint8_t *rgb);
+void tq_rnd_car_init(tq_renderer *r); /* tabulates smoothscale's walk, once */
 
 /* render_sw.c: the observation's playfield rows from the draw list, without GL */
 void tq_rnd_sw_draw_obs(tq_renderer *r, uint8_t *rgb);

@@ -7,6 +7,7 @@
 #include "tinyq/sim/track.h"
 
 #include <math.h>
+#include <string.h>
 
 #define GRASS_DIM (TQ_TRACK_PLAYFIELD / 20.0)
 #define WHEEL_HW (TQ_CAR_WHEEL_W * TQ_CAR_SIZE)
@@ -122,7 +123,8 @@ static void emit_world_quad_aa(tq_renderer *r, const camera *cam, const double (
     emit_poly(r, (const double(*)[2])q, 4, rgb);
 }
 
-/* Body-local polygon -> world (Box2D transform: position + R(angle) v) -> canvas. */
+/* Body-local polygon -> world (Box2D transform: position + R(angle) v) -> canvas; a car
+ * part is also kept as pygame receives it, for render_car.c. */
 static void emit_body_poly(tq_renderer *r, const camera *cam, double bx, double by, double ba,
                            const double (*v)[2], int n, const uint8_t rgb[3])
 {
@@ -131,6 +133,16 @@ static void emit_body_poly(tq_renderer *r, const camera *cam, double bx, double 
     for (int i = 0; i < n; i++) {
         w[i][0] = bx + c * v[i][0] - s * v[i][1];
         w[i][1] = by + s * v[i][0] + c * v[i][1];
+    }
+    if (r->n_car < CAR_MAX_POLYS) {
+        car_poly *cp = &r->car[r->n_car++];
+        cp->n = n;
+        memcpy(cp->rgb, rgb, 3);
+        for (int i = 0; i < n; i++) {
+            cam_apply(cam, w[i][0], w[i][1], &cp->v[i][0], &cp->v[i][1]);
+            cp->v[i][0] -= 0.5; /* pygame gets the camera's numbers without the shift */
+            cp->v[i][1] -= 0.5;
+        }
     }
     emit_world_poly(r, cam, (const double(*)[2])w, n, rgb);
 }
@@ -259,6 +271,8 @@ void tq_rnd_build_playfield(tq_renderer *r, const tq_scene *sc, int with_trails)
     }
     if (with_trails)
         emit_trails(r, &cam, sc);
+    r->car_first = r->n_poly;
+    r->n_car = 0;
     emit_car(r, &cam, sc);
 }
 

@@ -5,7 +5,9 @@
  *   episode I seed S score V tiles T steps K
  * and last
  *   episodes N score_mean V score_std V tiles_mean V steps_mean V
- * (score_std is the population standard deviation; steps count environment frames). */
+ * (score_std is the population standard deviation; steps count environment frames).
+ * --actions FILE keeps the first episode's frame-level actions (one a line), so the same drive
+ * can be replayed with `tinyq rollout --actions` or in Gymnasium. */
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
@@ -15,6 +17,7 @@
 #include "cli.h"
 #include "cmds.h"
 #include "model_file.h"
+#include "tinyq/sim/outfile.h"
 #include "tinyq/dqn.h"
 #include "tinyq/preprocess.h"
 #include "tinyq/sim/racing.h"
@@ -26,11 +29,13 @@
 static void eval_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq eval --model FILE --episodes N --seed S [--video FILE]\n"
-               "                  [--renderer soft|osmesa] [--max-steps N]\n\n"
+               "                  [--renderer soft|osmesa] [--max-steps N] [--actions FILE]\n\n"
                "Runs the model's greedy policy for N full episodes, episode i (0..N-1) on the\n"
                "track of seed S+i, with the action repeat of the model's metadata (1 without),\n"
                "and prints 'episode I seed S score V tiles T steps K' per episode, then\n"
                "'episodes N score_mean V score_std V tiles_mean V steps_mean V'.\n"
+               "  --actions FILE   write the first episode's action of every frame, one a line\n"
+               "                   (the input of tinyq rollout --actions)\n"
                "  --video FILE     record the 600x400 view of all episodes (MP4, or GIF)\n"
                "  --renderer R     observation renderer: soft (default) or osmesa\n"
                "  --max-steps N    frames before truncation (default 1000, Gymnasium's; 0: none)\n");
@@ -42,9 +47,10 @@ int tq_cmd_eval(int argc, char **argv)
         {"model", required_argument, 0, 'm'},     {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},      {"video", required_argument, 0, 'v'},
         {"renderer", required_argument, 0, 'r'},  {"max-steps", required_argument, 0, 'x'},
-        {"help", no_argument, 0, 'h'},            {0, 0, 0, 0},
+        {"actions", required_argument, 0, 'a'},   {"help", no_argument, 0, 'h'},
+        {0, 0, 0, 0},
     };
-    const char *model = NULL, *video_path = NULL;
+    const char *model = NULL, *video_path = NULL, *actions_path = NULL;
     long episodes = -1, max_steps = 1000;
     unsigned long long seed = 0;
     int have_seed = 0, gl = 0, c;
@@ -53,6 +59,7 @@ int tq_cmd_eval(int argc, char **argv)
         switch (c) {
         case 'm': model = optarg; break;
         case 'v': video_path = optarg; break;
+        case 'a': actions_path = optarg; break;
         case 'n':
             if (!tq_cli_parse_long(CMD, "--episodes", optarg, 1, 1000000, &episodes))
                 return 2;
@@ -122,7 +129,17 @@ int tq_cmd_eval(int argc, char **argv)
     }
     tq_video *video = NULL;
     uint8_t *view = NULL;
-    int rcode = 0;
+    int rcode = 0, actions_open = 0;
+    tq_outfile actions;
+    if (actions_path) {
+        int e = tq_outfile_open(&actions, actions_path);
+        if (e != 0) {
+            fprintf(stderr, "tinyq " CMD ": cannot write %s: %s\n", actions_path, strerror(e));
+            rcode = 1;
+            goto done;
+        }
+        actions_open = 1;
+    }
     if (video_path) {
         signal(SIGPIPE, SIG_IGN);
         view = malloc((size_t)TQ_VIEW_W * TQ_VIEW_H * 3);
@@ -160,6 +177,8 @@ int tq_cmd_eval(int argc, char **argv)
                     goto env_fail;
                 score += o.reward;
                 steps++;
+                if (actions_open && i == 0)
+                    fprintf(actions.f, "%d\n", action);
                 over = o.terminated || o.truncated;
                 if (video) {
                     what = "video";
@@ -192,6 +211,15 @@ int tq_cmd_eval(int argc, char **argv)
     printf("episodes %ld score_mean %.4f score_std %.4f tiles_mean %.2f steps_mean %.1f\n",
            episodes, mean, sqrt(var > 0 ? var : 0), tiles_sum / n, steps_sum / n);
 done:
+    if (actions_open) {
+        const char *step = NULL;
+        int e = tq_outfile_close(&actions, actions_path, !rcode, 0, &step);
+        if (e != 0 && !rcode) {
+            fprintf(stderr, "tinyq " CMD ": %s %s: %s\n", step ? step : "writing", actions_path,
+                    strerror(e));
+            rcode = 1;
+        }
+    }
     if (video) {
         if (rcode) {
             tq_video_discard(video);
