@@ -55,6 +55,8 @@ CORE_HDR := $(wildcard src/nn/*.h src/rl/*.h)
 CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
 SIM_OBJ  := $(SIM_SRC:%.c=$(BUILD)/obj/%.o) $(SIM_CXX:%.cpp=$(BUILD)/obj/%.o)
 TOOL_OBJ := $(TOOL_SRC:%.c=$(BUILD)/obj/%.o)
+# the fx learn run shared by `tinyq learn` and the training firmware (issue 11)
+TOOL_OBJ += $(BUILD)/obj/tools/mcu/learn.o
 TEST_UOBJ:= $(TEST_UTIL:%.c=$(BUILD)/obj/%.o)
 # program objects the tests exercise directly (test_infer: the file helpers)
 TEST_TOOL_OBJ := $(BUILD)/obj/tools/tinyq/fileio.o
@@ -307,6 +309,7 @@ MCU_MODEL  ?= $(if $(wildcard tools/models/carracing-dqn.safetensors),tools/mode
 MCU_NOBS   := 8
 QEMU_ARM   ?= qemu-system-arm
 ARM_SIZE   ?= arm-none-eabi-size
+ARM_OBJDUMP ?= arm-none-eabi-objdump
 MCU_CFLAGS := $(CSTD) $(WARN) -O2 -ffp-contract=off -ffunction-sections -fdata-sections -Iinclude \
               -Itools/mcu -I$(MCU) -DTQ_USER_CONFIG='"mcu_config.h"'
 MCU_LDFLAGS = -nostartfiles --specs=nosys.specs -Wl,--gc-sections -T tools/mcu/mps2-an386.ld
@@ -421,6 +424,49 @@ mcu-check: mcu
 	     END{printf "mcu-check: int8 demo flash %d bytes (budget %d), static RAM %d bytes incl. 1 KiB stack (budget %d)\n",f,fmax,r,rmax; exit !(f<=fmax && r<=rmax)}' \
 	    || { echo "mcu-check: the int8 demo is over its budget"; exit 1; }
 	@echo "mcu-check: int8 (Cortex-M4 DSP, RISC-V rv32imc) and float32 firmware match the host bit for bit on $(MCU_NOBS) stacks"
+
+# ---- training firmware (issue 11): fx DQN learn steps on the Cortex-M4 -------------------------
+# build/mcu/train-m4.elf runs MCU_TR_STEPS learn steps (tq_net_learn_fx: target forward, online
+# forward and backward, clipping, Adam; target sync every MCU_TR_SYNC steps) of the paper's
+# network at batch MCU_TR_BATCH on MCU_TR_N transitions recorded on the host (tinyq rollout of
+# seed 1's conformance actions) and linked into flash; mcu-check compares its output with
+# `tinyq learn` on the same data, bit for bit, and checks that the image does no floating-point
+# arithmetic (GCC may still spill integers to FPU registers: vmov/vldr/vpush are allowed).
+MCU_TR_N     := 40
+MCU_TR_STEPS := 4
+MCU_TR_BATCH := 8
+MCU_TR_SYNC  := 2
+MCU_TR_ARGS   = --model $(MCU)/model.safetensors --stacks $(MCU)/train.f32 --trajectory $(MCU)/train.csv \
+                --steps $(MCU_TR_STEPS) --batch $(MCU_TR_BATCH) --sync $(MCU_TR_SYNC) --seed 1
+# the learn step keeps small arrays on the stack (the fx kernels' per-call buffers)
+MCU_TR_STACK := 16384
+$(MCU)/train.f32 $(MCU)/train.csv &: $(TOOL) tests/data/conformance/seed_1/actions.txt
+	@mkdir -p $(MCU)
+	$(Q)head -n $(MCU_TR_N) tests/data/conformance/seed_1/actions.txt > $(MCU)/train_actions.txt
+	$(Q)$(TOOL) rollout --seed 1 --actions $(MCU)/train_actions.txt --stacks $(MCU)/train.f32 > $(MCU)/train.csv.tmp
+	$(Q)mv $(MCU)/train.csv.tmp $(MCU)/train.csv
+$(MCU)/train_obs.h: $(MCU)/train.f32
+	$(Q)$(TOOL) export --stacks $< --out $@
+$(MCU)/train_data.h: Makefile $(TOOL) $(MCU)/model.safetensors $(MCU)/train.f32 $(MCU)/train.csv
+	$(Q)$(TOOL) learn $(MCU_TR_ARGS) --header $@
+$(MCU)/obj/train.o: tools/mcu/train.c tools/mcu/learn.h tools/mcu/timer.h $(MCU)/train_obs.h $(MCU)/train_data.h $(HEADERS)
+	@mkdir -p $(dir $@)
+	@$(if $(Q),echo "  MCU-CC  $<")
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_CFLAGS) -c $< -o $@
+$(MCU)/obj/learn.o: tools/mcu/learn.h
+$(MCU)/train-m4.elf: $(MCU)/obj/train.o $(MCU)/obj/learn.o $(MCU_CORE_OBJ) $(MCU_RT_OBJ)
+	@$(if $(Q),echo "  MCU-LD  $@")
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(MCU_LDFLAGS) -Wl,--defsym=TQ_MCU_STACK=$(MCU_TR_STACK) -o $@ $^
+mcu: $(MCU)/train-m4.elf
+.PHONY: mcu-train-check
+mcu-check: mcu-train-check
+mcu-train-check: mcu
+	$(Q)$(MCU_QEMU) -kernel $(MCU)/train-m4.elf > $(MCU)/train-m4.out || { echo "mcu-check: train-m4.elf failed under QEMU"; cat $(MCU)/train-m4.out; exit 1; }
+	$(Q)$(TOOL) learn $(MCU_TR_ARGS) > $(MCU)/host-train.out
+	$(Q)cmp -s $(MCU)/train-m4.out $(MCU)/host-train.out || { echo "mcu-check: the training firmware's weights differ from tinyq learn's"; diff $(MCU)/train-m4.out $(MCU)/host-train.out | head; exit 1; }
+	$(Q)if $(ARM_OBJDUMP) -d $(MCU)/train-m4.elf | grep -E '^ +[0-9a-f]+:.*\sv(add|sub|mul|div|sqrt|cvt|fma|fms|fnm|nmul|nmla|nmls|mla|mls|neg|abs|cmp|rint|sel|maxnm|minnm)[a-z0-9.]*\s' | head -3 | grep .; then \
+	    echo "mcu-check: the training firmware contains floating-point arithmetic (above)"; exit 1; fi
+	@echo "mcu-check: fx training firmware ($(MCU_TR_STEPS) learn steps, batch $(MCU_TR_BATCH), target sync every $(MCU_TR_SYNC), paper's network) matches tinyq learn bit for bit, no floating-point arithmetic in the image"
 
 # ---- install ---------------------------------------------------------------------------------
 VERSION := 0.1.0

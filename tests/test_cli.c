@@ -31,6 +31,7 @@ static const row rows[] = {
     {"eval", "--model m --episodes 0 --seed 1", "invalid value for --episodes: '0'"},
     {"export", "--xavier 1 --numeric s9 --format c --out x.h", "invalid value for --numeric: 's9'"},
     {"infer", "--model m --input i --kernels turbo", "invalid value for --kernels: 'turbo'"},
+    {"learn", "--model m --stacks s --trajectory t --batch 33", "invalid value for --batch: '33'"},
     {"plot", "run --out ''", "invalid value for --out: ''"},
     {"report", "--replay-capacity 7", "invalid value for --replay-capacity: '7'"},
     {"rollout", "--seed -5 --actions a", "invalid value for --seed: '-5'"},

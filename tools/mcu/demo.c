@@ -89,15 +89,7 @@ static void load_stack(int s)
 #endif
 
 #ifdef TQ_MCU_REPORT
-#define TIMER0_CTRL (*(volatile uint32_t *)0x40000000u)
-#define TIMER0_VALUE (*(volatile uint32_t *)0x40000004u)
-#define TIMER0_RELOAD (*(volatile uint32_t *)0x40000008u)
-
-/* exactly 2n instructions: SUBS + BNE per round */
-__attribute__((noinline)) static void known_loop(uint32_t n)
-{
-    __asm volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(n)::"cc");
-}
+#include "timer.h"
 
 static void put_kv(const char *a, int32_t v1, const char *b, int32_t v2, const char *c,
                    int32_t v3)
@@ -126,10 +118,7 @@ int main(void)
     stack_paint();
     if (tq_net_infer_ws_size_s8() > sizeof ws)
         return 1;
-    TIMER0_CTRL = 0;
-    TIMER0_RELOAD = 0xffffffffu;
-    TIMER0_VALUE = 0xffffffffu;
-    TIMER0_CTRL = 1;
+    tq_timer_start();
     static const int32_t cal[3] = {1000, 100000, 1000000};
     for (int i = 0; i < 3; i++) {
         uint32_t t0 = TIMER0_VALUE;

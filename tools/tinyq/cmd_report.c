@@ -7,13 +7,14 @@
 #include "tinyq/net.h"
 #include "tinyq/replay.h"
 
-int tq_report_mcu(const char *model, const char *calib, const char *input, const char *src);
+int tq_report_mcu(const char *model, const char *calib, const char *input, const char *src,
+                  const char *traj, int train_batch);
 
 static void usage(FILE *f)
 {
     fprintf(f, "usage: tinyq report [--replay-capacity N]\n"
                "       tinyq report --model FILE --target cortex-m4 --calib STACKS [--input STACKS]\n"
-               "                    [--source DIR]\n\n"
+               "                    [--trajectory CSV] [--train-batch B] [--source DIR]\n\n"
                "Prints the memory map of the float32 reference network as 'name value' lines\n"
                "(bytes): one parameter block, gradients, Adam state, and the activations and\n"
                "scratch of the training workspace at the compile-time TQ_MAX_BATCH and of the\n"
@@ -29,14 +30,27 @@ static void usage(FILE *f)
                "every layer. Prints per layer params, MACs, weight and constant bytes, input,\n"
                "output and scratch bytes, instructions; totals; the firmware's flash and RAM; the\n"
                "error of each numeric variant against float32 on --input STACKS (default the\n"
-               "calibration stacks); last 'mcu_forward_instructions V' (one whole int8 forward).\n"
-               "  --source DIR   the tinyq source tree (default: where this program was built)\n");
+               "calibration stacks); then training in fixed point: the bytes of the fx training\n"
+               "state (parameters, target, gradients, Adam m and r, workspace, the batch's stacks,\n"
+               "replay per transition) and the instructions of one fx DQN learn step of the\n"
+               "paper's network (tools/mcu/train.c, timed the same way: whole, then per phase:\n"
+               "target forward, TD target, forward, loss, backward, clip, Adam) on the --input\n"
+               "stacks as transitions, last 'mcu_learn_step_instructions V'; finally\n"
+               "'mcu_forward_instructions V' (one whole int8 forward).\n"
+               "  --trajectory CSV  the tinyq rollout CSV of the --input stacks (actions,\n"
+               "                    rewards, done); without it the stacks in sequence with\n"
+               "                    action t mod 5 and reward 0\n"
+               "  --train-batch B   batch of the timed learn step, 0..32 (default 32, the\n"
+               "                    paper's; 0 leaves the training part out)\n"
+               "  --source DIR      the tinyq source tree (default: where this program was built)\n");
 }
 
 int tq_cmd_report(int argc, char **argv)
 {
     tq_dqn_config dc = tq_dqn_default_config();
-    const char *model = NULL, *target = NULL, *calib = NULL, *input = NULL, *src = NULL;
+    const char *model = NULL, *target = NULL, *calib = NULL, *input = NULL, *src = NULL,
+               *traj = NULL;
+    long train_batch = 32;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             usage(stdout);
@@ -50,11 +64,18 @@ int tq_cmd_report(int argc, char **argv)
             dc.replay_capacity = (uint32_t)cap;
             continue;
         }
+        if (strcmp(argv[i], "--train-batch") == 0 && i + 1 < argc) {
+            if (!tq_cli_parse_long("report", "--train-batch", argv[++i], 0, TQ_MAX_BATCH,
+                                   &train_batch))
+                return 2;
+            continue;
+        }
         const char **dst = !strcmp(argv[i], "--model")    ? &model
                            : !strcmp(argv[i], "--target") ? &target
                            : !strcmp(argv[i], "--calib")  ? &calib
                            : !strcmp(argv[i], "--input")  ? &input
                            : !strcmp(argv[i], "--source") ? &src
+                           : !strcmp(argv[i], "--trajectory") ? &traj
                                                           : NULL;
         if (dst && i + 1 < argc) {
             *dst = argv[++i];
@@ -65,7 +86,7 @@ int tq_cmd_report(int argc, char **argv)
         usage(stderr);
         return 2;
     }
-    if (model || target || calib || input || src) {
+    if (model || target || calib || input || src || traj) {
         if (!model || !target) {
             fprintf(stderr, "tinyq report: the deployment report needs --model FILE and "
                             "--target cortex-m4\n");
@@ -75,7 +96,7 @@ int tq_cmd_report(int argc, char **argv)
             fprintf(stderr, "tinyq report: unknown --target '%s' (known: cortex-m4)\n", target);
             return 2;
         }
-        return tq_report_mcu(model, calib, input, src);
+        return tq_report_mcu(model, calib, input, src, traj, (int)train_batch);
     }
     tq_net_mem_map m;
     tq_net_mem_map_get(&m);

@@ -9,6 +9,7 @@ const tq_cmd tq_cmds[] = {
     {"eval", tq_cmd_eval, "evaluate a model: greedy episodes on seeded tracks (scores)"},
     {"export", tq_cmd_export, "write a network as int8/float32 safetensors or a C header"},
     {"infer", tq_cmd_infer, "print Q-values and greedy actions of a network (safetensors)"},
+    {"learn", tq_cmd_learn, "fixed-point DQN learn steps on recorded transitions (the M4 training firmware's twin)"},
     {"plot", tq_cmd_plot, "draw the score, loss and filter pictures of a training run (PNG)"},
     {"report", tq_cmd_report, "print the memory map of the reference network"},
     {"rollout", tq_cmd_rollout, "replay CarRacing actions, print the trajectory (CSV)"},

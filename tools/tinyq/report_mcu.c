@@ -78,8 +78,12 @@ typedef struct layer_info {
     long params, macs, weight_bytes, const_bytes, in_bytes, out_bytes, scratch_bytes;
 } layer_info;
 
-int tq_report_mcu(const char *model, const char *calib, const char *input, const char *src);
-int tq_report_mcu(const char *model, const char *calib, const char *input, const char *src)
+int tq_report_train(const float *params, const float *x, size_t n, const char *stacks_path,
+                    const char *traj, int batch, const char *src, const char *dir);
+int tq_report_mcu(const char *model, const char *calib, const char *input, const char *src,
+                  const char *traj, int train_batch);
+int tq_report_mcu(const char *model, const char *calib, const char *input, const char *src,
+                  const char *traj, int train_batch)
 {
     static const char *const tools[3] = {"arm-none-eabi-gcc", "arm-none-eabi-size",
                                          "qemu-system-arm"};
@@ -256,6 +260,9 @@ int tq_report_mcu(const char *model, const char *calib, const char *input, const
                "ram_bytes %ld (budget %d: data %ld + bss %ld + stack %ld, %ld of it used)\n",
                flash, FLASH_BUDGET, obs, ram, RAM_BUDGET, data > 0 ? data : 0, bss, stk, stack);
         rc = variant_error(&m, x, n);
+        if (!rc && train_batch > 0)
+            rc = tq_report_train(m.params, x, n, input ? input : calib, traj, train_batch, src,
+                                 dir);
         printf("mcu_forward_instructions %ld\n", 40 * fwd);
         if (!rc && (flash > FLASH_BUDGET || ram > RAM_BUDGET)) {
             fprintf(stderr, "tinyq report: the int8 firmware is over the cortex-m4 budget "
