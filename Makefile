@@ -435,7 +435,7 @@ mcu-check: mcu
 MCU_TR_N     := 40
 MCU_TR_STEPS := 4
 MCU_TR_BATCH := 8
-MCU_TR_SYNC  := 2
+MCU_TR_SYNC  := 3
 MCU_TR_ARGS   = --model $(MCU)/model.safetensors --stacks $(MCU)/train.f32 --trajectory $(MCU)/train.csv \
                 --steps $(MCU_TR_STEPS) --batch $(MCU_TR_BATCH) --sync $(MCU_TR_SYNC) --seed 1
 # the learn step keeps small arrays on the stack (the fx kernels' per-call buffers)

@@ -41,17 +41,11 @@ static int64_t ws[TQ_TRAIN_WS_BYTES / 8];
 void tq_mcu_assert_fail(const char *file, int line);
 void tq_mcu_assert_fail(const char *file, int line)
 {
-    char buf[160], *p = buf;
-    const char *m = "tinyq train firmware: assertion failed: ";
-    while (*m)
-        *p++ = *m++;
-    for (const char *f = file; *f && p < buf + 120; f++)
-        *p++ = *f;
-    *p++ = ':';
-    p = tq_sh_fmt_i32(p, line);
-    *p++ = '\n';
-    *p = '\0';
-    tq_sh_puts(buf);
+    tq_sh_puts("tinyq train firmware: assertion failed: ");
+    tq_sh_puts(file);
+    char b[16] = ":", *p = tq_sh_fmt_i32(b + 1, line);
+    p[0] = '\n', p[1] = '\0';
+    tq_sh_puts(b);
     tq_sh_exit(2);
 }
 

@@ -7,7 +7,6 @@
  * first on loops of known length), then prints per layer parameters, MACs, bytes and
  * instructions, totals, the flash and RAM of the firmware, each numeric variant's error against
  * float32, and last `mcu_forward_instructions V`. */
-#include <glob.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -15,6 +14,7 @@
 #include <unistd.h>
 
 #include "cli.h"
+#include "mcu_run.h"
 #include "model.h"
 
 #ifndef TQ_SOURCE_DIR
@@ -127,7 +127,7 @@ int tq_report_mcu(const char *model, const char *calib, const char *input, const
             rc = 1;
         }
     }
-    char mh[4200], oh[4200], elf[4200], out[4200], cmd[16384];
+    char mh[4200], oh[4200], elf[4200], out[4200], cmd[4400];
     snprintf(mh, sizeof mh, "%s/model_s8.h", dir);
     snprintf(oh, sizeof oh, "%s/obs.h", dir);
     snprintf(elf, sizeof elf, "%s/report-m4.elf", dir);
@@ -137,58 +137,25 @@ int tq_report_mcu(const char *model, const char *calib, const char *input, const
     if (!rc)
         rc = tqm_write_c_stacks("report", oh, x, 1);
     if (!rc) {
-        glob_t gl;
-        char pat[4200];
-        snprintf(pat, sizeof pat, "%s/src/nn/*_s8.c", src);
-        size_t len = (size_t)snprintf(
-            cmd, sizeof cmd,
-            "arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard "
-            "-std=c11 -O2 -ffp-contract=off -ffunction-sections -fdata-sections -I'%s/include' "
-            "-I'%s/tools/mcu' -I'%s' -DTQ_USER_CONFIG='\"mcu_config.h\"' -DTQ_MCU_S8 "
-            "-DTQ_MCU_REPORT '%s/tools/mcu/demo.c' '%s/tools/mcu/startup.c' "
-            "'%s/tools/mcu/semihost.c'",
-            src, src, dir, src, src, src);
-        if (glob(pat, 0, NULL, &gl) == 0) {
-            for (size_t i = 0; i < gl.gl_pathc && len < sizeof cmd - 4200; i++)
-                len += (size_t)snprintf(cmd + len, sizeof cmd - len, " '%s'", gl.gl_pathv[i]);
-            globfree(&gl);
-        }
-        snprintf(cmd + len, sizeof cmd - len,
-                 " -nostartfiles --specs=nosys.specs -Wl,--gc-sections -T "
-                 "'%s/tools/mcu/mps2-an386.ld' -Wl,--defsym=TQ_MCU_STACK=1024 -o '%s'",
-                 src, elf);
-        if (system(cmd) != 0) {
-            fprintf(stderr, "tinyq report: building the firmware failed: %s\n", cmd);
-            rc = 1;
-        }
+        static const char *const srcs[] = {"tools/mcu/demo.c", "tools/mcu/startup.c",
+                                           "tools/mcu/semihost.c", "src/nn/*_s8.c", NULL};
+        rc = tqm_mcu_build("firmware", src, dir, "-DTQ_MCU_S8 -DTQ_MCU_REPORT", srcs, 1024, elf);
     }
-    if (!rc) {
-        snprintf(cmd, sizeof cmd,
-                 "timeout 300 qemu-system-arm -M mps2-an386 -display none -monitor none "
-                 "-serial none -chardev stdio,id=sh0 -semihosting-config "
-                 "enable=on,target=native,chardev=sh0 -icount shift=0 -kernel '%s' > '%s'",
-                 elf, out);
-        if (system(cmd) != 0) {
-            fprintf(stderr, "tinyq report: the firmware failed under QEMU: %s\n", cmd);
-            rc = 1;
-        }
-    }
-    long ticks[4] = {0}, reps[4] = {0}, fwd = -1, stack = -1, text = -1, data = -1, bss = -1,
-         stk = -1, obs = 0;
+    if (!rc)
+        rc = tqm_mcu_run("firmware", elf, out);
+    long ticks[4] = {0}, reps[4] = {0}, fwd = -1, stack = -1;
     int calib_ok = 1, ncal = 0;
     char calib_text[256] = "";
+    tqm_elf_sizes sz = {-1, -1, -1, -1, 0, 0};
     if (!rc) {
         FILE *f = fopen(out, "r");
         char line[256];
         while (f && fgets(line, sizeof line, f)) {
             long a, b, c;
-            if (sscanf(line, "calib %ld ticks %ld", &a, &b) == 2) {
-                calib_ok &= a == 40 * b; /* 2N instructions = N/20 ticks */
-                size_t l = strlen(calib_text);
-                snprintf(calib_text + l, sizeof calib_text - l, "%s%ld insns = %ld ticks",
-                         ncal++ ? ", " : "", a, b);
-            } else if (sscanf(line, "layer %ld ticks %ld reps %ld", &a, &b, &c) == 3 && a >= 0 &&
-                       a < 4) {
+            if (tqm_mcu_calib_line(line, &ncal, &calib_ok, calib_text, sizeof calib_text))
+                continue;
+            if (sscanf(line, "layer %ld ticks %ld reps %ld", &a, &b, &c) == 3 && a >= 0 &&
+                a < 4) {
                 ticks[a] = b;
                 reps[a] = c;
             } else if (sscanf(line, "forward 1 ticks %ld", &a) == 1)
@@ -198,33 +165,15 @@ int tq_report_mcu(const char *model, const char *calib, const char *input, const
         }
         if (f)
             fclose(f);
-        snprintf(cmd, sizeof cmd, "arm-none-eabi-size -A '%s'", elf);
-        FILE *p = popen(cmd, "r");
-        while (p && fgets(line, sizeof line, p)) {
-            char name[64];
-            long sz;
-            if (sscanf(line, "%63s %ld", name, &sz) != 2)
-                continue;
-            if (!strcmp(name, ".text"))
-                text = sz;
-            else if (!strcmp(name, ".data"))
-                data = sz;
-            else if (!strcmp(name, ".bss"))
-                bss = sz;
-            else if (!strcmp(name, ".stack"))
-                stk = sz;
-            else if (!strcmp(name, ".obs"))
-                obs = sz;
-        }
-        if (p)
-            pclose(p);
-        if (ncal != 3 || !calib_ok || fwd < 0 || reps[3] == 0 || text < 0) {
+        tqm_mcu_sizes(elf, &sz);
+        if (ncal != 3 || !calib_ok || fwd < 0 || reps[3] == 0 || sz.text < 0) {
             fprintf(stderr, "tinyq report: the firmware's timing output is incomplete or the "
                             "timer is not 40 instructions a tick (%s); see %s\n",
                     calib_text, out);
             rc = 1;
         }
     }
+    long text = sz.text, data = sz.data, bss = sz.bss, stk = sz.stack, obs = sz.obs;
     if (!rc) {
         /* the Cortex-M4 build takes the DSP path: 2 patches of 256 taps as int16 */
         const long m4_scratch = TQ_CONV_S8_COLS * 2 * 256;

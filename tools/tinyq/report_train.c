@@ -4,12 +4,12 @@
  * (TQ_MCU_REPORT) with arm-none-eabi-gcc and run under qemu-system-arm -M mps2-an386
  * -icount shift=0, the CMSDK TIMER0 (40 instructions a tick, checked on known loops) around
  * one whole tq_net_learn_fx and then around each of its phases. */
-#include <glob.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "cli.h"
 #include "learn_data.h"
+#include "mcu_run.h"
 #include "model.h"
 #include "tinyq/replay.h"
 
@@ -18,20 +18,6 @@
 
 int tq_report_train(const float *params, const float *x, size_t n, const char *stacks_path,
                     const char *traj, int batch, const char *src, const char *dir);
-
-/* appends ' PATH' for each match of src/pattern */
-static size_t add_glob(char *cmd, size_t len, size_t cap, const char *src, const char *pattern)
-{
-    glob_t gl;
-    char pat[4200];
-    snprintf(pat, sizeof pat, "%s/%s", src, pattern);
-    if (glob(pat, 0, NULL, &gl) == 0) {
-        for (size_t i = 0; i < gl.gl_pathc && len + 4200 < cap; i++)
-            len += (size_t)snprintf(cmd + len, cap - len, " '%s'", gl.gl_pathv[i]);
-        globfree(&gl);
-    }
-    return len;
-}
 
 int tq_report_train(const float *params, const float *x, size_t n, const char *stacks_path,
                     const char *traj, int batch, const char *src, const char *dir)
@@ -43,7 +29,7 @@ int tq_report_train(const float *params, const float *x, size_t n, const char *s
         return 1;
     if (d.n > REPORT_MAX_TRANSITIONS)
         d.n = REPORT_MAX_TRANSITIONS;
-    char oh[4200], dh[4200], elf[4200], out[4200], cmd[32768];
+    char oh[4200], dh[4200], elf[4200], out[4200];
     snprintf(oh, sizeof oh, "%s/train_obs.h", dir);
     snprintf(dh, sizeof dh, "%s/train_data.h", dir);
     snprintf(elf, sizeof elf, "%s/train-report-m4.elf", dir);
@@ -55,50 +41,30 @@ int tq_report_train(const float *params, const float *x, size_t n, const char *s
     int synthetic = d.synthetic, nt = d.n;
     tql_free(&d);
     if (!rc) {
-        size_t len = (size_t)snprintf(
-            cmd, sizeof cmd,
-            "arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard "
-            "-std=c11 -O2 -ffp-contract=off -ffunction-sections -fdata-sections -I'%s/include' "
-            "-I'%s/tools/mcu' -I'%s' -DTQ_USER_CONFIG='\"mcu_config.h\"' -DTQ_MCU_REPORT "
-            "'%s/tools/mcu/train.c' '%s/tools/mcu/learn.c' '%s/tools/mcu/startup.c' "
-            "'%s/tools/mcu/semihost.c' '%s/src/nn/rng.c' '%s/src/nn/status.c' '%s/src/nn/conv_shape.c'",
-            src, src, dir, src, src, src, src, src, src, src);
-        len = add_glob(cmd, len, sizeof cmd, src, "src/nn/*_fx.c");
-        snprintf(cmd + len, sizeof cmd - len,
-                 " -nostartfiles --specs=nosys.specs -Wl,--gc-sections -T "
-                 "'%s/tools/mcu/mps2-an386.ld' -Wl,--defsym=TQ_MCU_STACK=16384 -o '%s'",
-                 src, elf);
-        if (system(cmd) != 0) {
-            fprintf(stderr, "tinyq report: building the training firmware failed: %s\n", cmd);
-            rc = 1;
-        }
+        static const char *const srcs[] = {
+            "tools/mcu/train.c", "tools/mcu/learn.c",  "tools/mcu/startup.c",
+            "tools/mcu/semihost.c", "src/nn/rng.c", "src/nn/status.c",
+            "src/nn/conv_shape.c", "src/nn/*_fx.c", NULL};
+        rc = tqm_mcu_build("training firmware", src, dir, "-DTQ_MCU_REPORT", srcs, 16384, elf);
     }
-    if (!rc) {
-        snprintf(cmd, sizeof cmd,
-                 "timeout 600 qemu-system-arm -M mps2-an386 -display none -monitor none "
-                 "-serial none -chardev stdio,id=sh0 -semihosting-config "
-                 "enable=on,target=native,chardev=sh0 -icount shift=0 -kernel '%s' > '%s'",
-                 elf, out);
-        if (system(cmd) != 0) {
-            fprintf(stderr, "tinyq report: the training firmware failed under QEMU: %s\n", cmd);
-            rc = 1;
-        }
-    }
+    if (!rc)
+        rc = tqm_mcu_run("training firmware", elf, out);
     static const char *const phases[7] = {"target_forward", "td_target", "forward", "loss",
                                           "backward",       "clip",      "adam"};
-    long ph[7], learn = -1, stack = -1, bss = -1, psram = -1, text = -1, obs = 0;
+    long ph[7], learn = -1, stack = -1;
     for (int i = 0; i < 7; i++)
         ph[i] = -1;
     int ncal = 0, calib_ok = 1;
+    char calib_text[256] = "";
+    tqm_elf_sizes sz = {-1, -1, -1, -1, 0, 0};
     if (!rc) {
         FILE *f = fopen(out, "r");
         char line[256], name[32];
         while (f && fgets(line, sizeof line, f)) {
-            long a, b;
-            if (sscanf(line, "calib %ld ticks %ld", &a, &b) == 2) {
-                calib_ok &= a == 40 * b;
-                ncal++;
-            } else if (sscanf(line, "learn ticks %ld", &a) == 1)
+            long a;
+            if (tqm_mcu_calib_line(line, &ncal, &calib_ok, calib_text, sizeof calib_text))
+                continue;
+            if (sscanf(line, "learn ticks %ld", &a) == 1)
                 learn = a;
             else if (sscanf(line, "phase %31s ticks %ld", name, &a) == 2) {
                 for (int i = 0; i < 7; i++)
@@ -109,29 +75,14 @@ int tq_report_train(const float *params, const float *x, size_t n, const char *s
         }
         if (f)
             fclose(f);
-        snprintf(cmd, sizeof cmd, "arm-none-eabi-size -A '%s'", elf);
-        FILE *p = popen(cmd, "r");
-        while (p && fgets(line, sizeof line, p)) {
-            long sz;
-            if (sscanf(line, "%31s %ld", name, &sz) != 2)
-                continue;
-            if (!strcmp(name, ".text"))
-                text = sz;
-            else if (!strcmp(name, ".bss"))
-                bss = sz;
-            else if (!strcmp(name, ".psram"))
-                psram = sz;
-            else if (!strcmp(name, ".obs"))
-                obs = sz;
-        }
-        if (p)
-            pclose(p);
-        int complete = ncal == 3 && calib_ok && learn >= 0 && text >= 0;
+        tqm_mcu_sizes(elf, &sz);
+        int complete = ncal == 3 && calib_ok && learn >= 0 && sz.text >= 0;
         for (int i = 0; i < 7; i++)
             complete &= ph[i] >= 0;
         if (!complete) {
             fprintf(stderr, "tinyq report: the training firmware's timing output is incomplete "
-                            "or the timer is not 40 instructions a tick; see %s\n", out);
+                            "or the timer is not 40 instructions a tick (%s); see %s\n",
+                    calib_text, out);
             rc = 1;
         }
     }
@@ -157,7 +108,7 @@ int tq_report_train(const float *params, const float *x, size_t n, const char *s
         printf("train_firmware flash_bytes %ld (.obs frames %ld more) sram_bytes %ld (bss, of "
                "4 MiB at 0x20000000) psram_bytes %ld (of 16 MiB at 0x21000000) stack %d, %ld "
                "used\n",
-               text, obs, bss, psram, 16384, stack);
+               sz.text, sz.obs, sz.bss, sz.psram, 16384, stack);
         long sum = 0;
         for (int i = 0; i < 7; i++) {
             printf("train_phase %s instructions %ld\n", phases[i], 40 * ph[i]);
