@@ -23,6 +23,11 @@ int tq_report_train(const float *params, const float *x, size_t n, const char *s
                     const char *traj, int batch, const char *src, const char *dir)
 {
     tql_data d;
+    if (!traj && n < 2) {
+        printf("train not measured: %s holds 1 observation stack and a transition needs 2\n",
+               stacks_path);
+        return 0;
+    }
     if (!traj && n > REPORT_MAX_TRANSITIONS + 1)
         n = REPORT_MAX_TRANSITIONS + 1;
     if (tql_prepare("report", &d, params, x, n, stacks_path, traj))
