@@ -428,10 +428,12 @@ mcu-check: mcu
 # ---- training firmware (issue 11): fx DQN learn steps on the Cortex-M4 -------------------------
 # build/mcu/train-m4.elf runs MCU_TR_STEPS learn steps (tq_net_learn_fx: target forward, online
 # forward and backward, clipping, Adam; target sync every MCU_TR_SYNC steps) of the paper's
-# network at batch MCU_TR_BATCH on MCU_TR_N transitions recorded on the host (tinyq rollout of
-# seed 1's conformance actions) and linked into flash; mcu-check compares its output with
-# `tinyq learn` on the same data, bit for bit, and checks that the image does no floating-point
-# arithmetic (GCC may still spill integers to FPU registers: vmov/vldr/vpush are allowed).
+# network at batch MCU_TR_BATCH on the last MCU_TR_N transitions of a recorded CarRacing episode
+# (seed 1, tools/mcu/train-actions.txt: full gas, mixed actions, off the playfield at step 361,
+# so the last transition is a termination with reward -100), linked into flash; mcu-check
+# compares its output with `tinyq learn` on the same data, bit for bit, and checks that the
+# image does no floating-point arithmetic (GCC may still spill integers to FPU registers:
+# vmov/vldr/vpush are allowed).
 MCU_TR_N     := 40
 MCU_TR_STEPS := 4
 MCU_TR_BATCH := 8
@@ -440,11 +442,12 @@ MCU_TR_ARGS   = --model $(MCU)/model.safetensors --stacks $(MCU)/train.f32 --tra
                 --steps $(MCU_TR_STEPS) --batch $(MCU_TR_BATCH) --sync $(MCU_TR_SYNC) --seed 1
 # the learn step keeps small arrays on the stack (the fx kernels' per-call buffers)
 MCU_TR_STACK := 16384
-$(MCU)/train.f32 $(MCU)/train.csv &: $(TOOL) tests/data/conformance/seed_1/actions.txt
+$(MCU)/train.f32 $(MCU)/train.csv &: $(TOOL) tools/mcu/train-actions.txt
 	@mkdir -p $(MCU)
-	$(Q)head -n $(MCU_TR_N) tests/data/conformance/seed_1/actions.txt > $(MCU)/train_actions.txt
-	$(Q)$(TOOL) rollout --seed 1 --actions $(MCU)/train_actions.txt --stacks $(MCU)/train.f32 > $(MCU)/train.csv.tmp
-	$(Q)mv $(MCU)/train.csv.tmp $(MCU)/train.csv
+	$(Q)$(TOOL) rollout --seed 1 --actions tools/mcu/train-actions.txt --stacks $(MCU)/train-episode.f32 > $(MCU)/train-episode.csv
+	$(Q)tail -c $$(( ($(MCU_TR_N) + 1) * 112896 )) $(MCU)/train-episode.f32 > $(MCU)/train.f32
+	$(Q){ head -n 1 $(MCU)/train-episode.csv; tail -n $(MCU_TR_N) $(MCU)/train-episode.csv; } > $(MCU)/train.csv.tmp
+	$(Q)rm -f $(MCU)/train-episode.f32 && mv $(MCU)/train.csv.tmp $(MCU)/train.csv
 $(MCU)/train_obs.h: $(MCU)/train.f32
 	$(Q)$(TOOL) export --stacks $< --out $@
 $(MCU)/train_data.h: Makefile $(TOOL) $(MCU)/model.safetensors $(MCU)/train.f32 $(MCU)/train.csv

@@ -241,6 +241,14 @@ static void test_bad_transitions(void **state)
     row3[2] = '7'; /* row of step 3: action 7 */
     write_file("action7.csv", bad, strlen(bad));
     write_file("nohead.csv", strchr(csv, '\n') + 1, strlen(strchr(csv, '\n') + 1));
+    /* the row of step 5 left out: steps 4, 6 */
+    char *gap = strdup(csv), *r5 = gap;
+    for (int i = 0; i < 5; i++)
+        r5 = strchr(r5, '\n') + 1;
+    char *r6 = strchr(r5, '\n') + 1;
+    memmove(r5, r6, strlen(r6) + 1);
+    write_file("gap.csv", gap, strlen(gap));
+    free(gap);
     free(bad);
     static const struct {
         const char *stacks, *traj, *want;
@@ -251,6 +259,7 @@ static void test_bad_transitions(void **state)
                               "12 steps"},
         {"s.f32", "action7.csv", "action7.csv:4: the action is not a discrete action 0..4"},
         {"s.f32", "nohead.csv", "nohead.csv:1: not a tinyq rollout trajectory"},
+        {"s.f32", "gap.csv", "gap.csv:6: the step column is not the next step number"},
         {"s.f32", "missing.csv", "cannot open missing.csv"},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {

@@ -14,7 +14,7 @@
 
 /* One rollout CSV row: step,action,x,y,angle,vx,vy,reward,tiles_visited,terminated,truncated.
  * Returns NULL or what is wrong. */
-static const char *parse_row(char *line, long want_step, uint8_t *action, float *reward,
+static const char *parse_row(char *line, long *want_step, uint8_t *action, float *reward,
                              uint8_t *done)
 {
     char *field[11];
@@ -31,8 +31,9 @@ static const char *parse_row(char *line, long want_step, uint8_t *action, float 
     char *end;
     errno = 0;
     long step = strtol(field[0], &end, 10);
-    if (*field[0] == '\0' || *end || errno || step != want_step)
+    if (*field[0] == '\0' || *end || errno || step < 1 || (*want_step && step != *want_step))
         return "the step column is not the next step number";
+    *want_step = step + 1;
     long a = strtol(field[1], &end, 10);
     if (*field[1] == '\0' || *end || a < 0 || a >= TQ_NET_N_ACTIONS)
         return "the action is not a discrete action 0..4";
@@ -60,7 +61,7 @@ static int read_trajectory(const char *cmd, const char *path, int n, uint8_t *ac
     }
     char *line = NULL;
     size_t cap = 0;
-    long rows = 0, lno = 0;
+    long rows = 0, lno = 0, next_step = 0;
     int rc = 0;
     ssize_t len;
     while (!rc && (len = getline(&line, &cap, f)) != -1) {
@@ -76,7 +77,8 @@ static int read_trajectory(const char *cmd, const char *path, int n, uint8_t *ac
             continue;
         }
         if (rows < n) {
-            const char *why = parse_row(line, rows + 1, action + rows, reward + rows, done + rows);
+            const char *why = parse_row(line, &next_step, action + rows, reward + rows,
+                                        done + rows);
             if (why) {
                 fprintf(stderr, "tinyq %s: %s:%ld: %s\n", cmd, path, lno, why);
                 rc = 1;

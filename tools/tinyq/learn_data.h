@@ -26,7 +26,8 @@ typedef struct tql_data {
 
 /* From n_stacks observation stacks (tinyq rollout --stacks: step 0 = the reset) and the
  * rollout's CSV at traj_path (one row per step: transition t = stack t-1 -> stack t, action,
- * reward, done = terminated): exactly n_stacks - 1 rows are required. traj_path NULL: the
+ * reward, done = terminated): exactly n_stacks - 1 rows are required, of consecutive steps
+ * (a slice of a rollout: rows of steps s..s+n-1 with the stacks of steps s-1..s+n-1). traj_path NULL: the
  * stacks as consecutive transitions with action t mod 5, reward 0, not done (timing only).
  * stacks_path names the stacks in messages. params_f32 becomes the fx model
  * (tq_net_fx_from_f32). */
