@@ -2,13 +2,15 @@
  * tq_checkpoint_load) and what `tinyq train --resume` does next with its caller blob
  * (train_cfg_read_blob: "episode E" and the config text).
  *
- * A real checkpoint holds 10.8 MB of parameters, too big for a fuzzer, and a CRC no mutation
- * keeps right, so the first input byte m picks a mode:
+ * A real checkpoint holds 10.8 MB of parameters (8.1 MB in the fx format), too big for a
+ * fuzzer, and a CRC no mutation keeps right, so the first input byte m picks a mode:
  *   m bit 0 clear: the rest is a whole checkpoint, checked with the real CRC (tq_crc32);
- *   m bit 0 set:   the rest is a checkpoint WITHOUT its four parameter blocks (and without its
- *                  CRC): the target inserts the blocks (zeros) after the first PREFIX bytes and
- *                  checks the CRC with a function that always gives 0 (the CRC itself is
- *                  tested in test_checkpoint);
+ *   m bit 0 set:   the rest is a checkpoint WITHOUT its parameter blocks (and without its
+ *                  CRC): the target inserts the blocks (zeros) after the first PREFIX bytes
+ *                  (f32: the four float blocks; fx, format tag 1: after the reward exponent,
+ *                  the exponents and the Adam state, which stay in the input: the int16 and
+ *                  int32 blocks) and checks the CRC with a function that always gives 0 (the
+ *                  CRC itself is tested in test_checkpoint);
  *     bit 1: the body length field is set to the right value;
  *     bit 2: the 8 bytes after the prefix are a patch (u32 float index into the blocks, u32
  *            float bits), not part of the checkpoint;
@@ -16,8 +18,9 @@
  *     bit 4: a loaded checkpoint is saved again and must give the same bytes.
  * Checked: peek and load return only their documented codes with a message; what peek accepts
  * is consistent (config in range, records inside the buffer and the replay window); a loaded
- * agent has finite weights and moments, is between episodes, holds exactly the checkpoint's
- * records, with actions 0..4 (or none); saved again it is the same file. */
+ * agent (f32 or fx) is between episodes, holds exactly the checkpoint's records, with actions
+ * 0..4 (or none), f32: the file's weights and moments, all finite; saved again it is the same
+ * file. */
 #include <math.h>
 #include <string.h>
 
@@ -27,6 +30,10 @@
 
 #define PREFIX (TQ_CHECKPOINT_HEADER + 76 + 72) /* header, config, counters/RNG/bookkeeping */
 #define PARAM_BYTES ((size_t)16 * TQ_NET_N_PARAMS)
+/* fx: i32 reward exponent, 4 x 8 i32 exponents, u32 + 2 x u64 Adam state, u64 clamped count,
+ * then the int16 online/target and int32 m/r blocks */
+#define FX_HEAD (4 + 4 * 4 * TQ_NET_N_TENSORS + 4 + 8 + 8 + 8)
+#define FX_BLOCK_BYTES ((size_t)12 * TQ_NET_N_PARAMS)
 #define MAX_TAIL ((size_t)1 << 17)
 #define MAX_CAP 64u
 
@@ -56,10 +63,11 @@ static void le64(uint8_t *p, uint64_t v)
 static tq_dqn agent;
 static void *agent_mem;
 static uint32_t agent_cap;
+static tq_numeric agent_numeric;
 
 static tq_dqn *agent_for(const tq_dqn_config *cfg)
 {
-    if (!agent_mem || agent_cap != cfg->replay_capacity) {
+    if (!agent_mem || agent_cap != cfg->replay_capacity || agent_numeric != cfg->numeric) {
         free(agent_mem);
         tq_dqn_config c1 = *cfg;
         c1.batch = 1;
@@ -69,6 +77,7 @@ static tq_dqn *agent_for(const tq_dqn_config *cfg)
         FUZZ_CHECK(agent_mem != NULL);
         FUZZ_CHECK(tq_dqn_init(&agent, agent_mem, bytes, &c1, 1) == TQ_OK);
         agent_cap = cfg->replay_capacity;
+        agent_numeric = cfg->numeric;
     }
     agent.cfg = *cfg; /* the fields the layout does not depend on */
     return &agent;
@@ -90,7 +99,8 @@ static void check_loaded(const tq_dqn *a, const tq_checkpoint_info *info, const 
     FUZZ_CHECK(a->in_episode == 0);
     FUZZ_CHECK(a->replay.total == info->replay_total);
     FUZZ_CHECK(tq_replay_size(&a->replay) == info->replay_size);
-    check_params(a, buf + PREFIX);
+    if (info->numeric == TQ_NUMERIC_F32)
+        check_params(a, buf + PREFIX);
     const uint8_t *recs = buf + size - 4 - info->n_records * TQ_REPLAY_RECORD_BYTES;
     static uint8_t rec[TQ_REPLAY_RECORD_BYTES];
     for (uint64_t i = 0; i < info->n_records; i++) {
@@ -120,24 +130,28 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     tq_crc32_fn crc = NULL;
     uint32_t patch_at = 0;
     int patched = 0;
+    size_t head = PREFIX, zeros = PARAM_BYTES; /* the f32 layout */
     if (m & 1) {
-        if (size < PREFIX)
+        if (size >= 16 && data[12] == TQ_CHECKPOINT_TAG_FX && !data[13] && !data[14] &&
+            !data[15])
+            head = PREFIX + FX_HEAD, zeros = FX_BLOCK_BYTES;
+        if (size < head)
             return 0;
-        const uint8_t *tail = data + PREFIX;
-        size_t tail_n = size - PREFIX;
+        const uint8_t *tail = data + head;
+        size_t tail_n = size - head;
         if ((m & 4) && tail_n >= 8) {
             patch_at = (uint32_t)(((uint32_t)tail[0] | (uint32_t)tail[1] << 8 |
                                    (uint32_t)tail[2] << 16 | (uint32_t)tail[3] << 24) %
-                                  (PARAM_BYTES / 4));
-            memcpy(big + PREFIX + 4 * (size_t)patch_at, tail + 4, 4);
+                                  (zeros / 4));
+            memcpy(big + head + 4 * (size_t)patch_at, tail + 4, 4);
             patched = 1;
             tail += 8, tail_n -= 8;
         }
         if (tail_n > MAX_TAIL)
             tail_n = MAX_TAIL;
-        memcpy(big, data, PREFIX);
-        memcpy(big + PREFIX + PARAM_BYTES, tail, tail_n);
-        n = PREFIX + PARAM_BYTES + tail_n + 4;
+        memcpy(big, data, head);
+        memcpy(big + head + zeros, tail, tail_n);
+        n = head + zeros + tail_n + 4;
         le32(big + n - 4, 0);
         if (m & 2)
             le64(big + 16, (uint64_t)(n - TQ_CHECKPOINT_HEADER - 4));
@@ -174,7 +188,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         FUZZ_CHECK(st == TQ_OK || st == TQ_ERR_FORMAT);
         if (st == TQ_OK) {
             check_loaded(a, &info, buf, n, (m & 16) && (m & 1));
-            if (patched) { /* the one float that may not be 0 */
+            if (patched && info.numeric == TQ_NUMERIC_F32) { /* the one float not 0 */
                 size_t b = patch_at / TQ_NET_N_PARAMS, i = patch_at % TQ_NET_N_PARAMS;
                 const float *p[4] = {a->online, a->target, a->adam_m, a->adam_v};
                 FUZZ_CHECK(isfinite(p[b][i]) && (b < 3 || p[b][i] >= 0.0f));
@@ -185,6 +199,6 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
 out:
     if (patched)
-        memset(big + PREFIX + 4 * (size_t)patch_at, 0, 4);
+        memset(big + head + 4 * (size_t)patch_at, 0, 4);
     return 0;
 }

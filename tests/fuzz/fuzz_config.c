@@ -4,7 +4,7 @@
  * (train_cfg_read_blob). Checked: a refusal has a message (naming the file for a file); a text
  * with a NUL byte is refused; a file and the same text give the same verdict and, accepted,
  * the same config; an accepted config written back (train_cfg_write) reads back to the same
- * values; a blob accepted has E >= 1 and passes the range checks. */
+ * values (and passes the range checks again if it passed them); a blob accepted has E >= 1 and passes the range checks. */
 #include <string.h>
 #include <unistd.h>
 
@@ -13,9 +13,13 @@
 
 static char tmp_path[64];
 
+/* the same values (both start from train_cfg_default, which memsets); the "key was given"
+ * flags are not values: a config written back names every key that applies */
 static int same(const train_cfg *a, const train_cfg *b)
 {
-    return memcmp(a, b, sizeof *a) == 0; /* both start from train_cfg_default (memset) */
+    train_cfg x = *a, y = *b;
+    x.fx_key_set = y.fx_key_set = x.kernels_set = y.kernels_set = 0;
+    return memcmp(&x, &y, sizeof x) == 0;
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -55,6 +59,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         train_cfg back = train_cfg_default();
         FUZZ_CHECK(train_cfg_read_text(&back, out, len, err, sizeof err));
         FUZZ_CHECK(same(&back, &tc));
+        /* a config that passes the checks is written so that it passes them again */
+        if (train_cfg_check(&tc, err, sizeof err))
+            FUZZ_CHECK(train_cfg_check(&back, err, sizeof err));
         free(out);
     }
     /* as a checkpoint's blob */

@@ -1,6 +1,7 @@
 /* Fuzz target: the model loader of `tinyq infer` / `tinyq export` (tools/tinyq/model.c,
- * tqm_load_buffer): a float32 network, or an int8 one (tinyq export --numeric s8 --format
- * safetensors: 27 tensors, tq_st_load, then tq_net_s8_fold and tq_quant_check).
+ * tqm_load_buffer): a float32 network, an fx one (I16 tensors, model_parse_ex) or an int8 one
+ * (tinyq export --numeric s8 --format safetensors: 27 tensors, tq_st_load, then
+ * tq_net_s8_fold and tq_quant_check).
  *
  * An int8 file is 684 kB, 663,552 bytes of it fc1.weight, so the first input byte m picks:
  *   m bit 0 clear: the rest is the whole file;
@@ -12,13 +13,15 @@
  *            no signed overflow in the folded biases or the requantization).
  * Checked: 0 or 1 only; a refusal prints one "tinyq infer: in: ..." line (or out of memory)
  * and leaves nothing allocated; an accepted file is exactly one of float32 (finite weights)
- * or int8 (tq_quant_check passes again, positive finite scales). */
+ * (also fx: float32 values with the integers) or int8 (tq_quant_check passes again,
+ * positive finite scales). */
 #include <math.h>
 #include <string.h>
 
 #include "fuzz.h"
 #include "../../src/sim/outfile.c"
 #include "../../tools/tinyq/fileio.c"
+#include "../../tools/tinyq/model_file.c"
 #include "../../tools/tinyq/model.c"
 
 #define GAP ((size_t)256 * 2592)
@@ -58,6 +61,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     FUZZ_CHECK(cap != NULL);
     stderr = cap;
     tqm_model mod;
+    memset(&mod, 0, sizeof mod);
     int rc = tqm_load_buffer("infer", &mod, file, n, "in");
     stderr = saved;
     fclose(cap);
@@ -66,10 +70,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         FUZZ_CHECK(strncmp(msg, "tinyq infer: in: ", 17) == 0 ||
                    strcmp(msg, "tinyq infer: out of memory\n") == 0);
         FUZZ_CHECK(msg_len > 0 && memchr(msg, '\n', msg_len) == msg + msg_len - 1);
-        FUZZ_CHECK(mod.params == NULL && mod.s8 == NULL && !mod.has_f32 && !mod.has_s8);
+        FUZZ_CHECK(mod.params == NULL && mod.s8 == NULL && mod.fx == NULL && !mod.has_f32 &&
+                   !mod.has_s8 && !mod.has_fx);
     } else {
         FUZZ_CHECK(msg_len == 0);
-        FUZZ_CHECK(mod.has_f32 + mod.has_s8 == 1);
+        FUZZ_CHECK(mod.has_f32 + mod.has_s8 == 1 && (!mod.has_fx || mod.has_f32));
+        FUZZ_CHECK(mod.action_repeat >= 1 && mod.action_repeat <= 64);
         if (mod.has_f32) {
             for (size_t i = 0; i < TQ_NET_N_PARAMS; i++)
                 FUZZ_CHECK(isfinite(mod.params[i]));
