@@ -3,10 +3,11 @@
 # at least 1,000,000 environment steps) with a cheap but realistic config (action_repeat 4,
 # train_freq 8, batch 32, a 20,000-frame replay that wraps ~50 times), then three checks:
 #   - memory: VmRSS of the training process sampled every SOAK_EVERY seconds into DIR/rss.csv
-#     (elapsed_s,vmrss_kb); the first sample after learning starts and the last are compared;
+#     (elapsed_s,vmrss_kb,cpu_s,env_steps); the sample a quarter in and the last are compared;
 #   - no episode mixing in the replay: build/tools/replay_check DIR (every stored transition's
 #     stacks against the episode boundaries derived from log.csv, plus sampled minibatches);
-#   - steps/s steady: timing.csv's env_steps_per_s per tenth of the run.
+#   - steps/s steady: env steps/s per tenth of the run (log.csv lengths / timing.csv episode
+#     times, wall clock: depends on the machine's load) and CPU ms per env step per quarter.
 # Usage: tools/soak.sh DIR [EPISODES]       (DIR must not exist; runs under nice -n 10)
 #        tools/soak.sh --report DIR        (only the checks and the summary, on a finished DIR)
 set -eu
@@ -30,6 +31,12 @@ report() {
                    printf "rss at 1/4 of the run %d kB (t=%ds), at the end %d kB (t=%ds): change %+d kB\n",
                    v[a], t[a], v[n], t[n], v[n] - v[a] }' "$dir/rss.csv"
     fi
+    # CPU time per environment step (user + sys of the process, from the samples): steady
+    # whatever else the machine runs
+    awk -F, 'NR > 1 && NF >= 4 && $4 > 0 { n++; c[n] = $3; s[n] = $4 }
+         END { if (n < 5) exit; for (k = 0; k < 4; k++) { a = int(n * k / 4) + 1; b = int(n * (k + 1) / 4);
+                   if (s[b] > s[a]) printf "quarter %d (env steps %d-%d): %.3f ms CPU per env step\n",
+                       k + 1, s[a], s[b], 1000 * (c[b] - c[a]) / (s[b] - s[a]) } }' "$dir/rss.csv"
     awk -F, 'NR > 1 { n++; e[n] = $1; el[n] = $2; ep[n] = $3 }
          END { printf "elapsed %.0f s\n", el[n];
                # env steps/s of each tenth of the run, from the per-episode times
@@ -64,11 +71,15 @@ nice -n 10 "$TQ" train --episodes "$episodes" --out "$dir" --seed 7 --action_rep
     --target_sync 2500 --epsilon_decay_steps 100000 --no_reward_steps 0 \
     --max_episode_steps 1000 --checkpoint_every 1 --model_every 50 > "$dir/train.out" 2>&1 &
 pid=$!
-echo "elapsed_s,vmrss_kb" > "$dir/rss.csv"
+echo "elapsed_s,vmrss_kb,cpu_s,env_steps" > "$dir/rss.csv"
 t0=$(date +%s)
+tck=$(getconf CLK_TCK)
 while kill -0 "$pid" 2>/dev/null; do
     rss=$(awk '/^VmRSS:/ { print $2 }' "/proc/$pid/status" 2>/dev/null || true)
-    [ -n "$rss" ] && echo "$(($(date +%s) - t0)),$rss" >> "$dir/rss.csv"
+    cpu=$(awk -v t="$tck" '{ printf "%.2f", ($14 + $15) / t }' "/proc/$pid/stat" 2>/dev/null || true)
+    env=$(tail -n 1 "$dir/log.csv" 2>/dev/null | cut -d, -f2)
+    case $env in ''|*[!0-9]*) env=0 ;; esac
+    [ -n "$rss" ] && echo "$(($(date +%s) - t0)),$rss,$cpu,$env" >> "$dir/rss.csv"
     sleep "$EVERY"
 done
 wait "$pid" || { echo "soak: tinyq train failed (see $dir/train.out)" >&2; exit 1; }

@@ -33,12 +33,13 @@
 
 static const char *dir;
 
+/* names the violation and exits 1 (exit: what main holds stays reachable for valgrind) */
 static int die(const char *fmt, const char *a, unsigned long long b)
 {
     fprintf(stderr, "replay_check: %s: ", dir);
     fprintf(stderr, fmt, a, b);
     fprintf(stderr, "\n");
-    return 1;
+    exit(1);
 }
 
 static uint8_t *slurp(const char *path, size_t *n)
