@@ -249,18 +249,20 @@ static void check_fast_case(int m, int n, int k, unsigned flags, int isa, int th
         float *ap = malloc(tq_gemm_packed_a_size_f32(m, k) * sizeof *ap);
         float *bp = malloc(tq_gemm_packed_b_size_f32(n, k) * sizeof *bp);
         const unsigned keep = flags & TQ_GEMM_ACCUMULATE;
-        const unsigned variants[3] = {flags | TQ_GEMM_B_DIRECT, keep | TQ_GEMM_A_PACKED,
-                                      keep | TQ_GEMM_A_PACKED | TQ_GEMM_B_PACKED};
+        const unsigned variants[4] = {flags | TQ_GEMM_B_DIRECT, keep | TQ_GEMM_A_PACKED,
+                                      keep | TQ_GEMM_A_PACKED | TQ_GEMM_B_PACKED,
+                                      flags | TQ_GEMM_A_DIRECT};
         assert_non_null(ap && bp);
         tq_gemm_pack_a_ex_f32(ap, a, m, k, lda, flags & TQ_GEMM_TRANS_A, &ex);
         tq_gemm_pack_b_f32(bp, b, n, k, ldb, 0);
-        for (int v = 0; v < 3; v++) {
+        for (int v = 0; v < 4; v++) {
             const size_t nv = tq_gemm_scratch_size_f32(m, n, k, variants[v]);
             float *sv = malloc((nv + 1) * sizeof *sv);
             assert_non_null(sv);
             memcpy(cm, c0, nc * sizeof *cm);
-            tq_gemm_ex_f32(cm, sv, v ? ap : a, v == 2 ? bp : b, m, n, k, lda, ldb, ldc,
-                           variants[v], &ex);
+            /* A read in place (A_DIRECT, A not transposed) needs no scratch */
+            tq_gemm_ex_f32(cm, v == 3 && !ta ? NULL : sv, v == 1 || v == 2 ? ap : a, v == 2 ? bp : b, m,
+                           n, k, lda, ldb, ldc, variants[v], &ex);
             assert_memory_equal(c, cm, nc * sizeof *c);
             free(sv);
         }
@@ -327,6 +329,91 @@ static void test_fast_threads_same_bits(void **state)
             }
 }
 
+/* tq_gemm_taps_ex_f32: one fmaf chain per element over the taps, then the depths, of shifted
+ * views of one B (the convolutions' layout: offsets (t / kw) * ldb_row + t % kw), against
+ * that model in scalar fmaf bit for bit and against the reference to rounding; AVX2 and
+ * AVX-512, 1 and 3 tasks, edge tiles, accumulate */
+static void test_fast_taps_match_model(void **state)
+{
+    (void)state;
+    int isas[2];
+    const int n_isa = fast_isas(isas);
+    if (n_isa == 0)
+        tqt_skip("no fast kernel (AVX2 or AVX-512) on this CPU");
+    /* m, n, k, taps, row width of the image (the offsets' row step) */
+    const int dims[][5] = {{16, 419, 64, 4, 21}, {32, 89, 64, 4, 10}, {5, 50, 7, 3, 9},
+                           {9, 97, 33, 9, 13},   {1, 1, 1, 1, 1},    {8, 48, 16, 2, 48}};
+    tq_rng r;
+    tq_rng_seed(&r, 33, 0);
+    for (size_t d = 0; d < sizeof dims / sizeof dims[0]; d++) {
+        const int m = dims[d][0], n = dims[d][1], k = dims[d][2], taps = dims[d][3];
+        const int row = dims[d][4], kw = taps >= 4 ? 2 + (taps == 9) : taps;
+        const int ldb = n + 7, ldc = n + 1;
+        int off[9];
+        int max_off = 0;
+        for (int t = 0; t < taps; t++) {
+            off[t] = (t / kw) * row + t % kw;
+            max_off = off[t] > max_off ? off[t] : max_off;
+        }
+        const size_t nb = (size_t)max_off + (size_t)k * ldb, nc = (size_t)m * ldc;
+        const int kt = taps * k;
+        float *a = malloc((size_t)m * kt * sizeof *a), *b = malloc(nb * sizeof *b);
+        float *ap = malloc(tq_gemm_packed_a_size_f32(m, kt) * sizeof *ap);
+        float *c0 = malloc(nc * sizeof *c0), *c = malloc(nc * sizeof *c);
+        float *cm = malloc(nc * sizeof *cm), *cref = malloc(nc * sizeof *cref);
+        assert_non_null(a && b && ap && c0 && c && cm && cref);
+        tqt_fill_uniform(a, (size_t)m * kt, &r, -1, 1);
+        tqt_fill_uniform(b, nb, &r, -1, 1);
+        tqt_fill_uniform(c0, nc, &r, -1, 1);
+        for (int accumulate = 0; accumulate < 2; accumulate++) {
+            /* the model and the reference (taps as separate products, double sums) */
+            memcpy(cm, c0, nc * sizeof *cm);
+            for (int i = 0; i < m; i++)
+                for (int j = 0; j < n; j++) {
+                    float s = 0.0f;
+                    double sd = 0.0;
+                    for (int t = 0; t < taps; t++)
+                        for (int p = 0; p < k; p++) {
+                            const float av = a[(size_t)i * kt + (size_t)t * k + p];
+                            const float bv = b[off[t] + (size_t)p * ldb + j];
+                            s = fmaf(av, bv, s);
+                            sd += (double)av * bv;
+                        }
+                    float *cij = &cm[(size_t)i * ldc + j];
+                    cref[(size_t)i * ldc + j] = (float)((accumulate ? *cij : 0.0) + sd);
+                    *cij = accumulate ? *cij + s : s;
+                }
+            for (int i = 0; i < n_isa; i++)
+                for (int threads = 1; threads <= 3; threads += 2) {
+                    int calls = 0;
+                    tq_exec ex;
+                    assert_int_equal(
+                        tq_exec_init(&ex, TQ_KERNELS_FAST, threads, reverse_for, &calls), TQ_OK);
+                    ex.isa = isas[i];
+                    assert_true(tq_gemm_fast_ex(&ex));
+                    tq_gemm_pack_a_ex_f32(ap, a, m, kt, kt, 0, &ex);
+                    memcpy(c, c0, nc * sizeof *c);
+                    tq_gemm_taps_ex_f32(c, ap, b, off, taps, m, n, k, ldb, ldc,
+                                        accumulate ? TQ_GEMM_ACCUMULATE : 0u, &ex);
+                    if (memcmp(c, cm, nc * sizeof *c) != 0)
+                        print_error("taps %s m=%d n=%d k=%d taps=%d threads=%d differ\n",
+                                    tq_exec_isa_name(isas[i]), m, n, k, taps, threads);
+                    assert_memory_equal(c, cm, nc * sizeof *c);
+                    for (int row_i = 0; row_i < m; row_i++)
+                        assert_true(tqt_max_rel_err(c + (size_t)row_i * ldc,
+                                                    cref + (size_t)row_i * ldc, (size_t)n,
+                                                    1.0) < 1e-5);
+                }
+        }
+        free(a), free(b), free(ap), free(c0), free(c), free(cm), free(cref);
+    }
+    /* no fast kernels: the callers take the plain products */
+    assert_false(tq_gemm_fast_ex(NULL));
+    tq_exec ref;
+    assert_int_equal(tq_exec_init(&ref, TQ_KERNELS_REF, 1, NULL, NULL), TQ_OK);
+    assert_false(tq_gemm_fast_ex(&ref));
+}
+
 static void test_exec_init_checks(void **state)
 {
     (void)state;
@@ -350,6 +437,7 @@ int main(void)
         cmocka_unit_test(test_dot_path_needs_no_scratch),
         cmocka_unit_test(test_fast_matches_model_and_reference),
         cmocka_unit_test(test_fast_threads_same_bits),
+        cmocka_unit_test(test_fast_taps_match_model),
         cmocka_unit_test(test_exec_init_checks),
     };
     return cmocka_run_group_tests_name("gemm", tests, NULL, NULL);

@@ -38,6 +38,10 @@ extern "C" {
                                  e.g. shifted views of an image; ignored with TRANS_B */
 #define TQ_GEMM_A_PACKED 32u  /* a is op(A) already in the packed-A layout below; lda and
                                  TRANS_A unused: for an A shared by many products */
+#define TQ_GEMM_A_DIRECT 64u  /* fast kernels: read A (not transposed) in place, row by row,
+                                 instead of packing it: for a large A used once (a dense
+                                 layer's weights); the same bits; ignored with TRANS_A or
+                                 A_PACKED and by the reference kernels */
 
 /* Packed layout of op(B) (k, n): column panels of TQ_GEMM_NR columns, the last one padded
  * with zeros; panel q holds rows 0..k-1 of its columns, TQ_GEMM_NR floats per row, and
@@ -108,6 +112,25 @@ void tq_gemm_ex_f32(float *c,       /* (m, ldc) */
  * in 16 lanes, reduced lane[l] += lane[l + w] for w = 8, 4, 2, 1). tests/test_gemm.c checks
  * the kernels bit for bit against that description in scalar fmaf. */
 #define TQ_GEMM_FAST_KC 128
+
+/* 1 when ex selects fast kernels this CPU (and build) runs, else 0: then tq_gemm_ex_f32 is
+ * tq_gemm_f32 and tq_gemm_pack_a_ex_f32 packs the reference layout. */
+int tq_gemm_fast_ex(const tq_exec *ex);
+
+/* Sum of shifted products, the fast kernels' convolution by taps:
+ *   C (m, n) (+)= sum over t < taps of A_t B_t
+ * A_t = columns t*k .. t*k+k-1 of A (m, taps*k), given packed by tq_gemm_pack_a_ex_f32 with
+ * the same ex; B_t row-major (k, ldb) at b + off[t] (shifted views of one image, overlapping
+ * freely). Each element is one fmaf chain over t and then p in order, no depth blocks (the
+ * same bits for AVX2, AVX-512 and any thread count). TQ_GEMM_ACCUMULATE is the only flag.
+ * Only for an ex with tq_gemm_fast_ex(ex) (TQ_ASSERT); without fast kernels a caller runs
+ * the taps as separate tq_gemm_ex_f32 products. */
+void tq_gemm_taps_ex_f32(float *c,        /* (m, ldc) */
+                        const float *ap, /* (tq_gemm_packed_a_size_f32(m, taps * k)) */
+                        const float *b,  /* (max(off) + k * ldb) */
+                        const int *off,  /* (taps) */
+                        int taps, int m, int n, int k, int ldb, int ldc, unsigned flags,
+                        const tq_exec *ex);
 
 /* Reference GEMM: same contract, no scratch. */
 void tq_gemm_ref_f32(float *c,       /* (m, ldc) */

@@ -113,6 +113,26 @@ static void s2d_weights(float *restrict wk, const float *restrict w, const tq_co
                         }
 }
 
+/* The same weights as one (C_out, taps*Cd) matrix, tap-major: wr[o][tap*Cd + cd] (the fast
+ * kernels' tq_gemm_taps_ex_f32 sums all taps in one chain) */
+static void s2d_weight_rows(float *restrict wr, const float *restrict w, const tq_conv_shape *g)
+{
+    const int S = g->stride, K = g->k, Kd = K / S, Cd = g->c_in * S * S, rows = Kd * Kd * Cd;
+    for (int o = 0; o < g->c_out; o++)
+        for (int c = 0; c < g->c_in; c++)
+            for (int kid = 0; kid < Kd; kid++)
+                for (int si = 0; si < S; si++)
+                    for (int kjd = 0; kjd < Kd; kjd++)
+                        for (int sj = 0; sj < S; sj++) {
+                            int tap = kid * Kd + kjd, cd = (c * S + si) * S + sj;
+                            int ki = kid * S + si, kj = kjd * S + sj;
+                            wr[(size_t)o * rows + (size_t)tap * Cd + cd] =
+                                w[(((size_t)o * g->c_in + c) * K + ki) * K + kj];
+                        }
+}
+
+#define TAPS_MAX 64 /* taps of a space-to-depth kernel (K/S)^2 on the fast path */
+
 /* output columns of the "wide" grid: W_in columns per output row, the last row cut at W_out */
 static int wide_cols(const tq_conv_shape *g)
 {
@@ -250,6 +270,13 @@ static void conv_sample_taps(float *ys, float *yw, float *gs, const float *xs, c
     const int H = g->h_in, W = g->w_in, K = g->k, C = g->c_in, nw = wide_cols(g);
     const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
     const size_t step = tap_packed_floats(g, 0);
+    if (tq_gemm_fast_ex(ex)) { /* wkp: all taps as one packed (C_out, K*K*C) matrix */
+        int off[TAPS_MAX];
+        TQ_ASSERT(K * K <= TAPS_MAX);
+        for (int t = 0; t < K * K; t++)
+            off[t] = (t / K) * W + t % K;
+        tq_gemm_taps_ex_f32(yw, wkp, xs, off, K * K, g->c_out, nw, C, H * W, nw, 0, ex);
+    } else
     for (int ki = 0; ki < K; ki++)
         for (int kj = 0; kj < K; kj++) {
             int tap = ki * K + kj;
@@ -303,8 +330,13 @@ void tq_conv_forward_ex_f32(float *y, float *scratch, const float *x, const floa
     if (use_s2d(g)) {
         const tq_conv_shape gd = s2d_shape(g);
         float *wk = scratch, *wkp = wk + (size_t)g->c_out * rows;
-        s2d_weights(wk, w, g);
-        pack_taps(wkp, wk, &gd, 0, ex);
+        if (tq_gemm_fast_ex(ex)) { /* one matrix of all taps, tap-major columns */
+            s2d_weight_rows(wk, w, g);
+            tq_gemm_pack_a_ex_f32(wkp, wk, g->c_out, rows, rows, 0, ex);
+        } else {
+            s2d_weights(wk, w, g);
+            pack_taps(wkp, wk, &gd, 0, ex);
+        }
         fwd_job j = {y, wkp + taps_packed_floats(&gd, 0), x, wkp, b, n, conv_tasks(ex), g, &gd,
                      serial_exec(ex)};
         run_tasks(ex, fwd_task, &j, j.ntasks);

@@ -18,15 +18,24 @@ static TGT inline __m256i lane_mask(int left)
     return _mm256_cmpgt_epi32(_mm256_set1_epi32(left), idx);
 }
 
-/* one 4 x 24 tile, nr <= 24 columns and mr <= 4 rows valid; full: nr == 24 (plain loads) */
+/* Where row i of A sits at depth p: packed panels (kc, MR), or (direct, ars > 0) row-major
+ * rows ars floats apart, read in place. */
+#define A_AT(ap, ars, direct, i, p) ((direct) ? (ap) + (long)(i) * (ars) + (p) : (ap) + (long)(p) * MR + (i))
+
+/* one 4 x 24 tile, nr <= 24 columns and mr <= 4 rows valid; full: nr == 24 (plain loads); a
+ * direct A has only mr rows (the missing ones repeat row 0 and are not stored) */
 static TGT inline __attribute__((always_inline)) void
-tile_body(float *c, int ldc, const float *ap, const float *b, int ldb, int kc, int mr, int nr,
-          int accumulate, const int full)
+tile_body(float *c, int ldc, const float *ap, int ars, const float *b0p, int ldb, int kc,
+          const int *off, int nseg, int mr, int nr, int accumulate, const int full,
+          const int direct)
 {
+    const int r1 = mr > 1, r2 = mr > 2 ? 2 : 0, r3 = mr > 3 ? 3 : 0;
     const __m256i k0 = lane_mask(nr), k1 = lane_mask(nr - 8), k2 = lane_mask(nr - 16);
     __m256 c00 = _mm256_setzero_ps(), c01 = c00, c02 = c00, c10 = c00, c11 = c00, c12 = c00;
     __m256 c20 = c00, c21 = c00, c22 = c00, c30 = c00, c31 = c00, c32 = c00;
-    for (int p = 0; p < kc; p++, ap += MR, b += ldb) {
+    for (int sg = 0, p = 0; sg < nseg; sg++)
+    for (const float *b = b0p + (off ? off[sg] : 0), *bend = b + (long)kc * ldb; b != bend;
+         p++, b += ldb) {
         __m256 b0, b1, b2;
         if (full) {
             b0 = _mm256_loadu_ps(b);
@@ -38,12 +47,12 @@ tile_body(float *c, int ldc, const float *ap, const float *b, int ldb, int kc, i
             b2 = _mm256_maskload_ps(b + 16, k2);
         }
         __m256 a;
-#define ROW(i)                                                                                     \
-    a = _mm256_broadcast_ss(ap + i);                                                               \
+#define ROW(i, ri)                                                                                 \
+    a = _mm256_broadcast_ss(A_AT(ap, ars, direct, direct ? ri : i, p));                           \
     c##i##0 = _mm256_fmadd_ps(a, b0, c##i##0);                                                     \
     c##i##1 = _mm256_fmadd_ps(a, b1, c##i##1);                                                     \
     c##i##2 = _mm256_fmadd_ps(a, b2, c##i##2);
-        ROW(0) ROW(1) ROW(2) ROW(3)
+        ROW(0, 0) ROW(1, r1) ROW(2, r2) ROW(3, r3)
 #undef ROW
     }
     const __m256 acc[MR][3] = {{c00, c01, c02}, {c10, c11, c12}, {c20, c21, c22},
@@ -65,30 +74,34 @@ tile_body(float *c, int ldc, const float *ap, const float *b, int ldb, int kc, i
         }
 }
 
-static TGT void tile_full(float *c, int ldc, const float *ap, const float *b, int ldb, int kc,
-                          int mr, int accumulate)
-{
-    tile_body(c, ldc, ap, b, ldb, kc, mr, NR, accumulate, 1);
-}
+#define TILE_FN(name, full, direct)                                                                \
+    static TGT void name(float *c, int ldc, const float *ap, int ars, const float *b, int ldb,   \
+                         int kc, const int *off, int nseg, int mr, int nr, int accumulate)        \
+    {                                                                                              \
+        tile_body(c, ldc, ap, ars, b, ldb, kc, off, nseg, mr, nr, accumulate, full, direct);       \
+    }
+TILE_FN(tile_full, 1, 0)
+TILE_FN(tile_part, 0, 0)
+TILE_FN(tile_full_direct, 1, 1)
+TILE_FN(tile_part_direct, 0, 1)
+#undef TILE_FN
 
-static TGT void tile_part(float *c, int ldc, const float *ap, const float *b, int ldb, int kc,
-                          int mr, int nr, int accumulate)
-{
-    tile_body(c, ldc, ap, b, ldb, kc, mr, nr, accumulate, 0);
-}
-
-TGT void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, long apanel, int m,
-                            const float *b, int ldb, int j0, int j1, int kc, int accumulate)
+TGT void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, long apanel, int ars, int m,
+                            const float *b, int ldb, int j0, int j1, int kc, const int *off,
+                            int nseg, int accumulate)
 {
     for (int jr = j0; jr < j1; jr += NR) {
         const int nr = j1 - jr < NR ? j1 - jr : NR;
         for (int ir = 0; ir < m; ir += MR) {
             const int mr = m - ir < MR ? m - ir : MR;
             float *ct = c + (long)ir * ldc + jr;
-            if (nr == NR)
-                tile_full(ct, ldc, ap + ir / MR * apanel, b + jr, ldb, kc, mr, accumulate);
+            const float *at = ap + ir / MR * apanel;
+            if (ars)
+                (nr == NR ? tile_full_direct : tile_part_direct)(ct, ldc, at, ars, b + jr, ldb, kc,
+                                                                 off, nseg, mr, nr, accumulate);
             else
-                tile_part(ct, ldc, ap + ir / MR * apanel, b + jr, ldb, kc, mr, nr, accumulate);
+                (nr == NR ? tile_full : tile_part)(ct, ldc, at, 0, b + jr, ldb, kc, off,
+                                                   nseg, mr, nr, accumulate);
         }
     }
 }

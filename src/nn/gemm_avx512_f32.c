@@ -16,26 +16,42 @@ static TGT inline __mmask16 lane_mask(int nr, int v)
     return left >= 16 ? (__mmask16)0xFFFF : left <= 0 ? (__mmask16)0 : (__mmask16)((1u << left) - 1u);
 }
 
-/* one 8 x 48 tile, nr <= 48 columns and mr <= 8 rows of it valid */
-static TGT void tile(float *c, int ldc, const float *ap, const float *b, int ldb, int kc, int mr,
-                     int nr, int accumulate)
+/* Where row i of A sits at depth p: packed panels (kc, MR), or (direct, ars > 0) row-major
+ * rows ars floats apart, read in place. */
+#define A_AT(ap, ars, direct, i, p) ((direct) ? (ap)[(long)(i) * (ars) + (p)] : (ap)[(long)(p) * MR + (i)])
+
+/* one 8 x (16 nv) tile, nr <= 16 nv columns and mr <= 8 rows of it valid (a direct A has
+ * only mr rows: the missing ones repeat row 0 and are not stored) */
+static TGT inline __attribute__((always_inline)) void
+tile_body(float *c, int ldc, const float *ap, int ars, const float *b0p, int ldb, int kc,
+          const int *off, int nseg, int mr, int nr, int accumulate, const int nv, const int direct,
+          const int full)
 {
+    /* full: all 16 nv columns valid, plain loads (no masks to keep in registers) */
     const __mmask16 k0 = lane_mask(nr, 0), k1 = lane_mask(nr, 1), k2 = lane_mask(nr, 2);
     __m512 c00 = _mm512_setzero_ps(), c01 = c00, c02 = c00, c10 = c00, c11 = c00, c12 = c00;
     __m512 c20 = c00, c21 = c00, c22 = c00, c30 = c00, c31 = c00, c32 = c00;
     __m512 c40 = c00, c41 = c00, c42 = c00, c50 = c00, c51 = c00, c52 = c00;
     __m512 c60 = c00, c61 = c00, c62 = c00, c70 = c00, c71 = c00, c72 = c00;
-    for (int p = 0; p < kc; p++, ap += MR, b += ldb) {
-        const __m512 b0 = _mm512_maskz_loadu_ps(k0, b);
-        const __m512 b1 = _mm512_maskz_loadu_ps(k1, b + 16);
-        const __m512 b2 = _mm512_maskz_loadu_ps(k2, b + 32);
+    const int r1 = mr > 1, r2 = mr > 2 ? 2 : 0, r3 = mr > 3 ? 3 : 0, r4 = mr > 4 ? 4 : 0;
+    const int r5 = mr > 5 ? 5 : 0, r6 = mr > 6 ? 6 : 0, r7 = mr > 7 ? 7 : 0;
+    for (int sg = 0, p = 0; sg < nseg; sg++)
+    for (const float *b = b0p + (off ? off[sg] : 0), *bend = b + (long)kc * ldb; b != bend;
+         p++, b += ldb) {
+        const __m512 b0 = full ? _mm512_loadu_ps(b) : _mm512_maskz_loadu_ps(k0, b);
+        const __m512 b1 = nv < 2 ? b0 : full ? _mm512_loadu_ps(b + 16)
+                                             : _mm512_maskz_loadu_ps(k1, b + 16);
+        const __m512 b2 = nv < 3 ? b0 : full ? _mm512_loadu_ps(b + 32)
+                                             : _mm512_maskz_loadu_ps(k2, b + 32);
         __m512 a;
-#define ROW(i)                                                                                     \
-    a = _mm512_set1_ps(ap[i]);                                                                     \
+#define ROW(i, ri)                                                                                 \
+    a = _mm512_set1_ps(A_AT(ap, ars, direct, direct ? ri : i, p));                                \
     c##i##0 = _mm512_fmadd_ps(a, b0, c##i##0);                                                     \
-    c##i##1 = _mm512_fmadd_ps(a, b1, c##i##1);                                                     \
-    c##i##2 = _mm512_fmadd_ps(a, b2, c##i##2);
-        ROW(0) ROW(1) ROW(2) ROW(3) ROW(4) ROW(5) ROW(6) ROW(7)
+    if (nv > 1)                                                                                    \
+        c##i##1 = _mm512_fmadd_ps(a, b1, c##i##1);                                                 \
+    if (nv > 2)                                                                                    \
+        c##i##2 = _mm512_fmadd_ps(a, b2, c##i##2);
+        ROW(0, 0) ROW(1, r1) ROW(2, r2) ROW(3, r3) ROW(4, r4) ROW(5, r5) ROW(6, r6) ROW(7, r7)
 #undef ROW
     }
     const __m512 acc[MR][3] = {{c00, c01, c02}, {c10, c11, c12}, {c20, c21, c22},
@@ -43,7 +59,7 @@ static TGT void tile(float *c, int ldc, const float *ap, const float *b, int ldb
                                {c60, c61, c62}, {c70, c71, c72}};
     const __mmask16 km[3] = {k0, k1, k2};
     for (int i = 0; i < mr; i++)
-        for (int v = 0; v < 3; v++) {
+        for (int v = 0; v < nv; v++) {
             if (!km[v])
                 continue;
             float *cv = c + (long)i * ldc + 16 * v;
@@ -54,43 +70,45 @@ static TGT void tile(float *c, int ldc, const float *ap, const float *b, int ldb
         }
 }
 
-/* one 8 x 16 tile (nr <= 16): narrow B panels (the packed-B layout's 12 columns) */
-static TGT void tile16(float *c, int ldc, const float *ap, const float *b, int ldb, int kc,
-                       int mr, int nr, int accumulate)
-{
-    const __mmask16 k0 = lane_mask(nr, 0);
-    __m512 c0 = _mm512_setzero_ps(), c1 = c0, c2 = c0, c3 = c0, c4 = c0, c5 = c0, c6 = c0,
-           c7 = c0;
-    for (int p = 0; p < kc; p++, ap += MR, b += ldb) {
-        const __m512 b0 = _mm512_maskz_loadu_ps(k0, b);
-        c0 = _mm512_fmadd_ps(_mm512_set1_ps(ap[0]), b0, c0);
-        c1 = _mm512_fmadd_ps(_mm512_set1_ps(ap[1]), b0, c1);
-        c2 = _mm512_fmadd_ps(_mm512_set1_ps(ap[2]), b0, c2);
-        c3 = _mm512_fmadd_ps(_mm512_set1_ps(ap[3]), b0, c3);
-        c4 = _mm512_fmadd_ps(_mm512_set1_ps(ap[4]), b0, c4);
-        c5 = _mm512_fmadd_ps(_mm512_set1_ps(ap[5]), b0, c5);
-        c6 = _mm512_fmadd_ps(_mm512_set1_ps(ap[6]), b0, c6);
-        c7 = _mm512_fmadd_ps(_mm512_set1_ps(ap[7]), b0, c7);
+typedef void tile_fn(float *c, int ldc, const float *ap, int ars, const float *b, int ldb, int kc,
+                     const int *off, int nseg, int mr, int nr, int accumulate);
+#define TILE_FN(name, nv, direct, full)                                                            \
+    static TGT void name(float *c, int ldc, const float *ap, int ars, const float *b, int ldb,   \
+                         int kc, const int *off, int nseg, int mr, int nr, int accumulate)        \
+    {                                                                                              \
+        tile_body(c, ldc, ap, ars, b, ldb, kc, off, nseg, mr, nr, accumulate, nv, direct, full);   \
     }
-    const __m512 acc[MR] = {c0, c1, c2, c3, c4, c5, c6, c7};
-    for (int i = 0; i < mr; i++) {
-        float *ci = c + (long)i * ldc;
-        __m512 t = acc[i];
-        if (accumulate)
-            t = _mm512_add_ps(_mm512_maskz_loadu_ps(k0, ci), t);
-        _mm512_mask_storeu_ps(ci, k0, t);
-    }
-}
+/* 48, 32 and 16 columns (16: the packed-B layout's 12-column panels), packed or direct A,
+ * all columns valid or some */
+TILE_FN(tile48f, 3, 0, 1)
+TILE_FN(tile48, 3, 0, 0)
+TILE_FN(tile32f, 2, 0, 1)
+TILE_FN(tile32, 2, 0, 0)
+TILE_FN(tile16, 1, 0, 0)
+TILE_FN(tile48f_direct, 3, 1, 1)
+TILE_FN(tile48_direct, 3, 1, 0)
+TILE_FN(tile32f_direct, 2, 1, 1)
+TILE_FN(tile32_direct, 2, 1, 0)
+TILE_FN(tile16_direct, 1, 1, 0)
+#undef TILE_FN
 
-TGT void tq_gemm_tiles_avx512(float *c, int ldc, const float *ap, long apanel, int m,
-                              const float *b, int ldb, int j0, int j1, int kc, int accumulate)
+TGT void tq_gemm_tiles_avx512(float *c, int ldc, const float *ap, long apanel, int ars, int m,
+                              const float *b, int ldb, int j0, int j1, int kc, const int *off,
+                              int nseg, int accumulate)
 {
     for (int jr = j0; jr < j1; jr += NR) {
         const int nr = j1 - jr < NR ? j1 - jr : NR;
-        for (int ir = 0; ir < m; ir += MR)
-            (nr <= 16 ? tile16 : tile)(c + (long)ir * ldc + jr, ldc, ap + ir / MR * apanel,
-                                       b + jr, ldb, kc, m - ir < MR ? m - ir : MR, nr,
-                                       accumulate);
+        for (int ir = 0; ir < m; ir += MR) {
+            float *ct = c + (long)ir * ldc + jr;
+            const float *at = ap + ir / MR * apanel;
+            const int mr = m - ir < MR ? m - ir : MR;
+            tile_fn *f = nr <= 16   ? (ars ? tile16_direct : tile16)
+                         : nr < 32  ? (ars ? tile32_direct : tile32)
+                         : nr == 32 ? (ars ? tile32f_direct : tile32f)
+                         : nr < 48  ? (ars ? tile48_direct : tile48)
+                                    : (ars ? tile48f_direct : tile48f);
+            f(ct, ldc, at, ars, b + jr, ldb, kc, off, nseg, mr, nr, accumulate);
+        }
     }
 }
 

@@ -29,13 +29,17 @@
 size_t tq_gemm_fast_scratch_size_f32(int m, int k, unsigned flags);
 
 #ifdef TQ_HAVE_X86_KERNELS
-/* C (m, cols j0..j1-1) (+)= Ap * B: ap holds ceil(m / MR) packed panels, (kc, MR) each,
- * apanel floats apart; b is row-major (kc, ldb), read in place from column 0 (the caller
- * offsets it). */
-void tq_gemm_tiles_avx512(float *c, int ldc, const float *ap, long apanel, int m,
-                          const float *b, int ldb, int j0, int j1, int kc, int accumulate);
-void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, long apanel, int m,
-                        const float *b, int ldb, int j0, int j1, int kc, int accumulate);
+/* C (m, cols j0..j1-1) (+)= Ap * B: ap holds ceil(m / MR) panels of MR rows, apanel floats
+ * apart, packed (nseg * kc, MR) each when ars == 0, else plain rows ars floats apart (A read
+ * in place); B is nseg segments of kc rows, segment s row-major (kc, ldb) from b + off[s]
+ * (off NULL: one segment at b), read in place from column 0 (the caller offsets b). One
+ * fmaf chain per element over all segments and depths in order. */
+void tq_gemm_tiles_avx512(float *c, int ldc, const float *ap, long apanel, int ars, int m,
+                          const float *b, int ldb, int j0, int j1, int kc, const int *off,
+                          int nseg, int accumulate);
+void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, long apanel, int ars, int m,
+                        const float *b, int ldb, int j0, int j1, int kc, const int *off,
+                        int nseg, int accumulate);
 /* C[i][j] (+)= dot(A row i, B row j) for i in i0..i1-1, j in j0..j1-1; A (i1, lda), B (j1, ldb)
  * row-major with depth k. */
 void tq_gemm_dots_avx512(float *c, int ldc, const float *a, int lda, const float *b, int ldb,

@@ -22,6 +22,12 @@
 static int imin(int a, int b) { return a < b ? a : b; }
 static int round_up(int x, int r) { return (x + r - 1) / r * r; }
 
+/* A read in place by the tile kernels (no packing) */
+static int a_direct(unsigned flags)
+{
+    return (flags & TQ_GEMM_A_DIRECT) && !(flags & (TQ_GEMM_TRANS_A | TQ_GEMM_A_PACKED));
+}
+
 static int dot_path(unsigned flags)
 {
     return (flags & TQ_GEMM_TRANS_B) && !(flags & (TQ_GEMM_TRANS_A | TQ_GEMM_A_PACKED |
@@ -37,7 +43,8 @@ static int fallback_path(unsigned flags)
 
 size_t tq_gemm_fast_scratch_size_f32(int m, int k, unsigned flags)
 {
-    if (k <= 0 || dot_path(flags) || fallback_path(flags) || (flags & TQ_GEMM_A_PACKED))
+    if (k <= 0 || dot_path(flags) || fallback_path(flags) || (flags & TQ_GEMM_A_PACKED) ||
+        a_direct(flags))
         return 0;
     return (size_t)round_up(imin(m, FAST_MC), TQ_FAST_MR_MAX) * (size_t)imin(k, FAST_KC);
 }
@@ -76,30 +83,60 @@ typedef struct tile_job {
     int ldc;
     const float *ap, *b;
     long apanel;
-    int m, n, k, ldb, kc, pc, accumulate, packed_b, ntasks, unit;
+    int ars, m, n, k, ldb, kc, pc, accumulate, packed_b, ntasks, unit, mr, by_rows;
+    const int *off; /* tap offsets of B (tq_gemm_taps_ex_f32), else NULL */
+    int nseg;       /* segments of kc depths: taps, else 1 */
 } tile_job;
 
-static void run_tiles(const tile_job *j, int c0, int c1)
+static void run_tiles(const tile_job *jb, int r0, int r1, int c0, int c1);
+
+/* A read in place (ars > 0), all of k: one panel of rows at a time through every depth block
+ * (its rows stream from memory once, B stays in cache), each block added to C in order as in
+ * the packed path */
+static void run_direct(const tile_job *jb, int r0, int r1, int c0, int c1)
 {
+    tile_job sub = *jb;
+    for (int ir = r0; ir < r1; ir += jb->mr)
+        for (int pc = 0; pc < jb->k; pc += FAST_KC) {
+            sub.kc = imin(FAST_KC, jb->k - pc), sub.pc = pc;
+            sub.ap = jb->ap + pc, sub.accumulate = jb->accumulate || pc > 0;
+            sub.ars = -jb->ars; /* run_tiles below: one block */
+            run_tiles(&sub, ir, imin(r1, ir + jb->mr), c0, c1);
+        }
+}
+
+/* columns c0..c1-1 of rows r0..r1-1 (r0 a multiple of the panel height) */
+static void run_tiles(const tile_job *jb, int r0, int r1, int c0, int c1)
+{
+    if (jb->ars > 0) {
+        run_direct(jb, r0, r1, c0, c1);
+        return;
+    }
+    tile_job sub = *jb;
+    sub.ars = jb->ars < 0 ? -jb->ars : 0;
+    const tile_job *j = &sub;
+    sub.c += (size_t)r0 * jb->ldc, sub.ap += (size_t)(r0 / jb->mr) * jb->apanel, sub.m = r1 - r0;
     if (j->packed_b) { /* gemm.h's packed-B panels of TQ_GEMM_NR columns, read in place */
         for (int q = c0 / TQ_GEMM_NR; q * TQ_GEMM_NR < c1; q++) {
             const float *bq = j->b + ((size_t)q * j->k + (size_t)j->pc) * TQ_GEMM_NR;
             const int w = imin(TQ_GEMM_NR, j->n - q * TQ_GEMM_NR);
             float *cq = j->c + q * TQ_GEMM_NR;
             if (j->isa == TQ_ISA_AVX512)
-                tq_gemm_tiles_avx512(cq, j->ldc, j->ap, j->apanel, j->m, bq, TQ_GEMM_NR, 0, w, j->kc,
-                                     j->accumulate);
+                tq_gemm_tiles_avx512(cq, j->ldc, j->ap, j->apanel, j->ars, j->m, bq, TQ_GEMM_NR, 0,
+                                     w, j->kc, NULL, 1, j->accumulate);
             else
-                tq_gemm_tiles_avx2(cq, j->ldc, j->ap, j->apanel, j->m, bq, TQ_GEMM_NR, 0, w, j->kc,
-                                   j->accumulate);
+                tq_gemm_tiles_avx2(cq, j->ldc, j->ap, j->apanel, j->ars, j->m, bq, TQ_GEMM_NR, 0, w,
+                                   j->kc, NULL, 1, j->accumulate);
         }
         return;
     }
     const float *bp = j->b + (size_t)j->pc * j->ldb;
     if (j->isa == TQ_ISA_AVX512)
-        tq_gemm_tiles_avx512(j->c, j->ldc, j->ap, j->apanel, j->m, bp, j->ldb, c0, c1, j->kc, j->accumulate);
+        tq_gemm_tiles_avx512(j->c, j->ldc, j->ap, j->apanel, j->ars, j->m, bp, j->ldb, c0, c1,
+                             j->kc, j->off, j->nseg, j->accumulate);
     else
-        tq_gemm_tiles_avx2(j->c, j->ldc, j->ap, j->apanel, j->m, bp, j->ldb, c0, c1, j->kc, j->accumulate);
+        tq_gemm_tiles_avx2(j->c, j->ldc, j->ap, j->apanel, j->ars, j->m, bp, j->ldb, c0, c1, j->kc,
+                           j->off, j->nseg, j->accumulate);
 }
 
 /* task t of ntasks: columns in whole units (tiles or packed panels), split evenly */
@@ -110,13 +147,18 @@ static void split(int t, int ntasks, int n, int unit, int *c0, int *c1)
     *c1 = imin(n, (int)((long)units * (t + 1) / ntasks) * unit);
 }
 
+/* task t: a share of the columns, or of the row panels when the columns are too few (a
+ * product with a narrow C, e.g. a dense layer's transposed output) */
 static void tile_task(void *arg, int t)
 {
     const tile_job *j = arg;
-    int c0, c1;
-    split(t, j->ntasks, j->n, j->unit, &c0, &c1);
-    if (c0 < c1)
-        run_tiles(j, c0, c1);
+    int r0 = 0, r1 = j->m, c0 = 0, c1 = j->n;
+    if (j->by_rows)
+        split(t, j->ntasks, j->m, j->mr, &r0, &r1);
+    else
+        split(t, j->ntasks, j->n, j->unit, &c0, &c1);
+    if (r0 < r1 && c0 < c1)
+        run_tiles(j, r0, r1, c0, c1);
 }
 
 typedef struct dot_job {
@@ -208,11 +250,23 @@ void tq_gemm_ex_f32(float *c, float *scratch, const float *a, const float *b, in
         run(ex, dot_task, &j, j.ntasks);
         return;
     }
-    const int a_packed = (flags & TQ_GEMM_A_PACKED) != 0;
-    TQ_ASSERT(scratch || a_packed);
+    const int a_packed = (flags & TQ_GEMM_A_PACKED) != 0, direct = a_direct(flags);
+    TQ_ASSERT(scratch || a_packed || direct);
     const int mr = isa == TQ_ISA_AVX512 ? TQ_AVX512_MR : TQ_AVX2_MR;
     const int packed_b = (flags & TQ_GEMM_B_PACKED) != 0;
     const int unit = packed_b ? TQ_GEMM_NR : isa == TQ_ISA_AVX512 ? TQ_AVX512_NR : TQ_AVX2_NR;
+    if (direct) { /* A in place, k in depth blocks inside (run_direct) */
+        const int col_units = (n + unit - 1) / unit, row_units = (m + mr - 1) / mr;
+        tile_job j = {isa, c, ldc, a, b, (long)mr * lda, lda, m, n, k, ldb, 0, 0, accumulate,
+                      packed_b, 1, unit, mr, 0, NULL, 1};
+        j.ntasks = task_count(ex, (long)m * n * k, col_units);
+        if (j.ntasks < ex->threads && row_units > col_units) { /* narrow C: split rows */
+            j.by_rows = 1;
+            j.ntasks = task_count(ex, (long)m * n * k, row_units);
+        }
+        run(ex, tile_task, &j, j.ntasks);
+        return;
+    }
     for (int ic = 0; ic < m; ic += FAST_MC) {
         const int mc = imin(FAST_MC, m - ic);
         for (int pc = 0; pc < k; pc += FAST_KC) {
@@ -224,11 +278,46 @@ void tq_gemm_ex_f32(float *c, float *scratch, const float *a, const float *b, in
                 ap = a + ((size_t)(ic / mr) * k + (size_t)pc) * mr, apanel = (long)k * mr;
             else
                 pack_a_fast(scratch, a, lda, (flags & TQ_GEMM_TRANS_A) != 0, ic, mc, pc, kc, mr);
-            tile_job j = {isa, c + (size_t)ic * ldc, ldc, ap, b, apanel, mc, n, k, ldb, kc, pc,
-                          accumulate || pc > 0, packed_b, 1, unit};
-            j.ntasks = task_count(ex, (long)mc * n * kc, (n + unit - 1) / unit);
+            const int col_units = (n + unit - 1) / unit, row_units = (mc + mr - 1) / mr;
+            tile_job j = {isa, c + (size_t)ic * ldc, ldc, ap, b, apanel, 0, mc, n, k, ldb, kc,
+                          pc, accumulate || pc > 0, packed_b, 1, unit, mr, 0, NULL, 1};
+            j.ntasks = task_count(ex, (long)mc * n * kc, col_units);
+            if (j.ntasks < ex->threads && row_units > col_units) { /* narrow C: split rows */
+                j.by_rows = 1;
+                j.ntasks = task_count(ex, (long)mc * n * kc, row_units);
+            }
             run(ex, tile_task, &j, j.ntasks);
         }
     }
+#endif
+}
+
+int tq_gemm_fast_ex(const tq_exec *ex)
+{
+    return fast_isa(ex) != TQ_ISA_GENERIC;
+}
+
+void tq_gemm_taps_ex_f32(float *c, const float *ap, const float *b, const int *off, int taps,
+                         int m, int n, int k, int ldb, int ldc, unsigned flags, const tq_exec *ex)
+{
+    const int isa = fast_isa(ex);
+    TQ_ASSERT(isa != TQ_ISA_GENERIC);
+#ifdef TQ_HAVE_X86_KERNELS
+    TQ_ASSERT(c && ap && b && off && taps >= 1 && m >= 1 && n >= 1 && k >= 1 && ldc >= n);
+    const int mr = isa == TQ_ISA_AVX512 ? TQ_AVX512_MR : TQ_AVX2_MR;
+    const int unit = isa == TQ_ISA_AVX512 ? TQ_AVX512_NR : TQ_AVX2_NR;
+    const int col_units = (n + unit - 1) / unit, row_units = (m + mr - 1) / mr;
+    /* one block of taps * k depths: the packed panels are (taps * k, mr) */
+    tile_job j = {isa, c, ldc, ap, b, (long)taps * k * mr, 0, m, n, taps * k, ldb, k, 0,
+                  (flags & TQ_GEMM_ACCUMULATE) != 0, 0, 1, unit, mr, 0, off, taps};
+    j.ntasks = task_count(ex, (long)m * n * k * taps, col_units);
+    if (j.ntasks < ex->threads && row_units > col_units) {
+        j.by_rows = 1;
+        j.ntasks = task_count(ex, (long)m * n * k * taps, row_units);
+    }
+    run(ex, tile_task, &j, j.ntasks);
+#else
+    (void)c, (void)ap, (void)b, (void)off, (void)taps, (void)m, (void)n, (void)k, (void)ldb;
+    (void)ldc, (void)flags, (void)isa;
 #endif
 }
