@@ -9,8 +9,12 @@
 #include <cmocka.h>
 #include <math.h>
 
+#include <string.h>
+
 #include "tinyq/conv.h"
+#include "tinyq/exec.h"
 #include "util/nn_check.h"
+#include "util/skip.h"
 
 static float *alloc_f(size_t n)
 {
@@ -263,6 +267,71 @@ static void test_backward_finite_differences(void **state)
     }
 }
 
+/* a "parallel-for" that runs the tasks in reverse order on this thread */
+static void reverse_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
+{
+    (void)pool;
+    for (int t = ntasks - 1; t >= 0; t--)
+        fn(arg, t);
+}
+
+/* The fast kernels (the tap-chain products of the space-to-depth shapes included) on every
+ * shape, AVX2 and AVX-512, 1 and 3 tasks: y, dX, dW and db within rounding of the
+ * reference kernels, and the same bits for every ISA and task count */
+static void test_fast_matches_reference(void **state)
+{
+    (void)state;
+    const int best = tq_exec_detect_isa();
+    if (best < TQ_ISA_AVX2)
+        tqt_skip("no fast kernel (AVX2 or AVX-512) on this CPU");
+    tq_rng r;
+    tq_rng_seed(&r, 8, 0);
+    for (size_t s = 0; s < N_SHAPES; s++) {
+        const tq_conv_shape *g = &shapes[s];
+        const int n = 5;
+        size_t nx = (size_t)n * g->c_in * g->h_in * g->w_in;
+        size_t nw = (size_t)g->c_out * tq_conv_col_rows(g);
+        size_t ny = (size_t)n * g->c_out * tq_conv_h_out(g) * tq_conv_w_out(g);
+        float *x = alloc_f(nx), *w = alloc_f(nw), *b = alloc_f((size_t)g->c_out);
+        float *dy = alloc_f(ny), *scr = alloc_f(tq_conv_scratch_size_f32(g));
+        /* [0]: reference, [1]: first fast run, [2]: the others */
+        float *y[3], *dx[3], *dw[3], *db[3];
+        for (int k = 0; k < 3; k++)
+            y[k] = alloc_f(ny), dx[k] = alloc_f(nx), dw[k] = alloc_f(nw),
+            db[k] = alloc_f((size_t)g->c_out);
+        tqt_fill_uniform(x, nx, &r, 0, 1);
+        tqt_fill_uniform(w, nw, &r, -1, 1);
+        tqt_fill_uniform(b, (size_t)g->c_out, &r, -1, 1);
+        tqt_fill_uniform(dy, ny, &r, -1, 1);
+        tq_conv_forward_f32(y[0], scr, x, w, b, n, g);
+        tq_conv_backward_f32(dx[0], dw[0], db[0], scr, dy, x, w, n, g);
+        int runs = 0;
+        for (int isa = TQ_ISA_AVX2; isa <= best; isa++)
+            for (int threads = 1; threads <= 3; threads += 2) {
+                tq_exec ex;
+                assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, reverse_for, NULL),
+                                 TQ_OK);
+                ex.isa = isa;
+                const int k = runs++ ? 2 : 1;
+                tq_conv_forward_ex_f32(y[k], scr, x, w, b, n, g, &ex);
+                tq_conv_backward_ex_f32(dx[k], dw[k], db[k], scr, dy, x, w, n, g, &ex);
+                assert_true(tqt_max_rel_err(y[k], y[0], ny, 1.0) < 1e-5);
+                assert_true(tqt_max_rel_err(dx[k], dx[0], nx, 1.0) < 1e-5);
+                assert_true(tqt_max_rel_err(dw[k], dw[0], nw, 1.0) < 1e-5);
+                assert_true(tqt_max_rel_err(db[k], db[0], (size_t)g->c_out, 1.0) < 1e-5);
+                if (k == 2) {
+                    assert_memory_equal(y[2], y[1], ny * sizeof(float));
+                    assert_memory_equal(dx[2], dx[1], nx * sizeof(float));
+                    assert_memory_equal(dw[2], dw[1], nw * sizeof(float));
+                    assert_memory_equal(db[2], db[1], (size_t)g->c_out * sizeof(float));
+                }
+            }
+        for (int k = 0; k < 3; k++)
+            free(y[k]), free(dx[k]), free(dw[k]), free(db[k]);
+        free(x), free(w), free(b), free(dy), free(scr);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -272,6 +341,7 @@ int main(void)
         cmocka_unit_test(test_col2im_is_adjoint),
         cmocka_unit_test(test_forward_matches_direct),
         cmocka_unit_test(test_backward_finite_differences),
+        cmocka_unit_test(test_fast_matches_reference),
     };
     return cmocka_run_group_tests_name("conv", tests, NULL, NULL);
 }

@@ -380,19 +380,52 @@ static void s2d_input_t(float *restrict xt, const float *restrict x, const tq_co
         }
 }
 
-/* x[c][h*S + si][w*S + sj] = xd[(c*S + si)*S + sj][h][w] (inverse of s2d_input) */
+/* x[c][h*S + si][w*S + sj] = xd[(c*S + si)*S + sj][h][w] (inverse of s2d_input), one output
+ * row at a time: its S phases interleaved (in registers for S = 2, 4) */
 static void d2s_input(float *restrict x, const float *restrict xd, const tq_conv_shape *g)
 {
     const int S = g->stride, H = g->h_in, W = g->w_in, Hd = H / S, Wd = W / S;
+    const size_t plane = (size_t)Hd * Wd;
     for (int c = 0; c < g->c_in; c++)
-        for (int si = 0; si < S; si++)
-            for (int sj = 0; sj < S; sj++) {
-                const float *src = xd + (size_t)((c * S + si) * S + sj) * Hd * Wd;
-                float *dst = x + (size_t)c * H * W + (size_t)si * W + sj;
-                for (int h = 0; h < Hd; h++)
-                    for (int w = 0; w < Wd; w++)
-                        dst[(size_t)h * S * W + (size_t)w * S] = src[h * Wd + w];
-            }
+        for (int h = 0; h < H; h++) {
+            float *dst = x + ((size_t)c * H + h) * W;
+            const int si = h % S, hd = h / S;
+            const float *src = xd + ((size_t)((c * S + si) * S) * Hd + hd) * Wd;
+            int w0 = 0;
+#if defined(__GNUC__)
+            if (S == 2) /* two phases interleaved: 4 outputs of each */
+                for (; w0 + 4 <= Wd; w0 += 4) {
+                    s2d_v4f e, o;
+                    memcpy(&e, src + w0, sizeof e);
+                    memcpy(&o, src + plane + w0, sizeof o);
+                    const s2d_v4i lo = {0, 4, 1, 5}, hi = {2, 6, 3, 7};
+                    s2d_v4f r0 = __builtin_shuffle(e, o, lo), r1 = __builtin_shuffle(e, o, hi);
+                    memcpy(dst + 2 * w0, &r0, sizeof r0);
+                    memcpy(dst + 2 * w0 + 4, &r1, sizeof r1);
+                }
+            else if (S == 4) /* 4 x 4 blocks transposed (the inverse of s2d_input's) */
+                for (; w0 + 4 <= Wd; w0 += 4) {
+                    s2d_v4f r0, r1, r2, r3;
+                    memcpy(&r0, src + w0, sizeof r0);
+                    memcpy(&r1, src + plane + w0, sizeof r1);
+                    memcpy(&r2, src + 2 * plane + w0, sizeof r2);
+                    memcpy(&r3, src + 3 * plane + w0, sizeof r3);
+                    const s2d_v4i lo = {0, 4, 1, 5}, hi = {2, 6, 3, 7};
+                    const s2d_v4i even = {0, 1, 4, 5}, odd = {2, 3, 6, 7};
+                    s2d_v4f t0 = __builtin_shuffle(r0, r1, lo), t1 = __builtin_shuffle(r2, r3, lo);
+                    s2d_v4f t2 = __builtin_shuffle(r0, r1, hi), t3 = __builtin_shuffle(r2, r3, hi);
+                    s2d_v4f o0 = __builtin_shuffle(t0, t1, even), o1 = __builtin_shuffle(t0, t1, odd);
+                    s2d_v4f o2 = __builtin_shuffle(t2, t3, even), o3 = __builtin_shuffle(t2, t3, odd);
+                    memcpy(dst + 4 * w0, &o0, sizeof o0);
+                    memcpy(dst + 4 * w0 + 4, &o1, sizeof o1);
+                    memcpy(dst + 4 * w0 + 8, &o2, sizeof o2);
+                    memcpy(dst + 4 * w0 + 12, &o3, sizeof o3);
+                }
+#endif
+            for (int w = w0; w < Wd; w++)
+                for (int sj = 0; sj < S; sj++)
+                    dst[w * S + sj] = src[sj * plane + w];
+        }
 }
 
 typedef struct bwd_job {
@@ -401,6 +434,7 @@ typedef struct bwd_job {
     int n, ntasks;
     const tq_conv_shape *g, *gd;
     tq_exec inner;
+    int taps_chain; /* wkt holds one packed (Cd, taps*C_out) matrix for tq_gemm_taps_ex_f32 */
 } bwd_job;
 
 /* slot t of the backward: a partial weight gradient (C_out, taps*Cd), then the temporaries */
@@ -443,6 +477,29 @@ static void bwd_samples(float *dwk, float *tmp, const bwd_job *j, int s0, int s1
                                (s > s0 ? TQ_GEMM_ACCUMULATE : 0u), ex);
         if (!j->dx)
             continue;
+        const int pad = (Kd - 1) * Wd + (Kd - 1), ldp = pad + Hd * Wd;
+        if (j->taps_chain && (size_t)g->c_out * ldp <= in_size) {
+            /* dX_d (Cd, Hd*Wd) = sum over taps of W_tap^T dY shifted back by the tap, one
+             * chain (tq_gemm_taps_ex_f32): dY_wide with pad zeros in front and zeros up to
+             * Hd*Wd behind (in xt's room, free once dW is done), read at pad - shift */
+            float *dpad = xt;
+            int off[TAPS_MAX];
+            TQ_ASSERT(Kd * Kd <= TAPS_MAX);
+            for (int o = 0; o < g->c_out; o++) {
+                float *d = dpad + (size_t)o * ldp;
+                for (int q = 0; q < pad; q++)
+                    d[q] = 0.0f;
+                memcpy(d + pad, dyw + (size_t)o * nw, (size_t)nw * sizeof *d);
+                for (int q = pad + nw; q < ldp; q++)
+                    d[q] = 0.0f;
+            }
+            for (int t = 0; t < Kd * Kd; t++)
+                off[t] = pad - ((t / Kd) * Wd + t % Kd);
+            tq_gemm_taps_ex_f32(dxd, j->wkt, dpad, off, Kd * Kd, Cd, Hd * Wd, g->c_out, ldp,
+                                Hd * Wd, 0, ex);
+            d2s_input(j->dx + (size_t)s * in_size, dxd, g);
+            continue;
+        }
         for (size_t i = 0; i < in_size; i++)
             dxd[i] = 0.0f;
         for (int tap = 0; tap < Kd * Kd; tap++)
@@ -481,12 +538,18 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
     const int rows = tq_conv_col_rows(g), Cd = gd.c_in, Kd = gd.k;
     const size_t dw_floats = (size_t)g->c_out * rows;
     float *dwk = scratch, *wk = dwk + dw_floats, *wkt = wk + dw_floats;
+    /* the fast kernels' dX: one tap chain with A = all W_tap^T side by side (Cd, taps*C_out),
+     * i.e. wk (taps*C_out, Cd) transposed */
+    const int taps_chain = tq_gemm_fast_ex(ex);
     if (dx) {
         s2d_weights(wk, w, g);
-        pack_taps(wkt, wk, &gd, 1, ex);
+        if (taps_chain)
+            tq_gemm_pack_a_ex_f32(wkt, wk, Cd, Kd * Kd * g->c_out, Cd, TQ_GEMM_TRANS_A, ex);
+        else
+            pack_taps(wkt, wk, &gd, 1, ex);
     }
     bwd_job j = {wkt + taps_packed_floats(&gd, 1), dx, dy, x, wkt, n, conv_tasks(ex), g, &gd,
-                 serial_exec(ex)};
+                 serial_exec(ex), taps_chain};
     if (!ex || ex->kernels != TQ_KERNELS_FAST) {
         /* the reference: one sum over the samples in order */
         bwd_samples(dwk, bwd_slot(&j, 0) + dw_floats, &j, 0, n);
