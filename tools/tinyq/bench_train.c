@@ -2,7 +2,8 @@
  * settings (tq_dqn_default_config: action repeat 1, one gradient step per environment step,
  * batch 32, replay 100,000) on CarRacing with the software observation renderer. After the
  * first 64 agent steps (the first full batch, warm-up), N agent steps are timed; prints
- * env_steps_per_s and grad_steps_per_s. */
+ * env_steps_per_s and grad_steps_per_s, and the wall and process CPU seconds of 1000 environment
+ * steps (one full-length episode; compare tools/bench/peer_train.py, the paper's program). */
 #include <getopt.h>
 #include <stdlib.h>
 #include <string.h>
@@ -14,11 +15,21 @@
 #include "tinyq/dqn.h"
 #include "tinyq/sim/racing.h"
 
+/* CPU time of the whole process (all its threads) */
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 static void usage(FILE *f)
 {
     fprintf(f, "usage: tinyq bench train [--steps N] [--kernels ref|fast] [--threads T]\n\n"
                "Times N agent steps (default 200) of DQN training on CarRacing at the paper's\n"
-               "settings after 64 warm-up steps; prints env_steps_per_s and grad_steps_per_s.\n"
+               "settings after 64 warm-up steps; prints env_steps_per_s, grad_steps_per_s and\n"
+               "the wall and CPU seconds of 1000 environment steps (s_per_1000_steps,\n"
+               "cpu_s_per_1000_steps; compare tools/bench/peer_train.py).\n"
                "  --kernels K  ref: portable reference kernels; fast (default): FMA kernels\n"
                "  --threads T  tasks for the fast kernels, 1..%d (default 1)\n", TQ_MAX_THREADS);
 }
@@ -80,11 +91,12 @@ int tq_bench_train(int argc, char **argv)
     tq_env e;
     tq_racing_as_env(env, &e);
     uint64_t episode = 0, env0 = 0, grad0 = 0;
-    double t0 = 0;
+    double t0 = 0, c0 = 0;
     const long warm = 64;
     for (long i = 0; i < warm + steps && st == TQ_OK; i++) {
         if (i == warm) {
             t0 = tq_cli_now_s();
+            c0 = cpu_s();
             env0 = a.env_steps;
             grad0 = a.grad_steps;
         }
@@ -93,7 +105,7 @@ int tq_bench_train(int argc, char **argv)
         tq_dqn_step_info info;
         st = tq_dqn_episode_step(&info, &a, &e);
     }
-    double dt = tq_cli_now_s() - t0;
+    const double dt = tq_cli_now_s() - t0, dc = cpu_s() - c0;
     if (st != TQ_OK) {
         tq_racing_destroy(env);
         free(mem);
@@ -105,6 +117,8 @@ int tq_bench_train(int argc, char **argv)
     printf("agent_steps %ld\n", steps);
     printf("env_steps_per_s %.1f\n", (double)(a.env_steps - env0) / dt);
     printf("grad_steps_per_s %.1f\n", (double)(a.grad_steps - grad0) / dt);
+    printf("s_per_1000_steps %.3f\n", 1000.0 * dt / (double)(a.env_steps - env0));
+    printf("cpu_s_per_1000_steps %.3f\n", 1000.0 * dc / (double)(a.env_steps - env0));
     tq_racing_destroy(env);
     free(mem);
     tq_pool_destroy(pool);
