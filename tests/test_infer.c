@@ -412,6 +412,12 @@ static void test_usage_of_every_command(void **state)
     expect_run("bench env 5", 2, "tinyq bench env: unexpected argument '5'");
     expect_run("bench render 5", 2, "tinyq bench render: unexpected argument '5'");
     expect_run("bench env --bogus", 2, "tinyq bench env: unrecognized option '--bogus'");
+    expect_run("bench env --envs 0", 2, "tinyq bench env: invalid value for --envs: '0'");
+    expect_run("bench env --threads 17", 2,
+               "tinyq bench env: invalid value for --threads: '17'");
+    /* E environments on each of T threads: E * T * N steps in all, every one counted */
+    expect_run("bench env --steps 3 --envs 2 --threads 2 --no-render", 0, "env_steps 12\n");
+    expect_run("bench env --steps 3 --envs 2 --threads 2 --no-render", 0, "env_resets 4\n");
     expect_run("bench nn --kernels avx", 2,
                "tinyq bench nn: invalid value for --kernels: 'avx' (ref or fast)");
     expect_run("bench nn --kernels", 2, "tinyq bench nn: option '--kernels' requires a value");

@@ -35,7 +35,8 @@ void tq_dense_backward_f32(float *dx,       /* (N, in) or NULL */
                            int n, int in, int out);
 
 /* The same two calls with the kernels and threads of an execution context (exec.h; NULL =
- * the calls above). Same scratch (the fast forward needs none at any n). */
+ * the calls above). Same scratch (the fast forward needs none for n < 8, the batch-1
+ * forward's dot products; from 8 samples on it computes Y^T = W X^T with W read in place). */
 void tq_dense_forward_ex_f32(float *y,       /* (N, out) */
                              float *scratch, /* (tq_dense_scratch_size_f32(n, in, out)) */
                              const float *x, /* (N, in) */

@@ -19,7 +19,8 @@ static int fast_t(int n, const tq_exec *ex)
 
 static size_t fast_t_floats(int n, int in, int out)
 {
-    return (size_t)in * n + (size_t)out * n + tq_gemm_scratch_size_f32(out, n, in, TQ_GEMM_A_DIRECT);
+    return (size_t)in * n + (size_t)out * n +
+           tq_gemm_scratch_size_f32(out, n, in, TQ_GEMM_A_DIRECT);
 }
 
 size_t tq_dense_scratch_size_f32(int n, int in, int out)

@@ -20,7 +20,8 @@ static TGT inline __m256i lane_mask(int left)
 
 /* Where row i of A sits at depth p: packed panels (kc, MR), or (direct, ars > 0) row-major
  * rows ars floats apart, read in place. */
-#define A_AT(ap, ars, direct, i, p) ((direct) ? (ap) + (long)(i) * (ars) + (p) : (ap) + (long)(p) * MR + (i))
+#define A_AT(ap, ars, direct, i, p)                                                                \
+    ((direct) ? (ap) + (long)(i) * (ars) + (p) : (ap) + (long)(p) * MR + (i))
 
 /* one 4 x 24 tile, nr <= 24 columns and mr <= 4 rows valid; full: nr == 24 (plain loads); a
  * direct A has only mr rows (the missing ones repeat row 0 and are not stored) */

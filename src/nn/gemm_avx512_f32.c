@@ -8,6 +8,11 @@
 
 #define TGT __attribute__((target("avx512f,avx2,fma")))
 #define MR TQ_AVX512_MR
+/* B rows at least PF_MIN_LDB floats apart (fc1's weights read by column tiles for its input
+ * gradient: every depth step on another page) defeat the hardware prefetchers; the full
+ * tiles then fetch the chunk PF_ROWS rows ahead themselves (a hint: results unchanged) */
+#define PF_ROWS 16
+#define PF_MIN_LDB 1024
 #define NR TQ_AVX512_NR
 
 static TGT inline __mmask16 lane_mask(int nr, int v)
@@ -18,7 +23,8 @@ static TGT inline __mmask16 lane_mask(int nr, int v)
 
 /* Where row i of A sits at depth p: packed panels (kc, MR), or (direct, ars > 0) row-major
  * rows ars floats apart, read in place. */
-#define A_AT(ap, ars, direct, i, p) ((direct) ? (ap)[(long)(i) * (ars) + (p)] : (ap)[(long)(p) * MR + (i)])
+#define A_AT(ap, ars, direct, i, p)                                                                \
+    ((direct) ? (ap)[(long)(i) * (ars) + (p)] : (ap)[(long)(p) * MR + (i)])
 
 /* one 8 x (16 nv) tile, nr <= 16 nv columns and mr <= 8 rows of it valid (a direct A has
  * only mr rows: the missing ones repeat row 0 and are not stored) */
@@ -28,6 +34,7 @@ tile_body(float *c, int ldc, const float *ap, int ars, const float *b0p, int ldb
           const int full)
 {
     /* full: all 16 nv columns valid, plain loads (no masks to keep in registers) */
+    const int pfrows = ldb >= PF_MIN_LDB ? PF_ROWS : 0;
     const __mmask16 k0 = lane_mask(nr, 0), k1 = lane_mask(nr, 1), k2 = lane_mask(nr, 2);
     __m512 c00 = _mm512_setzero_ps(), c01 = c00, c02 = c00, c10 = c00, c11 = c00, c12 = c00;
     __m512 c20 = c00, c21 = c00, c22 = c00, c30 = c00, c31 = c00, c32 = c00;
@@ -38,6 +45,12 @@ tile_body(float *c, int ldc, const float *ap, int ars, const float *b0p, int ldb
     for (int sg = 0, p = 0; sg < nseg; sg++)
     for (const float *b = b0p + (off ? off[sg] : 0), *bend = b + (long)kc * ldb; b != bend;
          p++, b += ldb) {
+        if (full && nv == 3 && pfrows) { /* rows far apart: fetch a later row's chunk */
+            const char *q = (const char *)(b + (long)pfrows * ldb);
+            _mm_prefetch(q, _MM_HINT_T0);
+            _mm_prefetch(q + 64, _MM_HINT_T0);
+            _mm_prefetch(q + 128, _MM_HINT_T0);
+        }
         const __m512 b0 = full ? _mm512_loadu_ps(b) : _mm512_maskz_loadu_ps(k0, b);
         const __m512 b1 = nv < 2 ? b0 : full ? _mm512_loadu_ps(b + 16)
                                              : _mm512_maskz_loadu_ps(k1, b + 16);
