@@ -7,6 +7,8 @@
 #include "tinyq/config.h"
 #include "tinyq/gemm.h"
 
+#include "vec4.h"
+
 static size_t zmax(size_t a, size_t b) { return a > b ? a : b; }
 
 static int chunk_cols(const tq_conv_shape *g)
@@ -43,9 +45,10 @@ static tq_conv_shape s2d_shape(const tq_conv_shape *g)
 }
 
 #if defined(__GNUC__)
-typedef float s2d_v4f __attribute__((vector_size(16)));
-typedef int s2d_v4i __attribute__((vector_size(16)));
+typedef tq_v4f s2d_v4f;
+typedef tq_v4i s2d_v4i;
 #endif
+
 
 static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv_shape *g)
 {
@@ -60,23 +63,8 @@ static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv
             int w0 = 0;
 #if defined(__GNUC__)
             if (S == 4) /* 4 x 4 blocks transposed in registers: vector loads and stores */
-                for (; w0 + 4 <= Wd; w0 += 4) {
-                    s2d_v4f r0, r1, r2, r3;
-                    memcpy(&r0, src + 4 * w0, sizeof r0);
-                    memcpy(&r1, src + 4 * w0 + 4, sizeof r1);
-                    memcpy(&r2, src + 4 * w0 + 8, sizeof r2);
-                    memcpy(&r3, src + 4 * w0 + 12, sizeof r3);
-                    const s2d_v4i lo = {0, 4, 1, 5}, hi = {2, 6, 3, 7};
-                    const s2d_v4i even = {0, 1, 4, 5}, odd = {2, 3, 6, 7};
-                    s2d_v4f t0 = __builtin_shuffle(r0, r1, lo), t1 = __builtin_shuffle(r2, r3, lo);
-                    s2d_v4f t2 = __builtin_shuffle(r0, r1, hi), t3 = __builtin_shuffle(r2, r3, hi);
-                    s2d_v4f o0 = __builtin_shuffle(t0, t1, even), o1 = __builtin_shuffle(t0, t1, odd);
-                    s2d_v4f o2 = __builtin_shuffle(t2, t3, even), o3 = __builtin_shuffle(t2, t3, odd);
-                    memcpy(dst + w0, &o0, sizeof o0);
-                    memcpy(dst + plane + w0, &o1, sizeof o1);
-                    memcpy(dst + 2 * plane + w0, &o2, sizeof o2);
-                    memcpy(dst + 3 * plane + w0, &o3, sizeof o3);
-                }
+                for (; w0 + 4 <= Wd; w0 += 4)
+                    tq_transpose4(dst + w0, plane, src + 4 * w0, 4);
             else if (S == 2) /* pairs deinterleaved: even and odd pixels */
                 for (; w0 + 4 <= Wd; w0 += 4) {
                     s2d_v4f r0, r1;
@@ -94,11 +82,12 @@ static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv
         }
 }
 
-/* Weights of the space-to-depth convolution, one (C_out, C_in*S*S) matrix per tap of its
- * K/S x K/S kernel: wk[ki*Kd + kj][o][(c*S + si)*S + sj] = w[o][c][ki*S + si][kj*S + sj] */
-static void s2d_weights(float *restrict wk, const float *restrict w, const tq_conv_shape *g)
+/* Weights of the space-to-depth convolution: w[o][c][ki*S + si][kj*S + sj] goes to
+ * wd[tap * tap_step + o * o_step + (c*S + si)*S + sj], tap = ki*Kd + kj */
+static void s2d_weights_to(float *restrict wd, const float *restrict w, const tq_conv_shape *g,
+                           size_t tap_step, size_t o_step)
 {
-    const int S = g->stride, K = g->k, Kd = K / S, Cd = g->c_in * S * S;
+    const int S = g->stride, K = g->k, Kd = K / S;
     /* ki = kid*S + si, kj = kjd*S + sj: nested loops instead of a division per weight */
     for (int o = 0; o < g->c_out; o++)
         for (int c = 0; c < g->c_in; c++)
@@ -108,27 +97,24 @@ static void s2d_weights(float *restrict wk, const float *restrict w, const tq_co
                         for (int sj = 0; sj < S; sj++) {
                             int tap = kid * Kd + kjd, cd = (c * S + si) * S + sj;
                             int ki = kid * S + si, kj = kjd * S + sj;
-                            wk[((size_t)tap * g->c_out + o) * Cd + cd] =
+                            wd[(size_t)tap * tap_step + (size_t)o * o_step + (size_t)cd] =
                                 w[(((size_t)o * g->c_in + c) * K + ki) * K + kj];
                         }
 }
 
-/* The same weights as one (C_out, taps*Cd) matrix, tap-major: wr[o][tap*Cd + cd] (the fast
+/* one (C_out, C_in*S*S) matrix per tap of the K/S x K/S kernel: wk[tap][o][cd] */
+static void s2d_weights(float *restrict wk, const float *restrict w, const tq_conv_shape *g)
+{
+    const size_t cd = (size_t)g->c_in * g->stride * g->stride;
+    s2d_weights_to(wk, w, g, (size_t)g->c_out * cd, cd);
+}
+
+/* the same weights as one (C_out, taps*Cd) matrix, tap-major: wr[o][tap*Cd + cd] (the fast
  * kernels' tq_gemm_taps_ex_f32 sums all taps in one chain) */
 static void s2d_weight_rows(float *restrict wr, const float *restrict w, const tq_conv_shape *g)
 {
-    const int S = g->stride, K = g->k, Kd = K / S, Cd = g->c_in * S * S, rows = Kd * Kd * Cd;
-    for (int o = 0; o < g->c_out; o++)
-        for (int c = 0; c < g->c_in; c++)
-            for (int kid = 0; kid < Kd; kid++)
-                for (int si = 0; si < S; si++)
-                    for (int kjd = 0; kjd < Kd; kjd++)
-                        for (int sj = 0; sj < S; sj++) {
-                            int tap = kid * Kd + kjd, cd = (c * S + si) * S + sj;
-                            int ki = kid * S + si, kj = kjd * S + sj;
-                            wr[(size_t)o * rows + (size_t)tap * Cd + cd] =
-                                w[(((size_t)o * g->c_in + c) * K + ki) * K + kj];
-                        }
+    s2d_weights_to(wr, w, g, (size_t)g->c_in * g->stride * g->stride,
+                   (size_t)tq_conv_col_rows(g));
 }
 
 #define TAPS_MAX 64 /* taps of a space-to-depth kernel (K/S)^2 on the fast path */
@@ -404,23 +390,8 @@ static void d2s_input(float *restrict x, const float *restrict xd, const tq_conv
                     memcpy(dst + 2 * w0 + 4, &r1, sizeof r1);
                 }
             else if (S == 4) /* 4 x 4 blocks transposed (the inverse of s2d_input's) */
-                for (; w0 + 4 <= Wd; w0 += 4) {
-                    s2d_v4f r0, r1, r2, r3;
-                    memcpy(&r0, src + w0, sizeof r0);
-                    memcpy(&r1, src + plane + w0, sizeof r1);
-                    memcpy(&r2, src + 2 * plane + w0, sizeof r2);
-                    memcpy(&r3, src + 3 * plane + w0, sizeof r3);
-                    const s2d_v4i lo = {0, 4, 1, 5}, hi = {2, 6, 3, 7};
-                    const s2d_v4i even = {0, 1, 4, 5}, odd = {2, 3, 6, 7};
-                    s2d_v4f t0 = __builtin_shuffle(r0, r1, lo), t1 = __builtin_shuffle(r2, r3, lo);
-                    s2d_v4f t2 = __builtin_shuffle(r0, r1, hi), t3 = __builtin_shuffle(r2, r3, hi);
-                    s2d_v4f o0 = __builtin_shuffle(t0, t1, even), o1 = __builtin_shuffle(t0, t1, odd);
-                    s2d_v4f o2 = __builtin_shuffle(t2, t3, even), o3 = __builtin_shuffle(t2, t3, odd);
-                    memcpy(dst + 4 * w0, &o0, sizeof o0);
-                    memcpy(dst + 4 * w0 + 4, &o1, sizeof o1);
-                    memcpy(dst + 4 * w0 + 8, &o2, sizeof o2);
-                    memcpy(dst + 4 * w0 + 12, &o3, sizeof o3);
-                }
+                for (; w0 + 4 <= Wd; w0 += 4)
+                    tq_transpose4(dst + 4 * w0, 4, src + w0, plane);
 #endif
             for (int w = w0; w < Wd; w++)
                 for (int sj = 0; sj < S; sj++)

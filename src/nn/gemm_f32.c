@@ -13,6 +13,7 @@
 #include "tinyq/config.h"
 
 #include "gemm_fast.h"
+#include "vec4.h"
 
 /* TQ_GEMM_PORTABLE builds the plain-C kernels instead of the GCC generic-vector ones (what a
  * compiler without vector extensions gets); `make test` builds and tests it once */
@@ -132,31 +133,6 @@ static void pack_a(float *restrict ap, const float *restrict a, int lda, int ta,
     }
 }
 
-#ifdef GEMM_VECTORS
-typedef float pack_v4f __attribute__((vector_size(16)));
-typedef int pack_v4i __attribute__((vector_size(16)));
-
-/* dst[r * lddst + i] = src[i * ldsrc + r] for r, i < 4: a 4 x 4 block transposed through
- * registers (generic-vector shuffles) */
-static void transpose4(float *restrict dst, int lddst, const float *restrict src, int ldsrc)
-{
-    pack_v4f r0, r1, r2, r3;
-    memcpy(&r0, src, sizeof r0);
-    memcpy(&r1, src + ldsrc, sizeof r1);
-    memcpy(&r2, src + 2 * (size_t)ldsrc, sizeof r2);
-    memcpy(&r3, src + 3 * (size_t)ldsrc, sizeof r3);
-    const pack_v4i lo = {0, 4, 1, 5}, hi = {2, 6, 3, 7};
-    const pack_v4i even = {0, 1, 4, 5}, odd = {2, 3, 6, 7};
-    pack_v4f t0 = __builtin_shuffle(r0, r1, lo), t1 = __builtin_shuffle(r2, r3, lo);
-    pack_v4f t2 = __builtin_shuffle(r0, r1, hi), t3 = __builtin_shuffle(r2, r3, hi);
-    pack_v4f o0 = __builtin_shuffle(t0, t1, even), o1 = __builtin_shuffle(t0, t1, odd);
-    pack_v4f o2 = __builtin_shuffle(t2, t3, even), o3 = __builtin_shuffle(t2, t3, odd);
-    memcpy(dst, &o0, sizeof o0);
-    memcpy(dst + lddst, &o1, sizeof o1);
-    memcpy(dst + 2 * (size_t)lddst, &o2, sizeof o2);
-    memcpy(dst + 3 * (size_t)lddst, &o3, sizeof o3);
-}
-#endif
 
 /* depth p0..p0+kc, columns j0..j0+nc of op(B) into NR-column panels: bp[panel][p][NR] */
 static void pack_b(float *restrict bp, const float *restrict b, int ldb, int tb, int p0, int kc,
@@ -182,7 +158,7 @@ static void pack_b(float *restrict bp, const float *restrict b, int ldb, int tb,
                 for (int j = 0; j < NR; j += 4) {
                     const float *s0 = b + (size_t)(j0 + jr + j) * ldb + p0;
                     for (int p = 0; p < kc4; p += 4)
-                        transpose4(bp + (size_t)p * NR + j, NR, s0 + p, ldb);
+                        tq_transpose4(bp + (size_t)p * NR + j, NR, s0 + p, (size_t)ldb);
                     for (int p = kc4; p < kc; p++)
                         for (int jj = 0; jj < 4; jj++)
                             bp[(size_t)p * NR + j + jj] = s0[(size_t)jj * ldb + p];
