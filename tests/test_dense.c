@@ -7,8 +7,12 @@
 #include <stdlib.h>
 #include <cmocka.h>
 
+#include <string.h>
+
 #include "tinyq/dense.h"
+#include "tinyq/exec.h"
 #include "util/nn_check.h"
+#include "util/skip.h"
 
 static float *alloc_f(size_t n)
 {
@@ -95,11 +99,72 @@ static void test_backward_finite_differences(void **state)
     }
 }
 
+/* a "parallel-for" that runs the tasks in reverse order on this thread */
+static void reverse_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
+{
+    (void)pool;
+    for (int t = ntasks - 1; t >= 0; t--)
+        fn(arg, t);
+}
+
+/* The fast forward (from 8 samples on: Y^T = W X^T with W read in place, both transposes
+ * through 4 x 4 blocks and scalar edges) against the double loop, for batches and sizes
+ * that are and are not multiples of 4 and of the tiles; AVX2 and AVX-512, 1 and 3 tasks give
+ * the same bits */
+static void test_fast_forward(void **state)
+{
+    (void)state;
+    const int best = tq_exec_detect_isa();
+    if (best < TQ_ISA_AVX2)
+        tqt_skip("no fast kernel (AVX2 or AVX-512) on this CPU");
+    static const int fd[][3] = {{8, 64, 5},   {9, 7, 3},    {13, 131, 17}, {32, 2592, 256},
+                                {33, 300, 20}, {16, 5, 49}, {3, 40, 6}};
+    tq_rng r;
+    tq_rng_seed(&r, 23, 0);
+    for (size_t d = 0; d < sizeof fd / sizeof fd[0]; d++) {
+        const int n = fd[d][0], in = fd[d][1], out = fd[d][2];
+        const size_t ny = (size_t)n * out;
+        float *x = alloc_f((size_t)n * in), *w = alloc_f((size_t)out * in), *b = alloc_f(out);
+        float *y = alloc_f(ny), *y0 = alloc_f(ny), *yref = alloc_f(ny);
+        float *s = alloc_f(tq_dense_scratch_size_f32(n, in, out));
+        tqt_fill_uniform(x, (size_t)n * in, &r, -1, 1);
+        tqt_fill_uniform(w, (size_t)out * in, &r, -1, 1);
+        tqt_fill_uniform(b, (size_t)out, &r, -1, 1);
+        for (int i = 0; i < n; i++)
+            for (int o = 0; o < out; o++) {
+                double acc = b[o];
+                for (int k = 0; k < in; k++)
+                    acc += (double)x[(size_t)i * in + k] * w[(size_t)o * in + k];
+                yref[(size_t)i * out + o] = (float)acc;
+            }
+        int runs = 0;
+        for (int isa = TQ_ISA_AVX2; isa <= best; isa++)
+            for (int threads = 1; threads <= 3; threads += 2) {
+                tq_exec ex;
+                assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, reverse_for, NULL),
+                                 TQ_OK);
+                ex.isa = isa;
+                tq_dense_forward_ex_f32(runs ? y : y0, s, x, w, b, n, in, out, &ex);
+                /* float rounding grows with the depth (as in test_gemm.c) */
+                const double tol = 1e-5 * (in > 256 ? in / 256.0 : 1.0);
+                const double e = tqt_max_rel_err(runs ? y : y0, yref, ny, 1.0);
+                if (e >= tol)
+                    print_error("fast dense n=%d in=%d out=%d isa %d threads %d: error %g\n", n, in,
+                                out, isa, threads, e);
+                assert_true(e < tol);
+                if (runs++)
+                    assert_memory_equal(y, y0, ny * sizeof *y);
+            }
+        free(x), free(w), free(b), free(y), free(y0), free(yref), free(s);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_forward_matches_loop),
         cmocka_unit_test(test_backward_finite_differences),
+        cmocka_unit_test(test_fast_forward),
     };
     return cmocka_run_group_tests_name("dense", tests, NULL, NULL);
 }

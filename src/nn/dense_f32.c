@@ -4,6 +4,8 @@
 #include "tinyq/config.h"
 #include "tinyq/gemm.h"
 
+#include "vec4.h"
+
 static size_t zmax(size_t a, size_t b) { return a > b ? a : b; }
 
 /* The fast kernels' forward for a batch of at least T_MIN samples: Y^T (out, n) = W X^T with
@@ -31,12 +33,25 @@ size_t tq_dense_scratch_size_f32(int n, int in, int out)
     return n >= T_MIN ? zmax(s, fast_t_floats(n, in, out)) : s;
 }
 
-/* xt (in, n) = x (n, in) transposed, in blocks of 64 depths (their rows stay in L1) */
+/* xt (in, n) = x (n, in) transposed (any matrix: also Y^T back to Y), in blocks of 64 depths (their rows stay in L1), 4 x 4
+ * blocks through registers where they fit */
 static void transpose_in(float *restrict xt, const float *restrict x, int n, int in)
 {
     for (int p0 = 0; p0 < in; p0 += 64) {
         const int p1 = in - p0 < 64 ? in : p0 + 64;
-        for (int s = 0; s < n; s++)
+        int s0 = 0;
+#if defined(__GNUC__)
+        for (; s0 + 4 <= n; s0 += 4) {
+            int p = p0;
+            for (; p + 4 <= p1; p += 4)
+                tq_transpose4(xt + (size_t)p * n + s0, (size_t)n, x + (size_t)s0 * in + p,
+                              (size_t)in);
+            for (; p < p1; p++)
+                for (int s = s0; s < s0 + 4; s++)
+                    xt[(size_t)p * n + s] = x[(size_t)s * in + p];
+        }
+#endif
+        for (int s = s0; s < n; s++)
             for (int p = p0; p < p1; p++)
                 xt[(size_t)p * n + s] = x[(size_t)s * in + p];
     }
@@ -57,9 +72,10 @@ void tq_dense_forward_ex_f32(float *y, float *scratch, const float *x, const flo
         float *xt = scratch, *yt = xt + (size_t)in * n, *gs = yt + (size_t)out * n;
         transpose_in(xt, x, n, in);
         tq_gemm_ex_f32(yt, gs, w, xt, out, n, in, in, n, n, TQ_GEMM_A_DIRECT, ex);
+        transpose_in(y, yt, out, n); /* y (n, out) = yt^T, then the bias */
         for (int s = 0; s < n; s++)
             for (int o = 0; o < out; o++)
-                y[(size_t)s * out + o] = yt[(size_t)o * n + s] + b[o];
+                y[(size_t)s * out + o] += b[o];
         return;
     }
     for (int s = 0; s < n; s++)
