@@ -4,7 +4,7 @@
  * (train_cfg_read_blob). Checked: a refusal has a message (naming the file for a file); a text
  * with a NUL byte is refused; a file and the same text give the same verdict and, accepted,
  * the same config; an accepted config written back (train_cfg_write) reads back to the same
- * values (and passes the range checks again if it passed them); a blob accepted has E >= 1 and passes the range checks. */
+ * values and passes the range checks again, when it passed them; a blob accepted has E >= 1 and passes the range checks. */
 #include <string.h>
 #include <unistd.h>
 
@@ -58,10 +58,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         fclose(m);
         train_cfg back = train_cfg_default();
         FUZZ_CHECK(train_cfg_read_text(&back, out, len, err, sizeof err));
-        FUZZ_CHECK(same(&back, &tc));
-        /* a config that passes the checks is written so that it passes them again */
+        /* a config that passes the range checks (the only kind tinyq train writes) is written
+         * so that it reads back to the same values and passes them again (train_cfg_write
+         * leaves out the keys of the other numeric format, which the checks refuse) */
         if (train_cfg_check(&tc, err, sizeof err))
-            FUZZ_CHECK(train_cfg_check(&back, err, sizeof err));
+            FUZZ_CHECK(same(&back, &tc) && train_cfg_check(&back, err, sizeof err));
         free(out);
     }
     /* as a checkpoint's blob */
