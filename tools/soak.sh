@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # tinyq soak (issue 12): one long `tinyq train` run (default 1,050 episodes of up to 1,000 frames,
 # at least 1,000,000 environment steps) with a cheap but realistic config (action_repeat 4,
-# train_freq 8, batch 32, a 20,000-frame replay that wraps ~50 times), then three checks:
+# train_freq 8, batch 32, a 20,000-frame replay that wraps ~13 times), then three checks:
 #   - memory: VmRSS of the training process sampled every SOAK_EVERY seconds into DIR/rss.csv
 #     (elapsed_s,vmrss_kb,cpu_s,env_steps); the sample a quarter in and the last are compared;
 #   - no episode mixing in the replay: build/tools/replay_check DIR (every stored transition's
