@@ -401,6 +401,32 @@ static void test_eval(void **state)
     expect_err("small.safetensors: ");
     assert_int_equal(tq("eval --model nosuch.safetensors --episodes 1 --seed 0"), 1);
     expect_err("nosuch.safetensors");
+    /* --stacks: one stack per decision (action repeat 2: 20 per 40-frame episode), the reset
+     * frame 4 times first, each next stack the previous one shifted by one frame */
+    assert_int_equal(tq("eval --model ref/model.safetensors --episodes 2 --seed 5 "
+                        "--max-steps 40 --stacks st.f32"),
+                     0);
+    char *st;
+    const long sb = 4L * 84 * 84 * 4, fb = 84L * 84 * 4;
+    assert_int_equal(read_file("st.f32", &st), 40 * sb);
+    for (int f = 1; f < 4; f++)
+        assert_memory_equal(st, st + f * fb, fb);
+    int moved = 0;
+    for (long k = 1; k < 40; k++) {
+        const char *a = st + (k - 1) * sb, *b = st + k * sb;
+        if (k == 20) { /* the second episode starts from its own reset stack */
+            assert_memory_equal(b, b + fb, fb);
+            continue;
+        }
+        assert_memory_equal(a + fb, b, 3 * fb);
+        moved += memcmp(a + 3 * fb, b + 3 * fb, fb) != 0;
+    }
+    assert_true(moved > 30);
+    free(st);
+    assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1 --seed 5 "
+                        "--max-steps 40 --stacks nodir/st.f32"),
+                     1);
+    expect_err("tinyq eval: cannot write nodir/st.f32");
     assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1"), 2);
     expect_err("--seed S are required");
     assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1 --seed 0 --renderer x"),

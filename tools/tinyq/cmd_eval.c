@@ -1,11 +1,12 @@
 /* tinyq program — `tinyq eval --model FILE --episodes N --seed S [--video FILE]
- * [--renderer soft|osmesa] [--max-steps N]`: the greedy policy of a model (dqn.h's
+ * [--renderer soft|osmesa] [--max-steps N] [--stacks FILE]`: the greedy policy of a model (dqn.h's
  * tq_dqn_greedy), episode i (0..N-1) on the track of seed S + i, full episodes (no early
  * end) with the model's own action repeat (its metadata; 1 without). Prints per episode
  *   episode I seed S score V tiles T steps K
  * and last
  *   episodes N score_mean V score_std V tiles_mean V steps_mean V
  * (score_std is the population standard deviation; steps count environment frames). */
+#include <errno.h>
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
@@ -15,8 +16,10 @@
 #include "cli.h"
 #include "cmds.h"
 #include "model_file.h"
+#include "obsfile.h"
 #include "tinyq/dqn.h"
 #include "tinyq/preprocess.h"
+#include "tinyq/sim/outfile.h"
 #include "tinyq/sim/racing.h"
 #include "tinyq/sim/render.h"
 #include "tinyq/sim/video.h"
@@ -26,14 +29,18 @@
 static void eval_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq eval --model FILE --episodes N --seed S [--video FILE]\n"
-               "                  [--renderer soft|osmesa] [--max-steps N]\n\n"
+               "                  [--renderer soft|osmesa] [--max-steps N] [--stacks FILE]\n\n"
                "Runs the model's greedy policy for N full episodes, episode i (0..N-1) on the\n"
                "track of seed S+i, with the action repeat of the model's metadata (1 without),\n"
                "and prints 'episode I seed S score V tiles T steps K' per episode, then\n"
                "'episodes N score_mean V score_std V tiles_mean V steps_mean V'.\n"
                "  --video FILE     record the 600x400 view of all episodes (MP4, or GIF)\n"
                "  --renderer R     observation renderer: soft (default) or osmesa\n"
-               "  --max-steps N    frames before truncation (default 1000, Gymnasium's; 0: none)\n");
+               "  --max-steps N    frames before truncation (default 1000, Gymnasium's; 0: none)\n"
+               "  --stacks FILE    write every observation stack the policy acts on (one per\n"
+               "                   decision, all episodes in order): raw little-endian float32\n"
+               "                   (N,4,84,84), gray/255, oldest frame first, the input of\n"
+               "                   tinyq infer and of int8 calibration; written whole or not at all\n");
 }
 
 int tq_cmd_eval(int argc, char **argv)
@@ -42,9 +49,10 @@ int tq_cmd_eval(int argc, char **argv)
         {"model", required_argument, 0, 'm'},     {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},      {"video", required_argument, 0, 'v'},
         {"renderer", required_argument, 0, 'r'},  {"max-steps", required_argument, 0, 'x'},
+        {"stacks", required_argument, 0, 'k'},
         {"help", no_argument, 0, 'h'},            {0, 0, 0, 0},
     };
-    const char *model = NULL, *video_path = NULL;
+    const char *model = NULL, *video_path = NULL, *stacks_path = NULL;
     long episodes = -1, max_steps = 1000;
     unsigned long long seed = 0;
     int have_seed = 0, gl = 0, c;
@@ -53,6 +61,7 @@ int tq_cmd_eval(int argc, char **argv)
         switch (c) {
         case 'm': model = optarg; break;
         case 'v': video_path = optarg; break;
+        case 'k': stacks_path = optarg; break;
         case 'n':
             if (!tq_cli_parse_long(CMD, "--episodes", optarg, 1, 1000000, &episodes))
                 return 2;
@@ -123,6 +132,17 @@ int tq_cmd_eval(int argc, char **argv)
     tq_video *video = NULL;
     uint8_t *view = NULL;
     int rcode = 0;
+    tq_outfile stacks;
+    int stacks_open = 0;
+    if (stacks_path) {
+        int e = tq_outfile_open(&stacks, stacks_path);
+        if (e != 0) {
+            fprintf(stderr, "tinyq " CMD ": cannot write %s: %s\n", stacks_path, strerror(e));
+            rcode = 1;
+            goto done;
+        }
+        stacks_open = 1;
+    }
     if (video_path) {
         signal(SIGPIPE, SIG_IGN);
         view = malloc((size_t)TQ_VIEW_W * TQ_VIEW_H * 3);
@@ -149,6 +169,11 @@ int tq_cmd_eval(int argc, char **argv)
         while (!over) {
             int action;
             tq_stack_to_f32(agent.x, agent.stack);
+            if (stacks_open && !tq_obs_write(stacks.f, agent.x)) {
+                fprintf(stderr, "tinyq " CMD ": writing %s: %s\n", stacks_path, strerror(errno));
+                rcode = 1;
+                goto done;
+            }
             if ((st = tq_dqn_greedy(&action, NULL, &agent, agent.x)) != TQ_OK) {
                 what = "forward";
                 goto env_fail;
@@ -192,6 +217,17 @@ int tq_cmd_eval(int argc, char **argv)
     printf("episodes %ld score_mean %.4f score_std %.4f tiles_mean %.2f steps_mean %.1f\n",
            episodes, mean, sqrt(var > 0 ? var : 0), tiles_sum / n, steps_sum / n);
 done:
+    if (stacks_open) {
+        const char *step = NULL;
+        int e = tq_outfile_close(&stacks, stacks_path, !rcode, 1, &step);
+        if (e != 0 && !rcode) {
+            fprintf(stderr, "tinyq " CMD ": %s %s: %s\n", step ? step : "writing", stacks_path,
+                    strerror(e));
+            rcode = 1;
+        } else if (rcode) {
+            fprintf(stderr, "tinyq " CMD ": incomplete stacks not written: %s\n", stacks_path);
+        }
+    }
     if (video) {
         if (rcode) {
             tq_video_discard(video);

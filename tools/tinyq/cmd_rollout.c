@@ -15,6 +15,7 @@
 #include "cli.h"
 #include "cmds.h"
 #include "fileio.h"
+#include "obsfile.h"
 #include "tinyq/net.h"
 #include "tinyq/preprocess.h"
 #include "tinyq/sim/image.h"
@@ -115,17 +116,9 @@ static int stacks_emit(frame_sinks *fs, const uint8_t *obs, int step)
         tq_stack_reset(&fs->stack, frame);
     else
         tq_stack_push(&fs->stack, frame);
-    static float x[TQ_NET_IN_SIZE];             /* program code: one stack at a time */
-    static uint8_t buf[4 * (size_t)TQ_NET_IN_SIZE];
+    static float x[TQ_NET_IN_SIZE]; /* program code: one stack at a time */
     tq_stack_to_f32(x, &fs->stack);
-    size_t n = 0;
-    for (size_t i = 0; i < (size_t)TQ_NET_IN_SIZE; i++) {
-        uint32_t u;
-        memcpy(&u, &x[i], 4);
-        for (int b = 0; b < 4; b++)
-            buf[n++] = (uint8_t)(u >> (8 * b));
-    }
-    if (fwrite(buf, 1, n, fs->stacks.f) != n) {
+    if (!tq_obs_write(fs->stacks.f, x)) {
         fprintf(stderr, "tinyq rollout: writing %s: %s\n", fs->stacks_path, strerror(errno));
         return 0;
     }

@@ -1,4 +1,4 @@
-/* tinyq program — observation stacks file reader (see obsfile.h). */
+/* tinyq program — observation stacks file reader and writer (see obsfile.h). */
 #include "obsfile.h"
 
 #include <string.h>
@@ -62,4 +62,17 @@ int tq_obs_next(tq_obs_reader *r, float *x, char *err, size_t errcap)
     }
     r->n++;
     return 1;
+}
+
+int tq_obs_write(FILE *f, const float *x)
+{
+    static uint8_t buf[TQ_OBS_SAMPLE_BYTES]; /* program code: one sample at a time */
+    uint8_t *b = buf;
+    for (size_t i = 0; i < (size_t)TQ_NET_IN_SIZE; i++, b += 4) {
+        uint32_t u;
+        memcpy(&u, &x[i], 4);
+        for (int k = 0; k < 4; k++)
+            b[k] = (uint8_t)(u >> (8 * k));
+    }
+    return fwrite(buf, 1, sizeof buf, f) == sizeof buf;
 }

@@ -1,4 +1,4 @@
-/* tinyq program — reading an observation stacks file (the input of `tinyq infer`): raw
+/* tinyq program — reading and writing an observation stacks file (the input of `tinyq infer`): raw
  * little-endian float32 of shape (N, 4, 84, 84), N >= 1 from the size, every value finite.
  * Apart from the command so the tests and the fuzzer (tests/fuzz/fuzz_obsfile.c) can drive it.
  * Host code. */
@@ -30,5 +30,9 @@ int tq_obs_begin(tq_obs_reader *r, char *err, FILE *f, uint64_t size, const char
  * file of whole samples (after at least one), -1 with err set for a read error, a partial or
  * missing last sample, or a value that is not finite. */
 int tq_obs_next(tq_obs_reader *r, float *x, char *err, size_t errcap);
+
+/* Appends one sample x (TQ_NET_IN_SIZE floats) to f as little-endian float32 (any host byte
+ * order). Returns 1, or 0 when the write failed (errno set by stdio). */
+int tq_obs_write(FILE *f, const float *x);
 
 #endif /* TINYQ_OBSFILE_H */
