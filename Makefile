@@ -374,7 +374,8 @@ $(MCU)/demo-m4-f32.elf: $(MCU)/obj/demo_f32.o $(MCU_CORE_OBJ) $(MCU_RT_OBJ)
 # the kernels' DSP paths against the same sources built portable (TQ_S8_NO_DSP, ref_ names)
 MCU_REF_DEFS := -DTQ_S8_NO_DSP -Dtq_conv_forward_s8=ref_conv_forward_s8 \
     -Dtq_conv_scratch_size_s8=ref_conv_scratch_size_s8 -Dtq_dense_forward_s8=ref_dense_forward_s8 \
-    -Dtq_dense_acc_s8=ref_dense_acc_s8 -Dtq_requant_s8=ref_requant_s8 -Dtq_s8_fold_bias=ref_s8_fold_bias
+    -Dtq_dense_acc_s8=ref_dense_acc_s8 -Dtq_requant_s8=ref_requant_s8 -Dtq_s8_fold_bias=ref_s8_fold_bias \
+    -Dtq_dense_forward16_s8=ref_dense_forward16_s8 -Dtq_dense_acc16_s8=ref_dense_acc16_s8
 MCU_REF_OBJ := $(patsubst src/nn/%.c,$(MCU)/obj/ref/%.o,$(filter-out src/nn/net_s8.c,$(MCU_S8_SRC)))
 $(MCU)/obj/ref/%.o: src/nn/%.c $(HEADERS) $(CORE_HDR) | $(BUILD)/deps-firmware.stamp
 	@mkdir -p $(dir $@)

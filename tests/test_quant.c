@@ -40,6 +40,12 @@ static int run(const char *args, const char *out, char *err, size_t cap)
     return rc;
 }
 
+static const char *p_of(char *p, size_t cap, const char *name)
+{
+    snprintf(p, cap, "%s/%s", dir, name);
+    return p;
+}
+
 static uint8_t *slurp(const char *path, size_t *n)
 {
     FILE *f = fopen(path, "rb");
@@ -222,6 +228,45 @@ static void test_commands(void **state)
              "'%s/s0.f32' --raw --compare --input '%s/s1.f32'", dir, dir, dir);
     assert_int_equal(run(args, a, err, sizeof err), 0);
     assert_non_null(strstr(err, "greedy agreement"));
+    {
+        /* the near-tie count against f32 Q-values computed here (x7 = Xavier seed 7) */
+        const char *g = strstr(err, "greedy agreement ");
+        unsigned long long agree, n, dis, close_dis, close;
+        assert_non_null(g);
+        assert_int_equal(sscanf(g, "greedy agreement %llu/%llu", &agree, &n), 2);
+        const char *d = strstr(err, "%); ");
+        assert_non_null(d);
+        assert_int_equal(sscanf(d, "%%); %llu disagreements, %llu of them where f32's best two "
+                                   "Q-values are within 1 %% of |Q| (%llu samples are)",
+                                &dis, &close_dis, &close),
+                         3);
+        float *params = malloc(TQ_NET_N_PARAMS * sizeof(float));
+        float *iws = malloc(tq_net_infer_ws_size_f32() * sizeof(float));
+        assert_true(params && iws);
+        tq_rng r7;
+        tq_rng_seed(&r7, 7, 0);
+        tq_net_init_f32(params, &r7);
+        unsigned long long want = 0;
+        for (size_t i = 0; i < check_n; i++) {
+            float qf[5];
+            assert_int_equal(tq_net_infer_f32(qf, iws, params, check_x + i * STACK_FLOATS),
+                             TQ_OK);
+            float sorted[5];
+            memcpy(sorted, qf, sizeof sorted);
+            for (int u = 0; u < 5; u++) /* selection sort, largest first */
+                for (int v = u + 1; v < 5; v++)
+                    if (sorted[v] > sorted[u]) {
+                        float t = sorted[u];
+                        sorted[u] = sorted[v], sorted[v] = t;
+                    }
+            want += (double)sorted[0] - (double)sorted[1] < 0.01 * fabs((double)sorted[0]);
+        }
+        free(params), free(iws);
+        assert_int_equal(n, check_n);
+        assert_int_equal(dis, n - agree);
+        assert_int_equal(close, want);
+        assert_true(close_dis <= dis && close_dis <= close);
+    }
     snprintf(args, sizeof args, "infer --model '%s/x7s8.safetensors' --raw --input '%s/s1.f32'",
              dir, dir);
     assert_int_equal(run(args, b, err, sizeof err), 0);
@@ -235,6 +280,22 @@ static void test_commands(void **state)
              "'%s/s1.f32'", dir, dir);
     assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
     assert_non_null(strstr(err, "int8 network"));
+    /* an int8 file of the earlier format (int8 fc2 weights): refused, with what to do */
+    {
+        size_t n;
+        uint8_t *t = slurp(p_of(p, sizeof p, "x7s8.safetensors"), &n);
+        char *hit = strstr((char *)t + 8, "\"fc2.weight\":{\"dtype\":\"I16\"");
+        assert_non_null(hit);
+        memcpy(hit + 23, "I8\" ", 4); /* same header length: "I8" then a blank */
+        hit[22] = '"';
+        spit(p_of(p, sizeof p, "old.safetensors"), t, n);
+        free(t);
+        snprintf(args, sizeof args, "infer --model '%s/old.safetensors' --input '%s/s1.f32'",
+                 dir, dir);
+        assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
+        assert_non_null(strstr(err, "fc2.weight"));
+        assert_non_null(strstr(err, "an int8 file of an earlier tinyq"));
+    }
     /* s8 from a float32 file without calibration */
     snprintf(args, sizeof args, "infer --model '%s/x7.safetensors' --numeric s8 --input "
              "'%s/s1.f32'", dir, dir);

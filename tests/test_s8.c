@@ -50,6 +50,25 @@ static int8_t ref_out(int64_t acc, const tq_s8_requant *rq, int c)
     return (int8_t)(v < rq->act_min ? rq->act_min : v > rq->act_max ? rq->act_max : v);
 }
 
+/* int16 output: the same requantization, clamp to [act_min, act_max] in int16 */
+static int16_t ref_out16(int64_t acc, const tq_s8_requant *rq, int c)
+{
+    int64_t v = (int64_t)ref_requant((int32_t)acc, rq->mult[c], rq->shift[c]) + rq->out_zp;
+    return (int16_t)(v < rq->act_min ? rq->act_min : v > rq->act_max ? rq->act_max : v);
+}
+
+/* int16 x int16 sums in 64 bits, plus the bias, rounded half up to units of 2^8 */
+static void ref_acc16(int32_t *y, const int16_t *x, const int16_t *w, const int32_t *bias,
+                      int in, int out)
+{
+    for (int o = 0; o < out; o++) {
+        int64_t acc = bias[o];
+        for (int i = 0; i < in; i++)
+            acc += (int64_t)x[i] * w[o * in + i];
+        y[o] = (int32_t)floor_div(acc + 128, 256);
+    }
+}
+
 static void ref_conv(int8_t *y, const int8_t *x, const int8_t *w, const int32_t *bias,
                      int32_t in_zp, const tq_s8_requant *rq, const tq_conv_shape *g)
 {
@@ -248,7 +267,53 @@ static void check_dense(int in, int out)
     }
     for (int i = 0; i < 4; i++)
         assert_int_equal(acc[out + i], 0x5a5a5a5a);
+    /* int16 output: mults 2^7 larger (shifts + 7), outputs spread over 0..32767 */
+    for (int o = 0; o < out; o++)
+        shift[o] += 7;
+    tq_s8_requant r16 = {mult, shift, rnd(-3000, 3000), 0, 32767};
+    r16.act_min = rnd(0, 1) ? r16.out_zp : -32768;
+    int16_t *y16 = malloc(2 * ((size_t)out + 4));
+    assert_non_null(y16);
+    for (int i = 0; i < 4; i++)
+        y16[out + i] = 0x5a5a;
+    tq_dense_forward16_s8(y16, x, w, kb, &r16, in, out);
+    for (int o = 0; o < out; o++)
+        if (y16[o] != ref_out16(ra[o], &r16, o))
+            fail_msg("dense16 %d->%d: y[%d] = %d, reference %d", in, out, o, y16[o],
+                     ref_out16(ra[o], &r16, o));
+    for (int i = 0; i < 4; i++)
+        assert_int_equal(y16[out + i], 0x5a5a);
+    free(y16);
     free(x), free(w), free(y), free(b), free(kb), free(acc), free(mult), free(shift), free(ra);
+}
+
+/* tq_dense_acc16_s8 against the 64-bit reference, with extreme values included */
+static void check_acc16(int in, int out, int extreme)
+{
+    int16_t *x = malloc(2 * (size_t)in), *w = malloc(2 * (size_t)in * out);
+    int32_t *b = malloc(4 * (size_t)out), *y = malloc(4 * ((size_t)out + 4)),
+            *yr = malloc(4 * (size_t)out);
+    assert_true(x && w && b && y && yr);
+    for (int i = 0; i < in; i++)
+        x[i] = (int16_t)(extreme ? 32767 : rnd(-32768, 32767));
+    for (int i = 0; i < in * out; i++)
+        w[i] = (int16_t)(extreme ? (i % 2 ? 32767 : -32767) * (i / in % 2 ? 1 : -1)
+                                 : rnd(-32767, 32767));
+    for (int o = 0; o < out; o++)
+        b[o] = extreme ? (o % 2 ? INT32_MAX : INT32_MIN) : rnd(-2000000000, 2000000000);
+    if (extreme) /* every product of a row the same sign: the largest sums */
+        for (int i = 0; i < in * out; i++)
+            w[i] = (int16_t)(i / in % 2 ? 32767 : -32767);
+    for (int i = 0; i < 4; i++)
+        y[out + i] = 0x5a5a5a5a;
+    tq_dense_acc16_s8(y, x, w, b, in, out);
+    ref_acc16(yr, x, w, b, in, out);
+    for (int o = 0; o < out; o++)
+        if (y[o] != yr[o])
+            fail_msg("acc16 %d->%d: y[%d] = %d, reference %d", in, out, o, y[o], yr[o]);
+    for (int i = 0; i < 4; i++)
+        assert_int_equal(y[out + i], 0x5a5a5a5a);
+    free(x), free(w), free(b), free(y), free(yr);
 }
 
 static void test_dense_shapes(void **state)
@@ -258,6 +323,16 @@ static void test_dense_shapes(void **state)
     check_dense(256, 5);
     for (int it = 0; it < 100; it++)
         check_dense(rnd(1, 40), rnd(1, 11));
+    check_acc16(256, 5, 0);
+    check_acc16(256, 6, 1);
+    for (int it = 0; it < 50; it++)
+        check_acc16(rnd(1, 256), rnd(1, 7), 0);
+    int32_t y[2];
+    const int16_t x[2] = {1, -1}, w[4] = {128, 0, 0, 128};
+    const int32_t b[2] = {0, 0};
+    tq_dense_acc16_s8(y, x, w, b, 2, 2); /* 128 / 256 = 0.5 -> 1, -0.5 -> 0 (half up) */
+    assert_int_equal(y[0], 1);
+    assert_int_equal(y[1], 0);
 }
 
 /* a random int8 network whose activations stay spread (not all saturated or all zero) */
@@ -267,7 +342,8 @@ static void random_net(tq_net_s8 *m)
     fill_s8(m->conv1_w, sizeof m->conv1_w, -127, 127);
     fill_s8(m->conv2_w, sizeof m->conv2_w, -127, 127);
     fill_s8(m->fc1_w, sizeof m->fc1_w, -127, 127);
-    fill_s8(m->fc2_w, sizeof m->fc2_w, -127, 127);
+    for (int i = 0; i < 5 * 256; i++)
+        m->fc2_w[i] = (int16_t)rnd(-32767, 32767);
     for (int i = 0; i < 16; i++)
         m->conv1_b[i] = rnd(-30000, 30000);
     for (int i = 0; i < 32; i++)
@@ -279,10 +355,12 @@ static void random_net(tq_net_s8 *m)
     fill_requant(m->conv1_m, m->conv1_s, 16, 256);
     fill_requant(m->conv2_m, m->conv2_s, 32, 256);
     fill_requant(m->fc1_m, m->fc1_s, 256, 2592);
+    for (int i = 0; i < 256; i++) /* h3 is int16 0..32767: 2^7 times the int8 scale */
+        m->fc1_s[i] += 7;
     m->in_zp = -128;
     m->h1_zp = rnd(-128, -100);
     m->h2_zp = rnd(-128, -100);
-    m->h3_zp = rnd(-128, -100);
+    m->h3_zp = 0;
     tq_net_s8_fold(m);
 }
 
@@ -301,21 +379,23 @@ static void test_net(void **state)
     assert_int_equal(tq_net_infer_s8(q, ws, &m, x), TQ_OK);
     for (int i = 0; i < GUARD; i++)
         assert_int_equal((uint8_t)ws[nws + (size_t)i], 0x5a);
-    assert_int_not_equal((uint8_t)ws[nws - 1], 0x5a); /* h3 ends the workspace */
+    assert_int_not_equal((uint8_t)ws[nws - 1], 0x5a); /* the conv scratch ends it */
     /* the same network from the reference kernels */
     const tq_conv_shape c1 = {4, 84, 84, 16, 8, 4, 0}, c2 = {16, 20, 20, 32, 4, 2, 0};
-    static int8_t h1[6400], h2[2592], h3[256];
+    static int8_t h1[6400], h2[2592];
+    static int16_t h3[256];
     tq_s8_requant r1 = {m.conv1_m, m.conv1_s, m.h1_zp, m.h1_zp, 127};
     tq_s8_requant r2 = {m.conv2_m, m.conv2_s, m.h2_zp, m.h2_zp, 127};
-    tq_s8_requant r3 = {m.fc1_m, m.fc1_s, m.h3_zp, m.h3_zp, 127};
+    tq_s8_requant r3 = {m.fc1_m, m.fc1_s, 0, 0, 32767};
     ref_conv(h1, x, m.conv1_w, m.conv1_b, m.in_zp, &r1, &c1);
     ref_conv(h2, h1, m.conv2_w, m.conv2_b, m.h1_zp, &r2, &c2);
-    int64_t a3[256], qr[5];
+    int64_t a3[256];
+    int32_t qr[5];
     ref_dense_acc(a3, h2, m.fc1_w, m.fc1_b, m.h2_zp, 2592, 256);
     int spread[3] = {0, 0, 0};
     for (int i = 0; i < 256; i++) {
-        h3[i] = ref_out(a3[i], &r3, i);
-        spread[2] += h3[i] != m.h3_zp && h3[i] != 127;
+        h3[i] = ref_out16(a3[i], &r3, i);
+        spread[2] += h3[i] != 0 && h3[i] != 32767;
     }
     for (int i = 0; i < 6400; i++)
         spread[0] += h1[i] != m.h1_zp && h1[i] != 127;
@@ -323,7 +403,7 @@ static void test_net(void **state)
         spread[1] += h2[i] != m.h2_zp && h2[i] != 127;
     /* the test data exercises the requantization (not everything clamped) */
     assert_true(spread[0] > 640 && spread[1] > 259 && spread[2] > 25);
-    ref_dense_acc(qr, h3, m.fc2_w, m.fc2_b, m.h3_zp, 256, 5);
+    ref_acc16(qr, h3, m.fc2_w, m.fc2_b, 256, 5);
     for (int a = 0; a < 5; a++)
         assert_int_equal(q[a], qr[a]);
     int best = 0;
@@ -362,6 +442,15 @@ static void test_net_check(void **state)
     bad.fc2_b[4] += 1; /* biases changed without refolding */
     assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
     assert_non_null(strstr(what, "fc2 folded bias"));
+    bad = m;
+    bad.fc2_w[77] = -32768;
+    assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
+    assert_string_equal(what, "fc2.weight value -32768");
+    assert_int_equal(idx, 77);
+    bad = m;
+    bad.h3_zp = -128; /* an int8 h3 */
+    assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
+    assert_non_null(strstr(what, "h3 zero point"));
     bad = m;
     bad.h2_zp = 128;
     assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);

@@ -2,20 +2,24 @@
  *
  *   x int8 (4,84,84), scale 1/255, zero point in_zp (-128: q = gray - 128)
  *   conv1 -> ReLU -> h1 int8 (16,20,20)   conv2 -> ReLU -> h2 int8 (32,9,9) = fc1 input 2592
- *   fc1 -> ReLU -> h3 int8 (256)          fc2 -> q int32 (5): raw accumulators
+ *   fc1 -> ReLU -> h3 int16 (256), 0..32767 (zero point 0)
+ *   fc2 (int16 weights, int64 sums) -> q int32 (5): the sums in units of 2^TQ_S8_ACC16_SHIFT
  *
- * Weights symmetric int8, per output channel for conv1, conv2 and fc1, one scale for fc2 (so
- * the raw int32 Q accumulators of the 5 actions share a scale and compare directly: the
- * greedy action is the argmax of q, and Q = q * q_scale, see quant.h). All parameters sit in
+ * Weights symmetric int8, per output channel for conv1, conv2 and fc1; fc2's weights int16
+ * with one scale (so the Q accumulators of the 5 actions share a scale and compare directly:
+ * the greedy action is the argmax of q, and Q = q * q_scale, see quant.h). h3 and fc2 are
+ * wider than int8 because the greedy action hangs on Q gaps of well under 1 % of Q: int8 h3 or
+ * fc2 weights flip it on several % of the agent's own observations (README, int8 section). All parameters sit in
  * one struct of fixed arrays (tq_net_s8): on a microcontroller a const object in flash (tinyq
  * export --format c writes one), on a host filled by tq_quant_net_s8 (quant.h) or read from an
  * exported safetensors file.
  *
  * Workspace (tq_net_infer_ws_size_s8() bytes, caller-owned, 4-byte aligned):
- *   [h1 6400][h2 2592][conv scratch][h3 256]: the scratch holds 2 patches of 256 taps, as
- *   int8 (512 bytes, 9,760 in all) or on DSP targets as int16 (1,024 bytes, 10,272 in all:
- *   at most TQ_NET_S8_WS_MAX); the input stays where the caller keeps it (RAM or flash). */
-#define TQ_NET_S8_WS_MAX 10272
+ *   [h1 6400][h2 2592][conv scratch], h3 (256 int16) over h1 once conv2 has read it: the
+ *   scratch holds 2 patches of 256 taps, as int8 (512 bytes, 9,504 in all) or on DSP targets
+ *   as int16 (1,024 bytes, 10,016 in all: at most TQ_NET_S8_WS_MAX); the input stays where
+ *   the caller keeps it (RAM or flash). */
+#define TQ_NET_S8_WS_MAX 10016
 #ifndef TINYQ_NET_S8_H
 #define TINYQ_NET_S8_H
 
@@ -37,12 +41,13 @@ typedef struct tq_net_s8 {
     int8_t conv1_w[16 * 4 * 8 * 8];  /* (16, 4, 8, 8) */
     int8_t conv2_w[32 * 16 * 4 * 4]; /* (32, 16, 4, 4) */
     int8_t fc1_w[256 * 2592];        /* (256, 2592), columns in (C, H, W) flatten order */
-    int8_t fc2_w[5 * 256];           /* (5, 256) */
-    int32_t conv1_b[16], conv2_b[32], fc1_b[256], fc2_b[5];         /* TFLite int32 bias */
+    int16_t fc2_w[5 * 256];          /* (5, 256), -32767..32767 */
+    int32_t conv1_b[16], conv2_b[32], fc1_b[256], fc2_b[5];         /* TFLite int32 bias (fc2:
+                                                                       product units) */
     int32_t conv1_kb[16], conv2_kb[32], fc1_kb[256], fc2_kb[5];     /* tq_s8_fold_bias */
     int32_t conv1_m[16], conv2_m[32], fc1_m[256];  /* Q31 multipliers of h1, h2, h3 */
     int32_t conv1_s[16], conv2_s[32], fc1_s[256];  /* their shifts */
-    int32_t in_zp, h1_zp, h2_zp, h3_zp;            /* zero points of x, h1, h2, h3 */
+    int32_t in_zp, h1_zp, h2_zp, h3_zp;            /* zero points of x, h1, h2, h3 (0) */
 } tq_net_s8;
 
 /* Bytes of the batch-1 workspace. */
@@ -68,9 +73,9 @@ int tq_net_greedy_s8(const int32_t *q /* (5) */);
 /* Recomputes the folded biases (*_kb) from the TFLite biases, weights and zero points. */
 void tq_net_s8_fold(tq_net_s8 *m);
 
-/* Checks what a loaded network must satisfy for the kernels (zero points in range, shifts in
- * TQ_S8_SHIFT_MIN..MAX, multipliers 0 or in [2^30, 2^31), weights -127..127, kbias consistent
- * with the biases). Returns TQ_OK or TQ_ERR_RANGE with *what naming the first problem (static
+/* Checks what a loaded network must satisfy for the kernels (zero points of x, h1, h2 in
+ * -128..127 and of h3 0, shifts in TQ_S8_SHIFT_MIN..MAX, multipliers 0 or in [2^30, 2^31),
+ * int8 weights -127..127 and fc2's -32767..32767, kbias consistent with the biases). Returns TQ_OK or TQ_ERR_RANGE with *what naming the first problem (static
  * text) and *index its element. */
 tq_status tq_net_s8_check(const tq_net_s8 *m, const char **what, size_t *index);
 

@@ -3,14 +3,17 @@
  * Scales (real = scale * (q - zero_point)):
  *  - input: scale 1/255, zero point -128, q = round(255 x) - 128: a gray level g/255 becomes
  *    exactly g - 128;
- *  - weights: symmetric, scale max|w| / 127 per output channel (conv1, conv2, fc1) and per
- *    tensor (fc2); round half away from zero;
- *  - h1, h2, h3 (after ReLU): zero point -128, scale r / 255 where r is the calibrated range:
+ *  - weights: symmetric, scale max|w| / 127 per output channel (conv1, conv2, fc1); fc2
+ *    int16, scale max|w| / 32767 for the whole tensor; round half away from zero;
+ *  - h1, h2 (after ReLU): zero point -128, scale r / 255 where r is the calibrated range:
  *    the `percentile` quantile of the layer's positive activations over the calibration
  *    stacks (float forward, two passes: maxima, then a histogram of TQ_QUANT_BINS bins);
+ *  - h3 (after ReLU): int16, zero point 0, scale max / 32767 with max the largest activation
+ *    seen in calibration (16 bits need no clipping);
  *  - bias: int32, scale s_in * s_w[c]; multipliers s_in * s_w[c] / s_out as TFLite's
  *    QuantizeMultiplier (Q31 + shift);
- *  - Q-values: the raw int32 accumulators of fc2, Q = q * q_scale, q_scale = s_h3 * s_w(fc2).
+ *  - Q-values: fc2's accumulators q (tq_dense_acc16_s8), Q = q * q_scale, q_scale =
+ *    s_h3 * s_w(fc2) * 2^TQ_S8_ACC16_SHIFT.
  * Calibration data must be real observation stacks (tinyq rollout --stacks), not noise. */
 #ifndef TINYQ_QUANT_H
 #define TINYQ_QUANT_H
@@ -27,9 +30,11 @@ extern "C" {
 #endif
 
 #define TQ_QUANT_BINS 2048 /* histogram bins per activation, over [0, layer maximum] */
+#define TQ_QUANT_H3_MAX 32767  /* h3 (int16) of the largest calibrated activation */
+#define TQ_QUANT_FC2_MAX 32767 /* fc2's int16 weight of max|w| */
 
 typedef struct tq_quant_config {
-    /* Fraction of each layer's positive activations that the int8 range covers unclipped
+    /* Fraction of h1's and h2's positive activations that the int8 range covers unclipped
      * (the rest saturate at 127). Range (0.5, 1]; 1 = the maximum. Default 0.9999. */
     double percentile;
 } tq_quant_config;
@@ -40,8 +45,8 @@ tq_quant_config tq_quant_default_config(void);
 typedef struct tq_net_s8_scales {
     float in, h1, h2, h3;    /* activation scales (zero points in tq_net_s8) */
     float conv1_w[16], conv2_w[32], fc1_w[256];
-    float fc2_w;             /* one scale for fc2's weights */
-    float q;                 /* Q-value of one accumulator step: h3 * fc2_w */
+    float fc2_w;             /* one scale for fc2's (int16) weights */
+    float q;                 /* Q-value of one accumulator step: h3 * fc2_w * 2^8 */
 } tq_net_s8_scales;
 
 /* Calibration state: activation ranges of h1, h2, h3 from observation stacks. */
@@ -94,7 +99,7 @@ void tq_quant_q_f32(float *qf,                /* (5) */
                     const tq_net_s8_scales *s);
 
 /* Checks that the integer parameters agree with the scales (each multiplier within 1e-6
- * relative of s_in * s_w / s_out, scales positive and finite, q == h3 * fc2_w) and passes
+ * relative of s_in * s_w / s_out, scales positive and finite, q == h3 * fc2_w * 2^8) and passes
  * tq_net_s8_check. TQ_ERR_RANGE with *what and *index naming the first problem. */
 tq_status tq_quant_check(const tq_net_s8 *m, const tq_net_s8_scales *s, const char **what,
                          size_t *index);

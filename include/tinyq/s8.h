@@ -96,6 +96,29 @@ void tq_dense_acc_s8(int32_t *y,            /* (out) */
                      const int32_t *kbias,  /* (out) */
                      int in, int out);
 
+/* ---- wider last layers (the network's h3 and Q-values) ---------------------------------- */
+
+/* y = requant(W x + bias) as tq_dense_forward_s8 but stored as int16: rq's out_zp, act_min
+ * and act_max lie in -32768..32767 here. */
+void tq_dense_forward16_s8(int16_t *y,               /* (out) */
+                           const int8_t *x,          /* (in) */
+                           const int8_t *w,          /* (out, in) */
+                           const int32_t *kbias,     /* (out) tq_s8_fold_bias */
+                           const tq_s8_requant *rq,  /* out channels */
+                           int in, int out);
+
+/* Accumulators of int16 inputs and int16 weights scaled down by TQ_S8_ACC16_SHIFT bits:
+ * y[o] = floor((bias[o] + sum_k w[o][k] x[k] + 2^(TQ_S8_ACC16_SHIFT-1)) / 2^TQ_S8_ACC16_SHIFT),
+ * the exact int64 sum rounded half up to units of 2^TQ_S8_ACC16_SHIFT products. Weights in
+ * -32767..32767 and in <= TQ_S8_ACC16_MAX_IN keep y inside int32 for any bias. */
+#define TQ_S8_ACC16_SHIFT 8
+#define TQ_S8_ACC16_MAX_IN 256
+void tq_dense_acc16_s8(int32_t *y,           /* (out) */
+                       const int16_t *x,     /* (in) */
+                       const int16_t *w,     /* (out, in) */
+                       const int32_t *bias,  /* (out) in units of one product w * x */
+                       int in, int out);
+
 #ifdef __cplusplus
 }
 #endif

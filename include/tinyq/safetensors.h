@@ -15,7 +15,7 @@
  *    commas); tensor objects have exactly dtype, shape, data_offsets; shape and offsets are
  *    non-negative integers; __metadata__ values are strings (validated, then ignored);
  *  - exactly the expected tensors (none missing, none extra), each with the expected dtype
- *    (F32, I8 or I32) and shape, end - begin == element size * element count, offsets inside
+ *    (F32, I8, I16 or I32) and shape, end - begin == element size * element count, offsets inside
  *    the data section;
  *  - no two tensors overlap and every data byte belongs to a tensor (as the reference
  *    implementation demands: no holes, no trailing bytes);
@@ -60,6 +60,7 @@ extern "C" {
 #define TQ_ST_F32 0 /* "F32": dst / src */
 #define TQ_ST_I8 1  /* "I8": idst / isrc point to int8_t */
 #define TQ_ST_I32 2 /* "I32": idst / isrc point to int32_t (little-endian in the file) */
+#define TQ_ST_I16 3 /* "I16": idst / isrc point to int16_t (little-endian in the file) */
 
 /* One expected tensor. */
 typedef struct tq_st_tensor {
@@ -68,7 +69,7 @@ typedef struct tq_st_tensor {
     uint64_t shape[TQ_ST_MAX_NDIM];  /* PyTorch shape; entries past ndim are ignored */
     float *dst;                      /* F32 load: (element count) receives the values, or NULL */
     const float *src;                /* F32 save: (element count) values to write */
-    int dtype;                       /* TQ_ST_F32 (0), TQ_ST_I8 or TQ_ST_I32 */
+    int dtype;                       /* TQ_ST_F32 (0), TQ_ST_I8, TQ_ST_I16 or TQ_ST_I32 */
     void *idst;                      /* integer load: (element count) receives them, or NULL */
     const void *isrc;                /* integer save: (element count) values to write */
 } tq_st_tensor;

@@ -2,6 +2,8 @@
 #include "tinyq/config.h"
 #include "tinyq/s8.h"
 
+#include <string.h>
+
 #include "s8_dot.h"
 
 /* y[o] = kbias[o] + w[o] . x for o in [0, out) */
@@ -85,15 +87,59 @@ void tq_dense_acc_s8(int32_t *y, const int8_t *x, const int8_t *w, const int32_t
     dense_acc(y, x, w, kbias, in, out);
 }
 
-void tq_dense_forward_s8(int8_t *y, const int8_t *x, const int8_t *w, const int32_t *kbias,
-                         const tq_s8_requant *rq, int in, int out)
+/* requantized rows, stored as int8 (y8) or int16 (y16) */
+static void dense_requant(int8_t *y8, int16_t *y16, const int8_t *x, const int8_t *w,
+                          const int32_t *kbias, const tq_s8_requant *rq, int in, int out)
 {
-    TQ_ASSERT(y && x && w && kbias && rq && in >= 1 && out >= 1);
     for (int o0 = 0; o0 < out; o0 += 4) {
         int32_t acc[4];
         int n = out - o0 < 4 ? out - o0 : 4;
         dense_acc(acc, x, w + (size_t)o0 * (size_t)in, kbias + o0, in, n);
-        for (int j = 0; j < n; j++)
-            y[o0 + j] = tq_s8_out(acc[j], rq, o0 + j);
+        for (int j = 0; j < n; j++) {
+            if (y8) {
+                y8[o0 + j] = tq_s8_out(acc[j], rq, o0 + j);
+                continue;
+            }
+            int64_t v = (int64_t)tq_s8_requant_inline(acc[j], rq->mult[o0 + j],
+                                                      rq->shift[o0 + j]) + rq->out_zp;
+            v = v < rq->act_min ? rq->act_min : v > rq->act_max ? rq->act_max : v;
+            int16_t h = (int16_t)v;
+            memcpy(&y16[o0 + j], &h, sizeof h); /* any declared type of the workspace */
+        }
+    }
+}
+
+void tq_dense_forward_s8(int8_t *y, const int8_t *x, const int8_t *w, const int32_t *kbias,
+                         const tq_s8_requant *rq, int in, int out)
+{
+    TQ_ASSERT(y && x && w && kbias && rq && in >= 1 && out >= 1);
+    dense_requant(y, NULL, x, w, kbias, rq, in, out);
+}
+
+void tq_dense_forward16_s8(int16_t *y, const int8_t *x, const int8_t *w, const int32_t *kbias,
+                           const tq_s8_requant *rq, int in, int out)
+{
+    TQ_ASSERT(y && x && w && kbias && rq && in >= 1 && out >= 1);
+    TQ_ASSERT(rq->act_min >= INT16_MIN && rq->act_max <= INT16_MAX &&
+              rq->act_min <= rq->act_max && rq->out_zp >= INT16_MIN && rq->out_zp <= INT16_MAX);
+    dense_requant(NULL, y, x, w, kbias, rq, in, out);
+}
+
+void tq_dense_acc16_s8(int32_t *y, const int16_t *x, const int16_t *w, const int32_t *bias,
+                       int in, int out)
+{
+    TQ_ASSERT(y && x && w && bias && in >= 1 && in <= TQ_S8_ACC16_MAX_IN && out >= 1);
+    for (int o = 0; o < out; o++) {
+        const int16_t *wr = w + (size_t)o * (size_t)in;
+        int64_t s = 0;
+        for (int k = 0; k < in; k++) {
+            int16_t xv;
+            memcpy(&xv, &x[k], sizeof xv); /* x may sit in an int8 workspace */
+            s += (int32_t)xv * (int32_t)wr[k];
+        }
+        s += bias[o];
+        /* floor division by 2^SHIFT of s + 2^(SHIFT-1) (an arithmetic shift on the targets
+         * the project builds for, as in s8_dot.h) */
+        y[o] = (int32_t)((s + ((int64_t)1 << (TQ_S8_ACC16_SHIFT - 1))) >> TQ_S8_ACC16_SHIFT);
     }
 }

@@ -11,9 +11,10 @@ enum {
     WS_H1 = 0,
     WS_H2 = WS_H1 + TQ_NET_H1_SIZE,
     WS_COL = WS_H2 + TQ_NET_H2_SIZE,
-    WS_H3 = WS_COL + TQ_CONV_S8_COLS * TQ_S8_PATCH_BYTES * 256, /* both convs: 256 taps */
-    WS_END = WS_H3 + TQ_NET_H3_SIZE
+    WS_END = WS_COL + TQ_CONV_S8_COLS * TQ_S8_PATCH_BYTES * 256, /* both convs: 256 taps */
+    WS_H3 = WS_H1 /* int16, over h1 once conv2 has read it */
 };
+_Static_assert(TQ_NET_H3_SIZE * 2 <= TQ_NET_H1_SIZE, "h3 fits over h1");
 
 size_t tq_net_infer_ws_size_s8(void)
 {
@@ -22,8 +23,9 @@ size_t tq_net_infer_ws_size_s8(void)
 
 void tq_net_layer_s8(int layer, int32_t *q, int8_t *ws, const tq_net_s8 *m, const int8_t *x)
 {
-    TQ_ASSERT(tq_conv_scratch_size_s8(&conv1) <= (size_t)(WS_H3 - WS_COL));
-    TQ_ASSERT(tq_conv_scratch_size_s8(&conv2) <= (size_t)(WS_H3 - WS_COL));
+    TQ_ASSERT(tq_conv_scratch_size_s8(&conv1) <= (size_t)(WS_END - WS_COL));
+    TQ_ASSERT(tq_conv_scratch_size_s8(&conv2) <= (size_t)(WS_END - WS_COL));
+    int16_t *h3 = (int16_t *)(void *)(ws + WS_H3); /* the kernels access it by memcpy */
     tq_s8_requant rq;
     rq.act_max = 127;
     switch (layer) {
@@ -39,12 +41,13 @@ void tq_net_layer_s8(int layer, int32_t *q, int8_t *ws, const tq_net_s8 *m, cons
         break;
     case 2:
         rq.mult = m->fc1_m, rq.shift = m->fc1_s, rq.out_zp = rq.act_min = m->h3_zp;
-        tq_dense_forward_s8(ws + WS_H3, ws + WS_H2, m->fc1_w, m->fc1_kb, &rq, TQ_NET_H2_SIZE,
-                            TQ_NET_H3_SIZE);
+        rq.act_max = INT16_MAX;
+        tq_dense_forward16_s8(h3, ws + WS_H2, m->fc1_w, m->fc1_kb, &rq, TQ_NET_H2_SIZE,
+                              TQ_NET_H3_SIZE);
         break;
     default:
         TQ_ASSERT(layer == 3);
-        tq_dense_acc_s8(q, ws + WS_H3, m->fc2_w, m->fc2_kb, TQ_NET_H3_SIZE, TQ_NET_N_ACTIONS);
+        tq_dense_acc16_s8(q, h3, m->fc2_w, m->fc2_kb, TQ_NET_H3_SIZE, TQ_NET_N_ACTIONS);
         break;
     }
 }
@@ -72,7 +75,8 @@ void tq_net_s8_fold(tq_net_s8 *m)
     tq_s8_fold_bias(m->conv1_kb, m->conv1_b, m->conv1_w, m->in_zp, 16, 256);
     tq_s8_fold_bias(m->conv2_kb, m->conv2_b, m->conv2_w, m->h1_zp, 32, 256);
     tq_s8_fold_bias(m->fc1_kb, m->fc1_b, m->fc1_w, m->h2_zp, 256, TQ_NET_H2_SIZE);
-    tq_s8_fold_bias(m->fc2_kb, m->fc2_b, m->fc2_w, m->h3_zp, TQ_NET_N_ACTIONS, 256);
+    for (int a = 0; a < TQ_NET_N_ACTIONS; a++) /* h3's zero point is 0: nothing to fold */
+        m->fc2_kb[a] = m->fc2_b[a];
 }
 
 /* the folded bias of one channel in 64 bits (so an overflow is seen, not wrapped) */
@@ -87,7 +91,7 @@ static int64_t fold64(int32_t b, const int8_t *w, int32_t zp, int k)
 typedef struct layer_view {
     const char *name;
     const int8_t *w;
-    const int32_t *b, *kb, *mult, *shift; /* mult/shift NULL for fc2 */
+    const int32_t *b, *kb, *mult, *shift;
     int out, in;
     int32_t in_zp;
 } layer_view;
@@ -102,36 +106,50 @@ tq_status tq_net_s8_check(const tq_net_s8 *m, const char **what, size_t *index)
         index = &di;
     *what = NULL;
     *index = 0;
-    const int32_t zps[4] = {m->in_zp, m->h1_zp, m->h2_zp, m->h3_zp};
-    static const char *const zp_names[4] = {"input zero point out of -128..127",
+    const int32_t zps[3] = {m->in_zp, m->h1_zp, m->h2_zp};
+    static const char *const zp_names[3] = {"input zero point out of -128..127",
                                             "h1 zero point out of -128..127",
-                                            "h2 zero point out of -128..127",
-                                            "h3 zero point out of -128..127"};
-    for (int i = 0; i < 4; i++)
+                                            "h2 zero point out of -128..127"};
+    for (int i = 0; i < 3; i++)
         if (zps[i] < -128 || zps[i] > 127) {
             *what = zp_names[i];
             return TQ_ERR_RANGE;
         }
-    const layer_view L[4] = {
+    if (m->h3_zp != 0) {
+        *what = "h3 zero point is not 0 (h3 is int16 0..32767)";
+        return TQ_ERR_RANGE;
+    }
+    for (int i = 0; i < TQ_NET_N_ACTIONS * 256; i++)
+        if (m->fc2_w[i] == INT16_MIN) {
+            *what = "fc2.weight value -32768";
+            *index = (size_t)i;
+            return TQ_ERR_RANGE;
+        }
+    for (int a = 0; a < TQ_NET_N_ACTIONS; a++)
+        if (m->fc2_kb[a] != m->fc2_b[a]) {
+            *what = "fc2 folded bias inconsistent";
+            *index = (size_t)a;
+            return TQ_ERR_RANGE;
+        }
+    const layer_view L[3] = {
         {"conv1", m->conv1_w, m->conv1_b, m->conv1_kb, m->conv1_m, m->conv1_s, 16, 256,
          m->in_zp},
         {"conv2", m->conv2_w, m->conv2_b, m->conv2_kb, m->conv2_m, m->conv2_s, 32, 256,
          m->h1_zp},
         {"fc1", m->fc1_w, m->fc1_b, m->fc1_kb, m->fc1_m, m->fc1_s, 256, TQ_NET_H2_SIZE,
          m->h2_zp},
-        {"fc2", m->fc2_w, m->fc2_b, m->fc2_kb, NULL, NULL, TQ_NET_N_ACTIONS, 256, m->h3_zp},
     };
-    static const char *const w_bad[4] = {"conv1.weight value -128", "conv2.weight value -128",
-                                         "fc1.weight value -128", "fc2.weight value -128"};
+    static const char *const w_bad[3] = {"conv1.weight value -128", "conv2.weight value -128",
+                                         "fc1.weight value -128"};
     static const char *const m_bad[3] = {"conv1 multiplier not 0 nor in [2^30, 2^31)",
                                          "conv2 multiplier not 0 nor in [2^30, 2^31)",
                                          "fc1 multiplier not 0 nor in [2^30, 2^31)"};
     static const char *const s_bad[3] = {"conv1 shift out of -31..7", "conv2 shift out of -31..7",
                                          "fc1 shift out of -31..7"};
-    static const char *const kb_bad[4] = {
+    static const char *const kb_bad[3] = {
         "conv1 folded bias inconsistent or out of int32", "conv2 folded bias inconsistent or out of int32",
-        "fc1 folded bias inconsistent or out of int32", "fc2 folded bias inconsistent or out of int32"};
-    for (int l = 0; l < 4; l++) {
+        "fc1 folded bias inconsistent or out of int32"};
+    for (int l = 0; l < 3; l++) {
         const layer_view *v = &L[l];
         for (size_t i = 0; i < (size_t)v->out * (size_t)v->in; i++)
             if (v->w[i] == -128) {

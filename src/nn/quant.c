@@ -198,21 +198,25 @@ tq_status tq_quant_net_s8(tq_net_s8 *m, tq_net_s8_scales *s, const float *params
     s->in = 1.0f / 255.0f;
     s->h1 = calib_range(c, 0, cfg->percentile) / 255.0f;
     s->h2 = calib_range(c, 1, cfg->percentile) / 255.0f;
-    s->h3 = calib_range(c, 2, cfg->percentile) / 255.0f;
-    m->in_zp = m->h1_zp = m->h2_zp = m->h3_zp = -128;
+    /* h3 is int16: 32767 steps up to the largest activation seen, none clipped */
+    s->h3 = calib_range(c, 2, 1.0) / (float)TQ_QUANT_H3_MAX;
+    m->in_zp = m->h1_zp = m->h2_zp = -128;
+    m->h3_zp = 0;
     quant_rows(m->conv1_w, s->conv1_w, params + C1W, 16, 256);
     quant_rows(m->conv2_w, s->conv2_w, params + C2W, 32, 256);
     quant_rows(m->fc1_w, s->fc1_w, params + F1W, 256, 2592);
-    /* fc2: one scale for the whole tensor, so the 5 accumulators share it */
+    /* fc2: int16, one scale for the whole tensor, so the 5 accumulators share it */
     float mx = 0.0f;
     for (int i = 0; i < 5 * 256; i++)
         mx = fabsf(params[F2W + i]) > mx ? fabsf(params[F2W + i]) : mx;
-    s->fc2_w = mx > 0.0f ? mx / 127.0f : 1.0f;
+    s->fc2_w = mx > 0.0f ? mx / (float)TQ_QUANT_FC2_MAX : 1.0f;
     for (int i = 0; i < 5 * 256; i++) {
         long v = lroundf(params[F2W + i] / s->fc2_w);
-        m->fc2_w[i] = (int8_t)(v > 127 ? 127 : v < -127 ? -127 : v);
+        m->fc2_w[i] = (int16_t)(v > TQ_QUANT_FC2_MAX    ? TQ_QUANT_FC2_MAX
+                                : v < -TQ_QUANT_FC2_MAX ? -TQ_QUANT_FC2_MAX
+                                                        : v);
     }
-    s->q = s->h3 * s->fc2_w;
+    s->q = s->h3 * s->fc2_w * (float)(1 << TQ_S8_ACC16_SHIFT);
     float f2[5] = {s->fc2_w, s->fc2_w, s->fc2_w, s->fc2_w, s->fc2_w};
     tq_status st = quant_bias(m->conv1_b, params + C1B, s->in, s->conv1_w, 16);
     if (!st)
@@ -278,8 +282,8 @@ tq_status tq_quant_check(const tq_net_s8 *m, const tq_net_s8_scales *s, const ch
             *index = i;
             return TQ_ERR_RANGE;
         }
-    if (fabsf(s->q - s->h3 * s->fc2_w) > 1e-6f * s->q) {
-        *what = "q scale is not h3 scale * fc2 weight scale";
+    if (fabsf(s->q - s->h3 * s->fc2_w * (float)(1 << TQ_S8_ACC16_SHIFT)) > 1e-6f * s->q) {
+        *what = "q scale is not h3 scale * fc2 weight scale * 2^8";
         return TQ_ERR_RANGE;
     }
     struct {

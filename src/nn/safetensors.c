@@ -55,12 +55,15 @@ static uint64_t spec_count(const tq_st_tensor *t)
 /* bytes of one element, and the dtype's name in the header */
 static unsigned elem_size(int dtype)
 {
-    return dtype == TQ_ST_I8 ? 1u : 4u;
+    return dtype == TQ_ST_I8 ? 1u : dtype == TQ_ST_I16 ? 2u : 4u;
 }
 
 static const char *dtype_name(int dtype)
 {
-    return dtype == TQ_ST_I8 ? "I8" : dtype == TQ_ST_I32 ? "I32" : "F32";
+    return dtype == TQ_ST_I8    ? "I8"
+           : dtype == TQ_ST_I16 ? "I16"
+           : dtype == TQ_ST_I32 ? "I32"
+                                : "F32";
 }
 
 /* data bytes of an expected tensor, saturating at UINT64_MAX */
@@ -614,7 +617,8 @@ static tq_status check_spec(tq_st_error *e, const tq_st_tensor *spec, size_t n)
         name_copy(e->name, t->name);
         if (t->ndim < 0 || t->ndim > TQ_ST_MAX_NDIM)
             e->what = "ndim out of range";
-        else if (t->dtype != TQ_ST_F32 && t->dtype != TQ_ST_I8 && t->dtype != TQ_ST_I32)
+        else if (t->dtype != TQ_ST_F32 && t->dtype != TQ_ST_I8 && t->dtype != TQ_ST_I16 &&
+                 t->dtype != TQ_ST_I32)
             e->what = "unknown dtype";
         else if (t->name[0] == '\0')
             e->what = "empty name";
@@ -781,6 +785,13 @@ static tq_status st_load(tq_st_span *spans, tq_st_error *e, const tq_st_tensor *
         if (spec[k].dtype == TQ_ST_I8) {
             if (spec[k].idst)
                 memcpy(spec[k].idst, src, spans[k].nbytes);
+            continue;
+        }
+        if (spec[k].dtype == TQ_ST_I16) {
+            for (size_t i = 0; spec[k].idst && i < spans[k].nbytes / 2; i++) {
+                int16_t v = (int16_t)(uint16_t)(src[2 * i] | src[2 * i + 1] << 8);
+                memcpy((uint8_t *)spec[k].idst + 2 * i, &v, 2);
+            }
             continue;
         }
         if (spec[k].dtype == TQ_ST_I32) {
@@ -1014,6 +1025,13 @@ static tq_status st_save(uint8_t *buf, size_t *written, tq_st_error *e, const tq
         if (spec[k].dtype == TQ_ST_I8) {
             memcpy(d, spec[k].isrc, (size_t)count);
             d += count;
+        } else if (spec[k].dtype == TQ_ST_I16) {
+            for (uint64_t i = 0; i < count; i++, d += 2) {
+                int16_t v;
+                memcpy(&v, (const uint8_t *)spec[k].isrc + 2 * i, 2);
+                d[0] = (uint8_t)((uint16_t)v & 0xffu);
+                d[1] = (uint8_t)((uint16_t)v >> 8);
+            }
         } else if (spec[k].dtype == TQ_ST_I32) {
             for (uint64_t i = 0; i < count; i++, d += 4) {
                 int32_t v;

@@ -37,7 +37,9 @@ static void infer_usage(FILE *f)
                "  --raw           s8: print the int32 accumulators instead of Q-values (the\n"
                "                  format of the firmware demo, build/mcu/demo-m4.elf)\n"
                "  --compare       s8 from a float32 FILE: also run float32 and print to stderr\n"
-               "                  the largest Q error and the greedy-action agreement\n",
+               "                  the largest Q error, the greedy-action agreement, and how many\n"
+               "                  disagreements are near-ties (f32's best two Q-values within\n"
+               "                  1 %% of |Q|)\n",
             SAMPLE_BYTES);
 }
 
@@ -55,13 +57,15 @@ typedef struct infer_opts {
 /* s8 against f32 over the samples */
 typedef struct compare_acc {
     unsigned long long n, agree;
+    unsigned long long close;      /* samples whose f32 top-2 gap is below 1 % of |Q| */
+    unsigned long long close_dis;  /* disagreements among them */
     double max_err, q_min, q_max;
 } compare_acc;
 
 static int run(const tqm_model *m, const infer_opts *io, float *infer_ws, int8_t *ws8,
                float *x, uint8_t *raw, const char *input)
 {
-    compare_acc cmp = {0, 0, 0.0, 0.0, 0.0};
+    compare_acc cmp = {0, 0, 0, 0, 0.0, 0.0, 0.0};
     static int8_t xq[TQ_NET_IN_SIZE];
     char err[4400];
     FILE *in;
@@ -117,7 +121,15 @@ static int run(const tqm_model *m, const infer_opts *io, float *infer_ws, int8_t
                 cmp.q_max = (double)q[a] > cmp.q_max ? (double)q[a] : cmp.q_max;
                 bf = q[a] > q[bf] ? a : bf;
             }
-            cmp.agree += bf == tq_net_greedy_s8(q8);
+            int second = bf == 0 ? 1 : 0;
+            for (int a = 0; a < TQ_NET_N_ACTIONS; a++)
+                second = a != bf && q[a] > q[second] ? a : second;
+            double gap = (double)q[bf] - (double)q[second];
+            int close = gap < 0.01 * ((double)q[bf] < 0 ? -(double)q[bf] : (double)q[bf]);
+            int agree = bf == tq_net_greedy_s8(q8);
+            cmp.agree += agree;
+            cmp.close += close;
+            cmp.close_dis += close && !agree;
             cmp.n++;
             continue;
         }
@@ -147,9 +159,12 @@ static int run(const tqm_model *m, const infer_opts *io, float *infer_ws, int8_t
     if (rc == 0 && io->compare && cmp.n > 0)
         fprintf(stderr,
                 "tinyq infer: s8 against f32 on %llu samples: max |Q error| %.6g (f32 Q in "
-                "[%.6g, %.6g]), greedy agreement %llu/%llu (%.2f %%)\n",
+                "[%.6g, %.6g]), greedy agreement %llu/%llu (%.2f %%); %llu disagreements, "
+                "%llu of them where f32's best two Q-values are within 1 %% of |Q| (%llu "
+                "samples are)\n",
                 cmp.n, cmp.max_err, cmp.q_min, cmp.q_max, cmp.agree, cmp.n,
-                100.0 * (double)cmp.agree / (double)cmp.n);
+                100.0 * (double)cmp.agree / (double)cmp.n, cmp.n - cmp.agree, cmp.close_dis,
+                cmp.close);
     if (fflush(stdout) != 0 || ferror(stdout)) {
         fprintf(stderr, "tinyq infer: writing the output failed\n");
         rc = 1;

@@ -97,7 +97,7 @@ static void s8_spec(tq_st_tensor *t, tq_net_s8 *m, tq_net_s8_scales *s)
     put_t(&t[k++], "fc1.weight_scale", TQ_ST_F32, 1, n256, s->fc1_w);
     put_t(&t[k++], "fc1.multiplier", TQ_ST_I32, 1, n256, m->fc1_m);
     put_t(&t[k++], "fc1.shift", TQ_ST_I32, 1, n256, m->fc1_s);
-    put_t(&t[k++], "fc2.weight", TQ_ST_I8, 2, f2, m->fc2_w);
+    put_t(&t[k++], "fc2.weight", TQ_ST_I16, 2, f2, m->fc2_w);
     put_t(&t[k++], "fc2.bias", TQ_ST_I32, 1, n5, m->fc2_b);
     put_t(&t[k++], "fc2.weight_scale", TQ_ST_F32, 1, n1, &s->fc2_w);
     put_t(&t[k++], "input.scale", TQ_ST_F32, 1, n1, &s->in);
@@ -127,7 +127,11 @@ static int load_s8(const char *cmd, tqm_model *m, const uint8_t *file, size_t si
     if (st != TQ_OK) {
         char msg[512];
         tq_st_error_message(msg, &e, sizeof msg);
-        fprintf(stderr, "tinyq %s: %s: int8 network: %s\n", cmd, path, msg);
+        fprintf(stderr, "tinyq %s: %s: int8 network: %s%s\n", cmd, path, msg,
+                e.code == TQ_ST_E_DTYPE && strcmp(e.name, "fc2.weight") == 0
+                    ? " (an int8 file of an earlier tinyq, with int8 fc2 weights and h3: export "
+                      "it again from the float32 model)"
+                    : "");
         return 1;
     }
     tq_net_s8_fold(m->s8);
@@ -322,6 +326,14 @@ static void c_i8(FILE *f, const char *name, const int8_t *v, size_t n)
     fprintf(f, "\n    },\n");
 }
 
+static void c_i16(FILE *f, const char *name, const int16_t *v, size_t n)
+{
+    fprintf(f, "    .%s = {", name);
+    for (size_t i = 0; i < n; i++)
+        fprintf(f, "%s%d,", i % 12 == 0 ? "\n        " : "", (int)v[i]);
+    fprintf(f, "\n    },\n");
+}
+
 static void c_i32(FILE *f, const char *name, const int32_t *v, size_t n)
 {
     fprintf(f, "    .%s = {", name);
@@ -347,7 +359,7 @@ int tqm_write_c_s8(const char *cmd, const char *path, const tq_net_s8 *m,
     c_i8(f, "conv1_w", m->conv1_w, sizeof m->conv1_w);
     c_i8(f, "conv2_w", m->conv2_w, sizeof m->conv2_w);
     c_i8(f, "fc1_w", m->fc1_w, sizeof m->fc1_w);
-    c_i8(f, "fc2_w", m->fc2_w, sizeof m->fc2_w);
+    c_i16(f, "fc2_w", m->fc2_w, sizeof m->fc2_w / sizeof m->fc2_w[0]);
 #define I32(field) c_i32(f, #field, m->field, sizeof m->field / sizeof m->field[0])
     I32(conv1_b), I32(conv2_b), I32(fc1_b), I32(fc2_b);
     I32(conv1_kb), I32(conv2_kb), I32(fc1_kb), I32(fc2_kb);

@@ -230,8 +230,8 @@ int tq_report_mcu(const char *model, const char *calib, const char *input, const
             {"conv2", 32 * 256 + 32, 32L * 81 * 256, 8192, 8192 + 32 * 16, 6400, 2592,
              m4_scratch},
             {"fc1", 256L * 2592 + 256, 256L * 2592, 256L * 2592, 256L * 2592 + 256 * 16, 2592,
-             256, 0},
-            {"fc2", 5 * 256 + 5, 5 * 256, 5 * 256, 5 * 256 + 5 * 8, 256, 20, 0},
+             512, 0},
+            {"fc2", 5 * 256 + 5, 5 * 256, 5 * 256 * 2, 5 * 256 * 2 + 5 * 8, 512, 20, 0},
         };
         printf("target cortex-m4 qemu mps2-an386 -icount shift=0, CMSDK TIMER0 25 MHz = 40 "
                "instructions per tick (checked: %s), -O2 -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 "
