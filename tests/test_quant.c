@@ -149,6 +149,139 @@ static void test_input(void **state)
     assert_int_equal(tq_quant_input_s8(q, x, 256), TQ_ERR_RANGE);
 }
 
+/* ---- GPTQ against the Optimal Brain Quantizer it is a fast form of ------------------------
+ * The reference rounds column i, then moves the error onto the columns not yet rounded with
+ * the inverse of the damped Hessian restricted to them, inverted afresh by Gauss-Jordan at
+ * every step (Frantar & Alistarh 2022, OBQ; GPTQ's Cholesky rows give the same updates). */
+
+/* inverse of the k x k matrix a (row-major, overwritten) into inv; 0 if singular */
+static int gauss_jordan(double *inv, double *a, int k)
+{
+    for (int i = 0; i < k; i++)
+        for (int j = 0; j < k; j++)
+            inv[i * k + j] = i == j;
+    for (int c = 0; c < k; c++) {
+        int piv = c;
+        for (int r = c + 1; r < k; r++)
+            piv = fabs(a[r * k + c]) > fabs(a[piv * k + c]) ? r : piv;
+        if (a[piv * k + c] == 0.0)
+            return 0;
+        for (int j = 0; j < k; j++) {
+            double t = a[c * k + j];
+            a[c * k + j] = a[piv * k + j], a[piv * k + j] = t;
+            t = inv[c * k + j];
+            inv[c * k + j] = inv[piv * k + j], inv[piv * k + j] = t;
+        }
+        double d = a[c * k + c];
+        for (int j = 0; j < k; j++)
+            a[c * k + j] /= d, inv[c * k + j] /= d;
+        for (int r = 0; r < k; r++)
+            if (r != c) {
+                double f = a[r * k + c];
+                for (int j = 0; j < k; j++)
+                    a[r * k + j] -= f * a[c * k + j], inv[r * k + j] -= f * inv[c * k + j];
+            }
+    }
+    return 1;
+}
+
+static void obq_ref(int8_t *q, const double *hfull, const float *w, const float *scale, int rows,
+                    int n)
+{
+    double mean = 0.0, *hd = malloc(sizeof(double) * n * n), *sub = malloc(sizeof(double) * n * n),
+           *inv = malloc(sizeof(double) * n * n), *W = malloc(sizeof(double) * rows * n);
+    assert_true(hd && sub && inv && W);
+    for (int i = 0; i < n; i++)
+        mean += hfull[i * n + i];
+    mean /= n;
+    for (int i = 0; i < n * n; i++)
+        hd[i] = hfull[i];
+    for (int i = 0; i < n; i++)
+        hd[i * n + i] = (hd[i * n + i] == 0.0 ? 1.0 : hd[i * n + i]) + 0.01 * mean;
+    for (int i = 0; i < rows * n; i++)
+        W[i] = w[i];
+    for (int i = 0; i < n; i++) {
+        int k = n - i; /* the columns i..n-1 not yet rounded */
+        for (int a = 0; a < k; a++)
+            for (int b = 0; b < k; b++)
+                sub[a * k + b] = hd[(i + a) * n + i + b];
+        assert_true(gauss_jordan(inv, sub, k));
+        for (int r = 0; r < rows; r++) {
+            double v = llround(W[r * n + i] / scale[r]);
+            v = v > 127 ? 127 : v < -127 ? -127 : v;
+            q[r * n + i] = (int8_t)v;
+            double e = (W[r * n + i] - v * scale[r]) / inv[0];
+            for (int j = 1; j < k; j++)
+                W[r * n + i + j] -= e * inv[j];
+        }
+    }
+    free(hd), free(sub), free(inv), free(W);
+}
+
+/* sum over rows of e^T H e, e = w - q * scale: the output error GPTQ minimises */
+static double out_err(const double *h, const float *w, const int8_t *q, const float *scale,
+                      int rows, int n)
+{
+    double tot = 0.0;
+    for (int r = 0; r < rows; r++)
+        for (int i = 0; i < n; i++)
+            for (int j = 0; j < n; j++)
+                tot += (w[r * n + i] - q[r * n + i] * (double)scale[r]) * h[i * n + j] *
+                       (w[r * n + j] - q[r * n + j] * (double)scale[r]);
+    return tot;
+}
+
+static void test_gptq(void **state)
+{
+    (void)state;
+    tq_rng rng;
+    tq_rng_seed(&rng, 42, 3);
+    enum { ROWS = 5, N = 24, SAMPLES = 60 };
+    static float w[ROWS * N], scale[ROWS], x[SAMPLES][N];
+    static double hfull[N * N], hl[N * N], ws[N * N + ROWS * N + N];
+    static int8_t q[ROWS * N], qr[ROWS * N], qn[ROWS * N];
+    for (int rep = 0; rep < 20; rep++) {
+        for (int i = 0; i < ROWS * N; i++)
+            w[i] = (float)((double)tq_rng_f32(&rng) * 2.0 - 1.0);
+        for (int r = 0; r < ROWS; r++)
+            scale[r] = (float)(0.05 + 0.1 * (double)tq_rng_f32(&rng)); /* coarse: rounding matters */
+        for (int s = 0; s < SAMPLES; s++) /* correlated inputs; column 3 never seen */
+            for (int i = 0; i < N; i++)
+                x[s][i] = i == 3 ? 0.0f
+                                 : (float)((double)tq_rng_f32(&rng) +
+                                           (i ? 0.7 * x[s][i - 1] : 0.0));
+        memset(hl, 0, sizeof hl);
+        for (int s = 0; s < SAMPLES; s++)
+            for (int i = 0; i < N; i++)
+                for (int j = 0; j <= i; j++)
+                    hl[i * N + j] += (double)x[s][i] * x[s][j];
+        for (int i = 0; i < N; i++)
+            for (int j = 0; j < N; j++)
+                hfull[i * N + j] = i >= j ? hl[i * N + j] : hl[j * N + i];
+        assert_int_equal(tq_quant_gptq_layer(q, ws, hl, w, scale, ROWS, N), TQ_OK);
+        obq_ref(qr, hfull, w, scale, ROWS, N);
+        for (int i = 0; i < ROWS * N; i++)
+            if (q[i] != qr[i])
+                fail_msg("rep %d: gptq q[%d] = %d, OBQ reference %d", rep, i, q[i], qr[i]);
+        for (int i = 0; i < ROWS * N; i++) { /* round to nearest */
+            long v = lround(w[i] / scale[i / N]);
+            qn[i] = (int8_t)(v > 127 ? 127 : v < -127 ? -127 : v);
+        }
+        assert_true(memcmp(q, qn, sizeof q) != 0);
+        assert_true(out_err(hfull, w, q, scale, ROWS, N) < out_err(hfull, w, qn, scale, ROWS, N));
+    }
+    /* no Hessian, passes not done */
+    static tq_quant_calib c;
+    static tq_net_s8 m;
+    tq_net_s8_scales sc;
+    float *params = calloc(TQ_NET_N_PARAMS, sizeof(float));
+    assert_non_null(params);
+    tq_quant_calib_init(&c);
+    assert_int_equal(tq_quant_gptq_s8(&m, ws, params, &sc, &c), TQ_ERR_STATE);
+    free(params);
+    assert_int_equal(tq_quant_gptq_layer(q, ws, hl, w, scale, 0, N), TQ_ERR_ARG);
+}
+
 /* calibrate on seed 0's stacks, check on seed 1's: the int8 network agrees with float32 */
 static void test_calibrated_accuracy(void **state)
 {
@@ -461,6 +594,7 @@ int main(int argc, char **argv)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_multiplier),
         cmocka_unit_test(test_input),
+        cmocka_unit_test(test_gptq),
         cmocka_unit_test(test_calibrated_accuracy),
         cmocka_unit_test(test_commands),
         cmocka_unit_test(test_report),

@@ -49,16 +49,59 @@ typedef struct tq_net_s8_scales {
     float q;                 /* Q-value of one accumulator step: h3 * fc2_w * 2^8 */
 } tq_net_s8_scales;
 
-/* Calibration state: activation ranges of h1, h2, h3 from observation stacks. */
+/* Calibration state: activation ranges of h1, h2, h3 from observation stacks, and optionally
+ * the input second moments GPTQ rounding needs (tq_quant_calib_use_hessian). */
 typedef struct tq_quant_calib {
     int pass;                          /* 0: maxima, 1: histograms */
     float max[3];                      /* largest activation of h1, h2, h3 (pass 0) */
     uint32_t hist[3][TQ_QUANT_BINS];   /* positive activations per bin of [0, max] (pass 1) */
     uint64_t positive[3];              /* positive activations counted in pass 1 */
     uint64_t stacks[2];                /* stacks seen in each pass */
+    double *hess;                      /* NULL, or (tq_quant_hessian_size_f64()): pass 1 adds
+                                          sum x x^T of conv1's and conv2's patches and of fc1's
+                                          input (lower triangles of 256^2, 256^2, 2592^2) */
 } tq_quant_calib;
 
 void tq_quant_calib_init(tq_quant_calib *c);
+
+/* ---- GPTQ weight rounding (Frantar et al. 2022, "GPTQ: accurate post-training quantization
+ * for generative pre-trained transformers", Algorithm 1 without lazy batches) ---------------
+ * Rounds the int8 weights of conv1, conv2 and fc1 one input column at a time (in index
+ * order; GPTQ's "act order", largest Hessian diagonal first, measured no better here), each
+ * time moving the rounding error onto the columns not yet rounded so that the layer's output on
+ * the calibration inputs changes least (error weighted by H = sum x x^T, damped by 1 % of its
+ * mean diagonal). The per-channel scales, biases and multipliers stay those of
+ * tq_quant_net_s8, so the int8 network's format and kernels are unchanged. */
+
+/* doubles of the Hessian buffer: 2 * 256^2 + 2592^2 */
+size_t tq_quant_hessian_size_f64(void);
+
+/* Makes pass 1 of c accumulate the Hessians into h (zeroed here); call before pass 1. */
+void tq_quant_calib_use_hessian(tq_quant_calib *c, double *h /* (tq_quant_hessian_size_f64()) */);
+
+/* doubles of tq_quant_gptq_s8's workspace: 2592^2 + 256 * 2592 + 2592 */
+size_t tq_quant_gptq_ws_size_f64(void);
+
+/* Replaces m's conv1, conv2 and fc1 weights (quantized by tq_quant_net_s8 from the same
+ * params and c) by GPTQ's; consumes c's Hessians (overwritten). TQ_ERR_STATE if c has no
+ * Hessians or its passes are not done; TQ_ERR_RANGE if a damped Hessian is not positive
+ * definite (non-finite inputs). */
+tq_status tq_quant_gptq_s8(tq_net_s8 *m,
+                           double *ws,            /* (tq_quant_gptq_ws_size_f64()) */
+                           const float *params,   /* (TQ_NET_N_PARAMS) */
+                           const tq_net_s8_scales *s, /* tq_quant_net_s8's */
+                           tq_quant_calib *c);
+
+/* GPTQ of one layer, exposed for the tests: w (rows, n) row-major is rounded to q with row
+ * scales scale[] (q = clamp(round(w' / scale), -127, 127) for the error-corrected w'); h is the
+ * lower triangle of sum x x^T (n, n) (overwritten); ws holds n^2 + rows * n + n doubles.
+ * Column i's weights do not move the others when h[i][i] is 0 (an input never seen). */
+tq_status tq_quant_gptq_layer(int8_t *q,             /* (rows, n) */
+                              double *ws,            /* (n * n + rows * n + n) */
+                              double *h,             /* (n, n) */
+                              const float *w,        /* (rows, n) */
+                              const float *scale,    /* (rows) */
+                              int rows, int n);
 
 /* Floats of workspace tq_quant_calib_observe needs. */
 size_t tq_quant_calib_ws_size_f32(void);

@@ -50,6 +50,167 @@ size_t tq_quant_calib_ws_size_f32(void)
     return (size_t)TQ_NET_H1_SIZE + TQ_NET_H2_SIZE + TQ_NET_H3_SIZE + conv_scratch();
 }
 
+/* ---- GPTQ ------------------------------------------------------------------------------ */
+
+enum { HS1 = 0, HS2 = HS1 + 256 * 256, HS3 = HS2 + 256 * 256, HSEND = HS3 + 2592 * 2592 };
+
+size_t tq_quant_hessian_size_f64(void)
+{
+    return (size_t)HSEND;
+}
+
+size_t tq_quant_gptq_ws_size_f64(void)
+{
+    return (size_t)2592 * 2592 + (size_t)256 * 2592 + 2592;
+}
+
+void tq_quant_calib_use_hessian(tq_quant_calib *c, double *h)
+{
+    TQ_ASSERT(c != NULL && h != NULL);
+    memset(h, 0, sizeof(double) * (size_t)HSEND);
+    c->hess = h;
+}
+
+/* h (n, n) lower triangle += v v^T over v's nonzero entries (idx, val: scratch of n) */
+static void rank1(double *h, const float *v, int n, int *idx, double *val)
+{
+    int m = 0;
+    for (int i = 0; i < n; i++)
+        if (v[i] != 0.0f)
+            idx[m] = i, val[m++] = (double)v[i];
+    for (int a = 0; a < m; a++) {
+        double *row = h + (size_t)idx[a] * (size_t)n, va = val[a];
+        for (int b = 0; b <= a; b++)
+            row[idx[b]] += va * val[b];
+    }
+}
+
+/* one patch of a valid (no padding) convolution input, (c, ki, kj) order */
+static void patch(float *p, const float *x, const tq_conv_shape *g, int oy, int ox)
+{
+    int k = g->k, t = 0;
+    for (int c = 0; c < g->c_in; c++)
+        for (int a = 0; a < k; a++)
+            for (int b = 0; b < k; b++)
+                p[t++] = x[((size_t)c * g->h_in + (size_t)(oy * g->stride + a)) * g->w_in +
+                           (size_t)(ox * g->stride + b)];
+}
+
+/* pass 1: conv1's patches (one output position in 8, rotating with the stack count: 50 of
+ * 400 per stack), all of conv2's 81 patches, fc1's input */
+static void hess_observe(tq_quant_calib *c, const float *x, const float *h1, const float *h2)
+{
+    float p[2592];
+    int idx[2592];
+    double val[2592];
+    int pos = 0;
+    for (int oy = 0; oy < 20; oy++)
+        for (int ox = 0; ox < 20; ox++, pos++)
+            if ((pos + (int)(c->stacks[1] % 8)) % 8 == 0) {
+                patch(p, x, &conv1, oy, ox);
+                rank1(c->hess + HS1, p, 256, idx, val);
+            }
+    for (int oy = 0; oy < 9; oy++)
+        for (int ox = 0; ox < 9; ox++) {
+            patch(p, h1, &conv2, oy, ox);
+            rank1(c->hess + HS2, p, 256, idx, val);
+        }
+    rank1(c->hess + HS3, h2, 2592, idx, val);
+}
+
+tq_status tq_quant_gptq_layer(int8_t *q, double *ws, double *h, const float *w,
+                              const float *scale, int rows, int n)
+{
+    if (!q || !ws || !h || !w || !scale || rows < 1 || n < 1)
+        return TQ_ERR_ARG;
+    const size_t N = (size_t)n;
+    double *X = ws, *W = ws + N * N, *col = W + (size_t)rows * N;
+    for (size_t i = 0; i < N; i++) /* the full symmetric matrix */
+        for (size_t j = 0; j < i; j++)
+            h[j * N + i] = h[i * N + j];
+    double mean = 0.0;
+    for (size_t i = 0; i < N; i++)
+        mean += h[i * N + i];
+    mean /= (double)n;
+    double damp = mean > 0.0 ? 0.01 * mean : 1.0;
+    for (size_t i = 0; i < N; i++) {
+        if (h[i * N + i] == 0.0)
+            h[i * N + i] = 1.0; /* an input never seen: its column moves nothing */
+        h[i * N + i] += damp;
+    }
+    /* R = h with both indices reversed (a 180-degree turn of the matrix), Cholesky R = L L^T
+     * in place, X = L^-1. Then U = P X P (P the reversal) is upper triangular with
+     * U^T U = h^-1: GPTQ's Cholesky factor of the inverse Hessian, U[i][j] =
+     * X[n-1-i][n-1-j]. */
+    for (size_t k = 0; k < N * N / 2; k++) {
+        double t = h[k];
+        h[k] = h[N * N - 1 - k];
+        h[N * N - 1 - k] = t;
+    }
+    for (size_t i = 0; i < N; i++)
+        for (size_t j = 0; j <= i; j++) {
+            double sum = h[i * N + j];
+            const double *ri = h + i * N, *rj = h + j * N;
+            for (size_t k = 0; k < j; k++)
+                sum -= ri[k] * rj[k];
+            if (i == j) {
+                if (!(sum > 0.0) || !isfinite(sum))
+                    return TQ_ERR_RANGE;
+                h[i * N + i] = sqrt(sum);
+            } else {
+                h[i * N + j] = sum / h[j * N + j];
+            }
+        }
+    for (size_t j = 0; j < N; j++) { /* column j of L^-1 by forward substitution */
+        col[j] = 1.0 / h[j * N + j];
+        X[j * N + j] = col[j];
+        for (size_t i = j + 1; i < N; i++) {
+            double sum = 0.0;
+            const double *ri = h + i * N;
+            for (size_t k = j; k < i; k++)
+                sum -= ri[k] * col[k];
+            col[i] = sum / h[i * N + i];
+            X[i * N + j] = col[i];
+        }
+    }
+    for (size_t i = 0; i < (size_t)rows * N; i++)
+        W[i] = (double)w[i];
+    for (size_t i = 0; i < N; i++) {
+        const double *u = X + (N - 1 - i) * N; /* U[i][j] = u[n-1-j] */
+        double d = u[N - 1 - i];
+        for (int r = 0; r < rows; r++) {
+            double *wr = W + (size_t)r * N, s = (double)scale[r];
+            double v = llround(wr[i] / s);
+            v = v > 127.0 ? 127.0 : v < -127.0 ? -127.0 : v;
+            q[(size_t)r * N + i] = (int8_t)v;
+            double err = (wr[i] - v * s) / d;
+            for (size_t j = i + 1; j < N; j++)
+                wr[j] -= err * u[N - 1 - j];
+        }
+    }
+    return TQ_OK;
+}
+
+tq_status tq_quant_gptq_s8(tq_net_s8 *m, double *ws, const float *params,
+                           const tq_net_s8_scales *s, tq_quant_calib *c)
+{
+    if (!m || !ws || !params || !s || !c)
+        return TQ_ERR_ARG;
+    if (!c->hess || c->pass != 1 || c->stacks[1] == 0 || c->stacks[1] != c->stacks[0])
+        return TQ_ERR_STATE;
+    tq_status st = tq_quant_gptq_layer(m->conv1_w, ws, c->hess + HS1, params + C1W, s->conv1_w,
+                                       16, 256);
+    if (!st)
+        st = tq_quant_gptq_layer(m->conv2_w, ws, c->hess + HS2, params + C2W, s->conv2_w, 32,
+                                 256);
+    if (!st)
+        st = tq_quant_gptq_layer(m->fc1_w, ws, c->hess + HS3, params + F1W, s->fc1_w, 256, 2592);
+    if (st)
+        return st;
+    tq_net_s8_fold(m);
+    return tq_net_s8_check(m, NULL, NULL);
+}
+
 tq_status tq_quant_calib_observe(tq_quant_calib *c, float *ws, const float *params,
                                  const float *x)
 {
@@ -85,6 +246,8 @@ tq_status tq_quant_calib_observe(tq_quant_calib *c, float *ws, const float *para
             c->positive[l]++;
         }
     }
+    if (c->pass == 1 && c->hess)
+        hess_observe(c, x, h[0], h[1]);
     c->stacks[c->pass]++;
     return TQ_OK;
 }

@@ -18,7 +18,8 @@
 static void infer_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq infer --model FILE --input FILE [--kernels ref|fast]\n"
-               "                   [--numeric f32|s8] [--calib FILE] [--raw] [--compare]\n\n"
+               "                   [--numeric f32|s8] [--calib FILE] [--raw] [--compare]\n"
+               "                   [--rounding gptq|nearest]\n\n"
                "Runs the network in FILE (safetensors, F32 tensors conv1.weight ... fc2.bias in\n"
                "PyTorch layouts, or an int8 network from tinyq export --numeric s8) on every\n"
                "sample of the input: raw little-endian float32 of shape (N,4,84,84), N from the\n"
@@ -34,6 +35,9 @@ static void infer_usage(FILE *f)
                "                  are int32 accumulators times one scale.\n"
                "  --calib FILE    observation stacks (tinyq rollout --stacks) calibrating the\n"
                "                  int8 activation ranges of a float32 FILE (needed for s8)\n"
+               "  --rounding R    int8 weights of a float32 FILE: gptq (default; GPTQ, the\n"
+               "                  rounding errors moved to later inputs by the calibration\n"
+               "                  Hessian) or nearest (each weight rounded alone)\n"
                "  --raw           s8: print the int32 accumulators instead of Q-values (the\n"
                "                  format of the firmware demo, build/mcu/demo-m4.elf)\n"
                "  --compare       s8 from a float32 FILE: also run float32 and print to stderr\n"
@@ -182,12 +186,13 @@ int tq_cmd_infer(int argc, char **argv)
         {"raw", no_argument, 0, 'r'},
         {"compare", no_argument, 0, 'C'},
         {"kernels", required_argument, 0, 'k'},
+        {"rounding", required_argument, 0, 'R'},
         {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0},
     };
     const char *model = NULL, *input = NULL, *numeric = NULL, *calib = NULL;
     infer_opts io = {0, 0, 0, NULL};
-    int kernels = TQ_KERNELS_REF;
+    int kernels = TQ_KERNELS_REF, nearest = 0;
     int c;
     optind = 1;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
@@ -219,6 +224,14 @@ int tq_cmd_infer(int argc, char **argv)
             if (!tq_cli_parse_kernels("infer", optarg, &kernels))
                 return 2;
             break;
+        case 'R':
+            if (strcmp(optarg, "gptq") != 0 && strcmp(optarg, "nearest") != 0) {
+                fprintf(stderr, "tinyq infer: invalid value for --rounding: '%s' (expected gptq "
+                                "or nearest)\n", optarg);
+                return 2;
+            }
+            nearest = strcmp(optarg, "nearest") == 0;
+            break;
         case 'h':
             infer_usage(stdout);
             return 0;
@@ -239,7 +252,7 @@ int tq_cmd_infer(int argc, char **argv)
     }
     want_s8 |= io.raw || io.compare || calib != NULL;
     tqm_model m;
-    if (tqm_load("infer", &m, model, want_s8, calib) != 0)
+    if (tqm_load("infer", &m, model, want_s8 && nearest ? TQM_S8_NEAREST : want_s8, calib) != 0)
         return 1;
     if (numeric && !want_s8 && !m.has_f32) {
         fprintf(stderr, "tinyq infer: %s is an int8 network: it runs with --numeric s8 only\n",

@@ -157,17 +157,30 @@ int tqm_quantize(const char *cmd, tqm_model *m, const float *x, size_t n)
         return 1;
     }
     tq_quant_calib_init(&c);
+    /* GPTQ rounding of the int8 weights (quant.h): 55 MB of Hessians + 59 MB of workspace */
+    double *hess = malloc(tq_quant_hessian_size_f64() * sizeof *hess);
+    double *gws = malloc(tq_quant_gptq_ws_size_f64() * sizeof *gws);
+    if (!hess || !gws) {
+        free(ws), free(hess), free(gws);
+        fprintf(stderr, "tinyq %s: out of memory\n", cmd);
+        return 1;
+    }
     tq_status st = TQ_OK;
     for (int pass = 0; pass < 2 && st == TQ_OK; pass++) {
         for (size_t i = 0; i < n && st == TQ_OK; i++)
             st = tq_quant_calib_observe(&c, ws, m->params, x + i * TQ_NET_IN_SIZE);
-        if (pass == 0 && st == TQ_OK)
+        if (pass == 0 && st == TQ_OK) {
             st = tq_quant_calib_next_pass(&c);
+            tq_quant_calib_use_hessian(&c, hess);
+        }
     }
     free(ws);
     tq_quant_config cfg = tq_quant_default_config();
     if (st == TQ_OK)
         st = tq_quant_net_s8(m->s8, &m->scales, m->params, &c, &cfg);
+    if (st == TQ_OK && !m->nearest)
+        st = tq_quant_gptq_s8(m->s8, gws, m->params, &m->scales, &c);
+    free(hess), free(gws);
     if (st != TQ_OK) {
         fprintf(stderr, "tinyq %s: quantizing the network: %s%s\n", cmd, tq_status_str(st),
                 st == TQ_ERR_RANGE ? " (a bias or multiplier does not fit int32)" : "");
@@ -180,6 +193,7 @@ int tqm_quantize(const char *cmd, tqm_model *m, const float *x, size_t n)
 int tqm_load(const char *cmd, tqm_model *m, const char *path, int want_s8, const char *calib)
 {
     memset(m, 0, sizeof *m);
+    m->nearest = want_s8 == TQM_S8_NEAREST;
     char err[4200];
     uint8_t *file;
     size_t size;

@@ -19,6 +19,7 @@ typedef struct tqm_model {
     float *params;          /* (TQ_NET_N_PARAMS) when has_f32 */
     tq_net_s8 *s8;          /* when has_s8 */
     tq_net_s8_scales scales;
+    int nearest;            /* tqm_quantize: round weights to nearest instead of GPTQ */
 } tqm_model;
 
 /* Reads observation stacks (N,4,84,84) float32 LE: N >= 1, every value finite and in
@@ -27,11 +28,14 @@ int tqm_read_stacks(const char *cmd, float **x, size_t *n, const char *path);
 
 /* Loads path: an F32 network (tinyq's or PyTorch's safetensors) or an int8 network written by
  * tinyq export --numeric s8 --format safetensors (told apart by conv1.weight's dtype). With
- * want_s8 and an F32 file, quantizes it with calibration stacks calib (required then). */
+ * want_s8 and an F32 file, quantizes it with calibration stacks calib (required then):
+ * want_s8 1 with GPTQ weight rounding, TQM_S8_NEAREST with round-to-nearest weights. */
+#define TQM_S8_NEAREST 2
 int tqm_load(const char *cmd, tqm_model *m, const char *path, int want_s8, const char *calib);
 void tqm_free(tqm_model *m);
 
-/* Quantizes m->params (has_f32) with the stacks (n of them); sets has_s8. */
+/* Quantizes m->params (has_f32) with the stacks (n of them), the int8 weights by GPTQ (quant.h)
+ * unless m->nearest; sets has_s8. */
 int tqm_quantize(const char *cmd, tqm_model *m, const float *stacks, size_t n);
 
 /* Writers (temporary file + rename: a failed write leaves nothing behind). */
