@@ -789,7 +789,8 @@ static tq_status st_load(tq_st_span *spans, tq_st_error *e, const tq_st_tensor *
         }
         if (spec[k].dtype == TQ_ST_I16) {
             for (size_t i = 0; spec[k].idst && i < spans[k].nbytes / 2; i++) {
-                int16_t v = (int16_t)(uint16_t)(src[2 * i] | src[2 * i + 1] << 8);
+                int16_t v = (int16_t)(uint16_t)((uint16_t)src[2 * i] |
+                                                (uint16_t)src[2 * i + 1] << 8);
                 memcpy((uint8_t *)spec[k].idst + 2 * i, &v, 2);
             }
             continue;
@@ -1029,7 +1030,7 @@ static tq_status st_save(uint8_t *buf, size_t *written, tq_st_error *e, const tq
             for (uint64_t i = 0; i < count; i++, d += 2) {
                 int16_t v;
                 memcpy(&v, (const uint8_t *)spec[k].isrc + 2 * i, 2);
-                d[0] = (uint8_t)((uint16_t)v & 0xffu);
+                d[0] = (uint8_t)(uint16_t)v;
                 d[1] = (uint8_t)((uint16_t)v >> 8);
             }
         } else if (spec[k].dtype == TQ_ST_I32) {

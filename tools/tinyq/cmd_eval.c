@@ -1,11 +1,15 @@
 /* tinyq program — `tinyq eval --model FILE --episodes N --seed S [--video FILE]
- * [--renderer soft|osmesa] [--max-steps N] [--stacks FILE]`: the greedy policy of a model (dqn.h's
- * tq_dqn_greedy), episode i (0..N-1) on the track of seed S + i, full episodes (no early
+ * [--renderer soft|osmesa] [--max-steps N] [--actions FILE] [--stacks FILE]`: the greedy
+ * policy of a model (dqn.h's
+ * tq_dqn_greedy_stack; float32 or fx models), episode i (0..N-1) on the track of seed S + i, full episodes (no early
  * end) with the model's own action repeat (its metadata; 1 without). Prints per episode
  *   episode I seed S score V tiles T steps K
  * and last
  *   episodes N score_mean V score_std V tiles_mean V steps_mean V
- * (score_std is the population standard deviation; steps count environment frames). */
+ * (score_std is the population standard deviation; steps count environment frames).
+ * --actions FILE keeps the first episode's frame-level actions (one a line), so the same drive
+ * can be replayed with `tinyq rollout --actions` or in Gymnasium. --stacks FILE keeps every
+ * stack the policy acts on (int8 calibration and agreement on the agent's own driving). */
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
@@ -17,9 +21,9 @@
 #include "cmds.h"
 #include "model_file.h"
 #include "obsfile.h"
+#include "tinyq/sim/outfile.h"
 #include "tinyq/dqn.h"
 #include "tinyq/preprocess.h"
-#include "tinyq/sim/outfile.h"
 #include "tinyq/sim/racing.h"
 #include "tinyq/sim/render.h"
 #include "tinyq/sim/video.h"
@@ -29,11 +33,14 @@
 static void eval_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq eval --model FILE --episodes N --seed S [--video FILE]\n"
-               "                  [--renderer soft|osmesa] [--max-steps N] [--stacks FILE]\n\n"
+               "                  [--renderer soft|osmesa] [--max-steps N] [--actions FILE]\n"
+               "                  [--stacks FILE]\n\n"
                "Runs the model's greedy policy for N full episodes, episode i (0..N-1) on the\n"
                "track of seed S+i, with the action repeat of the model's metadata (1 without),\n"
                "and prints 'episode I seed S score V tiles T steps K' per episode, then\n"
                "'episodes N score_mean V score_std V tiles_mean V steps_mean V'.\n"
+               "  --actions FILE   write the first episode's action of every frame, one a line\n"
+               "                   (the input of tinyq rollout --actions)\n"
                "  --video FILE     record the 600x400 view of all episodes (MP4, or GIF)\n"
                "  --renderer R     observation renderer: soft (default) or osmesa\n"
                "  --max-steps N    frames before truncation (default 1000, Gymnasium's; 0: none)\n"
@@ -49,10 +56,11 @@ int tq_cmd_eval(int argc, char **argv)
         {"model", required_argument, 0, 'm'},     {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},      {"video", required_argument, 0, 'v'},
         {"renderer", required_argument, 0, 'r'},  {"max-steps", required_argument, 0, 'x'},
-        {"stacks", required_argument, 0, 'k'},
-        {"help", no_argument, 0, 'h'},            {0, 0, 0, 0},
+        {"actions", required_argument, 0, 'a'},   {"stacks", required_argument, 0, 'k'},
+        {"help", no_argument, 0, 'h'},
+        {0, 0, 0, 0},
     };
-    const char *model = NULL, *video_path = NULL, *stacks_path = NULL;
+    const char *model = NULL, *video_path = NULL, *actions_path = NULL, *stacks_path = NULL;
     long episodes = -1, max_steps = 1000;
     unsigned long long seed = 0;
     int have_seed = 0, gl = 0, c;
@@ -61,6 +69,7 @@ int tq_cmd_eval(int argc, char **argv)
         switch (c) {
         case 'm': model = optarg; break;
         case 'v': video_path = optarg; break;
+        case 'a': actions_path = optarg; break;
         case 'k': stacks_path = optarg; break;
         case 'n':
             if (!tq_cli_parse_long(CMD, "--episodes", optarg, 1, 1000000, &episodes))
@@ -99,24 +108,45 @@ int tq_cmd_eval(int argc, char **argv)
         eval_usage(stderr);
         return 2;
     }
-    /* a minimal agent: only its batch-1 forward is used */
+    /* a minimal agent: only its batch-1 forward is used; its numeric format is the model's
+     * (an fx model runs tq_net_infer_fx, dqn_fx.h) */
+    char err[4400];
+    int repeat = 1, numeric = 0;
+    float *f32 = malloc((size_t)TQ_NET_N_PARAMS * sizeof *f32);
+    int16_t *fxq = malloc((size_t)TQ_NET_N_PARAMS * sizeof *fxq);
+    tq_net_fx_scales fxs;
+    if (!f32 || !fxq) {
+        free(f32);
+        free(fxq);
+        return tq_cli_fail(CMD, "model", TQ_ERR_NOMEM);
+    }
+    if (!model_load_ex(model, f32, fxq, &fxs, &numeric, &repeat, err, sizeof err)) {
+        fprintf(stderr, "tinyq " CMD ": %s\n", err);
+        free(f32);
+        free(fxq);
+        return 1;
+    }
     tq_dqn_config dc = tq_dqn_default_config();
     dc.replay_capacity = TQ_REPLAY_MIN_CAPACITY;
     dc.batch = 1;
+    dc.numeric = numeric ? TQ_NUMERIC_FX : TQ_NUMERIC_F32;
     size_t bytes = tq_dqn_mem_size(&dc);
     void *mem = malloc(bytes);
     tq_dqn agent;
     if (!mem || tq_dqn_init(&agent, mem, bytes, &dc, 0) != TQ_OK) {
         free(mem);
+        free(f32);
+        free(fxq);
         return tq_cli_fail(CMD, "agent", TQ_ERR_NOMEM);
     }
-    char err[4400];
-    int repeat = 1;
-    if (!model_load(model, agent.online, &repeat, err, sizeof err)) {
-        fprintf(stderr, "tinyq " CMD ": %s\n", err);
-        free(mem);
-        return 1;
+    if (numeric) {
+        memcpy(agent.fx.online, fxq, (size_t)TQ_NET_N_PARAMS * sizeof *fxq);
+        agent.fx.online_scales = fxs;
+    } else {
+        memcpy(agent.online, f32, (size_t)TQ_NET_N_PARAMS * sizeof *f32);
     }
+    free(f32);
+    free(fxq);
     tq_racing_config rc = tq_racing_default_config();
     rc.max_episode_steps = (int)max_steps;
     rc.obs_osmesa = gl;
@@ -131,11 +161,21 @@ int tq_cmd_eval(int argc, char **argv)
     }
     tq_video *video = NULL;
     uint8_t *view = NULL;
-    int rcode = 0;
-    tq_outfile stacks;
-    int stacks_open = 0;
+    int rcode = 0, actions_open = 0, stacks_open = 0;
+    tq_outfile actions, stacks;
+    float *xs = NULL; /* (TQ_NET_IN_SIZE) the stack as the network input, for --stacks */
+    if (actions_path) {
+        int e = tq_outfile_open(&actions, actions_path);
+        if (e != 0) {
+            fprintf(stderr, "tinyq " CMD ": cannot write %s: %s\n", actions_path, strerror(e));
+            rcode = 1;
+            goto done;
+        }
+        actions_open = 1;
+    }
     if (stacks_path) {
-        int e = tq_outfile_open(&stacks, stacks_path);
+        xs = malloc((size_t)TQ_NET_IN_SIZE * sizeof *xs);
+        int e = xs ? tq_outfile_open(&stacks, stacks_path) : ENOMEM;
         if (e != 0) {
             fprintf(stderr, "tinyq " CMD ": cannot write %s: %s\n", stacks_path, strerror(e));
             rcode = 1;
@@ -168,13 +208,16 @@ int tq_cmd_eval(int argc, char **argv)
         int over = 0;
         while (!over) {
             int action;
-            tq_stack_to_f32(agent.x, agent.stack);
-            if (stacks_open && !tq_obs_write(stacks.f, agent.x)) {
-                fprintf(stderr, "tinyq " CMD ": writing %s: %s\n", stacks_path, strerror(errno));
-                rcode = 1;
-                goto done;
+            if (stacks_open) {
+                tq_stack_to_f32(xs, agent.stack);
+                if (!tq_obs_write(stacks.f, xs)) {
+                    fprintf(stderr, "tinyq " CMD ": writing %s: %s\n", stacks_path,
+                            strerror(errno));
+                    rcode = 1;
+                    goto done;
+                }
             }
-            if ((st = tq_dqn_greedy(&action, NULL, &agent, agent.x)) != TQ_OK) {
+            if ((st = tq_dqn_greedy_stack(&action, NULL, &agent)) != TQ_OK) {
                 what = "forward";
                 goto env_fail;
             }
@@ -185,6 +228,8 @@ int tq_cmd_eval(int argc, char **argv)
                     goto env_fail;
                 score += o.reward;
                 steps++;
+                if (actions_open && i == 0)
+                    fprintf(actions.f, "%d\n", action);
                 over = o.terminated || o.truncated;
                 if (video) {
                     what = "video";
@@ -226,6 +271,16 @@ done:
             rcode = 1;
         } else if (rcode) {
             fprintf(stderr, "tinyq " CMD ": incomplete stacks not written: %s\n", stacks_path);
+        }
+    }
+    free(xs);
+    if (actions_open) {
+        const char *step = NULL;
+        int e = tq_outfile_close(&actions, actions_path, !rcode, 0, &step);
+        if (e != 0 && !rcode) {
+            fprintf(stderr, "tinyq " CMD ": %s %s: %s\n", step ? step : "writing", actions_path,
+                    strerror(e));
+            rcode = 1;
         }
     }
     if (video) {
