@@ -50,6 +50,18 @@ static void eval_usage(FILE *f)
                "                   tinyq infer and of int8 calibration; written whole or not at all\n");
 }
 
+/* Finishes an output file (kept if !failed, else removed); 1 with a message if that fails. */
+static int out_close(tq_outfile *o, const char *path, int failed, int durable)
+{
+    const char *step = NULL;
+    int e = tq_outfile_close(o, path, !failed, durable, &step);
+    if (e != 0 && !failed) {
+        fprintf(stderr, "tinyq " CMD ": %s %s: %s\n", step ? step : "writing", path, strerror(e));
+        return 1;
+    }
+    return 0;
+}
+
 int tq_cmd_eval(int argc, char **argv)
 {
     static const struct option opts[] = {
@@ -263,26 +275,13 @@ int tq_cmd_eval(int argc, char **argv)
            episodes, mean, sqrt(var > 0 ? var : 0), tiles_sum / n, steps_sum / n);
 done:
     if (stacks_open) {
-        const char *step = NULL;
-        int e = tq_outfile_close(&stacks, stacks_path, !rcode, 1, &step);
-        if (e != 0 && !rcode) {
-            fprintf(stderr, "tinyq " CMD ": %s %s: %s\n", step ? step : "writing", stacks_path,
-                    strerror(e));
-            rcode = 1;
-        } else if (rcode) {
+        if (rcode)
             fprintf(stderr, "tinyq " CMD ": incomplete stacks not written: %s\n", stacks_path);
-        }
+        rcode |= out_close(&stacks, stacks_path, rcode, 1);
     }
     free(xs);
-    if (actions_open) {
-        const char *step = NULL;
-        int e = tq_outfile_close(&actions, actions_path, !rcode, 0, &step);
-        if (e != 0 && !rcode) {
-            fprintf(stderr, "tinyq " CMD ": %s %s: %s\n", step ? step : "writing", actions_path,
-                    strerror(e));
-            rcode = 1;
-        }
-    }
+    if (actions_open)
+        rcode |= out_close(&actions, actions_path, rcode, 0);
     if (video) {
         if (rcode) {
             tq_video_discard(video);
