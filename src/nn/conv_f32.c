@@ -7,6 +7,8 @@
 #include "tinyq/config.h"
 #include "tinyq/gemm.h"
 
+#include "vec4.h"
+
 static size_t zmax(size_t a, size_t b) { return a > b ? a : b; }
 
 static int chunk_cols(const tq_conv_shape *g)
@@ -43,9 +45,10 @@ static tq_conv_shape s2d_shape(const tq_conv_shape *g)
 }
 
 #if defined(__GNUC__)
-typedef float s2d_v4f __attribute__((vector_size(16)));
-typedef int s2d_v4i __attribute__((vector_size(16)));
+typedef tq_v4f s2d_v4f;
+typedef tq_v4i s2d_v4i;
 #endif
+
 
 static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv_shape *g)
 {
@@ -60,23 +63,8 @@ static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv
             int w0 = 0;
 #if defined(__GNUC__)
             if (S == 4) /* 4 x 4 blocks transposed in registers: vector loads and stores */
-                for (; w0 + 4 <= Wd; w0 += 4) {
-                    s2d_v4f r0, r1, r2, r3;
-                    memcpy(&r0, src + 4 * w0, sizeof r0);
-                    memcpy(&r1, src + 4 * w0 + 4, sizeof r1);
-                    memcpy(&r2, src + 4 * w0 + 8, sizeof r2);
-                    memcpy(&r3, src + 4 * w0 + 12, sizeof r3);
-                    const s2d_v4i lo = {0, 4, 1, 5}, hi = {2, 6, 3, 7};
-                    const s2d_v4i even = {0, 1, 4, 5}, odd = {2, 3, 6, 7};
-                    s2d_v4f t0 = __builtin_shuffle(r0, r1, lo), t1 = __builtin_shuffle(r2, r3, lo);
-                    s2d_v4f t2 = __builtin_shuffle(r0, r1, hi), t3 = __builtin_shuffle(r2, r3, hi);
-                    s2d_v4f o0 = __builtin_shuffle(t0, t1, even), o1 = __builtin_shuffle(t0, t1, odd);
-                    s2d_v4f o2 = __builtin_shuffle(t2, t3, even), o3 = __builtin_shuffle(t2, t3, odd);
-                    memcpy(dst + w0, &o0, sizeof o0);
-                    memcpy(dst + plane + w0, &o1, sizeof o1);
-                    memcpy(dst + 2 * plane + w0, &o2, sizeof o2);
-                    memcpy(dst + 3 * plane + w0, &o3, sizeof o3);
-                }
+                for (; w0 + 4 <= Wd; w0 += 4)
+                    tq_transpose4(dst + w0, plane, src + 4 * w0, 4);
             else if (S == 2) /* pairs deinterleaved: even and odd pixels */
                 for (; w0 + 4 <= Wd; w0 += 4) {
                     s2d_v4f r0, r1;
@@ -94,11 +82,12 @@ static void s2d_input(float *restrict xd, const float *restrict x, const tq_conv
         }
 }
 
-/* Weights of the space-to-depth convolution, one (C_out, C_in*S*S) matrix per tap of its
- * K/S x K/S kernel: wk[ki*Kd + kj][o][(c*S + si)*S + sj] = w[o][c][ki*S + si][kj*S + sj] */
-static void s2d_weights(float *restrict wk, const float *restrict w, const tq_conv_shape *g)
+/* Weights of the space-to-depth convolution: w[o][c][ki*S + si][kj*S + sj] goes to
+ * wd[tap * tap_step + o * o_step + (c*S + si)*S + sj], tap = ki*Kd + kj */
+static void s2d_weights_to(float *restrict wd, const float *restrict w, const tq_conv_shape *g,
+                           size_t tap_step, size_t o_step)
 {
-    const int S = g->stride, K = g->k, Kd = K / S, Cd = g->c_in * S * S;
+    const int S = g->stride, K = g->k, Kd = K / S;
     /* ki = kid*S + si, kj = kjd*S + sj: nested loops instead of a division per weight */
     for (int o = 0; o < g->c_out; o++)
         for (int c = 0; c < g->c_in; c++)
@@ -108,10 +97,27 @@ static void s2d_weights(float *restrict wk, const float *restrict w, const tq_co
                         for (int sj = 0; sj < S; sj++) {
                             int tap = kid * Kd + kjd, cd = (c * S + si) * S + sj;
                             int ki = kid * S + si, kj = kjd * S + sj;
-                            wk[((size_t)tap * g->c_out + o) * Cd + cd] =
+                            wd[(size_t)tap * tap_step + (size_t)o * o_step + (size_t)cd] =
                                 w[(((size_t)o * g->c_in + c) * K + ki) * K + kj];
                         }
 }
+
+/* one (C_out, C_in*S*S) matrix per tap of the K/S x K/S kernel: wk[tap][o][cd] */
+static void s2d_weights(float *restrict wk, const float *restrict w, const tq_conv_shape *g)
+{
+    const size_t cd = (size_t)g->c_in * g->stride * g->stride;
+    s2d_weights_to(wk, w, g, (size_t)g->c_out * cd, cd);
+}
+
+/* the same weights as one (C_out, taps*Cd) matrix, tap-major: wr[o][tap*Cd + cd] (the fast
+ * kernels' tq_gemm_taps_ex_f32 sums all taps in one chain) */
+static void s2d_weight_rows(float *restrict wr, const float *restrict w, const tq_conv_shape *g)
+{
+    s2d_weights_to(wr, w, g, (size_t)g->c_in * g->stride * g->stride,
+                   (size_t)tq_conv_col_rows(g));
+}
+
+#define TAPS_MAX 64 /* taps of a space-to-depth kernel (K/S)^2 on the fast path */
 
 /* output columns of the "wide" grid: W_in columns per output row, the last row cut at W_out */
 static int wide_cols(const tq_conv_shape *g)
@@ -250,6 +256,13 @@ static void conv_sample_taps(float *ys, float *yw, float *gs, const float *xs, c
     const int H = g->h_in, W = g->w_in, K = g->k, C = g->c_in, nw = wide_cols(g);
     const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
     const size_t step = tap_packed_floats(g, 0);
+    if (tq_gemm_fast_ex(ex)) { /* wkp: all taps as one packed (C_out, K*K*C) matrix */
+        int off[TAPS_MAX];
+        TQ_ASSERT(K * K <= TAPS_MAX);
+        for (int t = 0; t < K * K; t++)
+            off[t] = (t / K) * W + t % K;
+        tq_gemm_taps_ex_f32(yw, wkp, xs, off, K * K, g->c_out, nw, C, H * W, nw, 0, ex);
+    } else
     for (int ki = 0; ki < K; ki++)
         for (int kj = 0; kj < K; kj++) {
             int tap = ki * K + kj;
@@ -303,8 +316,13 @@ void tq_conv_forward_ex_f32(float *y, float *scratch, const float *x, const floa
     if (use_s2d(g)) {
         const tq_conv_shape gd = s2d_shape(g);
         float *wk = scratch, *wkp = wk + (size_t)g->c_out * rows;
-        s2d_weights(wk, w, g);
-        pack_taps(wkp, wk, &gd, 0, ex);
+        if (tq_gemm_fast_ex(ex)) { /* one matrix of all taps, tap-major columns */
+            s2d_weight_rows(wk, w, g);
+            tq_gemm_pack_a_ex_f32(wkp, wk, g->c_out, rows, rows, 0, ex);
+        } else {
+            s2d_weights(wk, w, g);
+            pack_taps(wkp, wk, &gd, 0, ex);
+        }
         fwd_job j = {y, wkp + taps_packed_floats(&gd, 0), x, wkp, b, n, conv_tasks(ex), g, &gd,
                      serial_exec(ex)};
         run_tasks(ex, fwd_task, &j, j.ntasks);
@@ -348,19 +366,37 @@ static void s2d_input_t(float *restrict xt, const float *restrict x, const tq_co
         }
 }
 
-/* x[c][h*S + si][w*S + sj] = xd[(c*S + si)*S + sj][h][w] (inverse of s2d_input) */
+/* x[c][h*S + si][w*S + sj] = xd[(c*S + si)*S + sj][h][w] (inverse of s2d_input), one output
+ * row at a time: its S phases interleaved (in registers for S = 2, 4) */
 static void d2s_input(float *restrict x, const float *restrict xd, const tq_conv_shape *g)
 {
     const int S = g->stride, H = g->h_in, W = g->w_in, Hd = H / S, Wd = W / S;
+    const size_t plane = (size_t)Hd * Wd;
     for (int c = 0; c < g->c_in; c++)
-        for (int si = 0; si < S; si++)
-            for (int sj = 0; sj < S; sj++) {
-                const float *src = xd + (size_t)((c * S + si) * S + sj) * Hd * Wd;
-                float *dst = x + (size_t)c * H * W + (size_t)si * W + sj;
-                for (int h = 0; h < Hd; h++)
-                    for (int w = 0; w < Wd; w++)
-                        dst[(size_t)h * S * W + (size_t)w * S] = src[h * Wd + w];
-            }
+        for (int h = 0; h < H; h++) {
+            float *dst = x + ((size_t)c * H + h) * W;
+            const int si = h % S, hd = h / S;
+            const float *src = xd + ((size_t)((c * S + si) * S) * Hd + hd) * Wd;
+            int w0 = 0;
+#if defined(__GNUC__)
+            if (S == 2) /* two phases interleaved: 4 outputs of each */
+                for (; w0 + 4 <= Wd; w0 += 4) {
+                    s2d_v4f e, o;
+                    memcpy(&e, src + w0, sizeof e);
+                    memcpy(&o, src + plane + w0, sizeof o);
+                    const s2d_v4i lo = {0, 4, 1, 5}, hi = {2, 6, 3, 7};
+                    s2d_v4f r0 = __builtin_shuffle(e, o, lo), r1 = __builtin_shuffle(e, o, hi);
+                    memcpy(dst + 2 * w0, &r0, sizeof r0);
+                    memcpy(dst + 2 * w0 + 4, &r1, sizeof r1);
+                }
+            else if (S == 4) /* 4 x 4 blocks transposed (the inverse of s2d_input's) */
+                for (; w0 + 4 <= Wd; w0 += 4)
+                    tq_transpose4(dst + 4 * w0, 4, src + w0, plane);
+#endif
+            for (int w = w0; w < Wd; w++)
+                for (int sj = 0; sj < S; sj++)
+                    dst[w * S + sj] = src[sj * plane + w];
+        }
 }
 
 typedef struct bwd_job {
@@ -369,6 +405,7 @@ typedef struct bwd_job {
     int n, ntasks;
     const tq_conv_shape *g, *gd;
     tq_exec inner;
+    int taps_chain; /* wkt holds one packed (Cd, taps*C_out) matrix for tq_gemm_taps_ex_f32 */
 } bwd_job;
 
 /* slot t of the backward: a partial weight gradient (C_out, taps*Cd), then the temporaries */
@@ -411,6 +448,29 @@ static void bwd_samples(float *dwk, float *tmp, const bwd_job *j, int s0, int s1
                                (s > s0 ? TQ_GEMM_ACCUMULATE : 0u), ex);
         if (!j->dx)
             continue;
+        const int pad = (Kd - 1) * Wd + (Kd - 1), ldp = pad + Hd * Wd;
+        if (j->taps_chain && (size_t)g->c_out * ldp <= in_size) {
+            /* dX_d (Cd, Hd*Wd) = sum over taps of W_tap^T dY shifted back by the tap, one
+             * chain (tq_gemm_taps_ex_f32): dY_wide with pad zeros in front and zeros up to
+             * Hd*Wd behind (in xt's room, free once dW is done), read at pad - shift */
+            float *dpad = xt;
+            int off[TAPS_MAX];
+            TQ_ASSERT(Kd * Kd <= TAPS_MAX);
+            for (int o = 0; o < g->c_out; o++) {
+                float *d = dpad + (size_t)o * ldp;
+                for (int q = 0; q < pad; q++)
+                    d[q] = 0.0f;
+                memcpy(d + pad, dyw + (size_t)o * nw, (size_t)nw * sizeof *d);
+                for (int q = pad + nw; q < ldp; q++)
+                    d[q] = 0.0f;
+            }
+            for (int t = 0; t < Kd * Kd; t++)
+                off[t] = pad - ((t / Kd) * Wd + t % Kd);
+            tq_gemm_taps_ex_f32(dxd, j->wkt, dpad, off, Kd * Kd, Cd, Hd * Wd, g->c_out, ldp,
+                                Hd * Wd, 0, ex);
+            d2s_input(j->dx + (size_t)s * in_size, dxd, g);
+            continue;
+        }
         for (size_t i = 0; i < in_size; i++)
             dxd[i] = 0.0f;
         for (int tap = 0; tap < Kd * Kd; tap++)
@@ -449,12 +509,18 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
     const int rows = tq_conv_col_rows(g), Cd = gd.c_in, Kd = gd.k;
     const size_t dw_floats = (size_t)g->c_out * rows;
     float *dwk = scratch, *wk = dwk + dw_floats, *wkt = wk + dw_floats;
+    /* the fast kernels' dX: one tap chain with A = all W_tap^T side by side (Cd, taps*C_out),
+     * i.e. wk (taps*C_out, Cd) transposed */
+    const int taps_chain = tq_gemm_fast_ex(ex);
     if (dx) {
         s2d_weights(wk, w, g);
-        pack_taps(wkt, wk, &gd, 1, ex);
+        if (taps_chain)
+            tq_gemm_pack_a_ex_f32(wkt, wk, Cd, Kd * Kd * g->c_out, Cd, TQ_GEMM_TRANS_A, ex);
+        else
+            pack_taps(wkt, wk, &gd, 1, ex);
     }
     bwd_job j = {wkt + taps_packed_floats(&gd, 1), dx, dy, x, wkt, n, conv_tasks(ex), g, &gd,
-                 serial_exec(ex)};
+                 serial_exec(ex), taps_chain};
     if (!ex || ex->kernels != TQ_KERNELS_FAST) {
         /* the reference: one sum over the samples in order */
         bwd_samples(dwk, bwd_slot(&j, 0) + dw_floats, &j, 0, n);
