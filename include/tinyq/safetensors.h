@@ -69,7 +69,7 @@ typedef struct tq_st_tensor {
     uint64_t shape[TQ_ST_MAX_NDIM];  /* PyTorch shape; entries past ndim are ignored */
     float *dst;                      /* F32 load: (element count) receives the values, or NULL */
     const float *src;                /* F32 save: (element count) values to write */
-    int dtype;                       /* TQ_ST_F32 (0), TQ_ST_I8 or TQ_ST_I32 */
+    int dtype;                       /* TQ_ST_F32 (0), TQ_ST_I8, TQ_ST_I16 or TQ_ST_I32 */
     void *idst;                      /* integer load: (element count) receives them, or NULL */
     const void *isrc;                /* integer save: (element count) values to write */
 } tq_st_tensor;

@@ -1,5 +1,6 @@
 /* tinyq program — `tinyq eval --model FILE --episodes N --seed S [--video FILE]
- * [--renderer soft|osmesa] [--max-steps N]`: the greedy policy of a model (dqn.h's
+ * [--renderer soft|osmesa] [--max-steps N] [--actions FILE] [--stacks FILE]`: the greedy
+ * policy of a model (dqn.h's
  * tq_dqn_greedy_stack; float32 or fx models), episode i (0..N-1) on the track of seed S + i, full episodes (no early
  * end) with the model's own action repeat (its metadata; 1 without). Prints per episode
  *   episode I seed S score V tiles T steps K
@@ -7,7 +8,9 @@
  *   episodes N score_mean V score_std V tiles_mean V steps_mean V
  * (score_std is the population standard deviation; steps count environment frames).
  * --actions FILE keeps the first episode's frame-level actions (one a line), so the same drive
- * can be replayed with `tinyq rollout --actions` or in Gymnasium. */
+ * can be replayed with `tinyq rollout --actions` or in Gymnasium. --stacks FILE keeps every
+ * stack the policy acts on (int8 calibration and agreement on the agent's own driving). */
+#include <errno.h>
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
@@ -17,6 +20,7 @@
 #include "cli.h"
 #include "cmds.h"
 #include "model_file.h"
+#include "obsfile.h"
 #include "tinyq/sim/outfile.h"
 #include "tinyq/dqn.h"
 #include "tinyq/preprocess.h"
@@ -29,7 +33,8 @@
 static void eval_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq eval --model FILE --episodes N --seed S [--video FILE]\n"
-               "                  [--renderer soft|osmesa] [--max-steps N] [--actions FILE]\n\n"
+               "                  [--renderer soft|osmesa] [--max-steps N] [--actions FILE]\n"
+               "                  [--stacks FILE]\n\n"
                "Runs the model's greedy policy for N full episodes, episode i (0..N-1) on the\n"
                "track of seed S+i, with the action repeat of the model's metadata (1 without),\n"
                "and prints 'episode I seed S score V tiles T steps K' per episode, then\n"
@@ -38,7 +43,23 @@ static void eval_usage(FILE *f)
                "                   (the input of tinyq rollout --actions)\n"
                "  --video FILE     record the 600x400 view of all episodes (MP4, or GIF)\n"
                "  --renderer R     observation renderer: soft (default) or osmesa\n"
-               "  --max-steps N    frames before truncation, 1..100000000 (default 1000, Gymnasium's)\n");
+               "  --max-steps N    frames before truncation, 1..100000000 (default 1000, Gymnasium's)\n"
+               "  --stacks FILE    write every observation stack the policy acts on (one per\n"
+               "                   decision, all episodes in order): raw little-endian float32\n"
+               "                   (N,4,84,84), gray/255, oldest frame first, the input of\n"
+               "                   tinyq infer and of int8 calibration; written whole or not at all\n");
+}
+
+/* Finishes an output file (kept if !failed, else removed); 1 with a message if that fails. */
+static int out_close(tq_outfile *o, const char *path, int failed, int durable)
+{
+    const char *step = NULL;
+    int e = tq_outfile_close(o, path, !failed, durable, &step);
+    if (e != 0 && !failed) {
+        fprintf(stderr, "tinyq " CMD ": %s %s: %s\n", step ? step : "writing", path, strerror(e));
+        return 1;
+    }
+    return 0;
 }
 
 int tq_cmd_eval(int argc, char **argv)
@@ -47,10 +68,11 @@ int tq_cmd_eval(int argc, char **argv)
         {"model", required_argument, 0, 'm'},     {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},      {"video", required_argument, 0, 'v'},
         {"renderer", required_argument, 0, 'r'},  {"max-steps", required_argument, 0, 'x'},
-        {"actions", required_argument, 0, 'a'},   {"help", no_argument, 0, 'h'},
+        {"actions", required_argument, 0, 'a'},   {"stacks", required_argument, 0, 'k'},
+        {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0},
     };
-    const char *model = NULL, *video_path = NULL, *actions_path = NULL;
+    const char *model = NULL, *video_path = NULL, *actions_path = NULL, *stacks_path = NULL;
     long episodes = -1, max_steps = 1000;
     unsigned long long seed = 0;
     int have_seed = 0, gl = 0, c;
@@ -60,6 +82,7 @@ int tq_cmd_eval(int argc, char **argv)
         case 'm': model = optarg; break;
         case 'v': video_path = optarg; break;
         case 'a': actions_path = optarg; break;
+        case 'k': stacks_path = optarg; break;
         case 'n':
             if (!tq_cli_parse_long(CMD, "--episodes", optarg, 1, 1000000, &episodes))
                 return 2;
@@ -156,8 +179,9 @@ int tq_cmd_eval(int argc, char **argv)
     }
     tq_video *video = NULL;
     uint8_t *view = NULL;
-    int rcode = 0, actions_open = 0;
-    tq_outfile actions;
+    int rcode = 0, actions_open = 0, stacks_open = 0;
+    tq_outfile actions, stacks;
+    float *xs = NULL; /* (TQ_NET_IN_SIZE) the stack as the network input, for --stacks */
     if (actions_path) {
         int e = tq_outfile_open(&actions, actions_path);
         if (e != 0) {
@@ -166,6 +190,16 @@ int tq_cmd_eval(int argc, char **argv)
             goto done;
         }
         actions_open = 1;
+    }
+    if (stacks_path) {
+        xs = malloc((size_t)TQ_NET_IN_SIZE * sizeof *xs);
+        int e = xs ? tq_outfile_open(&stacks, stacks_path) : ENOMEM;
+        if (e != 0) {
+            fprintf(stderr, "tinyq " CMD ": cannot write %s: %s\n", stacks_path, strerror(e));
+            rcode = 1;
+            goto done;
+        }
+        stacks_open = 1;
     }
     if (video_path) {
         signal(SIGPIPE, SIG_IGN);
@@ -192,6 +226,15 @@ int tq_cmd_eval(int argc, char **argv)
         int over = 0;
         while (!over) {
             int action;
+            if (stacks_open) {
+                tq_stack_to_f32(xs, agent.stack);
+                if (!tq_obs_write(stacks.f, xs)) {
+                    fprintf(stderr, "tinyq " CMD ": writing %s: %s\n", stacks_path,
+                            strerror(errno));
+                    rcode = 1;
+                    goto done;
+                }
+            }
             if ((st = tq_dqn_greedy_stack(&action, NULL, &agent)) != TQ_OK) {
                 what = "forward";
                 goto env_fail;
@@ -237,15 +280,14 @@ int tq_cmd_eval(int argc, char **argv)
     printf("episodes %ld score_mean %.4f score_std %.4f tiles_mean %.2f steps_mean %.1f\n",
            episodes, mean, sqrt(var > 0 ? var : 0), tiles_sum / n, steps_sum / n);
 done:
-    if (actions_open) {
-        const char *step = NULL;
-        int e = tq_outfile_close(&actions, actions_path, !rcode, 0, &step);
-        if (e != 0 && !rcode) {
-            fprintf(stderr, "tinyq " CMD ": %s %s: %s\n", step ? step : "writing", actions_path,
-                    strerror(e));
-            rcode = 1;
-        }
+    if (stacks_open) {
+        if (rcode)
+            fprintf(stderr, "tinyq " CMD ": incomplete stacks not written: %s\n", stacks_path);
+        rcode |= out_close(&stacks, stacks_path, rcode, 1);
     }
+    free(xs);
+    if (actions_open)
+        rcode |= out_close(&actions, actions_path, rcode, 0);
     if (video) {
         if (rcode) {
             tq_video_discard(video);

@@ -21,7 +21,8 @@
 static void infer_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq infer --model FILE --input FILE [--kernels ref|fast]\n"
-               "                   [--numeric f32|s8|fx] [--calib FILE] [--raw] [--compare]\n\n"
+               "                   [--numeric f32|s8|fx] [--calib FILE] [--raw] [--compare]\n"
+               "                   [--rounding gptq|nearest]\n\n"
                "Runs the network in FILE (safetensors, F32 tensors conv1.weight ... fc2.bias in\n"
                "PyTorch layouts, or an int8 network from tinyq export --numeric s8) on every\n"
                "sample of the input: raw little-endian float32 of shape (N,4,84,84), N from the\n"
@@ -40,10 +41,15 @@ static void infer_usage(FILE *f)
                "                  input is rounded to 2^-14, Q-values are int16 times 2^e.\n"
                "  --calib FILE    observation stacks (tinyq rollout --stacks) calibrating the\n"
                "                  int8 activation ranges of a float32 FILE (needed for s8)\n"
+               "  --rounding R    int8 weights of a float32 FILE: gptq (default; GPTQ, the\n"
+               "                  rounding errors moved to later inputs by the calibration\n"
+               "                  Hessian) or nearest (each weight rounded alone)\n"
                "  --raw           s8: print the int32 accumulators instead of Q-values (the\n"
                "                  format of the firmware demo, build/mcu/demo-m4.elf)\n"
                "  --compare       s8 from a float32 FILE: also run float32 and print to stderr\n"
-               "                  the largest Q error and the greedy-action agreement\n",
+               "                  the largest Q error, the greedy-action agreement, and how many\n"
+               "                  disagreements are near-ties (f32's best two Q-values within\n"
+               "                  1 %% of |Q|)\n",
             SAMPLE_BYTES);
 }
 
@@ -61,13 +67,15 @@ typedef struct infer_opts {
 /* s8 against f32 over the samples */
 typedef struct compare_acc {
     unsigned long long n, agree;
+    unsigned long long close;      /* samples whose f32 top-2 gap is below 1 % of |Q| */
+    unsigned long long close_dis;  /* disagreements among them */
     double max_err, q_min, q_max;
 } compare_acc;
 
 static int run(const tqm_model *m, const infer_opts *io, float *infer_ws, int8_t *ws8,
                float *x, uint8_t *raw, const char *input)
 {
-    compare_acc cmp = {0, 0, 0.0, 0.0, 0.0};
+    compare_acc cmp = {0, 0, 0, 0, 0.0, 0.0, 0.0};
     static int8_t xq[TQ_NET_IN_SIZE];
     char err[4400];
     FILE *in;
@@ -143,7 +151,15 @@ static int run(const tqm_model *m, const infer_opts *io, float *infer_ws, int8_t
                 cmp.q_max = (double)q[a] > cmp.q_max ? (double)q[a] : cmp.q_max;
                 bf = q[a] > q[bf] ? a : bf;
             }
-            cmp.agree += bf == tq_net_greedy_s8(q8);
+            int second = bf == 0 ? 1 : 0;
+            for (int a = 0; a < TQ_NET_N_ACTIONS; a++)
+                second = a != bf && q[a] > q[second] ? a : second;
+            double gap = (double)q[bf] - (double)q[second];
+            int close = gap < 0.01 * ((double)q[bf] < 0 ? -(double)q[bf] : (double)q[bf]);
+            int agree = bf == tq_net_greedy_s8(q8);
+            cmp.agree += agree;
+            cmp.close += close;
+            cmp.close_dis += close && !agree;
             cmp.n++;
             continue;
         }
@@ -173,9 +189,12 @@ static int run(const tqm_model *m, const infer_opts *io, float *infer_ws, int8_t
     if (rc == 0 && io->compare && cmp.n > 0)
         fprintf(stderr,
                 "tinyq infer: s8 against f32 on %llu samples: max |Q error| %.6g (f32 Q in "
-                "[%.6g, %.6g]), greedy agreement %llu/%llu (%.2f %%)\n",
+                "[%.6g, %.6g]), greedy agreement %llu/%llu (%.2f %%); %llu disagreements, "
+                "%llu of them where f32's best two Q-values are within 1 %% of |Q| (%llu "
+                "samples are)\n",
                 cmp.n, cmp.max_err, cmp.q_min, cmp.q_max, cmp.agree, cmp.n,
-                100.0 * (double)cmp.agree / (double)cmp.n);
+                100.0 * (double)cmp.agree / (double)cmp.n, cmp.n - cmp.agree, cmp.close_dis,
+                cmp.close);
     if (fflush(stdout) != 0 || ferror(stdout)) {
         fprintf(stderr, "tinyq infer: writing the output failed\n");
         rc = 1;
@@ -193,12 +212,13 @@ int tq_cmd_infer(int argc, char **argv)
         {"raw", no_argument, 0, 'r'},
         {"compare", no_argument, 0, 'C'},
         {"kernels", required_argument, 0, 'k'},
+        {"rounding", required_argument, 0, 'R'},
         {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0},
     };
     const char *model = NULL, *input = NULL, *numeric = NULL, *calib = NULL;
     infer_opts io = {0, 0, 0, 0, NULL};
-    int kernels = TQ_KERNELS_REF;
+    int kernels = TQ_KERNELS_REF, nearest = 0;
     int c;
     optind = 1;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
@@ -231,6 +251,14 @@ int tq_cmd_infer(int argc, char **argv)
             if (!tq_cli_parse_kernels("infer", optarg, &kernels))
                 return 2;
             break;
+        case 'R':
+            if (strcmp(optarg, "gptq") != 0 && strcmp(optarg, "nearest") != 0) {
+                fprintf(stderr, "tinyq infer: invalid value for --rounding: '%s' (expected gptq "
+                                "or nearest)\n", optarg);
+                return 2;
+            }
+            nearest = strcmp(optarg, "nearest") == 0;
+            break;
         case 'h':
             infer_usage(stdout);
             return 0;
@@ -252,7 +280,7 @@ int tq_cmd_infer(int argc, char **argv)
     }
     want_s8 |= io.raw || io.compare || calib != NULL;
     tqm_model m;
-    if (tqm_load("infer", &m, model, want_s8, calib) != 0)
+    if (tqm_load("infer", &m, model, want_s8 && nearest ? TQM_S8_NEAREST : want_s8, calib) != 0)
         return 1;
     if (numeric && !want_s8 && !m.has_f32) {
         fprintf(stderr, "tinyq infer: %s is an int8 network: it runs with --numeric s8 only\n",

@@ -98,7 +98,7 @@ static void s8_spec(tq_st_tensor *t, tq_net_s8 *m, tq_net_s8_scales *s)
     put_t(&t[k++], "fc1.weight_scale", TQ_ST_F32, 1, n256, s->fc1_w);
     put_t(&t[k++], "fc1.multiplier", TQ_ST_I32, 1, n256, m->fc1_m);
     put_t(&t[k++], "fc1.shift", TQ_ST_I32, 1, n256, m->fc1_s);
-    put_t(&t[k++], "fc2.weight", TQ_ST_I8, 2, f2, m->fc2_w);
+    put_t(&t[k++], "fc2.weight", TQ_ST_I16, 2, f2, m->fc2_w);
     put_t(&t[k++], "fc2.bias", TQ_ST_I32, 1, n5, m->fc2_b);
     put_t(&t[k++], "fc2.weight_scale", TQ_ST_F32, 1, n1, &s->fc2_w);
     put_t(&t[k++], "input.scale", TQ_ST_F32, 1, n1, &s->in);
@@ -128,7 +128,11 @@ static int load_s8(const char *cmd, tqm_model *m, const uint8_t *file, size_t si
     if (st != TQ_OK) {
         char msg[512];
         tq_st_error_message(msg, &e, sizeof msg);
-        fprintf(stderr, "tinyq %s: %s: int8 network: %s\n", cmd, path, msg);
+        fprintf(stderr, "tinyq %s: %s: int8 network: %s%s\n", cmd, path, msg,
+                e.code == TQ_ST_E_DTYPE && strcmp(e.name, "fc2.weight") == 0
+                    ? " (an int8 file of an earlier tinyq, with int8 fc2 weights and h3: export "
+                      "it again from the float32 model)"
+                    : "");
         return 1;
     }
     tq_net_s8_fold(m->s8);
@@ -154,17 +158,30 @@ int tqm_quantize(const char *cmd, tqm_model *m, const float *x, size_t n)
         return 1;
     }
     tq_quant_calib_init(&c);
+    /* GPTQ rounding of the int8 weights (quant.h): 55 MB of Hessians + 59 MB of workspace */
+    double *hess = malloc(tq_quant_hessian_size_f64() * sizeof *hess);
+    double *gws = malloc(tq_quant_gptq_ws_size_f64() * sizeof *gws);
+    if (!hess || !gws) {
+        free(ws), free(hess), free(gws);
+        fprintf(stderr, "tinyq %s: out of memory\n", cmd);
+        return 1;
+    }
     tq_status st = TQ_OK;
     for (int pass = 0; pass < 2 && st == TQ_OK; pass++) {
         for (size_t i = 0; i < n && st == TQ_OK; i++)
             st = tq_quant_calib_observe(&c, ws, m->params, x + i * TQ_NET_IN_SIZE);
-        if (pass == 0 && st == TQ_OK)
+        if (pass == 0 && st == TQ_OK) {
             st = tq_quant_calib_next_pass(&c);
+            tq_quant_calib_use_hessian(&c, hess);
+        }
     }
     free(ws);
     tq_quant_config cfg = tq_quant_default_config();
     if (st == TQ_OK)
         st = tq_quant_net_s8(m->s8, &m->scales, m->params, &c, &cfg);
+    if (st == TQ_OK && !m->nearest)
+        st = tq_quant_gptq_s8(m->s8, gws, m->params, &m->scales, &c);
+    free(hess), free(gws);
     if (st != TQ_OK) {
         fprintf(stderr, "tinyq %s: quantizing the network: %s%s\n", cmd, tq_status_str(st),
                 st == TQ_ERR_RANGE ? " (a bias or multiplier does not fit int32)" : "");
@@ -178,6 +195,7 @@ int tqm_load_buffer(const char *cmd, tqm_model *m, const uint8_t *file, size_t s
                     const char *path)
 {
     memset(m, 0, sizeof *m);
+    m->nearest = want_s8 == TQM_S8_NEAREST;
     m->action_repeat = 1;
     char err[4200];
     m->params = malloc((size_t)TQ_NET_N_PARAMS * sizeof *m->params);
@@ -357,6 +375,14 @@ static void c_i8(FILE *f, const char *name, const int8_t *v, size_t n)
     fprintf(f, "\n    },\n");
 }
 
+static void c_i16(FILE *f, const char *name, const int16_t *v, size_t n)
+{
+    fprintf(f, "    .%s = {", name);
+    for (size_t i = 0; i < n; i++)
+        fprintf(f, "%s%d,", i % 12 == 0 ? "\n        " : "", (int)v[i]);
+    fprintf(f, "\n    },\n");
+}
+
 static void c_i32(FILE *f, const char *name, const int32_t *v, size_t n)
 {
     fprintf(f, "    .%s = {", name);
@@ -382,7 +408,7 @@ int tqm_write_c_s8(const char *cmd, const char *path, const tq_net_s8 *m,
     c_i8(f, "conv1_w", m->conv1_w, sizeof m->conv1_w);
     c_i8(f, "conv2_w", m->conv2_w, sizeof m->conv2_w);
     c_i8(f, "fc1_w", m->fc1_w, sizeof m->fc1_w);
-    c_i8(f, "fc2_w", m->fc2_w, sizeof m->fc2_w);
+    c_i16(f, "fc2_w", m->fc2_w, sizeof m->fc2_w / sizeof m->fc2_w[0]);
 #define I32(field) c_i32(f, #field, m->field, sizeof m->field / sizeof m->field[0])
     I32(conv1_b), I32(conv2_b), I32(fc1_b), I32(fc2_b);
     I32(conv1_kb), I32(conv2_kb), I32(fc1_kb), I32(fc2_kb);
