@@ -195,7 +195,6 @@ int tqm_load_buffer(const char *cmd, tqm_model *m, const uint8_t *file, size_t s
                     const char *path)
 {
     memset(m, 0, sizeof *m);
-    m->nearest = want_s8 == TQM_S8_NEAREST;
     m->action_repeat = 1;
     char err[4200];
     m->params = malloc((size_t)TQ_NET_N_PARAMS * sizeof *m->params);
@@ -255,6 +254,7 @@ int tqm_load(const char *cmd, tqm_model *m, const char *path, int want_s8, const
     }
     int rc = tqm_load_buffer(cmd, m, file, size, path);
     free(file);
+    m->nearest = want_s8 == TQM_S8_NEAREST;
     if (rc == 0 && want_s8 && !m->has_s8) {
         if (!calib) {
             fprintf(stderr,
