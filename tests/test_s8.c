@@ -105,9 +105,9 @@ static void ref_dense_acc(int64_t *y, const int8_t *x, const int8_t *w, const in
 
 static tq_rng rng;
 
-static int32_t rnd(int32_t lo, int32_t hi) /* inclusive */
+static int32_t rnd(int32_t lo, int32_t hi) /* inclusive; in 64 bits: hi - lo can pass 2^31 */
 {
-    return lo + (int32_t)tq_rng_below(&rng, (uint32_t)(hi - lo + 1));
+    return (int32_t)((int64_t)lo + tq_rng_below(&rng, (uint32_t)((int64_t)hi - lo + 1)));
 }
 
 static void fill_s8(int8_t *p, size_t n, int lo, int hi)
