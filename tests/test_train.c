@@ -436,6 +436,44 @@ static void test_eval(void **state)
     }
     assert_true(moved > 30);
     free(st);
+    /* --actions: the first episode's action of every frame; replayed by rollout on the same
+     * track it earns the score eval printed */
+    assert_int_equal(tq("eval --model ref/model.safetensors --episodes 2 --seed 5 "
+                        "--max-steps 40 --actions acts.txt"),
+                     0);
+    read_file("out.txt", &out);
+    const char *sc = strstr(out, "episode 0 seed 5 score ");
+    assert_non_null(sc);
+    double score = strtod(sc + strlen("episode 0 seed 5 score "), NULL);
+    free(out);
+    char *acts;
+    read_file("acts.txt", &acts);
+    int lines = 0;
+    for (const char *c = acts; *c; c++) {
+        if (*c == '\n')
+            lines++;
+        else
+            assert_true(*c >= '0' && *c <= '4');
+    }
+    assert_int_equal(lines, 40); /* one episode's frames, not both episodes' */
+    free(acts);
+    assert_int_equal(tq("rollout --seed 5 --actions acts.txt --max-steps 40"), 0);
+    read_file("out.txt", &out);
+    double sum = 0;
+    int rows = 0;
+    for (char *line = strtok(out, "\n"); line; line = strtok(NULL, "\n")) {
+        if (line[0] < '0' || line[0] > '9')
+            continue; /* the CSV header */
+        const char *f = line;
+        for (int k = 0; k < 7 && f; k++) /* reward is the 8th field */
+            f = strchr(f, ',') ? strchr(f, ',') + 1 : NULL;
+        assert_non_null(f);
+        sum += strtod(f, NULL);
+        rows++;
+    }
+    free(out);
+    assert_int_equal(rows, 40);
+    assert_true(fabs(sum - score) < 1e-3);
     assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1 --seed 5 "
                         "--max-steps 40 --stacks nodir/st.f32"),
                      1);
