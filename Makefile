@@ -411,7 +411,8 @@ $(MCU)/demo-m4-f32.elf: $(MCU)/obj/demo_f32.o $(MCU_CORE_OBJ) $(MCU_RT_OBJ)
 MCU_REF_DEFS := -DTQ_S8_NO_DSP -Dtq_conv_forward_s8=ref_conv_forward_s8 \
     -Dtq_conv_scratch_size_s8=ref_conv_scratch_size_s8 -Dtq_dense_forward_s8=ref_dense_forward_s8 \
     -Dtq_dense_acc_s8=ref_dense_acc_s8 -Dtq_requant_s8=ref_requant_s8 -Dtq_s8_fold_bias=ref_s8_fold_bias \
-    -Dtq_dense_forward16_s8=ref_dense_forward16_s8 -Dtq_dense_acc16_s8=ref_dense_acc16_s8
+    -Dtq_dense_forward16_s8=ref_dense_forward16_s8 -Dtq_dense_acc16_s8=ref_dense_acc16_s8 \
+    -Dtq_conv_forward16_s8=ref_conv_forward16_s8 -Dtq_dense_forward16x16_s8=ref_dense_forward16x16_s8
 MCU_REF_OBJ := $(patsubst src/nn/%.c,$(MCU)/obj/ref/%.o,$(filter-out src/nn/net_s8.c,$(MCU_S8_SRC)))
 $(MCU)/obj/ref/%.o: src/nn/%.c $(HEADERS) $(CORE_HDR) | $(BUILD)/deps-firmware.stamp
 	@mkdir -p $(dir $@)

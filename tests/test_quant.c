@@ -429,6 +429,30 @@ static void test_commands(void **state)
         assert_non_null(strstr(err, "fc2.weight"));
         assert_non_null(strstr(err, "an int8 file of an earlier tinyq"));
     }
+    /* an int8 file of the int8-h2 format (h2 zero point -128): refused, with what to do */
+    {
+        size_t n;
+        uint8_t *t = slurp(p_of(p, sizeof p, "x7s8.safetensors"), &n);
+        char *key = strstr((char *)t + 8, "\"h2.zero_point\"");
+        assert_non_null(key);
+        unsigned long long off0;
+        char *offs = strstr(key, "data_offsets\":[");
+        assert_non_null(offs);
+        assert_int_equal(sscanf(offs + 15, "%llu", &off0), 1);
+        uint64_t hlen = 0;
+        for (int i = 7; i >= 0; i--)
+            hlen = hlen << 8 | t[i];
+        static const uint8_t m128[4] = {0x80, 0xff, 0xff, 0xff}; /* -128, little endian */
+        assert_int_equal(t[8 + hlen + off0], 0); /* it was 0 */
+        memcpy(t + 8 + hlen + off0, m128, 4);
+        spit(p_of(p, sizeof p, "old_h2.safetensors"), t, n);
+        free(t);
+        snprintf(args, sizeof args, "infer --model '%s/old_h2.safetensors' --input '%s/s1.f32'",
+                 dir, dir);
+        assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
+        assert_non_null(strstr(err, "h2 zero point"));
+        assert_non_null(strstr(err, "export it again"));
+    }
     /* s8 from a float32 file without calibration */
     snprintf(args, sizeof args, "infer --model '%s/x7.safetensors' --numeric s8 --input "
              "'%s/s1.f32'", dir, dir);

@@ -69,8 +69,10 @@ static void ref_acc16(int32_t *y, const int16_t *x, const int16_t *w, const int3
     }
 }
 
-static void ref_conv(int8_t *y, const int8_t *x, const int8_t *w, const int32_t *bias,
-                     int32_t in_zp, const tq_s8_requant *rq, const tq_conv_shape *g)
+/* into y (int8) or, when y is NULL, y16 (int16) */
+static void ref_conv(int8_t *y, int16_t *y16, const int8_t *x, const int8_t *w,
+                     const int32_t *bias, int32_t in_zp, const tq_s8_requant *rq,
+                     const tq_conv_shape *g)
 {
     int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g), k = g->k;
     for (int o = 0; o < g->c_out; o++)
@@ -86,8 +88,23 @@ static void ref_conv(int8_t *y, const int8_t *x, const int8_t *w, const int32_t 
                             acc += (int64_t)(x[(c * g->h_in + h) * g->w_in + v] - in_zp) *
                                    w[((o * g->c_in + c) * k + a) * k + b];
                         }
-                y[(o * ho + i) * wo + j] = ref_out(acc, rq, o);
+                if (y)
+                    y[(o * ho + i) * wo + j] = ref_out(acc, rq, o);
+                else
+                    y16[(o * ho + i) * wo + j] = ref_out16(acc, rq, o);
             }
+}
+
+/* int16 input (zero point 0) */
+static void ref_dense_acc_x16(int64_t *y, const int16_t *x, const int8_t *w, const int32_t *bias,
+                              int in, int out)
+{
+    for (int o = 0; o < out; o++) {
+        int64_t acc = bias[o];
+        for (int i = 0; i < in; i++)
+            acc += (int64_t)x[i] * w[o * in + i];
+        y[o] = acc;
+    }
 }
 
 static void ref_dense_acc(int64_t *y, const int8_t *x, const int8_t *w, const int32_t *bias,
@@ -188,7 +205,7 @@ static void check_conv(const tq_conv_shape *g)
     memset(scr, 0x5a, ns + GUARD);
     memset(y, 0x5a, ny + GUARD);
     tq_conv_forward_s8(y, scr, x, w, kb, in_zp, &rq, g);
-    ref_conv(yr, x, w, b, in_zp, &rq, g);
+    ref_conv(yr, NULL, x, w, b, in_zp, &rq, g);
     for (size_t i = 0; i < ny; i++)
         if (y[i] != yr[i])
             fail_msg("conv c_in %d %dx%d c_out %d k %d s %d p %d: y[%zu] = %d, reference %d",
@@ -206,6 +223,30 @@ static void check_conv(const tq_conv_shape *g)
         tq_conv_forward_s8(y, scr, x, w, kb, (int8_t)(0x5a ^ 0x7f), &rq, g);
         assert_int_not_equal((uint8_t)scr[ns - 1], 0x5a);
     }
+    /* int16 output (the network's h2): the same accumulators, shifts 4 smaller (16 times the
+     * int8 range), clamped to a random ReLU range of up to 15 bits, or none */
+    fill_s8(x, nx, -128, 127);
+    for (int o = 0; o < g->c_out; o++)
+        shift[o] += 4;
+    tq_s8_requant r16 = {mult, shift, rnd(-2000, 0), 0, rnd(1, 32767)};
+    r16.act_min = rnd(0, 1) ? r16.out_zp : -32768;
+    r16.act_max = r16.act_max < r16.act_min ? r16.act_min : r16.act_max;
+    int16_t *y16 = malloc(2 * (ny + GUARD)), *y16r = malloc(2 * ny);
+    assert_true(y16 && y16r);
+    memset(y16, 0x5a, 2 * (ny + GUARD));
+    memset(scr, 0x5a, ns + GUARD);
+    tq_conv_forward16_s8(y16, scr, x, w, kb, in_zp, &r16, g);
+    ref_conv(NULL, y16r, x, w, b, in_zp, &r16, g);
+    for (size_t i = 0; i < ny; i++)
+        if (y16[i] != y16r[i])
+            fail_msg("conv16 c_in %d %dx%d c_out %d k %d s %d p %d: y[%zu] = %d, reference %d",
+                     g->c_in, g->h_in, g->w_in, g->c_out, g->k, g->stride, g->pad, i, y16[i],
+                     y16r[i]);
+    for (int i = 0; i < GUARD; i++) {
+        assert_int_equal((uint8_t)scr[ns + (size_t)i], 0x5a);
+        assert_int_equal((uint16_t)y16[ny + (size_t)i], 0x5a5a);
+    }
+    free(y16), free(y16r);
     free(x), free(w), free(y), free(yr), free(scr), free(b), free(kb), free(mult), free(shift);
 }
 
@@ -287,6 +328,61 @@ static void check_dense(int in, int out)
     free(x), free(w), free(y), free(b), free(kb), free(acc), free(mult), free(shift), free(ra);
 }
 
+/* tq_dense_forward16x16_s8 (int16 input) against the 64-bit reference: x in 0..xmax or, with
+ * xmax < 0, in -32768..32767 (rows short enough for the int32 bound); extreme: every row at
+ * the bound of s8.h, |bias| + sum |w x| = INT32_MAX, all products of one sign */
+static void check_dense16x16(int in, int out, int xmax, int extreme)
+{
+    int16_t *x = malloc(2 * (size_t)in), *y = malloc(2 * ((size_t)out + 4));
+    int8_t *w = malloc((size_t)in * out);
+    int32_t *b = malloc(4 * (size_t)out), *mult = malloc(4 * (size_t)out),
+            *shift = malloc(4 * (size_t)out);
+    int64_t *ra = malloc(8 * (size_t)out);
+    assert_true(x && y && w && b && mult && shift && ra);
+    assert_true(((uintptr_t)x & 3u) == 0);
+    for (int i = 0; i < in; i++)
+        x[i] = (int16_t)(extreme ? xmax : xmax < 0 ? rnd(-32768, 32767) : rnd(0, xmax));
+    fill_s8(w, (size_t)in * out, -127, 127);
+    for (int o = 0; o < out; o++) {
+        b[o] = rnd(-500000, 500000);
+        if (extreme) {
+            int64_t sum = 0;
+            for (int i = 0; i < in; i++) {
+                w[(size_t)o * in + i] = (int8_t)(o % 2 ? 127 : -127);
+                sum += (int64_t)127 * x[i];
+            }
+            b[o] = (int32_t)(o % 2 ? INT32_MAX - sum : -(INT32_MAX - sum));
+        }
+    }
+    /* outputs spread over int16: the int8 scaling of fill_requant, + 7 bits for the int16
+     * output, - log2 of the input's magnitude over int8's */
+    fill_requant(mult, shift, out, in);
+    int xbits = 0;
+    while ((128 << xbits) < (xmax < 0 ? 32768 : xmax + 1))
+        xbits++;
+    for (int o = 0; o < out; o++)
+        shift[o] += 7 - xbits, shift[o] = shift[o] < TQ_S8_SHIFT_MIN ? TQ_S8_SHIFT_MIN : shift[o];
+    tq_s8_requant r16 = {mult, shift, rnd(-3000, 3000), 0, 32767};
+    r16.act_min = rnd(0, 1) ? r16.out_zp : -32768;
+    for (int i = 0; i < 4; i++)
+        y[out + i] = 0x5a5a;
+    tq_dense_forward16x16_s8(y, x, w, b, &r16, in, out);
+    ref_dense_acc_x16(ra, x, w, b, in, out);
+    int spread = 0;
+    for (int o = 0; o < out; o++) {
+        assert_true(ra[o] >= INT32_MIN && ra[o] <= INT32_MAX); /* the test keeps the bound */
+        if (y[o] != ref_out16(ra[o], &r16, o))
+            fail_msg("dense16x16 %d->%d: y[%d] = %d, reference %d", in, out, o, y[o],
+                     ref_out16(ra[o], &r16, o));
+        spread += y[o] != r16.act_min && y[o] != r16.act_max;
+    }
+    if (!extreme && out >= 8)
+        assert_true(spread > 0); /* the data exercises the requantization */
+    for (int i = 0; i < 4; i++)
+        assert_int_equal(y[out + i], 0x5a5a);
+    free(x), free(y), free(w), free(b), free(mult), free(shift), free(ra);
+}
+
 /* tq_dense_acc16_s8 against the 64-bit reference, with extreme values included */
 static void check_acc16(int in, int out, int extreme)
 {
@@ -323,6 +419,11 @@ static void test_dense_shapes(void **state)
     check_dense(256, 5);
     for (int it = 0; it < 100; it++)
         check_dense(rnd(1, 40), rnd(1, 11));
+    check_dense16x16(2592, 256, TQ_NET_S8_H2_MAX, 0); /* the network's fc1 */
+    check_dense16x16(2592, 8, TQ_NET_S8_H2_MAX, 1);   /* at the int32 bound */
+    check_dense16x16(2592, 5, TQ_NET_S8_H2_MAX, 0);
+    for (int it = 0; it < 60; it++)
+        check_dense16x16(rnd(1, 40), rnd(1, 11), rnd(0, 1) ? -1 : TQ_NET_S8_H2_MAX, 0);
     check_acc16(256, 5, 0);
     check_acc16(256, 6, 1);
     for (int it = 0; it < 50; it++)
@@ -354,12 +455,14 @@ static void random_net(tq_net_s8 *m)
         m->fc2_b[i] = rnd(-30000, 30000);
     fill_requant(m->conv1_m, m->conv1_s, 16, 256);
     fill_requant(m->conv2_m, m->conv2_s, 32, 256);
+    for (int i = 0; i < 32; i++) /* h2 is int16 0..4095: 2^4 times the int8 scale */
+        m->conv2_s[i] += 4;
     fill_requant(m->fc1_m, m->fc1_s, 256, 2592);
-    for (int i = 0; i < 256; i++) /* h3 is int16 0..32767: 2^7 times the int8 scale */
-        m->fc1_s[i] += 7;
+    for (int i = 0; i < 256; i++) /* h3 is int16 0..32767 (+7 bits) from h2 (4 bits more) */
+        m->fc1_s[i] += 3;
     m->in_zp = -128;
     m->h1_zp = rnd(-128, -100);
-    m->h2_zp = rnd(-128, -100);
+    m->h2_zp = 0;
     m->h3_zp = 0;
     tq_net_s8_fold(m);
 }
@@ -371,27 +474,33 @@ static void test_net(void **state)
     random_net(&m);
     assert_int_equal(tq_net_s8_check(&m, NULL, NULL), TQ_OK);
     size_t nws = tq_net_infer_ws_size_s8();
-    int8_t *ws = malloc(nws + GUARD), *x = malloc(TQ_NET_IN_SIZE);
-    assert_true(ws && x);
-    fill_s8(x, TQ_NET_IN_SIZE, -128, 127);
+    int8_t *ws = malloc(nws + GUARD), *x = malloc(TQ_NET_IN_SIZE + 4),
+           *x0 = malloc(TQ_NET_IN_SIZE);
+    assert_true(ws && x && x0);
+    fill_s8(x0, TQ_NET_IN_SIZE, -128, 127);
+    memcpy(x, x0, TQ_NET_IN_SIZE);
     memset(ws, 0x5a, nws + GUARD);
     int32_t q[5];
     assert_int_equal(tq_net_infer_s8(q, ws, &m, x), TQ_OK);
     for (int i = 0; i < GUARD; i++)
         assert_int_equal((uint8_t)ws[nws + (size_t)i], 0x5a);
     assert_int_not_equal((uint8_t)ws[nws - 1], 0x5a); /* the conv scratch ends it */
+    /* the input holds h2 (2592 int16) and nothing more was written there */
+    assert_memory_equal(x + 2 * TQ_NET_H2_SIZE, x0 + 2 * TQ_NET_H2_SIZE,
+                        TQ_NET_IN_SIZE - 2 * TQ_NET_H2_SIZE);
     /* the same network from the reference kernels */
     const tq_conv_shape c1 = {4, 84, 84, 16, 8, 4, 0}, c2 = {16, 20, 20, 32, 4, 2, 0};
-    static int8_t h1[6400], h2[2592];
-    static int16_t h3[256];
+    static int8_t h1[6400];
+    static int16_t h2[2592], h3[256];
     tq_s8_requant r1 = {m.conv1_m, m.conv1_s, m.h1_zp, m.h1_zp, 127};
-    tq_s8_requant r2 = {m.conv2_m, m.conv2_s, m.h2_zp, m.h2_zp, 127};
+    tq_s8_requant r2 = {m.conv2_m, m.conv2_s, 0, 0, TQ_NET_S8_H2_MAX};
     tq_s8_requant r3 = {m.fc1_m, m.fc1_s, 0, 0, 32767};
-    ref_conv(h1, x, m.conv1_w, m.conv1_b, m.in_zp, &r1, &c1);
-    ref_conv(h2, h1, m.conv2_w, m.conv2_b, m.h1_zp, &r2, &c2);
+    ref_conv(h1, NULL, x0, m.conv1_w, m.conv1_b, m.in_zp, &r1, &c1);
+    ref_conv(NULL, h2, h1, m.conv2_w, m.conv2_b, m.h1_zp, &r2, &c2);
+    assert_memory_equal(x, h2, sizeof h2);
     int64_t a3[256];
     int32_t qr[5];
-    ref_dense_acc(a3, h2, m.fc1_w, m.fc1_b, m.h2_zp, 2592, 256);
+    ref_dense_acc_x16(a3, h2, m.fc1_w, m.fc1_b, 2592, 256);
     int spread[3] = {0, 0, 0};
     for (int i = 0; i < 256; i++) {
         h3[i] = ref_out16(a3[i], &r3, i);
@@ -400,7 +509,7 @@ static void test_net(void **state)
     for (int i = 0; i < 6400; i++)
         spread[0] += h1[i] != m.h1_zp && h1[i] != 127;
     for (int i = 0; i < 2592; i++)
-        spread[1] += h2[i] != m.h2_zp && h2[i] != 127;
+        spread[1] += h2[i] != 0 && h2[i] != TQ_NET_S8_H2_MAX;
     /* the test data exercises the requantization (not everything clamped) */
     assert_true(spread[0] > 640 && spread[1] > 259 && spread[2] > 25);
     ref_acc16(qr, h3, m.fc2_w, m.fc2_b, 256, 5);
@@ -413,7 +522,13 @@ static void test_net(void **state)
     int32_t tie[5] = {3, 7, 7, 1, 7};
     assert_int_equal(tq_net_greedy_s8(tie), 1);
     assert_int_equal(tq_net_infer_s8(NULL, ws, &m, x), TQ_ERR_ARG);
-    free(ws), free(x);
+    assert_int_equal(tq_net_infer_s8(q, ws, &m, x + 2), TQ_ERR_ARG); /* h2 needs alignment */
+    assert_int_equal(tq_net_infer_s8(q, ws + 1, &m, x), TQ_ERR_ARG);
+    static tq_net_s8 old;
+    old = m;
+    old.h2_zp = -128; /* a header exported before the int16-h2 format */
+    assert_int_equal(tq_net_infer_s8(q, ws, &old, x), TQ_ERR_RANGE);
+    free(ws), free(x), free(x0);
 }
 
 static void test_net_check(void **state)
@@ -452,9 +567,23 @@ static void test_net_check(void **state)
     assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
     assert_non_null(strstr(what, "h3 zero point"));
     bad = m;
-    bad.h2_zp = 128;
+    bad.h2_zp = -128; /* an int8 h2, as files before the int16-h2 format */
     assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
     assert_non_null(strstr(what, "h2 zero point"));
+    /* fc1's int32 bound: row 9 all 127 with the largest bias that keeps it, then one more */
+    bad = m;
+    memset(bad.fc1_w + 9 * 2592, 127, 2592);
+    bad.fc1_b[9] = INT32_MAX - 2592 * 4095 * 127;
+    tq_net_s8_fold(&bad);
+    assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_OK);
+    bad.fc1_b[9] += 1;
+    tq_net_s8_fold(&bad);
+    assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
+    assert_non_null(strstr(what, "fc1 bias too large"));
+    assert_int_equal(idx, 9);
+    bad.fc1_b[9] = -(INT32_MAX - 2592 * 4095 * 127) - 1;
+    tq_net_s8_fold(&bad);
+    assert_int_equal(tq_net_s8_check(&bad, &what, &idx), TQ_ERR_RANGE);
 }
 
 int main(void)

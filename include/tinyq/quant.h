@@ -5,9 +5,11 @@
  *    exactly g - 128;
  *  - weights: symmetric, scale max|w| / 127 per output channel (conv1, conv2, fc1); fc2
  *    int16, scale max|w| / 32767 for the whole tensor; round half away from zero;
- *  - h1, h2 (after ReLU): zero point -128, scale r / 255 where r is the calibrated range:
+ *  - h1 (after ReLU): zero point -128, scale r / 255 where r is the calibrated range:
  *    the `percentile` quantile of the layer's positive activations over the calibration
  *    stacks (float forward, two passes: maxima, then a histogram of TQ_QUANT_BINS bins);
+ *  - h2 (after ReLU): int16 with 12 bits, zero point 0, scale r / TQ_NET_S8_H2_MAX (4095)
+ *    with r calibrated as h1's;
  *  - h3 (after ReLU): int16, zero point 0, scale max / 32767 with max the largest activation
  *    seen in calibration (16 bits need no clipping);
  *  - bias: int32, scale s_in * s_w[c]; multipliers s_in * s_w[c] / s_out as TFLite's
@@ -34,8 +36,8 @@ extern "C" {
 #define TQ_QUANT_FC2_MAX 32767 /* fc2's int16 weight of max|w| */
 
 typedef struct tq_quant_config {
-    /* Fraction of h1's and h2's positive activations that the int8 range covers unclipped
-     * (the rest saturate at 127). Range (0.5, 1]; 1 = the maximum. Default 0.9999. */
+    /* Fraction of h1's and h2's positive activations that their range covers unclipped
+     * (the rest saturate at 127, h2's at 4095). Range (0.5, 1]; 1 = the maximum. Default 0.9999. */
     double percentile;
 } tq_quant_config;
 

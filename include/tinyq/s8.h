@@ -82,6 +82,17 @@ void tq_conv_forward_s8(int8_t *y,               /* (C_out, H_out, W_out) */
 
 /* ---- dense ------------------------------------------------------------------------------ */
 
+/* The same convolution with the output stored as int16 (the network's conv2 -> h2): rq's
+ * out_zp, act_min and act_max lie in -32768..32767 here. Same scratch. */
+void tq_conv_forward16_s8(int16_t *y,              /* (C_out, H_out, W_out) */
+                          int8_t *scratch,         /* (tq_conv_scratch_size_s8(g)) */
+                          const int8_t *x,         /* (C_in, H, W) */
+                          const int8_t *w,         /* (C_out, C_in, K, K) */
+                          const int32_t *kbias,    /* (C_out) tq_s8_fold_bias(.., in_zp, ..) */
+                          int32_t in_zp,           /* -128..127: the value of a padding tap */
+                          const tq_s8_requant *rq, /* C_out channels, int16 range */
+                          const tq_conv_shape *g);
+
 /* y = requant(W x + bias) (nn.Linear layout); no scratch. */
 void tq_dense_forward_s8(int8_t *y,               /* (out) */
                          const int8_t *x,         /* (in) */
@@ -108,6 +119,19 @@ void tq_dense_forward16_s8(int16_t *y,               /* (out) */
                            const int32_t *kbias,     /* (out) tq_s8_fold_bias */
                            const tq_s8_requant *rq,  /* out channels */
                            int in, int out);
+
+/* y = requant(W x + kbias) with int16 input (zero point 0: nothing to fold, kbias is the
+ * TFLite bias), int8 weights and int16 output (rq as for tq_dense_forward16_s8): the
+ * network's fc1 on int16 h2. The int32 sums are exact only if every row satisfies
+ * |kbias[o]| + sum_k |w[o][k]| * |x[k]| <= INT32_MAX (the caller's bound: for the network,
+ * x in 0..TQ_NET_S8_H2_MAX and tq_net_s8_check's per-row test; 2592 taps of 4095 * 127 are
+ * 1,348,008,480). x must be 4-byte aligned (read in pairs on DSP targets). */
+void tq_dense_forward16x16_s8(int16_t *y,              /* (out) */
+                              const int16_t *x,        /* (in) */
+                              const int8_t *w,         /* (out, in) */
+                              const int32_t *kbias,    /* (out) */
+                              const tq_s8_requant *rq, /* out channels, int16 range */
+                              int in, int out);
 
 /* Accumulators of int16 inputs and int16 weights scaled down by TQ_S8_ACC16_SHIFT bits:
  * y[o] = floor((bias[o] + sum_k w[o][k] x[k] + 2^(TQ_S8_ACC16_SHIFT-1)) / 2^TQ_S8_ACC16_SHIFT),

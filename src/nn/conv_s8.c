@@ -92,18 +92,34 @@ static void gather(tq_s8_patch *col, const int8_t *x, int p, int w_out, int8_t p
 #endif
 }
 
-void tq_conv_forward_s8(int8_t *y, int8_t *scratch, const int8_t *x, const int8_t *w,
-                        const int32_t *kbias, int32_t in_zp, const tq_s8_requant *rq,
-                        const tq_conv_shape *g)
+/* output element i of channel c: int8 into y8, or int16 into y16 when y8 is NULL */
+static inline void put(int8_t *y8, int16_t *y16, size_t i, int32_t acc, const tq_s8_requant *rq,
+                       int c)
 {
-    TQ_ASSERT(y && scratch && x && w && kbias && rq && g);
+    int32_t v = tq_s8_out32(acc, rq, c);
+    if (y8)
+        y8[i] = (int8_t)v;
+    else
+        tq_s8_put16(y16, i, v);
+}
+
+/* the convolution into y8 (int8) or, when y8 is NULL, y16 (int16); inlined into both entries
+ * so the store's branch folds away (the int8 conv1 would pay 3 instructions an output) */
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+static inline void conv_run(int8_t *y8, int16_t *y16, int8_t *scratch, const int8_t *x,
+                            const int8_t *w, const int32_t *kbias, int32_t in_zp,
+                            const tq_s8_requant *rq, const tq_conv_shape *g)
+{
+    TQ_ASSERT(scratch && x && w && kbias && rq && g);
     TQ_ASSERT(g->c_in >= 1 && g->c_out >= 1 && g->k >= 1 && g->stride >= 1 && g->pad >= 0 &&
               g->k <= g->h_in + 2 * g->pad && g->k <= g->w_in + 2 * g->pad);
     TQ_ASSERT(in_zp >= -128 && in_zp <= 127);
     int h_out = out_size(g->h_in, g->k, g->stride, g->pad);
     int w_out = out_size(g->w_in, g->k, g->stride, g->pad);
     int np = h_out * w_out, kk = g->c_in * g->k * g->k;
-    const tq_s8_requant rql = *rq; /* a copy the output stores (int8, may alias) cannot change */
+    const tq_s8_requant rql = *rq; /* a copy the output stores (may alias) cannot change */
     rq = &rql;
     tq_s8_patch *c0 = (tq_s8_patch *)(void *)scratch, *c1 = c0 + tq_s8_patch_pitch(kk);
     for (int p = 0; p < np; p += 2) {
@@ -113,7 +129,7 @@ void tq_conv_forward_s8(int8_t *y, int8_t *scratch, const int8_t *x, const int8_
             gather(c1, x, p + 1, w_out, (int8_t)in_zp, g);
         else /* odd count: the second patch repeats the first, its results dropped */
             memcpy(c1, c0, (size_t)kk * sizeof *c0);
-        int8_t *y0 = y + p;
+        size_t y0 = (size_t)p; /* output index of (channel o, position p) */
         int o = 0;
         for (; o + 2 <= g->c_out; o += 2, y0 += 2 * (size_t)np) {
             int32_t acc[2][2] = {{kbias[o], kbias[o + 1]}, {kbias[o], kbias[o + 1]}};
@@ -122,18 +138,36 @@ void tq_conv_forward_s8(int8_t *y, int8_t *scratch, const int8_t *x, const int8_
                 tq_s8_dot_2x2(acc, c0, wo, 256);
             else
                 tq_s8_dot_2x2(acc, c0, wo, kk);
-            y0[0] = tq_s8_out(acc[0][0], rq, o);
-            y0[np] = tq_s8_out(acc[0][1], rq, o + 1);
+            put(y8, y16, y0, acc[0][0], rq, o);
+            put(y8, y16, y0 + (size_t)np, acc[0][1], rq, o + 1);
             if (two) {
-                y0[1] = tq_s8_out(acc[1][0], rq, o);
-                y0[np + 1] = tq_s8_out(acc[1][1], rq, o + 1);
+                put(y8, y16, y0 + 1, acc[1][0], rq, o);
+                put(y8, y16, y0 + (size_t)np + 1, acc[1][1], rq, o + 1);
             }
         }
         if (o < g->c_out) {
             const int8_t *wa = w + (size_t)o * (size_t)kk;
-            y0[0] = tq_s8_out(tq_s8_dot_patch(kbias[o], c0, wa, kk), rq, o);
+            put(y8, y16, y0, tq_s8_dot_patch(kbias[o], c0, wa, kk), rq, o);
             if (two)
-                y0[1] = tq_s8_out(tq_s8_dot_patch(kbias[o], c1, wa, kk), rq, o);
+                put(y8, y16, y0 + 1, tq_s8_dot_patch(kbias[o], c1, wa, kk), rq, o);
         }
     }
+}
+
+void tq_conv_forward_s8(int8_t *y, int8_t *scratch, const int8_t *x, const int8_t *w,
+                        const int32_t *kbias, int32_t in_zp, const tq_s8_requant *rq,
+                        const tq_conv_shape *g)
+{
+    TQ_ASSERT(y != NULL);
+    conv_run(y, NULL, scratch, x, w, kbias, in_zp, rq, g);
+}
+
+void tq_conv_forward16_s8(int16_t *y, int8_t *scratch, const int8_t *x, const int8_t *w,
+                          const int32_t *kbias, int32_t in_zp, const tq_s8_requant *rq,
+                          const tq_conv_shape *g)
+{
+    TQ_ASSERT(y && rq);
+    TQ_ASSERT(rq->act_min >= INT16_MIN && rq->act_max <= INT16_MAX &&
+              rq->act_min <= rq->act_max && rq->out_zp >= INT16_MIN && rq->out_zp <= INT16_MAX);
+    conv_run(NULL, y, scratch, x, w, kbias, in_zp, rq, g);
 }

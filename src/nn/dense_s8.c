@@ -6,6 +6,64 @@
 
 #include "s8_dot.h"
 
+#if TQ_S8_DSP
+/* 4 taps of rows w0..w3 at tap t against the input pairs x02 = (x0, x2), x13 = (x1, x3) */
+#define TQ_S8_4ROWS(x02_in, x13_in, t)                                                        \
+    do {                                                                                      \
+        uint32_t x02 = (x02_in), x13 = (x13_in), u = tq_s8_ld4(w0 + (t));                    \
+        s0 = __smlad(x02, __sxtb16(u), s0);                                                   \
+        s0 = __smlad(x13, tq_s8_sxtb16_ror8(u), s0);                                          \
+        u = tq_s8_ld4(w1 + (t));                                                              \
+        s1 = __smlad(x02, __sxtb16(u), s1);                                                   \
+        s1 = __smlad(x13, tq_s8_sxtb16_ror8(u), s1);                                          \
+        u = tq_s8_ld4(w2 + (t));                                                              \
+        s2 = __smlad(x02, __sxtb16(u), s2);                                                   \
+        s2 = __smlad(x13, tq_s8_sxtb16_ror8(u), s2);                                          \
+        u = tq_s8_ld4(w3 + (t));                                                              \
+        s3 = __smlad(x02, __sxtb16(u), s3);                                                   \
+        s3 = __smlad(x13, tq_s8_sxtb16_ror8(u), s3);                                          \
+    } while (0)
+
+#if defined(__GNUC__) && defined(__thumb2__)
+/* fc1's written-out loop (2592 taps, 4 rows): GCC's schedule of the C loop is 30
+ * instructions per 16 MACs; with post-indexed loads (rows 1 and 3 at +2592 from rows 0 and 2,
+ * i.e. +2588 after the increment) it is 24: per 4 taps 3 instructions that leave the input
+ * pairs (x0, x2), (x1, x3) in xe, xo (XIN), per row LDR + 2 SXTB16 + 2 SMLAD; 8 taps a round */
+#define TQ_S8_ASM_FC_ROW(P, OFF, S)                                                            \
+    "ldr    %[v], [%[" P "]" OFF "\n\t"                                                         \
+    "sxtb16 %[we], %[v]\n\t"                                                                  \
+    "sxtb16 %[v], %[v], ror #8\n\t"                                                           \
+    "smlad  %[" S "], %[xe], %[we], %[" S "]\n\t"                                               \
+    "smlad  %[" S "], %[xo], %[v], %[" S "]\n\t"
+#define TQ_S8_ASM_FC_4TAPS(XIN)                                                                \
+    XIN TQ_S8_ASM_FC_ROW("pa", "], #4", "s0") TQ_S8_ASM_FC_ROW("pa", ", #2588]", "s1")         \
+        TQ_S8_ASM_FC_ROW("pb", "], #4", "s2") TQ_S8_ASM_FC_ROW("pb", ", #2588]", "s3")
+/* int8 input: LDR + 2 SXTB16 */
+#define TQ_S8_ASM_X8                                                                           \
+    "ldr    %[v], [%[px]], #4\n\t"                                                            \
+    "sxtb16 %[xe], %[v]\n\t"                                                                  \
+    "sxtb16 %[xo], %[v], ror #8\n\t"
+/* int16 input (4-byte aligned): LDRD of (x0, x1), (x2, x3), then PKHBT / PKHTB */
+#define TQ_S8_ASM_X16                                                                          \
+    "ldrd   %[v], %[we], [%[px]], #8\n\t"                                                     \
+    "pkhbt  %[xe], %[v], %[we], lsl #16\n\t"                                                  \
+    "pkhtb  %[xo], %[we], %[v], asr #16\n\t"
+#define TQ_S8_ASM_FC_LOOP(XIN)                                                                 \
+    do {                                                                                       \
+        const int8_t *pa = w0, *pb = w2;                                                       \
+        uint32_t v, xe, xo, we;                                                                \
+        do {                                                                                   \
+            __asm(TQ_S8_ASM_FC_4TAPS(XIN) TQ_S8_ASM_FC_4TAPS(XIN)                              \
+                  : [s0] "+r"(s0), [s1] "+r"(s1), [s2] "+r"(s2), [s3] "+r"(s3),                \
+                    [px] "+r"(px), [pa] "+r"(pa), [pb] "+r"(pb), [v] "=&r"(v),                 \
+                    [xe] "=&r"(xe), [xo] "=&r"(xo), [we] "=&r"(we)                             \
+                  :                                                                            \
+                  : "memory");                                                                 \
+        } while (px != end);                                                                   \
+    } while (0)
+#endif
+#endif
+
 /* y[o] = kbias[o] + w[o] . x for o in [0, out) */
 static void dense_acc(int32_t *y, const int8_t *x, const int8_t *w, const int32_t *kbias,
                       int in, int out)
@@ -19,52 +77,14 @@ static void dense_acc(int32_t *y, const int8_t *x, const int8_t *w, const int32_
         int t = 0;
 #if defined(__GNUC__) && defined(__thumb2__)
         if (in == 2592) {
-            /* the network's fc1: GCC's schedule of the loop below is 30 instructions per
-             * 16 MACs; written out with post-indexed loads (rows 1 and 3 at +2592 from rows 0
-             * and 2, i.e. +2588 after the increment) it is 24: per 4 taps LDR + 2 SXTB16 of
-             * the input, per row LDR + 2 SXTB16 + 2 SMLAD, 8 taps a round */
-            const int8_t *px = x, *pa = w0, *pb = w2, *end = x + 2592;
-            uint32_t v, xe, xo, we;
-#define TQ_S8_ASM_FC_ROW(P, OFF, S)                                                            \
-    "ldr    %[v], [%[" P "]" OFF "\n\t"                                                         \
-    "sxtb16 %[we], %[v]\n\t"                                                                  \
-    "sxtb16 %[v], %[v], ror #8\n\t"                                                           \
-    "smlad  %[" S "], %[xe], %[we], %[" S "]\n\t"                                               \
-    "smlad  %[" S "], %[xo], %[v], %[" S "]\n\t"
-#define TQ_S8_ASM_FC_4TAPS                                                                     \
-    "ldr    %[v], [%[px]], #4\n\t"                                                            \
-    "sxtb16 %[xe], %[v]\n\t"                                                                  \
-    "sxtb16 %[xo], %[v], ror #8\n\t"                                                          \
-    TQ_S8_ASM_FC_ROW("pa", "], #4", "s0") TQ_S8_ASM_FC_ROW("pa", ", #2588]", "s1")            \
-    TQ_S8_ASM_FC_ROW("pb", "], #4", "s2") TQ_S8_ASM_FC_ROW("pb", ", #2588]", "s3")
-            do {
-                __asm(TQ_S8_ASM_FC_4TAPS TQ_S8_ASM_FC_4TAPS
-                      : [s0] "+r"(s0), [s1] "+r"(s1), [s2] "+r"(s2), [s3] "+r"(s3),
-                        [px] "+r"(px), [pa] "+r"(pa), [pb] "+r"(pb), [v] "=&r"(v),
-                        [xe] "=&r"(xe), [xo] "=&r"(xo), [we] "=&r"(we)
-                      :
-                      : "memory");
-            } while (px != end);
-#undef TQ_S8_ASM_FC_4TAPS
-#undef TQ_S8_ASM_FC_ROW
+            const int8_t *px = x, *end = x + 2592;
+            TQ_S8_ASM_FC_LOOP(TQ_S8_ASM_X8);
             t = 2592;
         }
 #endif
         for (; t + 4 <= in; t += 4) {
             uint32_t v = tq_s8_ld4(x + t);
-            uint32_t x02 = __sxtb16(v), x13 = tq_s8_sxtb16_ror8(v);
-            uint32_t u = tq_s8_ld4(w0 + t);
-            s0 = __smlad(x02, __sxtb16(u), s0);
-            s0 = __smlad(x13, tq_s8_sxtb16_ror8(u), s0);
-            u = tq_s8_ld4(w1 + t);
-            s1 = __smlad(x02, __sxtb16(u), s1);
-            s1 = __smlad(x13, tq_s8_sxtb16_ror8(u), s1);
-            u = tq_s8_ld4(w2 + t);
-            s2 = __smlad(x02, __sxtb16(u), s2);
-            s2 = __smlad(x13, tq_s8_sxtb16_ror8(u), s2);
-            u = tq_s8_ld4(w3 + t);
-            s3 = __smlad(x02, __sxtb16(u), s3);
-            s3 = __smlad(x13, tq_s8_sxtb16_ror8(u), s3);
+            TQ_S8_4ROWS(__sxtb16(v), tq_s8_sxtb16_ror8(v), t);
         }
         for (; t < in; t++) {
             int32_t xv = x[t];
@@ -100,11 +120,7 @@ static void dense_requant(int8_t *y8, int16_t *y16, const int8_t *x, const int8_
                 y8[o0 + j] = tq_s8_out(acc[j], rq, o0 + j);
                 continue;
             }
-            int64_t v = (int64_t)tq_s8_requant_inline(acc[j], rq->mult[o0 + j],
-                                                      rq->shift[o0 + j]) + rq->out_zp;
-            v = v < rq->act_min ? rq->act_min : v > rq->act_max ? rq->act_max : v;
-            int16_t h = (int16_t)v;
-            memcpy(&y16[o0 + j], &h, sizeof h); /* any declared type of the workspace */
+            tq_s8_put16(y16, (size_t)(o0 + j), tq_s8_out32(acc[j], rq, o0 + j));
         }
     }
 }
@@ -123,6 +139,75 @@ void tq_dense_forward16_s8(int16_t *y, const int8_t *x, const int8_t *w, const i
     TQ_ASSERT(rq->act_min >= INT16_MIN && rq->act_max <= INT16_MAX &&
               rq->act_min <= rq->act_max && rq->out_zp >= INT16_MIN && rq->out_zp <= INT16_MAX);
     dense_requant(NULL, y, x, w, kbias, rq, in, out);
+}
+
+/* x[t] of an int16 vector in a workspace of any declared type */
+static inline int32_t ld16(const int16_t *x, int t)
+{
+    int16_t v;
+    memcpy(&v, x + t, sizeof v);
+    return v;
+}
+
+/* y[o] = kbias[o] + w[o] . x for o in [0, out), x int16. On DSP targets the input words
+ * (x0, x1), (x2, x3) are repacked to (x0, x2), (x1, x3) by PKHBT / PKHTB to meet SXTB16 of
+ * the weights: the same 3 instructions per 4 taps of input as the int8 path's LDR + 2 SXTB16
+ * (LDRD + 2 PKH), shared by 4 rows. Exact int32 sums under the bound of s8.h. */
+static void dense_acc_x16(int32_t *y, const int16_t *x, const int8_t *w, const int32_t *kbias,
+                          int in, int out)
+{
+    int o = 0;
+#if TQ_S8_DSP
+    for (; o + 4 <= out; o += 4) {
+        const int8_t *w0 = w + (size_t)o * (size_t)in, *w1 = w0 + in, *w2 = w1 + in,
+                     *w3 = w2 + in;
+        int32_t s0 = kbias[o], s1 = kbias[o + 1], s2 = kbias[o + 2], s3 = kbias[o + 3];
+        int t = 0;
+#if defined(__GNUC__) && defined(__thumb2__)
+        if (in == 2592) {
+            const int16_t *px = x, *end = x + 2592;
+            TQ_S8_ASM_FC_LOOP(TQ_S8_ASM_X16);
+            t = 2592;
+        }
+#endif
+        for (; t + 4 <= in; t += 4) {
+            uint32_t a = tq_s8_ld4(x + t), b = tq_s8_ld4(x + t + 2);
+            TQ_S8_4ROWS((a & 0xFFFFu) | (b << 16), (a >> 16) | (b & 0xFFFF0000u), t);
+        }
+        for (; t < in; t++) {
+            int32_t xv = ld16(x, t);
+            s0 += xv * w0[t];
+            s1 += xv * w1[t];
+            s2 += xv * w2[t];
+            s3 += xv * w3[t];
+        }
+        y[o] = s0, y[o + 1] = s1, y[o + 2] = s2, y[o + 3] = s3;
+    }
+#endif
+    for (; o < out; o++) {
+        const int8_t *wr = w + (size_t)o * (size_t)in;
+        int32_t s = kbias[o];
+        for (int t = 0; t < in; t++)
+            s += ld16(x, t) * (int32_t)wr[t];
+        y[o] = s;
+    }
+}
+
+void tq_dense_forward16x16_s8(int16_t *y, const int16_t *x, const int8_t *w,
+                              const int32_t *kbias, const tq_s8_requant *rq, int in, int out)
+{
+    TQ_ASSERT(y && x && w && kbias && rq && in >= 1 && out >= 1);
+    TQ_ASSERT(((uintptr_t)(const void *)x & 3u) == 0);
+    TQ_ASSERT(rq->act_min >= INT16_MIN && rq->act_max <= INT16_MAX &&
+              rq->act_min <= rq->act_max && rq->out_zp >= INT16_MIN && rq->out_zp <= INT16_MAX);
+    const tq_s8_requant rql = *rq; /* the int16 stores (may alias) cannot change it */
+    for (int o0 = 0; o0 < out; o0 += 4) {
+        int32_t acc[4];
+        int n = out - o0 < 4 ? out - o0 : 4;
+        dense_acc_x16(acc, x, w + (size_t)o0 * (size_t)in, kbias + o0, in, n);
+        for (int j = 0; j < n; j++)
+            tq_s8_put16(y, (size_t)(o0 + j), tq_s8_out32(acc[j], &rql, o0 + j));
+    }
 }
 
 void tq_dense_acc16_s8(int32_t *y, const int16_t *x, const int16_t *w, const int32_t *bias,

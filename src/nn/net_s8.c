@@ -9,23 +9,30 @@ static const tq_conv_shape conv2 = {16, 20, 20, 32, 4, 2, 0};
 
 enum {
     WS_H1 = 0,
-    WS_H2 = WS_H1 + TQ_NET_H1_SIZE,
-    WS_COL = WS_H2 + TQ_NET_H2_SIZE,
+    WS_COL = WS_H1 + TQ_NET_H1_SIZE,
     WS_END = WS_COL + TQ_CONV_S8_COLS * TQ_S8_PATCH_BYTES * 256, /* both convs: 256 taps */
     WS_H3 = WS_H1 /* int16, over h1 once conv2 has read it */
 };
 _Static_assert(TQ_NET_H3_SIZE * 2 <= TQ_NET_H1_SIZE, "h3 fits over h1");
+_Static_assert(TQ_NET_H2_SIZE * 2 <= TQ_NET_IN_SIZE, "h2 (int16) fits over the input");
+_Static_assert(WS_END <= TQ_NET_S8_WS_MAX, "TQ_NET_S8_WS_MAX");
+/* fc1's int32 sums stay exact for any int8 weights (the per-row test below allows bigger
+ * biases where the weights are smaller) */
+_Static_assert((int64_t)TQ_NET_H2_SIZE * TQ_NET_S8_H2_MAX * 127 <= INT32_MAX, "fc1 bound");
 
 size_t tq_net_infer_ws_size_s8(void)
 {
     return (size_t)WS_END;
 }
 
-void tq_net_layer_s8(int layer, int32_t *q, int8_t *ws, const tq_net_s8 *m, const int8_t *x)
+void tq_net_layer_s8(int layer, int32_t *q, int8_t *ws, const tq_net_s8 *m, int8_t *x)
 {
     TQ_ASSERT(tq_conv_scratch_size_s8(&conv1) <= (size_t)(WS_END - WS_COL));
     TQ_ASSERT(tq_conv_scratch_size_s8(&conv2) <= (size_t)(WS_END - WS_COL));
-    int16_t *h3 = (int16_t *)(void *)(ws + WS_H3); /* the kernels access it by memcpy */
+    TQ_ASSERT(((uintptr_t)(void *)ws & 3u) == 0 && ((uintptr_t)(void *)x & 3u) == 0);
+    /* int16 views of byte buffers: the kernels access them by memcpy (or asm on DSP) */
+    int16_t *h3 = (int16_t *)(void *)(ws + WS_H3);
+    int16_t *h2 = (int16_t *)(void *)x; /* conv1 was x's only reader */
     tq_s8_requant rq;
     rq.act_max = 127;
     switch (layer) {
@@ -36,14 +43,15 @@ void tq_net_layer_s8(int layer, int32_t *q, int8_t *ws, const tq_net_s8 *m, cons
         break;
     case 1:
         rq.mult = m->conv2_m, rq.shift = m->conv2_s, rq.out_zp = rq.act_min = m->h2_zp;
-        tq_conv_forward_s8(ws + WS_H2, ws + WS_COL, ws + WS_H1, m->conv2_w, m->conv2_kb,
-                           m->h1_zp, &rq, &conv2);
+        rq.act_max = TQ_NET_S8_H2_MAX;
+        tq_conv_forward16_s8(h2, ws + WS_COL, ws + WS_H1, m->conv2_w, m->conv2_kb, m->h1_zp,
+                             &rq, &conv2);
         break;
     case 2:
         rq.mult = m->fc1_m, rq.shift = m->fc1_s, rq.out_zp = rq.act_min = m->h3_zp;
         rq.act_max = INT16_MAX;
-        tq_dense_forward16_s8(h3, ws + WS_H2, m->fc1_w, m->fc1_kb, &rq, TQ_NET_H2_SIZE,
-                              TQ_NET_H3_SIZE);
+        tq_dense_forward16x16_s8(h3, h2, m->fc1_w, m->fc1_kb, &rq, TQ_NET_H2_SIZE,
+                                 TQ_NET_H3_SIZE);
         break;
     default:
         TQ_ASSERT(layer == 3);
@@ -52,10 +60,12 @@ void tq_net_layer_s8(int layer, int32_t *q, int8_t *ws, const tq_net_s8 *m, cons
     }
 }
 
-tq_status tq_net_infer_s8(int32_t *q, int8_t *ws, const tq_net_s8 *m, const int8_t *x)
+tq_status tq_net_infer_s8(int32_t *q, int8_t *ws, const tq_net_s8 *m, int8_t *x)
 {
-    if (!q || !ws || !m || !x)
+    if (!q || !ws || !m || !x || ((uintptr_t)(void *)ws & 3u) || ((uintptr_t)(void *)x & 3u))
         return TQ_ERR_ARG;
+    if (m->h2_zp != 0 || m->h3_zp != 0) /* an earlier format, e.g. an old exported header */
+        return TQ_ERR_RANGE;
     for (int l = 0; l < TQ_NET_S8_LAYERS; l++)
         tq_net_layer_s8(l, q, ws, m, x);
     return TQ_OK;
@@ -74,7 +84,8 @@ void tq_net_s8_fold(tq_net_s8 *m)
 {
     tq_s8_fold_bias(m->conv1_kb, m->conv1_b, m->conv1_w, m->in_zp, 16, 256);
     tq_s8_fold_bias(m->conv2_kb, m->conv2_b, m->conv2_w, m->h1_zp, 32, 256);
-    tq_s8_fold_bias(m->fc1_kb, m->fc1_b, m->fc1_w, m->h2_zp, 256, TQ_NET_H2_SIZE);
+    for (int o = 0; o < 256; o++) /* h2's zero point is 0: nothing to fold */
+        m->fc1_kb[o] = m->fc1_b[o];
     for (int a = 0; a < TQ_NET_N_ACTIONS; a++) /* h3's zero point is 0: nothing to fold */
         m->fc2_kb[a] = m->fc2_b[a];
 }
@@ -106,15 +117,18 @@ tq_status tq_net_s8_check(const tq_net_s8 *m, const char **what, size_t *index)
         index = &di;
     *what = NULL;
     *index = 0;
-    const int32_t zps[3] = {m->in_zp, m->h1_zp, m->h2_zp};
-    static const char *const zp_names[3] = {"input zero point out of -128..127",
-                                            "h1 zero point out of -128..127",
-                                            "h2 zero point out of -128..127"};
-    for (int i = 0; i < 3; i++)
+    const int32_t zps[2] = {m->in_zp, m->h1_zp};
+    static const char *const zp_names[2] = {"input zero point out of -128..127",
+                                            "h1 zero point out of -128..127"};
+    for (int i = 0; i < 2; i++)
         if (zps[i] < -128 || zps[i] > 127) {
             *what = zp_names[i];
             return TQ_ERR_RANGE;
         }
+    if (m->h2_zp != 0) {
+        *what = "h2 zero point is not 0 (h2 is int16 0..4095 since tinyq's int16-h2 format)";
+        return TQ_ERR_RANGE;
+    }
     if (m->h3_zp != 0) {
         *what = "h3 zero point is not 0 (h3 is int16 0..32767)";
         return TQ_ERR_RANGE;
@@ -174,6 +188,19 @@ tq_status tq_net_s8_check(const tq_net_s8 *m, const char **what, size_t *index)
                 *index = (size_t)o;
                 return TQ_ERR_RANGE;
             }
+        }
+    }
+    for (int o = 0; o < 256; o++) {
+        /* every partial sum of fc1's row o lies within |bias| + 4095 * sum |w| */
+        const int8_t *w = m->fc1_w + (size_t)o * TQ_NET_H2_SIZE;
+        int64_t s = 0;
+        for (int i = 0; i < TQ_NET_H2_SIZE; i++)
+            s += w[i] < 0 ? -w[i] : w[i];
+        int64_t b = m->fc1_b[o];
+        if ((b < 0 ? -b : b) + s * TQ_NET_S8_H2_MAX > INT32_MAX) {
+            *what = "fc1 bias too large: |bias| + 4095 * sum |w| exceeds int32";
+            *index = (size_t)o;
+            return TQ_ERR_RANGE;
         }
     }
     return TQ_OK;

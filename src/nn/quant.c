@@ -360,11 +360,12 @@ tq_status tq_quant_net_s8(tq_net_s8 *m, tq_net_s8_scales *s, const float *params
     memset(s, 0, sizeof *s);
     s->in = 1.0f / 255.0f;
     s->h1 = calib_range(c, 0, cfg->percentile) / 255.0f;
-    s->h2 = calib_range(c, 1, cfg->percentile) / 255.0f;
+    /* h2 is int16 with 12 bits (net_s8.h): 4095 steps up to the same calibrated range */
+    s->h2 = calib_range(c, 1, cfg->percentile) / (float)TQ_NET_S8_H2_MAX;
     /* h3 is int16: 32767 steps up to the largest activation seen, none clipped */
     s->h3 = calib_range(c, 2, 1.0) / (float)TQ_QUANT_H3_MAX;
-    m->in_zp = m->h1_zp = m->h2_zp = -128;
-    m->h3_zp = 0;
+    m->in_zp = m->h1_zp = -128;
+    m->h2_zp = m->h3_zp = 0;
     quant_rows(m->conv1_w, s->conv1_w, params + C1W, 16, 256);
     quant_rows(m->conv2_w, s->conv2_w, params + C2W, 32, 256);
     quant_rows(m->fc1_w, s->fc1_w, params + F1W, 256, 2592);

@@ -51,13 +51,28 @@ static inline int32_t tq_s8_requant_inline(int32_t acc, int32_t mult, int32_t sh
     return (r >> e) + (remainder > threshold ? 1 : 0);
 }
 
-/* requant + zero point + clamp of output channel c */
+/* requant + zero point + clamp of output channel c; clamped before the zero point is added
+ * (to act_min - out_zp .. act_max - out_zp, both within +-65535), so a saturated requant
+ * result plus the zero point cannot overflow int32 */
+static inline int32_t tq_s8_out32(int32_t acc, const tq_s8_requant *rq, int c)
+{
+    int32_t v = tq_s8_requant_inline(acc, rq->mult[c], rq->shift[c]);
+    int32_t lo = rq->act_min - rq->out_zp, hi = rq->act_max - rq->out_zp;
+    v = v < lo ? lo : v;
+    v = v > hi ? hi : v;
+    return v + rq->out_zp;
+}
+
 static inline int8_t tq_s8_out(int32_t acc, const tq_s8_requant *rq, int c)
 {
-    int32_t v = tq_s8_requant_inline(acc, rq->mult[c], rq->shift[c]) + rq->out_zp;
-    v = v < rq->act_min ? rq->act_min : v;
-    v = v > rq->act_max ? rq->act_max : v;
-    return (int8_t)v;
+    return (int8_t)tq_s8_out32(acc, rq, c);
+}
+
+/* an int16 result into a workspace of any declared type */
+static inline void tq_s8_put16(int16_t *y, size_t i, int32_t v)
+{
+    int16_t h = (int16_t)v;
+    memcpy(y + i, &h, sizeof h);
 }
 
 #if TQ_S8_DSP

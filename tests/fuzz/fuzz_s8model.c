@@ -28,7 +28,7 @@
 #define MAX_REST ((size_t)1 << 16)
 
 static uint8_t file_buf[GAP + MAX_REST];
-static int8_t ws_s8[1 << 20];
+static _Alignas(4) int8_t ws_s8[1 << 20];
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
@@ -88,7 +88,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             for (int k = 0; k < 5; k++)
                 FUZZ_CHECK(isfinite(sc[k]) && sc[k] > 0.0f);
             if (m & 2) {
-                static int8_t x[TQ_NET_IN_SIZE];
+                static _Alignas(4) int8_t x[TQ_NET_IN_SIZE];
                 int32_t q[TQ_NET_N_ACTIONS];
                 FUZZ_CHECK(tq_net_infer_ws_size_s8() <= sizeof ws_s8);
                 memset(x, 0, sizeof x);

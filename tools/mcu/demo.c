@@ -68,7 +68,9 @@ static uint32_t stack_used(void)
 #endif
 
 #if defined(TQ_MCU_S8)
-static int8_t x[TQ_NET_IN_SIZE];           /* the input, in RAM as a sensor would leave it */
+/* the input, in RAM as a sensor would leave it; consumed by the forward pass (h2 lies over it
+ * once conv1 has read it, net_s8.h), so each stack is loaded again before its forward */
+static int8_t x[TQ_NET_IN_SIZE] __attribute__((aligned(4)));
 static int8_t ws[TQ_NET_S8_WS_MAX] __attribute__((aligned(4))); /* >= tq_net_infer_ws_size_s8() */
 _Static_assert(sizeof(((tq_net_s8 *)0)->conv1_w) == 4096, "model layout");
 
@@ -129,6 +131,7 @@ int main(void)
     load_stack(TQ_OBS_N - 1);
     int32_t q[5];
     tq_net_infer_s8(q, ws, &tq_model_s8, x); /* every layer's input is valid from here */
+    load_stack(TQ_OBS_N - 1);                /* x again (h2 lay over it): conv1's input */
     static const int reps[4] = {4, 8, 8, 400};
     for (int l = 0; l < 4; l++) {
         uint32_t t0 = TIMER0_VALUE;
@@ -137,6 +140,7 @@ int main(void)
         uint32_t t1 = TIMER0_VALUE;
         put_kv("layer ", l, " ticks ", (int32_t)(t0 - t1), " reps ", reps[l]);
     }
+    load_stack(TQ_OBS_N - 1);
     uint32_t t0 = TIMER0_VALUE;
     tq_net_infer_s8(q, ws, &tq_model_s8, x);
     uint32_t t1 = TIMER0_VALUE;

@@ -18,6 +18,11 @@ void ref_dense_forward_s8(int8_t *y, const int8_t *x, const int8_t *w, const int
                           const tq_s8_requant *rq, int in, int out);
 void ref_dense_acc_s8(int32_t *y, const int8_t *x, const int8_t *w, const int32_t *kbias,
                       int in, int out);
+void ref_conv_forward16_s8(int16_t *y, int8_t *scratch, const int8_t *x, const int8_t *w,
+                           const int32_t *kbias, int32_t in_zp, const tq_s8_requant *rq,
+                           const tq_conv_shape *g);
+void ref_dense_forward16x16_s8(int16_t *y, const int16_t *x, const int8_t *w,
+                               const int32_t *kbias, const tq_s8_requant *rq, int in, int out);
 void tq_mcu_assert_fail(const char *file, int line);
 
 void tq_mcu_assert_fail(const char *file, int line)
@@ -43,6 +48,8 @@ static int8_t scr[4 * 16 * 4 * 4 * 16] __attribute__((aligned(4)));
 static int8_t scr_r[4 * 16 * 4 * 4 * 16] __attribute__((aligned(4)));
 static int32_t kb[64], mult[64], shift[64], acc[64], acc_r[64];
 static int8_t wbig[2592 * 9 + 8]; /* fc1's input length (its written-out loop), 9 rows */
+static int16_t y16[32 * 100], y16r[32 * 100];
+static int16_t x16[2592] __attribute__((aligned(4))); /* fc1's int16 input (h2) */
 
 static int fail(const char *what, int c)
 {
@@ -105,6 +112,16 @@ int main(void)
         ref_conv_forward_s8(yr, scr_r, x + xo, w + wofs, kb, zp, &rq, &g);
         if (memcmp(y, yr, (size_t)(ho * wo * g.c_out)) != 0)
             return fail("conv, case", it);
+        /* int16 output (conv2 -> h2): 16 times the int8 range, ReLU at 0, 12 bits */
+        for (int c = 0; c < g.c_out; c++)
+            shift[c] += 4;
+        tq_s8_requant r16 = {mult, shift, 0, 0, 4095};
+        tq_conv_forward16_s8(y16, scr, x + xo, w + wofs, kb, zp, &r16, &g);
+        ref_conv_forward16_s8(y16r, scr_r, x + xo, w + wofs, kb, zp, &r16, &g);
+        if (memcmp(y16, y16r, 2 * (size_t)(ho * wo * g.c_out)) != 0)
+            return fail("conv16, case", it);
+        for (int c = 0; c < g.c_out; c++)
+            shift[c] -= 4;
         /* dense on the same data: in = kk, out = c_out */
         tq_dense_acc_s8(acc, x + xo, w + wofs, kb, kk, g.c_out);
         ref_dense_acc_s8(acc_r, x + xo, w + wofs, kb, kk, g.c_out);
@@ -114,6 +131,17 @@ int main(void)
         ref_dense_forward_s8(yr, x + xo, w + wofs, kb, &rq, kk, g.c_out);
         if (memcmp(y, yr, (size_t)g.c_out) != 0)
             return fail("dense, case", it);
+        /* int16 input, as large as the int32 bound of s8.h allows for kk taps (|kb| <=
+         * 100000): the full int16 range up to 515 taps */
+        int32_t xm = (0x7fffffff - 100000) / (kk * 127);
+        xm = xm > 32767 ? 32767 : xm;
+        for (int i = 0; i < kk; i++)
+            x16[i] = (int16_t)rnd(-xm, xm);
+        tq_s8_requant rd16 = {mult, shift, rnd(-3000, 3000), -32768, 32767};
+        tq_dense_forward16x16_s8(y16, x16, w + wofs, kb, &rd16, kk, g.c_out);
+        ref_dense_forward16x16_s8(y16r, x16, w + wofs, kb, &rd16, kk, g.c_out);
+        if (memcmp(y16, y16r, 2 * (size_t)g.c_out) != 0)
+            return fail("dense16x16, case", it);
         cases++;
     }
     /* fc1's length: 2 blocks of 4 rows + 1, aligned and not */
@@ -129,6 +157,18 @@ int main(void)
         ref_dense_acc_s8(acc_r, x + xo, wbig + wofs, kb, 2592, 9);
         if (memcmp(acc, acc_r, sizeof(int32_t) * 9) != 0)
             return fail("dense 2592 acc, case", it);
+        /* fc1 on int16 h2 (its written-out loop): inputs 0..4095, ReLU to int16 */
+        for (int i = 0; i < 2592; i++)
+            x16[i] = (int16_t)rnd(0, 4095);
+        for (int c = 0; c < 9; c++) {
+            mult[c] = rnd(1 << 30, 0x7fffffff);
+            shift[c] = -rnd(6, 12);
+        }
+        tq_s8_requant r16 = {mult, shift, 0, 0, 32767};
+        tq_dense_forward16x16_s8(y16, x16, wbig + wofs, kb, &r16, 2592, 9);
+        ref_dense_forward16x16_s8(y16r, x16, wbig + wofs, kb, &r16, 2592, 9);
+        if (memcmp(y16, y16r, 2 * 9) != 0)
+            return fail("dense16x16 2592, case", it);
         cases++;
     }
     char b[96] = "kernel-check: ", *p = b + 14;

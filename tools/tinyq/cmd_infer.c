@@ -76,7 +76,7 @@ static int run(const tqm_model *m, const infer_opts *io, float *infer_ws, int8_t
                float *x, uint8_t *raw, const char *input)
 {
     compare_acc cmp = {0, 0, 0, 0, 0.0, 0.0, 0.0};
-    static int8_t xq[TQ_NET_IN_SIZE];
+    static _Alignas(4) int8_t xq[TQ_NET_IN_SIZE]; /* consumed by tq_net_infer_s8 (h2) */
     char err[4400];
     FILE *in;
     uint64_t size;

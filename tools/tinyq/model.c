@@ -139,7 +139,10 @@ static int load_s8(const char *cmd, tqm_model *m, const uint8_t *file, size_t si
     const char *what;
     size_t idx;
     if (tq_quant_check(m->s8, &m->scales, &what, &idx) != TQ_OK) {
-        fprintf(stderr, "tinyq %s: %s: int8 network: %s (element %zu)\n", cmd, path, what, idx);
+        fprintf(stderr, "tinyq %s: %s: int8 network: %s (element %zu)%s\n", cmd, path, what, idx,
+                m->s8->h2_zp == -128 ? " (an int8 file of an earlier tinyq, with int8 h2 of zero "
+                                       "point -128: export it again from the float32 model)"
+                                     : "");
         return 1;
     }
     m->has_s8 = 1;
@@ -401,10 +404,14 @@ int tqm_write_c_s8(const char *cmd, const char *path, const tq_net_s8 *m,
     fprintf(f, "/* int8 network exported by tinyq export from %s: const data (flash).\n"
                " * Q-value of action a = q[a] * TQ_MODEL_Q_SCALE (tq_net_infer_s8). */\n"
                "#include \"tinyq/net_s8.h\"\n\n"
+               "#if TQ_NET_S8_FORMAT != %d\n"
+               "#error \"exported for int8 format %d (net_s8.h; int16 h2, h3, fc2): export again\"\n"
+               "#endif\n\n"
                "#define TQ_MODEL_Q_SCALE %a /* %.9g */\n"
                "#define TQ_MODEL_IN_ZP %d\n\n"
                "static const tq_net_s8 tq_model_s8 = {\n",
-            source, (double)s->q, (double)s->q, (int)m->in_zp);
+            source, TQ_NET_S8_FORMAT, TQ_NET_S8_FORMAT, (double)s->q, (double)s->q,
+            (int)m->in_zp);
     c_i8(f, "conv1_w", m->conv1_w, sizeof m->conv1_w);
     c_i8(f, "conv2_w", m->conv2_w, sizeof m->conv2_w);
     c_i8(f, "fc1_w", m->fc1_w, sizeof m->fc1_w);
