@@ -62,6 +62,23 @@ static uint8_t *slurp(const char *path, size_t *n)
     return b;
 }
 
+/* the data of tensor name in a safetensors file image f (header length, then JSON) */
+static uint8_t *tensor_data(uint8_t *f, const char *name)
+{
+    char key[64];
+    snprintf(key, sizeof key, "\"%s\"", name);
+    char *k = strstr((char *)f + 8, key);
+    assert_non_null(k);
+    unsigned long long off0;
+    char *offs = strstr(k, "data_offsets\":[");
+    assert_non_null(offs);
+    assert_int_equal(sscanf(offs + 15, "%llu", &off0), 1);
+    uint64_t hlen = 0;
+    for (int i = 7; i >= 0; i--)
+        hlen = hlen << 8 | f[i];
+    return f + 8 + hlen + off0;
+}
+
 static void spit(const char *path, const void *d, size_t n)
 {
     FILE *f = fopen(path, "wb");
@@ -433,18 +450,10 @@ static void test_commands(void **state)
     {
         size_t n;
         uint8_t *t = slurp(p_of(p, sizeof p, "x7s8.safetensors"), &n);
-        char *key = strstr((char *)t + 8, "\"h2.zero_point\"");
-        assert_non_null(key);
-        unsigned long long off0;
-        char *offs = strstr(key, "data_offsets\":[");
-        assert_non_null(offs);
-        assert_int_equal(sscanf(offs + 15, "%llu", &off0), 1);
-        uint64_t hlen = 0;
-        for (int i = 7; i >= 0; i--)
-            hlen = hlen << 8 | t[i];
+        uint8_t *zp = tensor_data(t, "h2.zero_point");
         static const uint8_t m128[4] = {0x80, 0xff, 0xff, 0xff}; /* -128, little endian */
-        assert_int_equal(t[8 + hlen + off0], 0); /* it was 0 */
-        memcpy(t + 8 + hlen + off0, m128, 4);
+        assert_int_equal(zp[0], 0); /* it was 0 */
+        memcpy(zp, m128, 4);
         spit(p_of(p, sizeof p, "old_h2.safetensors"), t, n);
         free(t);
         snprintf(args, sizeof args, "infer --model '%s/old_h2.safetensors' --input '%s/s1.f32'",
@@ -484,20 +493,11 @@ static void test_commands(void **state)
     size_t n;
     snprintf(p, sizeof p, "%s/x7s8.safetensors", dir);
     uint8_t *f = slurp(p, &n);
-    char *hdr = (char *)f + 8;
-    char *key = strstr(hdr, "\"h2.scale\"");
-    assert_non_null(key);
-    unsigned long long off0;
-    char *offs = strstr(key, "data_offsets\":[");
-    assert_non_null(offs);
-    assert_int_equal(sscanf(offs + 15, "%llu", &off0), 1);
-    uint64_t hlen = 0;
-    for (int i = 7; i >= 0; i--)
-        hlen = hlen << 8 | f[i];
+    uint8_t *h2s = tensor_data(f, "h2.scale");
     float v;
-    memcpy(&v, f + 8 + hlen + off0, 4);
+    memcpy(&v, h2s, 4);
     v *= 1.5f;
-    memcpy(f + 8 + hlen + off0, &v, 4);
+    memcpy(h2s, &v, 4);
     snprintf(p, sizeof p, "%s/badscale.safetensors", dir);
     spit(p, f, n);
     snprintf(args, sizeof args, "infer --model '%s' --input '%s/s1.f32'", p, dir);
