@@ -83,6 +83,13 @@ tq_status tq_net_forward_fx(int16_t *q,                     /* (N, 5) */
                             const tq_net_fx_scales *scales, /* of params */
                             const int16_t *x,               /* (N, 4, 84, 84) at e_x */
                             int e_x, int n);
+/* The `_ex` calls below are the calls without it run on an execution context's kernels
+ * (exec.h): NULL or ref = the plain-C kernels (the firmware's), fast = the host's AVX2 fx
+ * kernels where the CPU has them (nn_fx.h). Both give the same bits: training with either
+ * is the same run. */
+tq_status tq_net_forward_ex_fx(int16_t *q, int *e_q, void *ws, const int16_t *params,
+                               const tq_net_fx_scales *scales, const int16_t *x, int e_x, int n,
+                               const tq_exec *ex);
 
 /* Gradient of every parameter given dq (at e_dq), from the activations of the last
  * tq_net_forward_fx on ws; grads and g_scales are overwritten, ws's activations used up.
@@ -96,6 +103,10 @@ tq_status tq_net_backward_fx(int16_t *grads,                 /* (TQ_NET_N_PARAMS
                              const int16_t *x,               /* (N, 4, 84, 84), as forward */
                              const int16_t *dq,              /* (N, 5) at e_dq */
                              int e_dq, int n);
+tq_status tq_net_backward_ex_fx(int16_t *grads, tq_net_fx_scales *g_scales, void *ws,
+                                const int16_t *params, const tq_net_fx_scales *scales,
+                                const int16_t *x, const int16_t *dq, int e_dq, int n,
+                                const tq_exec *ex);
 
 /* Q-values of one observation in the small workspace (the batch forward at capacity 1: the
  * same results as tq_net_forward_fx with n = 1, bit for bit). */
@@ -106,6 +117,9 @@ tq_status tq_net_infer_fx(int16_t *q,                     /* (5) */
                           const tq_net_fx_scales *scales, /* of params */
                           const int16_t *x,               /* (4, 84, 84) at e_x */
                           int e_x);
+tq_status tq_net_infer_ex_fx(int16_t *q, int *e_q, void *infer_ws, const int16_t *params,
+                             const tq_net_fx_scales *scales, const int16_t *x, int e_x,
+                             const tq_exec *ex);
 
 /* The post-ReLU activations the last forward (or infer) left in ws, valid until a backward
  * uses them up; TQ_ERR_STATE if there are none. For measurements and tests. */
@@ -181,6 +195,14 @@ tq_status tq_net_learn_fx(tq_net_fx_learn_stats *stats,         /* out, or NULL 
                           const uint8_t *done,                  /* (N) */
                           const int16_t *s_next,                /* (N, 4, 84, 84) at e_s */
                           int n, const tq_net_fx_learn_config *cfg);
+tq_status tq_net_learn_ex_fx(tq_net_fx_learn_stats *stats, int16_t *params,
+                             tq_net_fx_scales *scales, tq_net_fx_opt *opt, int16_t *grads,
+                             tq_net_fx_scales *g_scales, void *ws, tq_rng *rng,
+                             const int16_t *target_params,
+                             const tq_net_fx_scales *target_scales, const int16_t *s, int e_s,
+                             const uint8_t *action, const int16_t *reward, int e_r,
+                             const uint8_t *done, const int16_t *s_next, int n,
+                             const tq_net_fx_learn_config *cfg, const tq_exec *ex);
 
 /* The part of tq_net_learn_fx after the TD target: online forward on s, loss against the
  * given targets y (e.g. a double-DQN target built by the caller), backward, clipping, Adam.
@@ -198,6 +220,12 @@ tq_status tq_net_learn_target_fx(tq_net_fx_learn_stats *stats,         /* out, o
                                  const uint8_t *action,                /* (N) */
                                  const int16_t *y,                     /* (N) TD targets at e_y */
                                  int e_y, int n, const tq_net_fx_learn_config *cfg);
+tq_status tq_net_learn_target_ex_fx(tq_net_fx_learn_stats *stats, int16_t *params,
+                                    tq_net_fx_scales *scales, tq_net_fx_opt *opt,
+                                    int16_t *grads, tq_net_fx_scales *g_scales, void *ws,
+                                    tq_rng *rng, const int16_t *s, int e_s,
+                                    const uint8_t *action, const int16_t *y, int e_y, int n,
+                                    const tq_net_fx_learn_config *cfg, const tq_exec *ex);
 
 #ifdef __cplusplus
 }

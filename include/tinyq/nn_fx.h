@@ -18,6 +18,7 @@
 #include <stdint.h>
 
 #include "tinyq/conv.h"
+#include "tinyq/exec.h"
 #include "tinyq/fixed.h"
 #include "tinyq/gemm.h"
 #include "tinyq/loss.h"
@@ -47,6 +48,12 @@ void tq_gemm_fx(int64_t *c,       /* (m, ldc), wide */
                 const int16_t *a, /* (m, lda) or with TRANS_A (k, lda) */
                 const int16_t *b, /* (k, ldb) or with TRANS_B (n, ldb) */
                 int m, int n, int k, int lda, int ldb, int ldc, unsigned flags);
+/* The same with the kernels of an execution context (exec.h): NULL or ref -> tq_gemm_fx; fast
+ * -> the AVX2 kernels where the CPU has them (src/nn/gemm_avx2_fx.c: int16 pair products by
+ * madd, exact int64 sums, so the same bits as tq_gemm_fx; tested bit-exact). Serial (the
+ * context's threads are not used). */
+void tq_gemm_ex_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n, int k,
+                   int lda, int ldb, int ldc, unsigned flags, const tq_exec *ex);
 
 /* ---- convolution (im2col + GEMM) ---------------------------------------------------------------- */
 
@@ -73,6 +80,10 @@ int tq_conv_forward_fx(int64_t *y,       /* (N, C_out, H_out, W_out), wide at e_
                        int e_w,
                        const int16_t *b, /* (C_out) at e_b */
                        int e_b, int n, const tq_conv_shape *g);
+/* The same with an execution context's kernels (tq_gemm_ex_fx): the same bits. */
+int tq_conv_forward_ex_fx(int64_t *y, int16_t *col, const int16_t *x, int e_x, const int16_t *w,
+                          int e_w, const int16_t *b, int e_b, int n, const tq_conv_shape *g,
+                          const tq_exec *ex);
 /* Backward (eq. 42-43), exact: dw = sum_n dY_n X_col,n^T at e_dy + e_x, db = sums of dy at
  * e_dy, dx = col2im(W^T dY_n) at e_dy + e_w (dx and dcol may be NULL). Overwrites dw, db, dx. */
 void tq_conv_backward_fx(int64_t *dx,       /* (N, C_in, H, W) wide, or NULL */
@@ -84,6 +95,9 @@ void tq_conv_backward_fx(int64_t *dx,       /* (N, C_in, H, W) wide, or NULL */
                          const int16_t *x,  /* (N, C_in, H, W), the forward input */
                          const int16_t *w,  /* (C_out, C_in, K, K) */
                          int n, const tq_conv_shape *g);
+void tq_conv_backward_ex_fx(int64_t *dx, int64_t *dw, int64_t *db, int16_t *col, int64_t *dcol,
+                            const int16_t *dy, const int16_t *x, const int16_t *w, int n,
+                            const tq_conv_shape *g, const tq_exec *ex);
 
 /* ---- dense ------------------------------------------------------------------------------------------ */
 
@@ -95,6 +109,8 @@ int tq_dense_forward_fx(int64_t *y,       /* (N, out) wide at e_x + e_w */
                         int e_w,
                         const int16_t *b, /* (out) at e_b */
                         int e_b, int n, int in, int out);
+int tq_dense_forward_ex_fx(int64_t *y, const int16_t *x, int e_x, const int16_t *w, int e_w,
+                           const int16_t *b, int e_b, int n, int in, int out, const tq_exec *ex);
 /* dw = dy^T x (e_dy + e_x), db = column sums of dy (e_dy), dx = dy W (e_dy + e_w), exact;
  * dx may be NULL. */
 void tq_dense_backward_fx(int64_t *dx,       /* (N, in) wide, or NULL */
@@ -104,6 +120,9 @@ void tq_dense_backward_fx(int64_t *dx,       /* (N, in) wide, or NULL */
                           const int16_t *x,  /* (N, in) */
                           const int16_t *w,  /* (out, in) */
                           int n, int in, int out);
+void tq_dense_backward_ex_fx(int64_t *dx, int64_t *dw, int64_t *db, const int16_t *dy,
+                             const int16_t *x, const int16_t *w, int n, int in, int out,
+                             const tq_exec *ex);
 
 /* ---- ReLU -------------------------------------------------------------------------------------------- */
 
@@ -235,6 +254,12 @@ tq_status tq_adam_step_fx(int16_t *params,      /* (bounds[n_tensors]) */
                           const int *e_g,       /* (n_tensors) */
                           const size_t *bounds, /* (n_tensors + 1) */
                           int n_tensors, const tq_adam_fx_config *cfg, tq_rng *rng);
+/* The same with an execution context's kernels: fast -> the per-element work in a host
+ * path that gives the same bits and draws the same random numbers (src/nn/adam_fast_fx.c). */
+tq_status tq_adam_step_ex_fx(int16_t *params, int *e_p, int32_t *m, int *e_m, int32_t *r,
+                             int *e_r, tq_adam_fx_state *st, const int16_t *grad,
+                             const int *e_g, const size_t *bounds, int n_tensors,
+                             const tq_adam_fx_config *cfg, tq_rng *rng, const tq_exec *ex);
 
 #ifdef __cplusplus
 }

@@ -4,6 +4,8 @@
 
 #include "tinyq/config.h"
 
+#include "fx_fast.h"
+
 #define ONE_Q32 (UINT64_C(1) << 32)
 #define ONE_Q30 (INT64_C(1) << 30)
 #define EPS_CLIP_Q60 INT64_C(1152921504607) /* PyTorch's 1e-6 in clip_grad_norm_, * 2^60 */
@@ -132,16 +134,38 @@ static uint64_t mul_q32(uint64_t x, uint64_t y)
     return (x >> 32) * y + (((x & 0xffffffffu) * y) >> 32);
 }
 
-/* x * b 2^-30 rounded down, b <= 2^30, x < 2^63 */
-static uint64_t mul_q30(uint64_t x, uint64_t b)
+
+/* the per-element update of one tensor with its constants (the reference loop) */
+static void adam_elems(const tq_adam_fx_k *k, int16_t *P, int32_t *M, int32_t *R,
+                       const int16_t *G, size_t cnt, tq_rng *rng)
 {
-    return (x >> 30) * b + (((x & 0x3fffffffu) * b) >> 30);
+    const int64_t b1 = k->b1, w1 = k->w1;
+    const uint64_t b2 = k->b2, w2 = k->w2;
+    for (size_t i = 0; i < cnt; i++) {
+        const int64_t g = G[i];
+        const int64_t mw = shr_near(b1 * M[i], k->s_m) + shr_near(w1 * g, k->s_g);
+        const uint64_t ri = (uint64_t)R[i];
+        const int64_t vw = shr_near((int64_t)tq_fx_mul_q30(ri * ri, b2), k->s_r) +
+                           shr_near((int64_t)(w2 * (uint64_t)(g * g)), k->s_g2);
+        const int32_t mi = tq_fx_sat32(shr_near(mw, k->sm));
+        const int32_t rn =
+            tq_fx_sat32(shr_near((int64_t)tq_fx_isqrt64_round((uint64_t)vw), k->sr));
+        M[i] = mi;
+        R[i] = rn;
+        if (mi == 0)
+            continue;
+        uint64_t den = (uint64_t)rn + (uint64_t)k->eps_u;
+        den = den ? den : 1;
+        int64_t d = tq_fx_div_round(k->K * mi, den, k->sh, k->mode, rng);
+        d = d > k->dmax ? k->dmax : d < -k->dmax ? -k->dmax : d;
+        P[i] = tq_fx_sat16((int64_t)P[i] - d);
+    }
 }
 
-tq_status tq_adam_step_fx(int16_t *params, int *e_p, int32_t *m, int *e_m, int32_t *r,
-                          int *e_r, tq_adam_fx_state *st, const int16_t *grad, const int *e_g,
-                          const size_t *bounds, int n_tensors, const tq_adam_fx_config *cfg,
-                          tq_rng *rng)
+static tq_status adam_step(int16_t *params, int *e_p, int32_t *m, int *e_m, int32_t *r,
+                           int *e_r, tq_adam_fx_state *st, const int16_t *grad, const int *e_g,
+                           const size_t *bounds, int n_tensors, const tq_adam_fx_config *cfg,
+                           tq_rng *rng, const tq_exec *ex)
 {
     if (!params || !e_p || !m || !e_m || !r || !e_r || !st || !grad || !e_g || !bounds ||
         n_tensors < 1 || !cfg)
@@ -196,10 +220,10 @@ tq_status tq_adam_step_fx(int16_t *params, int *e_p, int32_t *m, int *e_m, int32
         const int em_new = clamp_exp(fm == INT32_MIN ? eg : (long long)wm + fm);
         const int sm = em_new - wm;
         /* v = r^2 = beta2 r^2 + (1 - beta2) g^2 likewise at wv, made even for the root */
-        int wv = imax(top(2 * er, mul_q30(mr * mr, b2)), top(2 * eg - 30, w2 * (uint64_t)(mg * mg))) - 61;
+        int wv = imax(top(2 * er, tq_fx_mul_q30(mr * mr, b2)), top(2 * eg - 30, w2 * (uint64_t)(mg * mg))) - 61;
         if (wv % 2 != 0)
             wv++;
-        const int64_t bv = tq_fx_align((int64_t)mul_q30(mr * mr, b2), 2 * er, wv, N, NULL) +
+        const int64_t bv = tq_fx_align((int64_t)tq_fx_mul_q30(mr * mr, b2), 2 * er, wv, N, NULL) +
                            tq_fx_align((int64_t)(w2 * (uint64_t)(mg * mg)), 2 * eg - 30, wv,
                                        N, NULL);
         const int fr = tq_fx_fit_shift(tq_fx_isqrt64_round((uint64_t)bv), TQ_FX32_MAX);
@@ -210,27 +234,14 @@ tq_status tq_adam_step_fx(int16_t *params, int *e_p, int32_t *m, int *e_m, int32
         const int sh = em_new - er_new - ep - 32;
         const int64_t dmax = tq_fx_shift_round(RATIO_CLAMP * K, 32 + ep, N, NULL);
         /* shifts of the four terms to their working exponents, and of the results */
-        const int s_m = wm - (em - 30), s_g = wm - (eg - 30);
-        const int s_r = wv - 2 * er, s_g2 = wv - (2 * eg - 30);
-        for (size_t i = 0; i < cnt; i++) {
-            const int64_t g = G[i];
-            const int64_t mw = shr_near(b1 * M[i], s_m) + shr_near(w1 * g, s_g);
-            const uint64_t ri = (uint64_t)R[i];
-            const int64_t vw = shr_near((int64_t)mul_q30(ri * ri, b2), s_r) +
-                               shr_near((int64_t)(w2 * (uint64_t)(g * g)), s_g2);
-            const int32_t mi = tq_fx_sat32(shr_near(mw, sm));
-            const int32_t rn =
-                tq_fx_sat32(shr_near((int64_t)tq_fx_isqrt64_round((uint64_t)vw), sr));
-            M[i] = mi;
-            R[i] = rn;
-            if (mi == 0)
-                continue;
-            uint64_t den = (uint64_t)rn + (uint64_t)eps_u;
-            den = den ? den : 1;
-            int64_t d = tq_fx_div_round(K * mi, den, sh, rmode, rng);
-            d = d > dmax ? dmax : d < -dmax ? -dmax : d;
-            P[i] = tq_fx_sat16((int64_t)P[i] - d);
-        }
+        tq_adam_fx_k kt;
+        kt.b1 = b1, kt.w1 = w1, kt.b2 = b2, kt.w2 = w2;
+        kt.s_m = wm - (em - 30), kt.s_g = wm - (eg - 30);
+        kt.s_r = wv - 2 * er, kt.s_g2 = wv - (2 * eg - 30);
+        kt.sm = sm, kt.sr = sr, kt.sh = sh;
+        kt.eps_u = eps_u, kt.K = K, kt.dmax = dmax, kt.mode = rmode;
+        if (!tq_fx_fast(ex) || !tq_adam_elems_fast_fx(&kt, P, M, R, G, cnt, rng))
+            adam_elems(&kt, P, M, R, G, cnt, rng);
         e_m[t] = em_new;
         e_r[t] = er_new;
         /* keep the parameter's max in [2^12, 2^14), moving it to [2^13, 2^14) when outside */
@@ -242,4 +253,22 @@ tq_status tq_adam_step_fx(int16_t *params, int *e_p, int32_t *m, int *e_m, int32
         }
     }
     return TQ_OK;
+}
+
+tq_status tq_adam_step_fx(int16_t *params, int *e_p, int32_t *m, int *e_m, int32_t *r,
+                          int *e_r, tq_adam_fx_state *st, const int16_t *grad, const int *e_g,
+                          const size_t *bounds, int n_tensors, const tq_adam_fx_config *cfg,
+                          tq_rng *rng)
+{
+    return adam_step(params, e_p, m, e_m, r, e_r, st, grad, e_g, bounds, n_tensors, cfg, rng,
+                     NULL);
+}
+
+tq_status tq_adam_step_ex_fx(int16_t *params, int *e_p, int32_t *m, int *e_m, int32_t *r,
+                             int *e_r, tq_adam_fx_state *st, const int16_t *grad,
+                             const int *e_g, const size_t *bounds, int n_tensors,
+                             const tq_adam_fx_config *cfg, tq_rng *rng, const tq_exec *ex)
+{
+    return adam_step(params, e_p, m, e_m, r, e_r, st, grad, e_g, bounds, n_tensors, cfg, rng,
+                     ex);
 }

@@ -3,6 +3,8 @@
 
 #include "tinyq/config.h"
 
+#include "fx_fast.h"
+
 static void check_args(const int64_t *c, const int16_t *a, const int16_t *b, int m, int n,
                        int k, int lda, int ldb, int ldc, unsigned flags)
 {
@@ -109,4 +111,19 @@ void tq_gemm_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n, in
                 s += (int32_t)a[(size_t)p * lda + i] * b[(size_t)j * ldb + p];
             c[(size_t)i * ldc + j] += s;
         }
+}
+
+void tq_gemm_ex_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n, int k, int lda,
+                   int ldb, int ldc, unsigned flags, const tq_exec *ex)
+{
+#ifdef TQ_HAVE_X86_KERNELS
+    const unsigned both = TQ_GEMM_TRANS_A | TQ_GEMM_TRANS_B;
+    if (tq_fx_fast(ex) && (flags & both) != both) {
+        check_args(c, a, b, m, n, k, lda, ldb, ldc, flags);
+        tq_gemm_avx2_fx(c, a, b, m, n, k, lda, ldb, ldc, flags);
+        return;
+    }
+#endif
+    (void)ex;
+    tq_gemm_fx(c, a, b, m, n, k, lda, ldb, ldc, flags);
 }

@@ -158,7 +158,8 @@ static int relu_requant(int16_t *h, int64_t *wide, size_t cnt, int e_wide)
 }
 
 static tq_status forward_cap(int16_t *q, int *e_q, void *ws, int cap, const int16_t *params,
-                             const tq_net_fx_scales *sc, const int16_t *x, int e_x, int n)
+                             const tq_net_fx_scales *sc, const int16_t *x, int e_x, int n,
+                             const tq_exec *ex)
 {
     if (!q || !e_q || !ws || !params || !sc || !x || n < 1 || n > cap || !exp_ok(e_x) ||
         !scales_ok(sc))
@@ -168,19 +169,19 @@ static tq_status forward_cap(int16_t *q, int *e_q, void *ws, int cap, const int1
     ws_parts w = split_ws(ws, cap);
     const int *e = sc->e;
     size_t cnt = (size_t)n * TQ_NET_H1_SIZE;
-    int ew = tq_conv_forward_fx(w.wide, w.col, x, e_x, params + OFF_C1W, e[T_C1W],
-                                params + OFF_C1B, e[T_C1B], n, &conv1);
+    int ew = tq_conv_forward_ex_fx(w.wide, w.col, x, e_x, params + OFF_C1W, e[T_C1W],
+                                   params + OFF_C1B, e[T_C1B], n, &conv1, ex);
     const int e_h1 = relu_requant(w.h1, w.wide, cnt, ew);
     cnt = (size_t)n * TQ_NET_H2_SIZE;
-    ew = tq_conv_forward_fx(w.wide, w.col, w.h1, e_h1, params + OFF_C2W, e[T_C2W],
-                            params + OFF_C2B, e[T_C2B], n, &conv2);
+    ew = tq_conv_forward_ex_fx(w.wide, w.col, w.h1, e_h1, params + OFF_C2W, e[T_C2W],
+                               params + OFF_C2B, e[T_C2B], n, &conv2, ex);
     const int e_h2 = relu_requant(w.h2, w.wide, cnt, ew);
     cnt = (size_t)n * TQ_NET_H3_SIZE;
-    ew = tq_dense_forward_fx(w.wide, w.h2, e_h2, params + OFF_F1W, e[T_F1W], params + OFF_F1B,
-                             e[T_F1B], n, FC1_IN, FC1_OUT);
+    ew = tq_dense_forward_ex_fx(w.wide, w.h2, e_h2, params + OFF_F1W, e[T_F1W],
+                                params + OFF_F1B, e[T_F1B], n, FC1_IN, FC1_OUT, ex);
     const int e_h3 = relu_requant(w.h3, w.wide, cnt, ew);
-    ew = tq_dense_forward_fx(w.wide, w.h3, e_h3, params + OFF_F2W, e[T_F2W], params + OFF_F2B,
-                             e[T_F2B], n, FC1_OUT, FC2_OUT);
+    ew = tq_dense_forward_ex_fx(w.wide, w.h3, e_h3, params + OFF_F2W, e[T_F2W],
+                                params + OFF_F2B, e[T_F2B], n, FC1_OUT, FC2_OUT, ex);
     *e_q = tq_fx_requant16_auto(q, w.wide, (size_t)n * FC2_OUT, ew, N_, NULL);
     ws_stamp st;
     memset(&st, 0, sizeof st);
@@ -194,13 +195,27 @@ static tq_status forward_cap(int16_t *q, int *e_q, void *ws, int cap, const int1
 tq_status tq_net_forward_fx(int16_t *q, int *e_q, void *ws, const int16_t *params,
                             const tq_net_fx_scales *scales, const int16_t *x, int e_x, int n)
 {
-    return forward_cap(q, e_q, ws, TQ_MAX_BATCH, params, scales, x, e_x, n);
+    return forward_cap(q, e_q, ws, TQ_MAX_BATCH, params, scales, x, e_x, n, NULL);
+}
+
+tq_status tq_net_forward_ex_fx(int16_t *q, int *e_q, void *ws, const int16_t *params,
+                               const tq_net_fx_scales *scales, const int16_t *x, int e_x, int n,
+                               const tq_exec *ex)
+{
+    return forward_cap(q, e_q, ws, TQ_MAX_BATCH, params, scales, x, e_x, n, ex);
 }
 
 tq_status tq_net_infer_fx(int16_t *q, int *e_q, void *infer_ws, const int16_t *params,
                           const tq_net_fx_scales *scales, const int16_t *x, int e_x)
 {
-    return forward_cap(q, e_q, infer_ws, 1, params, scales, x, e_x, 1);
+    return forward_cap(q, e_q, infer_ws, 1, params, scales, x, e_x, 1, NULL);
+}
+
+tq_status tq_net_infer_ex_fx(int16_t *q, int *e_q, void *infer_ws, const int16_t *params,
+                             const tq_net_fx_scales *scales, const int16_t *x, int e_x,
+                             const tq_exec *ex)
+{
+    return forward_cap(q, e_q, infer_ws, 1, params, scales, x, e_x, 1, ex);
 }
 
 tq_status tq_net_fx_activations(tq_net_fx_acts *a, const void *ws)
@@ -231,7 +246,7 @@ static int mask_requant(int16_t *y_to_dz, int64_t *wide, size_t cnt, int e_wide)
 /* fc1's weight gradient dW (256, 2592) = dz3^T (256, N) h2 (N, 2592) in row chunks that fit
  * the wide buffer: pass 1 finds max |dW|, pass 2 requantizes with the exponent it implies */
 static int fc1_dw(int16_t *gw, int64_t *wide, size_t wide_elems, const int16_t *dz3,
-                  const int16_t *h2, int n, int e_src)
+                  const int16_t *h2, int n, int e_src, const tq_exec *ex)
 {
     int rows = (int)(wide_elems / FC1_IN);
     rows = rows > FC1_OUT ? FC1_OUT : rows;
@@ -239,7 +254,8 @@ static int fc1_dw(int16_t *gw, int64_t *wide, size_t wide_elems, const int16_t *
     uint64_t mx = 0;
     for (int o0 = 0; o0 < FC1_OUT; o0 += rows) {
         const int r = FC1_OUT - o0 < rows ? FC1_OUT - o0 : rows;
-        tq_gemm_fx(wide, dz3 + o0, h2, r, FC1_IN, n, FC1_OUT, FC1_IN, FC1_IN, TQ_GEMM_TRANS_A);
+        tq_gemm_ex_fx(wide, dz3 + o0, h2, r, FC1_IN, n, FC1_OUT, FC1_IN, FC1_IN, TQ_GEMM_TRANS_A,
+                      ex);
         const uint64_t m = tq_fx_maxabs64(wide, (size_t)r * FC1_IN);
         mx = m > mx ? m : mx;
     }
@@ -250,8 +266,8 @@ static int fc1_dw(int16_t *gw, int64_t *wide, size_t wide_elems, const int16_t *
     for (int o0 = 0; o0 < FC1_OUT; o0 += rows) {
         const int r = FC1_OUT - o0 < rows ? FC1_OUT - o0 : rows;
         if (rows < FC1_OUT) /* one chunk: pass 1's result is still there */
-            tq_gemm_fx(wide, dz3 + o0, h2, r, FC1_IN, n, FC1_OUT, FC1_IN, FC1_IN,
-                       TQ_GEMM_TRANS_A);
+            tq_gemm_ex_fx(wide, dz3 + o0, h2, r, FC1_IN, n, FC1_OUT, FC1_IN, FC1_IN,
+                          TQ_GEMM_TRANS_A, ex);
         tq_fx_requant16(gw + (size_t)o0 * FC1_IN, wide, (size_t)r * FC1_IN, s, N_, NULL);
     }
     return (int)e;
@@ -260,6 +276,14 @@ static int fc1_dw(int16_t *gw, int64_t *wide, size_t wide_elems, const int16_t *
 tq_status tq_net_backward_fx(int16_t *grads, tq_net_fx_scales *gs, void *ws,
                              const int16_t *params, const tq_net_fx_scales *sc,
                              const int16_t *x, const int16_t *dq, int e_dq, int n)
+{
+    return tq_net_backward_ex_fx(grads, gs, ws, params, sc, x, dq, e_dq, n, NULL);
+}
+
+tq_status tq_net_backward_ex_fx(int16_t *grads, tq_net_fx_scales *gs, void *ws,
+                                const int16_t *params, const tq_net_fx_scales *sc,
+                                const int16_t *x, const int16_t *dq, int e_dq, int n,
+                                const tq_exec *ex)
 {
     if (!grads || !gs || !ws || !params || !sc || !x || !dq || n < 1 || n > TQ_MAX_BATCH ||
         !exp_ok(e_dq))
@@ -278,14 +302,15 @@ tq_status tq_net_backward_fx(int16_t *grads, tq_net_fx_scales *gs, void *ws,
     const int *e = sc->e;
     int *ge = gs->e;
     /* fc2: dW, db, and dh3 (wide) -> dz3 in h3's place */
-    tq_dense_backward_fx(w.wide, w.wdw, w.wdb, dq, w.h3, params + OFF_F2W, n, FC1_OUT, FC2_OUT);
+    tq_dense_backward_ex_fx(w.wide, w.wdw, w.wdb, dq, w.h3, params + OFF_F2W, n, FC1_OUT, FC2_OUT,
+                            ex);
     ge[T_F2W] = tq_fx_requant16_auto(grads + OFF_F2W, w.wdw, (size_t)FC2_OUT * FC1_OUT,
                                      e_dq + st.e_h3, N_, NULL);
     ge[T_F2B] = tq_fx_requant16_auto(grads + OFF_F2B, w.wdb, FC2_OUT, e_dq, N_, NULL);
     const int e_dz3 =
         mask_requant(w.h3, w.wide, (size_t)n * FC1_OUT, e_dq + e[T_F2W]);
     /* fc1: dW in chunks, db, dh2 -> dz2 in h2's place */
-    ge[T_F1W] = fc1_dw(grads + OFF_F1W, w.wide, w.wide_elems, w.h3, w.h2, n, e_dz3 + st.e_h2);
+    ge[T_F1W] = fc1_dw(grads + OFF_F1W, w.wide, w.wide_elems, w.h3, w.h2, n, e_dz3 + st.e_h2, ex);
     for (int o = 0; o < FC1_OUT; o++) {
         int64_t s = 0;
         for (int i = 0; i < n; i++)
@@ -293,18 +318,20 @@ tq_status tq_net_backward_fx(int16_t *grads, tq_net_fx_scales *gs, void *ws,
         w.wdb[o] = s;
     }
     ge[T_F1B] = tq_fx_requant16_auto(grads + OFF_F1B, w.wdb, FC1_OUT, e_dz3, N_, NULL);
-    tq_gemm_fx(w.wide, w.h3, params + OFF_F1W, n, FC1_IN, FC1_OUT, FC1_OUT, FC1_IN, FC1_IN, 0);
+    tq_gemm_ex_fx(w.wide, w.h3, params + OFF_F1W, n, FC1_IN, FC1_OUT, FC1_OUT, FC1_IN, FC1_IN, 0,
+                  ex);
     const int e_dz2 = mask_requant(w.h2, w.wide, (size_t)n * FC1_IN, e_dz3 + e[T_F1W]);
     /* conv2: dW, db, dh1 -> dz1 in h1's place */
-    tq_conv_backward_fx(w.wide, w.wdw, w.wdb, w.col, w.dcol, w.h2, w.h1, params + OFF_C2W, n,
-                        &conv2);
+    tq_conv_backward_ex_fx(w.wide, w.wdw, w.wdb, w.col, w.dcol, w.h2, w.h1, params + OFF_C2W, n,
+                           &conv2, ex);
     ge[T_C2W] = tq_fx_requant16_auto(grads + OFF_C2W, w.wdw, (size_t)32 * 256,
                                      e_dz2 + st.e_h1, N_, NULL);
     ge[T_C2B] = tq_fx_requant16_auto(grads + OFF_C2B, w.wdb, 32, e_dz2, N_, NULL);
     const int e_dz1 =
         mask_requant(w.h1, w.wide, (size_t)n * TQ_NET_H1_SIZE, e_dz2 + e[T_C2W]);
     /* conv1: no input gradient */
-    tq_conv_backward_fx(NULL, w.wdw, w.wdb, w.col, NULL, w.h1, x, params + OFF_C1W, n, &conv1);
+    tq_conv_backward_ex_fx(NULL, w.wdw, w.wdb, w.col, NULL, w.h1, x, params + OFF_C1W, n, &conv1,
+                           ex);
     ge[T_C1W] = tq_fx_requant16_auto(grads + OFF_C1W, w.wdw, (size_t)16 * 256,
                                      e_dz1 + st.e_x, N_, NULL);
     ge[T_C1B] = tq_fx_requant16_auto(grads + OFF_C1B, w.wdb, 16, e_dz1, N_, NULL);
@@ -359,21 +386,36 @@ tq_status tq_net_learn_fx(tq_net_fx_learn_stats *stats, int16_t *params,
                           const int16_t *reward, int e_r, const uint8_t *done,
                           const int16_t *s_next, int n, const tq_net_fx_learn_config *cfg)
 {
+    return tq_net_learn_ex_fx(stats, params, scales, opt, grads, g_scales, ws, rng,
+                              target_params, target_scales, s, e_s, action, reward, e_r, done,
+                              s_next, n, cfg, NULL);
+}
+
+tq_status tq_net_learn_ex_fx(tq_net_fx_learn_stats *stats, int16_t *params,
+                             tq_net_fx_scales *scales, tq_net_fx_opt *opt, int16_t *grads,
+                             tq_net_fx_scales *g_scales, void *ws, tq_rng *rng,
+                             const int16_t *target_params,
+                             const tq_net_fx_scales *target_scales, const int16_t *s, int e_s,
+                             const uint8_t *action, const int16_t *reward, int e_r,
+                             const uint8_t *done, const int16_t *s_next, int n,
+                             const tq_net_fx_learn_config *cfg, const tq_exec *ex)
+{
     if (!params || !scales || !opt || !opt->m || !opt->r || !grads || !g_scales || !ws ||
         !target_params || !target_scales || !s || !reward || !done || !s_next ||
         !learn_args_ok(cfg, rng, action, n) || !exp_ok(e_r) || cfg->gamma_q30 > (1u << 30))
         return TQ_ERR_ARG;
     int16_t qn[TQ_MAX_BATCH * TQ_NET_N_ACTIONS], y[TQ_MAX_BATCH];
     int e_qn, e_y;
-    tq_status st = tq_net_forward_fx(qn, &e_qn, ws, target_params, target_scales, s_next, e_s, n);
+    tq_status st =
+        tq_net_forward_ex_fx(qn, &e_qn, ws, target_params, target_scales, s_next, e_s, n, ex);
     if (st != TQ_OK)
         return st;
     st = tq_td_target_fx(y, &e_y, qn, e_qn, reward, e_r, done, cfg->gamma_q30, n,
                          TQ_NET_N_ACTIONS);
     if (st != TQ_OK)
         return st;
-    return tq_net_learn_target_fx(stats, params, scales, opt, grads, g_scales, ws, rng, s, e_s,
-                                  action, y, e_y, n, cfg);
+    return tq_net_learn_target_ex_fx(stats, params, scales, opt, grads, g_scales, ws, rng, s,
+                                     e_s, action, y, e_y, n, cfg, ex);
 }
 
 tq_status tq_net_learn_target_fx(tq_net_fx_learn_stats *stats, int16_t *params,
@@ -383,20 +425,31 @@ tq_status tq_net_learn_target_fx(tq_net_fx_learn_stats *stats, int16_t *params,
                                  const int16_t *y, int e_y, int n,
                                  const tq_net_fx_learn_config *cfg)
 {
+    return tq_net_learn_target_ex_fx(stats, params, scales, opt, grads, g_scales, ws, rng, s,
+                                     e_s, action, y, e_y, n, cfg, NULL);
+}
+
+tq_status tq_net_learn_target_ex_fx(tq_net_fx_learn_stats *stats, int16_t *params,
+                                    tq_net_fx_scales *scales, tq_net_fx_opt *opt,
+                                    int16_t *grads, tq_net_fx_scales *g_scales, void *ws,
+                                    tq_rng *rng, const int16_t *s, int e_s,
+                                    const uint8_t *action, const int16_t *y, int e_y, int n,
+                                    const tq_net_fx_learn_config *cfg, const tq_exec *ex)
+{
     if (!params || !scales || !opt || !opt->m || !opt->r || !grads || !g_scales || !ws || !s ||
         !y || !learn_args_ok(cfg, rng, action, n) || !exp_ok(e_y))
         return TQ_ERR_ARG;
     int16_t q[TQ_MAX_BATCH * TQ_NET_N_ACTIONS], dq[TQ_MAX_BATCH * TQ_NET_N_ACTIONS];
     int e_q, e_dq;
     tq_net_fx_learn_stats out;
-    tq_status st = tq_net_forward_fx(q, &e_q, ws, params, scales, s, e_s, n);
+    tq_status st = tq_net_forward_ex_fx(q, &e_q, ws, params, scales, s, e_s, n, ex);
     if (st != TQ_OK)
         return st;
     st = tq_td_loss_fx(&out.loss, &out.e_loss, dq, &e_dq, q, e_q, action, y, e_y, n,
                        TQ_NET_N_ACTIONS, cfg->loss, cfg->huber_delta_q16);
     if (st != TQ_OK)
         return st;
-    st = tq_net_backward_fx(grads, g_scales, ws, params, scales, s, dq, e_dq, n);
+    st = tq_net_backward_ex_fx(grads, g_scales, ws, params, scales, s, dq, e_dq, n, ex);
     if (st != TQ_OK)
         return st;
     if (cfg->max_norm_q16)
@@ -405,9 +458,9 @@ tq_status tq_net_learn_target_fx(tq_net_fx_learn_stats *stats, int16_t *params,
     else
         tq_grad_norm_fx(&out.grad_norm, &out.e_grad_norm, grads, g_scales->e, net_bounds,
                         TQ_NET_N_TENSORS);
-    st = tq_adam_step_fx(params, scales->e, opt->m, opt->m_scales.e, opt->r, opt->r_scales.e,
-                         &opt->adam, grads, g_scales->e, net_bounds, TQ_NET_N_TENSORS,
-                         &cfg->adam, rng);
+    st = tq_adam_step_ex_fx(params, scales->e, opt->m, opt->m_scales.e, opt->r,
+                            opt->r_scales.e, &opt->adam, grads, g_scales->e, net_bounds,
+                            TQ_NET_N_TENSORS, &cfg->adam, rng, ex);
     if (st != TQ_OK)
         return st;
     if (stats)
