@@ -549,6 +549,12 @@ static void test_fx_deterministic_resume_eval(void **state)
     assert_int_equal(tq("train --episodes 4 --out fxagain --seed 3 --numeric fx " TINY), 0);
     same_file("fxref/log.csv", "fxagain/log.csv");
     same_file("fxref/model.safetensors", "fxagain/model.safetensors");
+    /* kernels ref (the firmware's plain C) and fast (the default: AVX2 where the CPU has it)
+     * are the same run, bit for bit */
+    assert_int_equal(tq("train --episodes 4 --out fxrefk --seed 3 --numeric fx --kernels ref "
+                        TINY), 0);
+    same_file("fxref/log.csv", "fxrefk/log.csv");
+    same_file("fxref/model.safetensors", "fxrefk/model.safetensors");
     /* stopped by SIGINT, or after 2 episodes, and resumed: the uninterrupted run's bytes */
     sigint_case("--numeric fx", "fxref");
     assert_int_equal(tq("train --episodes 2 --out fxpart --seed 3 --numeric fx " TINY), 0);
@@ -568,7 +574,7 @@ static void test_fx_deterministic_resume_eval(void **state)
     read_file("fxref/config.txt", &c);
     assert_non_null(strstr(c, "numeric = fx\n"));
     assert_non_null(strstr(c, "fx_reward_frac = 8\n"));
-    assert_null(strstr(c, "kernels"));
+    assert_non_null(strstr(c, "kernels = fast\n"));
     free(c);
     read_file("ref/config.txt", &c);
     assert_non_null(strstr(c, "numeric = f32\n"));
@@ -640,8 +646,6 @@ static void test_fx_bad_input(void **state)
     expect_err("fx_reward_frac applies only to numeric = fx");
     assert_int_equal(tq("train --episodes 1 --out x --numeric fx --fx_reward_frac 15 " TINY), 2);
     expect_err("invalid value for fx_reward_frac: '15'");
-    assert_int_equal(tq("train --episodes 1 --out x --numeric fx --kernels ref " TINY), 2);
-    expect_err("kernels applies only to numeric = f32");
     assert_int_equal(tq("train --episodes 1 --out x --numeric fx --lr 2 " TINY), 2);
     expect_err("lr out of range");
     assert_int_equal(tq("train --episodes 1 --out x --numeric fx --threads 2 " TINY), 2);

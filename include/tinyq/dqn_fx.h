@@ -62,6 +62,9 @@ typedef struct tq_dqn_fx {
     int16_t *bs, *bs_next;                 /* (batch, 4, 84, 84) s, s' */
     int16_t *reward_b;                     /* (batch) at 2^reward_exp */
     uint8_t *action_b, *done_b;            /* (batch) */
+    const tq_exec *exec;                   /* kernels of the network calls (net_fx.h's _ex
+                                              calls; fast and ref give the same bits); NULL
+                                              after tq_dqn_fx_init = the reference */
 } tq_dqn_fx;
 
 /* Bytes of memory for this config (0 if it is invalid). */

@@ -31,6 +31,7 @@ void tq_dqn_set_exec(tq_dqn *a, const tq_exec *ex)
 {
     TQ_ASSERT(a);
     a->exec = ex;
+    a->fx.exec = ex; /* the fx learner's kernels (same bits with fast and ref) */
 }
 
 /* ---- config ----------------------------------------------------------------------------- */

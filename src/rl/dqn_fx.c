@@ -151,8 +151,8 @@ tq_status tq_dqn_fx_greedy(int *action, int16_t *q, int *e_q, tq_dqn_fx *f,
     stack_in(f->x, frames);
     int16_t qq[A_];
     int e = 0;
-    tq_status st = tq_net_infer_fx(qq, &e, f->infer_ws, f->online, &f->online_scales, f->x,
-                                   TQ_NET_FX_OBS_EXP);
+    tq_status st = tq_net_infer_ex_fx(qq, &e, f->infer_ws, f->online, &f->online_scales, f->x,
+                                      TQ_NET_FX_OBS_EXP, f->exec);
     if (st != TQ_OK)
         return st;
     *action = argmax16(qq);
@@ -192,13 +192,13 @@ tq_status tq_dqn_fx_learn(tq_net_fx_learn_stats *stats, tq_dqn_fx *f, tq_rng *rn
     tq_status st;
     if (c->double_dqn) {
         /* the online network's choice on s' (its activations are overwritten below) */
-        st = tq_net_forward_fx(qo, &e_qo, f->ws, f->online, &f->online_scales, f->bs_next,
-                               TQ_NET_FX_OBS_EXP, n);
+        st = tq_net_forward_ex_fx(qo, &e_qo, f->ws, f->online, &f->online_scales, f->bs_next,
+                                  TQ_NET_FX_OBS_EXP, n, f->exec);
         if (st != TQ_OK)
             return st;
     }
-    st = tq_net_forward_fx(qn, &e_qn, f->ws, f->target, &f->target_scales, f->bs_next,
-                           TQ_NET_FX_OBS_EXP, n);
+    st = tq_net_forward_ex_fx(qn, &e_qn, f->ws, f->target, &f->target_scales, f->bs_next,
+                              TQ_NET_FX_OBS_EXP, n, f->exec);
     if (st != TQ_OK)
         return st;
     if (c->double_dqn) {
@@ -214,9 +214,9 @@ tq_status tq_dqn_fx_learn(tq_net_fx_learn_stats *stats, tq_dqn_fx *f, tq_rng *rn
                          c->learn.gamma_q30, n, A_);
     if (st != TQ_OK)
         return st;
-    return tq_net_learn_target_fx(stats, f->online, &f->online_scales, &f->opt, f->grads,
-                                  &f->grad_scales, f->ws, rng, f->bs, TQ_NET_FX_OBS_EXP,
-                                  f->action_b, y, e_y, n, &c->learn);
+    return tq_net_learn_target_ex_fx(stats, f->online, &f->online_scales, &f->opt, f->grads,
+                                     &f->grad_scales, f->ws, rng, f->bs, TQ_NET_FX_OBS_EXP,
+                                     f->action_b, y, e_y, n, &c->learn, f->exec);
 }
 
 void tq_dqn_fx_sync_target(tq_dqn_fx *f)

@@ -148,17 +148,19 @@ static tq_status quantize_params(int16_t *px, tq_net_fx_scales *sc, float *back,
 #define params_to_f32 tq_net_fx_to_f32
 
 /* one f32 learn step with the fx defaults' hyper-parameters (MSE, gamma 0.99, clip 10) */
-static tq_status f32_learn(nets *n, float *loss, const float *s, const uint8_t *a,
-                           const float *r, const uint8_t *done, const float *s2, int b)
+/* one f32 learn step on the kernels of ex (NULL: the portable ones) */
+static tq_status f32_learn_ex(nets *n, float *loss, const float *s, const uint8_t *a,
+                              const float *r, const uint8_t *done, const float *s2, int b,
+                              const tq_exec *ex)
 {
     float qn[TQ_MAX_BATCH * 5], q[TQ_MAX_BATCH * 5], y[TQ_MAX_BATCH], dq[TQ_MAX_BATCH * 5];
-    tq_status st = tq_net_forward_f32(qn, n->wst, n->tp, s2, b);
+    tq_status st = tq_net_forward_ex_f32(qn, n->wst, n->tp, s2, b, ex);
     if (st != TQ_OK)
         return st;
     tq_td_target_f32(y, qn, r, done, 0.99f, b, 5);
-    if ((st = tq_net_forward_f32(q, n->ws, n->p, s, b)) != TQ_OK ||
+    if ((st = tq_net_forward_ex_f32(q, n->ws, n->p, s, b, ex)) != TQ_OK ||
         (st = tq_td_loss_f32(loss, dq, q, a, y, b, 5, TQ_LOSS_MSE, 0)) != TQ_OK ||
-        (st = tq_net_backward_f32(n->g, n->ws, n->p, s, dq, b)) != TQ_OK)
+        (st = tq_net_backward_ex_f32(n->g, n->ws, n->p, s, dq, b, ex)) != TQ_OK)
         return st;
     if (n->grad_q) {
         tq_net_fx_scales gs;
@@ -167,7 +169,13 @@ static tq_status f32_learn(nets *n, float *loss, const float *s, const uint8_t *
         params_to_f32(n->g, n->gx, &gs);
     }
     tq_clip_grad_norm_f32(n->g, NP, 10.0f);
-    return tq_adam_step_f32(n->p, n->m, n->v, &n->step, n->g, NP, &n->acfg);
+    return tq_adam_step_ex_f32(n->p, n->m, n->v, &n->step, n->g, NP, &n->acfg, ex);
+}
+
+static tq_status f32_learn(nets *n, float *loss, const float *s, const uint8_t *a,
+                           const float *r, const uint8_t *done, const float *s2, int b)
+{
+    return f32_learn_ex(n, loss, s, a, r, done, s2, b, NULL);
 }
 
 /* ---- part 1: golden inputs ---------------------------------------------------------------------- */
@@ -486,6 +494,118 @@ static int part_synthetic(nets *nn, nets *ctl, nets *gq, batch *b, batch *bc, in
 }
 
 
+/* ---- --speed: ref and fast kernels of both formats, timed in the same run ------------------------ */
+
+static double median(double *t, long n)
+{
+    qsort(t, (size_t)n, sizeof *t, cmp_double);
+    return t[n / 2];
+}
+
+static uint32_t fnv16(uint32_t h, const int16_t *x, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        h = (h ^ (uint16_t)x[i]) * 16777619u;
+    return h;
+}
+
+/* CPU ms per learn step (target forward, TD target, forward, loss, backward, clip, Adam; batch
+ * n) and per batch-1 forward (acting), each median of `steps` runs, the four variants run in
+ * turn so that the machine's load hits them alike; fx fast must end with the bits of fx ref */
+static int part_speed(batch *b, int n, long steps, uint64_t seed)
+{
+    tq_exec fast;
+    if (tq_exec_init(&fast, TQ_KERNELS_FAST, 1, NULL, NULL) != TQ_OK)
+        return tq_cli_fail(CMD, "exec", TQ_ERR_ARG);
+    nets f32[2], fx[2];
+    tq_rng rng;
+    tq_rng_seed(&rng, seed, 12);
+    for (int k = 0; k < 2; k++)
+        if (!nets_alloc(&f32[k], n) || !nets_alloc(&fx[k], n))
+            return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
+    tq_net_init_f32(f32[0].p, &rng);
+    tq_status st = quantize_params(fx[0].px, &fx[0].sc, NULL, f32[0].p, 14);
+    if (st != TQ_OK)
+        return tq_cli_fail(CMD, "quantizing the parameters", st);
+    for (int k = 0; k < 2; k++) {
+        memcpy(f32[k].p, f32[0].p, NP * 4), memcpy(f32[k].tp, f32[0].p, NP * 4);
+        memcpy(fx[k].px, fx[0].px, NP * 2), memcpy(fx[k].tpx, fx[0].px, NP * 2);
+        fx[k].sc = fx[k].tsc = fx[0].sc;
+        fx[k].cfg.max_norm_q16 = 10u << 16;
+    }
+    const size_t obs = TQ_NET_IN_SIZE;
+    for (size_t i = 0; i < (size_t)n * obs; i++) { /* blocky images with noise */
+        const size_t yy = (i / 84) % 84, xx = i % 84, k = i / obs;
+        b->gs[i] = (uint8_t)((k * 131 + (yy / 12) * 7 + xx / 12) * 37 + tq_rng_below(&rng, 16));
+        b->gs2[i] = (uint8_t)(b->gs[i] ^ 0x5a);
+    }
+    for (int i = 0; i < n; i++)
+        b->a[i] = (uint8_t)(i % 5), b->r[i] = (float)(i % 9 - 4) * 0.25f, b->done[i] = i % 7 == 0;
+    if ((st = batch_convert(b, n)) != TQ_OK)
+        return tq_cli_fail(CMD, "batch", st);
+    double *t[8];
+    for (int k = 0; k < 8; k++)
+        if (!(t[k] = calloc((size_t)steps, sizeof(double))))
+            return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
+    void *iws = calloc(tq_net_infer_ws_size_fx() / 8 + 1, 8);
+    float *iwf = calloc(tq_net_infer_ws_size_f32(), 4);
+    tq_rng rx[2] = {rng, rng};
+    if (!iws || !iwf)
+        return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
+    for (long s = 0; s < steps && st == TQ_OK; s++)
+        for (int k = 0; k < 2 && st == TQ_OK; k++) { /* k = 0 ref, 1 fast */
+            const tq_exec *ex = k ? &fast : NULL;
+            float loss, qf[5];
+            int16_t q[5];
+            int e_q;
+            double t0 = cpu_s();
+            st = f32_learn_ex(&f32[k], &loss, b->s, b->a, b->r, b->done, b->s2, n, ex);
+            double t1 = cpu_s();
+            if (st == TQ_OK)
+                st = tq_net_learn_ex_fx(NULL, fx[k].px, &fx[k].sc, &fx[k].opt, fx[k].gx,
+                                        &fx[k].gsc, fx[k].wsx, &rx[k], fx[k].tpx, &fx[k].tsc,
+                                        b->x, TQ_NET_FX_OBS_EXP, b->a, b->rx, b->e_r, b->done,
+                                        b->x2, n, &fx[k].cfg, ex);
+            double t2 = cpu_s();
+            if (st == TQ_OK)
+                st = tq_net_infer_ex_f32(qf, iwf, f32[k].p, b->s + (size_t)(s % n) * obs, ex);
+            double t3 = cpu_s();
+            if (st == TQ_OK)
+                st = tq_net_infer_ex_fx(q, &e_q, iws, fx[k].px, &fx[k].sc,
+                                        b->x + (size_t)(s % n) * obs, TQ_NET_FX_OBS_EXP, ex);
+            double t4 = cpu_s();
+            t[k][s] = t1 - t0, t[2 + k][s] = t2 - t1, t[4 + k][s] = t3 - t2, t[6 + k][s] = t4 - t3;
+        }
+    if (st != TQ_OK)
+        return tq_cli_fail(CMD, "step", st);
+    const int same = memcmp(fx[0].px, fx[1].px, NP * 2) == 0 &&
+                     memcmp(fx[0].mx, fx[1].mx, NP * 4) == 0 &&
+                     memcmp(fx[0].rx, fx[1].rx, NP * 4) == 0 &&
+                     memcmp(&fx[0].sc, &fx[1].sc, sizeof fx[0].sc) == 0 &&
+                     memcmp(&rx[0], &rx[1], sizeof rx[0]) == 0;
+    double md[8];
+    for (int k = 0; k < 8; k++)
+        md[k] = 1e3 * median(t[k], steps);
+    printf("speed batch %d, %ld steps each, one thread, CPU ms (median), isa %s\n", n, steps,
+           tq_exec_isa_name(fast.isa));
+    printf("learn_step_cpu_ms_f32_ref %.2f\nlearn_step_cpu_ms_f32_fast %.2f\n", md[0], md[1]);
+    printf("learn_step_cpu_ms_fx_ref %.2f\nlearn_step_cpu_ms_fx_fast %.2f\n", md[2], md[3]);
+    printf("act_forward_cpu_ms_f32_ref %.3f\nact_forward_cpu_ms_f32_fast %.3f\n", md[4], md[5]);
+    printf("act_forward_cpu_ms_fx_ref %.3f\nact_forward_cpu_ms_fx_fast %.3f\n", md[6], md[7]);
+    printf("learn_fx_fast_over_f32_fast %.2f\nlearn_fx_ref_over_fx_fast %.2f\n", md[3] / md[1],
+           md[2] / md[3]);
+    printf("act_fx_fast_over_f32_fast %.2f\nact_fx_ref_over_fx_fast %.2f\n", md[7] / md[5],
+           md[6] / md[7]);
+    printf("fx_fast_equals_ref %d (parameters, moments, exponents, RNG after %ld steps; hash "
+           "%08x)\n", same, steps, (unsigned)fnv16(2166136261u, fx[1].px, NP));
+    for (int k = 0; k < 8; k++)
+        free(t[k]);
+    free(iws), free(iwf);
+    for (int k = 0; k < 2; k++)
+        nets_free(&f32[k]), nets_free(&fx[k]);
+    return same ? 0 : 1;
+}
+
 /* ---- part 3: the state of a training run (--checkpoint) ------------------------------------- */
 
 /* f32 forward activations of n samples in ws vs the fx ones left in wsx */
@@ -734,6 +854,7 @@ static int part_checkpoint(const char *path, int n)
 
 #define FX_USAGE                                                                               \
     "usage: tinyq bench fx [--steps N] [--batch B] [--golden-batch G] [--seed S]\n"           \
+    "       tinyq bench fx --speed [--steps N] [--batch B] [--seed S]\n"                       \
     "       tinyq bench fx --checkpoint FILE [--golden-batch G]\n"
 
 int tq_bench_fx(int argc, char **argv)
@@ -741,7 +862,12 @@ int tq_bench_fx(int argc, char **argv)
     long steps = 300, bsz = 8, gbatch = TQ_MAX_BATCH;
     unsigned long long seed = 1;
     const char *ckpt = NULL;
+    int speed = 0, steps_set = 0;
     for (int i = 1; i < argc; i++) {
+        if (strcmp(argv[i], "--speed") == 0) {
+            speed = 1;
+            continue;
+        }
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             printf(FX_USAGE "\n"
                    "Error of the fixed-point network against float32: per layer (forward),\n"
@@ -754,7 +880,11 @@ int tq_bench_fx(int argc, char **argv)
                    "--checkpoint FILE: instead, the same per-layer and per-phase errors at the\n"
                    "state of a tinyq train --numeric fx run (its checkpoint: parameters, target\n"
                    "network, Adam moments) on G transitions of the replay records it carries,\n"
-                   "f32 running on the same values (TD target and loss included).\n",
+                   "f32 running on the same values (TD target and loss included).\n"
+                   "--speed: instead, CPU ms per learn step (batch B) and per batch-1 forward\n"
+                   "of f32 and fx, each with the ref and the fast kernels, in turns (medians\n"
+                   "of N, default here 20), and whether fx fast kept fx ref's bits (exit 1 if\n"
+                   "not).\n",
                    TQ_MAX_BATCH);
             return 0;
         }
@@ -768,6 +898,7 @@ int tq_bench_fx(int argc, char **argv)
                 return 2;
             }
             const char *opt = argv[i++];
+            steps_set |= dst == &steps;
             if (dst ? !tq_cli_parse_long(CMD, opt, argv[i], 1, dst == &steps ? 1000000 : TQ_MAX_BATCH, dst)
                     : !tq_cli_parse_u64(CMD, opt, argv[i], &seed))
                 return 2;
@@ -787,6 +918,14 @@ int tq_bench_fx(int argc, char **argv)
     }
     if (ckpt)
         return part_checkpoint(ckpt, (int)gbatch);
+    if (speed) {
+        batch sb;
+        if (!batch_alloc(&sb))
+            return tq_cli_fail(CMD, "allocation", TQ_ERR_NOMEM);
+        int rc = part_speed(&sb, (int)bsz, steps_set ? steps : 20, seed);
+        batch_free(&sb);
+        return rc;
+    }
     nets n, c, g;
     batch b, bc;
     if (!nets_alloc(&n, (int)bsz) || !batch_alloc(&b) || !batch_alloc(&bc))

@@ -54,7 +54,8 @@ static const key keys[] = {
      "frames before truncation, 0..1e8 (0 none; Gymnasium 1000)"},
     {"renderer", K_CHOICE, T(renderer), 0, 0, "observation renderer: soft or osmesa"},
     {"kernels", K_CHOICE, T(kernels), 0, 0,
-     "network kernels: ref (portable, as the firmware) or fast (FMA for this CPU)"},
+     "network kernels: ref (portable, as the firmware) or fast (FMA for this CPU; with "
+     "numeric = fx the AVX2 integer kernels, the same bits as ref)"},
     {"numeric", K_CHOICE, D(numeric), 0, 0,
      "network numerics: f32 (float32) or fx (fixed point, integer only: act, learn, sync)"},
     {"fx_reward_frac", K_FRAC, D(fx_reward_exp), 0, 14,
@@ -198,11 +199,6 @@ int train_cfg_check(const train_cfg *c, char *err, size_t errcap)
                               "= f32)");
         return 0;
     }
-    if (c->kernels_set && c->dqn.numeric == TQ_NUMERIC_FX) {
-        snprintf(err, errcap, "kernels applies only to numeric = f32 (numeric = fx has one "
-                              "family of integer kernels)");
-        return 0;
-    }
     if (tq_dqn_config_check(&c->dqn, &field) == TQ_OK)
         return 1;
     for (size_t i = 0; i < N_KEYS; i++)
@@ -344,8 +340,7 @@ void train_cfg_write(FILE *f, const train_cfg *c)
         const key *k = &keys[i];
         const char *p = (const char *)c + k->off;
         int fx = c->dqn.numeric == TQ_NUMERIC_FX;
-        if ((fx && strcmp(k->name, "kernels") == 0) ||
-            (!fx && strcmp(k->name, "fx_reward_frac") == 0))
+        if (!fx && strcmp(k->name, "fx_reward_frac") == 0)
             continue; /* meaningless for this numeric format (train_cfg_check refuses it) */
         fprintf(f, "%s = ", k->name);
         switch (k->type) {

@@ -19,7 +19,7 @@ typedef struct train_cfg {
     long model_every;        /* episodes between model.safetensors writes, >= 1 */
     long checkpoint_every;   /* episodes between checkpoints, >= 1 */
     int fx_key_set;          /* fx_reward_frac was given (refused unless numeric = fx) */
-    int kernels_set;         /* kernels was given (refused with numeric = fx) */
+    int kernels_set;         /* kernels was given */
 } train_cfg;
 
 /* Defaults: the paper's agent (tq_dqn_default_config), seed 0, 1000 steps, soft renderer,
