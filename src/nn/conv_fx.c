@@ -52,6 +52,12 @@ static void im2col_ex(int16_t *col, const int16_t *x, const tq_conv_shape *g, co
         tq_im2col_fx(col, x, g);
         return;
     }
+#ifdef TQ_HAVE_X86_KERNELS
+    if (g->k == 8) {
+        tq_im2col_k8_avx2_fx(col, x, g);
+        return;
+    }
+#endif
     const int H = g->h_in, W = g->w_in, K = g->k, S = g->stride;
     const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
     for (int c = 0; c < g->c_in; c++)

@@ -242,6 +242,54 @@ static TGT void gemm_tiles(int64_t *c, int ldc, const int16_t *a, int lda, int t
     }
 }
 
+/* ---- im2col for 8 x 8 kernels without padding (conv1) --------------------------------------------
+ * Output row (c, ki, kj) at (oh, ow) is x[c][oh S + ki][ow S + kj]: for 8 consecutive ow the
+ * 8 taps kj are 8 loads of 8 contiguous values, and an 8 x 8 transpose of int16 turns them
+ * into 8 stores, one per kj. A plain copy: the same values as tq_im2col_fx. */
+static TGT inline void transpose8_store(int16_t *dst, size_t row_step, const int16_t *src,
+                                        size_t load_step)
+{
+    __m128i r[8], t[8], u[8];
+    for (int i = 0; i < 8; i++)
+        r[i] = _mm_loadu_si128((const __m128i *)(const void *)(src + i * load_step));
+    for (int i = 0; i < 4; i++) {
+        t[2 * i] = _mm_unpacklo_epi16(r[2 * i], r[2 * i + 1]);
+        t[2 * i + 1] = _mm_unpackhi_epi16(r[2 * i], r[2 * i + 1]);
+    }
+    u[0] = _mm_unpacklo_epi32(t[0], t[2]), u[1] = _mm_unpackhi_epi32(t[0], t[2]);
+    u[2] = _mm_unpacklo_epi32(t[1], t[3]), u[3] = _mm_unpackhi_epi32(t[1], t[3]);
+    u[4] = _mm_unpacklo_epi32(t[4], t[6]), u[5] = _mm_unpackhi_epi32(t[4], t[6]);
+    u[6] = _mm_unpacklo_epi32(t[5], t[7]), u[7] = _mm_unpackhi_epi32(t[5], t[7]);
+    for (int i = 0; i < 4; i++) {
+        _mm_storeu_si128((__m128i *)(void *)(dst + 2 * i * row_step),
+                         _mm_unpacklo_epi64(u[i], u[i + 4]));
+        _mm_storeu_si128((__m128i *)(void *)(dst + (2 * i + 1) * row_step),
+                         _mm_unpackhi_epi64(u[i], u[i + 4]));
+    }
+}
+
+void tq_im2col_k8_avx2_fx(int16_t *col, const int16_t *x, const tq_conv_shape *g)
+{
+    TQ_ASSERT(g->k == 8 && g->pad == 0);
+    const int H = g->h_in, W = g->w_in, S = g->stride;
+    const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
+    const size_t plane = (size_t)ho * wo; /* one output row of col */
+    for (int c = 0; c < g->c_in; c++)
+        for (int ki = 0; ki < 8; ki++) {
+            int16_t *rows = col + (size_t)((c * 8 + ki) * 8) * plane; /* kj = 0..7 */
+            for (int oh = 0; oh < ho; oh++) {
+                const int16_t *src = x + ((size_t)c * H + (size_t)oh * S + ki) * W;
+                int16_t *dst = rows + (size_t)oh * wo;
+                int ow = 0;
+                for (; ow + 8 <= wo; ow += 8) /* taps ow S .. ow S + 7 are inside the row */
+                    transpose8_store(dst + ow, plane, src + (size_t)ow * S, (size_t)S);
+                for (; ow < wo; ow++)
+                    for (int kj = 0; kj < 8; kj++)
+                        dst[kj * plane + ow] = src[(size_t)ow * S + kj];
+            }
+        }
+}
+
 void tq_gemm_avx2_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n, int k,
                      int lda, int ldb, int ldc, unsigned flags)
 {
