@@ -103,6 +103,8 @@ static TGT void dot4(int64_t *s, const int16_t *x, const int16_t *y0, const int1
         ACC(h1, w1, _mm256_madd_epi16(av, _mm256_loadu_si256((const __m256i *)(const void *)(y1 + p))));
         ACC(h2, w2, _mm256_madd_epi16(av, _mm256_loadu_si256((const __m256i *)(const void *)(y2 + p))));
         ACC(h3, w3, _mm256_madd_epi16(av, _mm256_loadu_si256((const __m256i *)(const void *)(y3 + p))));
+        __asm__("" : "+x"(h0), "+x"(w0), "+x"(h1), "+x"(w1), "+x"(h2), "+x"(w2), "+x"(h3),
+                "+x"(w3)); /* as in tile() */
     }
     if (p < k) { /* the last k - p < 16 depths, zero-padded copies */
         int16_t t[5][16];
@@ -211,6 +213,9 @@ static TGT void tile(int64_t *c, int ldc, const int32_t *ap, const int16_t *bp, 
         ACC(h1, w1, _mm256_madd_epi16(_mm256_set1_epi32(aq[1]), bv));
         ACC(h2, w2, _mm256_madd_epi16(_mm256_set1_epi32(aq[2]), bv));
         ACC(h3, w3, _mm256_madd_epi16(_mm256_set1_epi32(aq[3]), bv));
+        /* no code: pins the sums to their registers, or GCC adds 8 register moves a step */
+        __asm__("" : "+x"(h0), "+x"(w0), "+x"(h1), "+x"(w1), "+x"(h2), "+x"(w2), "+x"(h3),
+                "+x"(w3));
     }
     flush_row(c, h0, w0, nr);
     if (mr > 1)
