@@ -16,6 +16,7 @@
 #include <math.h>
 
 #include "tinyq/config.h"
+#include "tinyq/conv.h"
 #include "tinyq/exec.h"
 #include "tinyq/gemm.h"
 #include "tinyq/net_fx.h"
@@ -111,6 +112,75 @@ static void test_gemm_fast_long_sums(void **state)
     check_gemm(&r, &ex, 1, 3, k, TQ_GEMM_TRANS_B, 4, 0);
     check_gemm(&r, &ex, 3, 9, 5000, 0, 4, 4);
     check_gemm(&r, &ex, 3, 9, 5001, TQ_GEMM_TRANS_A, 0, 4);
+}
+
+/* the convolution layer (its im2col included: 8 x 8 kernels by transposes, with outputs
+ * per row below, at and above 8, other kernels by strided copies, padding by the reference)
+ * and the dense layer, forward and backward, fast against ref */
+static void test_layers_fast_bit_exact(void **state)
+{
+    (void)state;
+    const tq_exec ex = fast_exec();
+    static const tq_conv_shape shapes[] = {
+        {4, 84, 84, 16, 8, 4, 0}, {16, 20, 20, 32, 4, 2, 0}, {3, 15, 13, 5, 8, 1, 0},
+        {2, 30, 11, 3, 8, 3, 0},  {1, 9, 40, 2, 8, 4, 0},    {3, 12, 12, 4, 3, 2, 1},
+        {2, 7, 9, 3, 1, 1, 0},
+    };
+    tq_rng r;
+    tq_rng_seed(&r, 23, 3);
+    for (size_t t = 0; t < sizeof shapes / sizeof shapes[0]; t++) {
+        const tq_conv_shape *g = &shapes[t];
+        const int n = 2, ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
+        const size_t nx = (size_t)n * g->c_in * g->h_in * g->w_in;
+        const size_t ny = (size_t)n * g->c_out * ho * wo;
+        const size_t nw = (size_t)g->c_out * g->c_in * g->k * g->k;
+        int16_t *x = xcalloc(nx, 2), *w = xcalloc(nw, 2), *b = xcalloc((size_t)g->c_out, 2);
+        int16_t *dy = xcalloc(ny, 2), *col = xcalloc(tq_conv_col_size_fx(g), 2);
+        int64_t *y0 = xcalloc(ny, 8), *y1 = xcalloc(ny, 8), *dcol = xcalloc(tq_conv_dcol_size_fx(g), 8);
+        int64_t *dx0 = xcalloc(nx, 8), *dx1 = xcalloc(nx, 8), *dw0 = xcalloc(nw, 8),
+                *dw1 = xcalloc(nw, 8), *db0 = xcalloc((size_t)g->c_out, 8),
+                *db1 = xcalloc((size_t)g->c_out, 8);
+        for (size_t i = 0; i < nx; i++)
+            x[i] = rand_val(&r, 1);
+        for (size_t i = 0; i < nw; i++)
+            w[i] = rand_val(&r, 3);
+        for (int i = 0; i < g->c_out; i++)
+            b[i] = rand_val(&r, 1);
+        for (size_t i = 0; i < ny; i++)
+            dy[i] = rand_val(&r, 1);
+        const int e0 = tq_conv_forward_ex_fx(y0, col, x, -15, w, -14, b, -20, n, g, NULL);
+        const int e1 = tq_conv_forward_ex_fx(y1, col, x, -15, w, -14, b, -20, n, g, &ex);
+        assert_int_equal(e0, e1);
+        assert_memory_equal(y0, y1, ny * 8);
+        tq_conv_backward_ex_fx(dx0, dw0, db0, col, dcol, dy, x, w, n, g, NULL);
+        tq_conv_backward_ex_fx(dx1, dw1, db1, col, dcol, dy, x, w, n, g, &ex);
+        assert_memory_equal(dx0, dx1, nx * 8);
+        assert_memory_equal(dw0, dw1, nw * 8);
+        assert_memory_equal(db0, db1, (size_t)g->c_out * 8);
+        free(x), free(w), free(b), free(dy), free(col), free(y0), free(y1), free(dcol);
+        free(dx0), free(dx1), free(dw0), free(dw1), free(db0), free(db1);
+    }
+    /* dense: batch 3, 37 -> 11 */
+    enum { N = 3, IN = 37, OUT = 11 };
+    int16_t x[N * IN], w[OUT * IN], b[OUT], dy[N * OUT];
+    int64_t y0[N * OUT], y1[N * OUT], dx0[N * IN], dx1[N * IN], dw0[OUT * IN], dw1[OUT * IN];
+    int64_t db0[OUT], db1[OUT];
+    for (int i = 0; i < N * IN; i++)
+        x[i] = rand_val(&r, 0);
+    for (int i = 0; i < OUT * IN; i++)
+        w[i] = rand_val(&r, 1);
+    for (int i = 0; i < OUT; i++)
+        b[i] = rand_val(&r, 1);
+    for (int i = 0; i < N * OUT; i++)
+        dy[i] = rand_val(&r, 0);
+    assert_int_equal(tq_dense_forward_ex_fx(y0, x, -15, w, -14, b, -16, N, IN, OUT, NULL),
+                     tq_dense_forward_ex_fx(y1, x, -15, w, -14, b, -16, N, IN, OUT, &ex));
+    assert_memory_equal(y0, y1, sizeof y0);
+    tq_dense_backward_ex_fx(dx0, dw0, db0, dy, x, w, N, IN, OUT, NULL);
+    tq_dense_backward_ex_fx(dx1, dw1, db1, dy, x, w, N, IN, OUT, &ex);
+    assert_memory_equal(dx0, dx1, sizeof dx0);
+    assert_memory_equal(dw0, dw1, sizeof dw0);
+    assert_memory_equal(db0, db1, sizeof db0);
 }
 
 /* Adam: several steps on tensors of odd sizes (the fast loop works in chunks of 256) with
@@ -294,6 +364,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_gemm_fast_bit_exact),
         cmocka_unit_test(test_gemm_fast_long_sums),
+        cmocka_unit_test(test_layers_fast_bit_exact),
         cmocka_unit_test(test_adam_fast_bit_exact),
         cmocka_unit_test(test_learn_steps_fast_equal_ref),
     };

@@ -288,9 +288,12 @@ void tq_im2col_k8_avx2_fx(int16_t *col, const int16_t *x, const tq_conv_shape *g
                 int ow = 0;
                 for (; ow + 8 <= wo; ow += 8) /* taps ow S .. ow S + 7 are inside the row */
                     transpose8_store(dst + ow, plane, src + (size_t)ow * S, (size_t)S);
-                for (; ow < wo; ow++)
-                    for (int kj = 0; kj < 8; kj++)
-                        dst[kj * plane + ow] = src[(size_t)ow * S + kj];
+                if (ow < wo && wo >= 8) /* the last 8 outputs again (the overlap: same values) */
+                    transpose8_store(dst + wo - 8, plane, src + (size_t)(wo - 8) * S, (size_t)S);
+                else
+                    for (; ow < wo; ow++)
+                        for (int kj = 0; kj < 8; kj++)
+                            dst[kj * plane + ow] = src[(size_t)ow * S + kj];
             }
         }
 }
