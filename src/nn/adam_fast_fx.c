@@ -20,6 +20,8 @@
 #include "fx_fast.h"
 
 #ifdef TQ_HAVE_X86_KERNELS
+#include <string.h>
+
 #include "tinyq/fixed.h"
 
 __extension__ typedef unsigned __int128 u128;
@@ -215,6 +217,36 @@ static TGT inline int v_mask(v4 m)
     return _mm256_movemask_pd(_mm256_castsi256_pd(m));
 }
 
+/* pass 2b for elements i .. i+3: d = +-(Q + (u < F)) (REF: the reference's quotient, SKIP:
+ * no update), clamped to +-dmax, P = sat16(P - d) */
+static TGT void v_update(const tq_adam_fx_k *k, int16_t *P, const int32_t *M, const uint64_t *wq,
+                         const uint32_t *draw, const int64_t *dref, const unsigned char *kind)
+{
+    uint32_t kinds;
+    memcpy(&kinds, kind, 4);
+    const v4 kv = _mm256_cvtepu8_epi64(_mm_cvtsi32_si128((int)kinds));
+    const v4 w = _mm256_loadu_si256((const __m256i *)(const void *)wq);
+    const v4 u = _mm256_cvtepu32_epi64(_mm_loadu_si128((const __m128i *)(const void *)draw));
+    const v4 f = _mm256_and_si256(w, v_set(0xffffffff));
+    v4 q = _mm256_sub_epi64(_mm256_srli_epi64(w, 32), _mm256_cmpgt_epi64(f, u)); /* + (u < F) */
+    const v4 neg = _mm256_cmpgt_epi64(_mm256_setzero_si256(), v_load32(M));
+    v4 d = v_signed(q, neg);
+    d = _mm256_blendv_epi8(d, _mm256_loadu_si256((const __m256i *)(const void *)dref),
+                           _mm256_cmpeq_epi64(kv, v_set(REF)));
+    const v4 dmax = v_set(k->dmax), dmin = v_set(-k->dmax);
+    d = _mm256_blendv_epi8(d, dmax, _mm256_cmpgt_epi64(d, dmax));
+    d = _mm256_blendv_epi8(d, dmin, _mm256_cmpgt_epi64(dmin, d));
+    const v4 p = _mm256_cvtepi16_epi64(_mm_loadl_epi64((const __m128i *)(const void *)P));
+    v4 pn = _mm256_sub_epi64(p, d);
+    const v4 hi = v_set(TQ_FX16_MAX), lo = v_set(TQ_FX16_MIN);
+    pn = _mm256_blendv_epi8(pn, hi, _mm256_cmpgt_epi64(pn, hi));
+    pn = _mm256_blendv_epi8(pn, lo, _mm256_cmpgt_epi64(lo, pn));
+    pn = _mm256_blendv_epi8(pn, p, _mm256_cmpeq_epi64(kv, v_set(SKIP))); /* untouched */
+    const v4 idx = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
+    const __m128i p32 = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(pn, idx));
+    _mm_storel_epi64((__m128i *)(void *)P, _mm_packs_epi32(p32, p32)); /* in int16 range */
+}
+
 /* the moments of elements i .. i+3: M updated, v (the root's argument) into vw */
 static TGT void v_moments(const tq_adam_fx_k *k, int32_t *M, const int32_t *R,
                           const int16_t *G, uint64_t *vw)
@@ -306,6 +338,8 @@ int tq_adam_elems_fast_fx(const tq_adam_fx_k *k, int16_t *P, int32_t *M, int32_t
     const int64_t b1 = k->b1, w1 = k->w1;
     const uint64_t b2 = k->b2, w2 = k->w2;
     uint64_t wq[CHUNK];
+    int64_t dref[CHUNK];
+    uint32_t draw[CHUNK];
     unsigned char kind[CHUNK];
     for (size_t i0 = 0; i0 < cnt; i0 += CHUNK) {
         const size_t nc = cnt - i0 < CHUNK ? cnt - i0 : CHUNK;
@@ -343,23 +377,29 @@ int tq_adam_elems_fast_fx(const tq_adam_fx_k *k, int16_t *P, int32_t *M, int32_t
                           ? (inexact ? FAST_INEXACT : FAST)
                           : REF;
         }
-        /* pass 2, in element order: the rounding (the reference's draws), clamp, update */
-        for (size_t j = 0; j < nc; j++) {
+        /* pass 2a, in element order: the draws (u < F adds 1: a draw where the reference
+         * draws, nearest as u = 2^31 - 1, i.e. F >= 2^31; exact: F = 0, never), and the rare
+         * REF elements' whole reference division, which draws inside */
+        const int stoch = k->mode != TQ_FX_ROUND_NEAREST;
+        for (size_t j = 0; j < nc; j++) { /* (every entry written: no undefined lanes) */
+            draw[j] = 0, dref[j] = 0;
+            if (kind[j] == FAST_INEXACT)
+                draw[j] = stoch ? tq_rng_u32(rng) : 0x7fffffffu;
+            else if (kind[j] == REF)
+                dref[j] = tq_fx_div_round(k->K * M[i0 + j], den_of(R[i0 + j], k->eps_u), k->sh,
+                                          k->mode, rng);
+        }
+        /* pass 2b: the rounded quotient, clamp, update (no draws: 4 at a time) */
+        for (size_t j = 0; j < nv; j += 4)
+            v_update(k, P + i0 + j, M + i0 + j, wq + j, draw + j, dref + j, kind + j);
+        for (size_t j = nv; j < nc; j++) {
             const size_t i = i0 + j;
             if (kind[j] == SKIP)
                 continue;
-            int64_t d;
-            if (kind[j] == REF) {
-                d = tq_fx_div_round(k->K * M[i], den_of(R[i], k->eps_u), k->sh, k->mode, rng);
-            } else {
+            int64_t d = dref[j];
+            if (kind[j] != REF) {
                 const uint32_t f = (uint32_t)wq[j];
-                uint64_t q = wq[j] >> 32;
-                if (kind[j] == FAST_INEXACT) {
-                    if (k->mode == TQ_FX_ROUND_NEAREST)
-                        q += f >> 31;
-                    else if (tq_rng_u32(rng) < f)
-                        q++;
-                }
+                const uint64_t q = (wq[j] >> 32) + (kind[j] == FAST_INEXACT && draw[j] < f);
                 d = M[i] < 0 ? -(int64_t)q : (int64_t)q;
             }
             d = d > k->dmax ? k->dmax : d < -k->dmax ? -k->dmax : d;
