@@ -57,24 +57,26 @@ static TGT inline void lanes64(__m256i *s0, __m256i *s1, __m256i h, __m256i w)
                            _mm256_cvtepu32_epi64(l1));
 }
 
-/* c[0..nr-1] += the lanes' sums */
-static TGT inline void flush_row(int64_t *c, __m256i h, __m256i w, int nr)
+/* c[0..nr-1] += the lanes' sums (add), or = them (C's first block without ACCUMULATE: C is
+ * neither cleared nor read first, which saves two passes over an int64 C) */
+static TGT inline void flush_row(int64_t *c, __m256i h, __m256i w, int nr, int add)
 {
     __m256i s0, s1;
     lanes64(&s0, &s1, h, w);
     if (nr == NR) {
-        _mm256_storeu_si256((__m256i *)(void *)c,
-                            _mm256_add_epi64(_mm256_loadu_si256((const __m256i *)(void *)c), s0));
-        _mm256_storeu_si256((__m256i *)(void *)(c + 4),
-                            _mm256_add_epi64(_mm256_loadu_si256((const __m256i *)(void *)(c + 4)),
-                                             s1));
+        if (add) {
+            s0 = _mm256_add_epi64(_mm256_loadu_si256((const __m256i *)(void *)c), s0);
+            s1 = _mm256_add_epi64(_mm256_loadu_si256((const __m256i *)(void *)(c + 4)), s1);
+        }
+        _mm256_storeu_si256((__m256i *)(void *)c, s0);
+        _mm256_storeu_si256((__m256i *)(void *)(c + 4), s1);
         return;
     }
     int64_t t[8];
     _mm256_storeu_si256((__m256i *)(void *)t, s0);
     _mm256_storeu_si256((__m256i *)(void *)(t + 4), s1);
     for (int j = 0; j < nr; j++)
-        c[j] += t[j];
+        c[j] = add ? c[j] + t[j] : t[j];
 }
 
 /* the sum of all 8 lanes */
@@ -125,7 +127,7 @@ static TGT void dot4(int64_t *s, const int16_t *x, const int16_t *y0, const int1
 /* C (m, n) += A (m, lda) B^T, B stored (n, ldb): groups of 4 rows of B (they stay in L1)
  * against every row of A */
 static TGT void gemm_dots(int64_t *c, int ldc, const int16_t *a, int lda, const int16_t *b,
-                          int ldb, int m, int n, int k)
+                          int ldb, int m, int n, int k, int add)
 {
     for (int j0 = 0; j0 < n; j0 += 4) {
         const int nj = imin(4, n - j0);
@@ -139,7 +141,7 @@ static TGT void gemm_dots(int64_t *c, int ldc, const int16_t *a, int lda, const 
                 dot4(s, x + p0, y0 + p0, y1 + p0, y2 + p0, y3 + p0, imin(DOT_BLOCK, k - p0));
             int64_t *ci = c + (size_t)i * ldc + j0;
             for (int j = 0; j < nj; j++)
-                ci[j] += s[j];
+                ci[j] = add ? ci[j] + s[j] : s[j];
         }
     }
 }
@@ -202,7 +204,7 @@ static TGT void pack_b(int16_t *bp, const int16_t *b, int ldb, int j0, int nr, i
 /* C tile (mr <= 4 rows, nr <= 8 columns) += A panel (kp pairs x 4) * B panel (kp pairs x 8),
  * kp <= KC / 2 <= MAX_PAIRS */
 static TGT void tile(int64_t *c, int ldc, const int32_t *ap, const int16_t *bp, int kp, int mr,
-                     int nr)
+                     int nr, int add)
 {
     __m256i h0 = _mm256_setzero_si256(), w0 = h0, h1 = h0, w1 = h0, h2 = h0, w2 = h0;
     __m256i h3 = h0, w3 = h0;
@@ -217,17 +219,17 @@ static TGT void tile(int64_t *c, int ldc, const int32_t *ap, const int16_t *bp, 
         __asm__("" : "+x"(h0), "+x"(w0), "+x"(h1), "+x"(w1), "+x"(h2), "+x"(w2), "+x"(h3),
                 "+x"(w3));
     }
-    flush_row(c, h0, w0, nr);
+    flush_row(c, h0, w0, nr, add);
     if (mr > 1)
-        flush_row(c + ldc, h1, w1, nr);
+        flush_row(c + ldc, h1, w1, nr, add);
     if (mr > 2)
-        flush_row(c + 2 * (size_t)ldc, h2, w2, nr);
+        flush_row(c + 2 * (size_t)ldc, h2, w2, nr, add);
     if (mr > 3)
-        flush_row(c + 3 * (size_t)ldc, h3, w3, nr);
+        flush_row(c + 3 * (size_t)ldc, h3, w3, nr, add);
 }
 
 static TGT void gemm_tiles(int64_t *c, int ldc, const int16_t *a, int lda, int ta,
-                           const int16_t *b, int ldb, int m, int n, int k)
+                           const int16_t *b, int ldb, int m, int n, int k, int accumulate)
 {
     int32_t ap[MC * (KC / 2)];
     int16_t bp[(KC / 2) * NR * 2];
@@ -241,7 +243,7 @@ static TGT void gemm_tiles(int64_t *c, int ldc, const int16_t *a, int lda, int t
                 pack_b(bp, b, ldb, j0, nr, p0, kc);
                 for (int ir = 0; ir < mc; ir += MR)
                     tile(c + (size_t)(i0 + ir) * ldc + j0, ldc, ap + (size_t)ir * kp, bp, kp,
-                         imin(MR, mc - ir), nr);
+                         imin(MR, mc - ir), nr, accumulate || p0 > 0);
             }
         }
     }
@@ -303,14 +305,16 @@ void tq_gemm_avx2_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int 
 {
     const int ta = (flags & TQ_GEMM_TRANS_A) != 0, tb = (flags & TQ_GEMM_TRANS_B) != 0;
     TQ_ASSERT(!(ta && tb));
-    if (!(flags & TQ_GEMM_ACCUMULATE))
-        for (int i = 0; i < m; i++)
-            memset(c + (size_t)i * ldc, 0, sizeof(int64_t) * (size_t)n);
-    if (k == 0)
+    const int acc = (flags & TQ_GEMM_ACCUMULATE) != 0;
+    if (k == 0) {
+        if (!acc)
+            for (int i = 0; i < m; i++)
+                memset(c + (size_t)i * ldc, 0, sizeof(int64_t) * (size_t)n);
         return;
+    }
     if (tb)
-        gemm_dots(c, ldc, a, lda, b, ldb, m, n, k);
+        gemm_dots(c, ldc, a, lda, b, ldb, m, n, k, acc);
     else
-        gemm_tiles(c, ldc, a, lda, ta, b, ldb, m, n, k);
+        gemm_tiles(c, ldc, a, lda, ta, b, ldb, m, n, k, acc);
 }
 #endif
