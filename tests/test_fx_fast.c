@@ -195,13 +195,16 @@ static void test_adam_fast_bit_exact(void **state)
     const size_t bounds[NT + 1] = {0, 1, 258, 1258, 1259, 3000, 3513};
     const size_t n = bounds[NT];
     for (int mode = 0; mode < 2; mode++)
-        for (int variant = 0; variant < 3; variant++) {
+        for (int variant = 0; variant < 4; variant++) {
             tq_adam_fx_config cfg = tq_adam_fx_default_config();
             cfg.rounding = mode ? TQ_FX_ROUND_STOCHASTIC : TQ_FX_ROUND_NEAREST;
             if (variant == 1)
                 cfg.lr_q32 = 1u << 30; /* lr 0.25: the update's clamp and rescaling */
             if (variant == 2)
                 cfg.eps_q60 = UINT64_C(1) << 50; /* eps ~1e-3: eps dominates r */
+            if (variant == 3) /* gradients in {-1, 0, 1}, lr 2^-8, eps 2^-60: quotients of
+                                 a few small values, some of them exact (no draw) */
+                cfg.lr_q32 = 1u << 24, cfg.eps_q60 = 1;
             tq_rng r0, r1, gen;
             tq_rng_seed(&r0, 5, 9);
             r1 = r0;
@@ -222,7 +225,10 @@ static void test_adam_fast_bit_exact(void **state)
                 int eg[NT];
                 for (int t = 0; t < NT; t++) {
                     const int zero = (t + step) % 5 == 4;
-                    const int lim = step % 3 == 0 ? 32767 : step % 3 == 1 ? 300 : 5;
+                    const int lim = variant == 3       ? 1
+                                    : step % 3 == 0 ? 32767
+                                    : step % 3 == 1 ? 300
+                                                    : 5;
                     eg[t] = -20 - 3 * t + step;
                     for (size_t i = bounds[t]; i < bounds[t + 1]; i++)
                         g[i] = zero ? 0
