@@ -116,7 +116,7 @@ static void test_gemm_fast_long_sums(void **state)
 
 /* the convolution layer (its im2col included: 8 x 8 kernels by transposes, with outputs
  * per row below, at and above 8, other kernels by strided copies, padding by the reference)
- * and the dense layer, forward and backward, fast against ref */
+ * and the dense layer, forward and backward, fast against ref (4 x 4 kernels likewise) */
 static void test_layers_fast_bit_exact(void **state)
 {
     (void)state;
@@ -124,7 +124,8 @@ static void test_layers_fast_bit_exact(void **state)
     static const tq_conv_shape shapes[] = {
         {4, 84, 84, 16, 8, 4, 0}, {16, 20, 20, 32, 4, 2, 0}, {3, 15, 13, 5, 8, 1, 0},
         {2, 30, 11, 3, 8, 3, 0},  {1, 9, 40, 2, 8, 4, 0},    {3, 12, 12, 4, 3, 2, 1},
-        {2, 7, 9, 3, 1, 1, 0},
+        {2, 7, 9, 3, 1, 1, 0},    {3, 11, 30, 2, 4, 3, 0},   {2, 9, 12, 3, 4, 1, 0},
+        {1, 8, 6, 2, 4, 2, 0},
     };
     tq_rng r;
     tq_rng_seed(&r, 23, 3);

@@ -53,8 +53,8 @@ static void im2col_ex(int16_t *col, const int16_t *x, const tq_conv_shape *g, co
         return;
     }
 #ifdef TQ_HAVE_X86_KERNELS
-    if (g->k == 8) {
-        tq_im2col_k8_avx2_fx(col, x, g);
+    if (g->k == 8 || g->k == 4) {
+        (g->k == 8 ? tq_im2col_k8_avx2_fx : tq_im2col_k4_avx2_fx)(col, x, g);
         return;
     }
 #endif

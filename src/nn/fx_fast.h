@@ -32,6 +32,8 @@ void tq_gemm_avx2_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int 
                      int lda, int ldb, int ldc, unsigned flags);
 /* tq_im2col_fx for k = 8 and pad = 0 (the network's conv1), the same values */
 void tq_im2col_k8_avx2_fx(int16_t *col, const int16_t *x, const tq_conv_shape *g);
+/* the same for k = 4 and pad = 0 (conv2) */
+void tq_im2col_k4_avx2_fx(int16_t *col, const int16_t *x, const tq_conv_shape *g);
 #endif
 
 /* x * b 2^-30 rounded down, b <= 2^30, x < 2^63 (Adam's beta products) */

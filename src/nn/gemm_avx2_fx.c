@@ -275,29 +275,66 @@ static TGT inline void transpose8_store(int16_t *dst, size_t row_step, const int
     }
 }
 
-void tq_im2col_k8_avx2_fx(int16_t *col, const int16_t *x, const tq_conv_shape *g)
+/* the same for 4 x 4 kernels (conv2): 8 outputs' 4 taps (4 x 64-bit loads paired into 4
+ * registers), an 8 x 4 transpose, 4 stores */
+static TGT inline void transpose8x4_store(int16_t *dst, size_t row_step, const int16_t *src,
+                                          size_t load_step)
 {
-    TQ_ASSERT(g->k == 8 && g->pad == 0);
+    __m128i r[4];
+    for (int i = 0; i < 4; i++) {
+        const __m128i lo = _mm_loadl_epi64((const __m128i *)(const void *)(src + 2 * i * load_step));
+        const __m128i hi =
+            _mm_loadl_epi64((const __m128i *)(const void *)(src + (2 * i + 1) * load_step));
+        r[i] = _mm_unpacklo_epi64(lo, hi); /* outputs 2i, 2i+1: 4 taps each */
+    }
+    const __m128i t0 = _mm_unpacklo_epi16(r[0], r[1]), t1 = _mm_unpackhi_epi16(r[0], r[1]);
+    const __m128i t2 = _mm_unpacklo_epi16(r[2], r[3]), t3 = _mm_unpackhi_epi16(r[2], r[3]);
+    const __m128i u0 = _mm_unpacklo_epi16(t0, t1), u1 = _mm_unpackhi_epi16(t0, t1);
+    const __m128i u2 = _mm_unpacklo_epi16(t2, t3), u3 = _mm_unpackhi_epi16(t2, t3);
+    _mm_storeu_si128((__m128i *)(void *)dst, _mm_unpacklo_epi64(u0, u2));
+    _mm_storeu_si128((__m128i *)(void *)(dst + row_step), _mm_unpackhi_epi64(u0, u2));
+    _mm_storeu_si128((__m128i *)(void *)(dst + 2 * row_step), _mm_unpacklo_epi64(u1, u3));
+    _mm_storeu_si128((__m128i *)(void *)(dst + 3 * row_step), _mm_unpackhi_epi64(u1, u3));
+}
+
+typedef void transpose_fn(int16_t *dst, size_t row_step, const int16_t *src, size_t load_step);
+
+/* im2col of a K x K kernel without padding, 8 outputs of a row at a time by tr (K taps each;
+ * inlined into each caller with its tr) */
+static TGT inline __attribute__((always_inline)) void
+im2col_transposed(int16_t *col, const int16_t *x, const tq_conv_shape *g, int K, transpose_fn *tr)
+{
+    TQ_ASSERT(g->k == K && g->pad == 0);
     const int H = g->h_in, W = g->w_in, S = g->stride;
     const int ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
     const size_t plane = (size_t)ho * wo; /* one output row of col */
     for (int c = 0; c < g->c_in; c++)
-        for (int ki = 0; ki < 8; ki++) {
-            int16_t *rows = col + (size_t)((c * 8 + ki) * 8) * plane; /* kj = 0..7 */
+        for (int ki = 0; ki < K; ki++) {
+            int16_t *rows = col + (size_t)((c * K + ki) * K) * plane; /* kj = 0..K-1 */
             for (int oh = 0; oh < ho; oh++) {
                 const int16_t *src = x + ((size_t)c * H + (size_t)oh * S + ki) * W;
                 int16_t *dst = rows + (size_t)oh * wo;
                 int ow = 0;
-                for (; ow + 8 <= wo; ow += 8) /* taps ow S .. ow S + 7 are inside the row */
-                    transpose8_store(dst + ow, plane, src + (size_t)ow * S, (size_t)S);
+                for (; ow + 8 <= wo; ow += 8) /* taps ow S .. ow S + K - 1 lie in the row */
+                    tr(dst + ow, plane, src + (size_t)ow * S, (size_t)S);
                 if (ow < wo && wo >= 8) /* the last 8 outputs again (the overlap: same values) */
-                    transpose8_store(dst + wo - 8, plane, src + (size_t)(wo - 8) * S, (size_t)S);
+                    tr(dst + wo - 8, plane, src + (size_t)(wo - 8) * S, (size_t)S);
                 else
                     for (; ow < wo; ow++)
-                        for (int kj = 0; kj < 8; kj++)
+                        for (int kj = 0; kj < K; kj++)
                             dst[kj * plane + ow] = src[(size_t)ow * S + kj];
             }
         }
+}
+
+void tq_im2col_k8_avx2_fx(int16_t *col, const int16_t *x, const tq_conv_shape *g)
+{
+    im2col_transposed(col, x, g, 8, transpose8_store);
+}
+
+void tq_im2col_k4_avx2_fx(int16_t *col, const int16_t *x, const tq_conv_shape *g)
+{
+    im2col_transposed(col, x, g, 4, transpose8x4_store);
 }
 
 void tq_gemm_avx2_fx(int64_t *c, const int16_t *a, const int16_t *b, int m, int n, int k,
