@@ -6,6 +6,7 @@
 
 #include "tinyq/config.h"
 
+#include "fx_fast.h"
 #include "net_layout.h"
 enum { T_C1W, T_C1B, T_C2W, T_C2B, T_F1W, T_F1B, T_F2W, T_F2B };
 
@@ -147,13 +148,17 @@ static int has_int16_min(const int16_t *x, size_t n)
 /* ReLU on a wide result and its requantization to fx16, keeping the ReLU mask exact: a
  * positive value that would round to 0 is stored as 1 unit (error below 1 unit instead of
  * 1/2), so the backward masks exactly where the exact pre-activation was positive. */
-static int relu_requant(int16_t *h, int64_t *wide, size_t cnt, int e_wide)
+static int relu_requant(int16_t *h, int64_t *wide, size_t cnt, int e_wide, const tq_exec *ex)
 {
     tq_relu_wide_fx(wide, cnt);
     const int e = tq_fx_requant16_auto(h, wide, cnt, e_wide, N_, NULL);
-    for (size_t i = 0; i < cnt; i++)
-        if (wide[i] > 0 && h[i] == 0)
-            h[i] = 1;
+    if (tq_fx_fast(ex)) /* the same test without a branch (h >= 0 here), which vectorizes */
+        for (size_t i = 0; i < cnt; i++)
+            h[i] = (int16_t)(h[i] | ((wide[i] > 0) & (h[i] == 0)));
+    else
+        for (size_t i = 0; i < cnt; i++)
+            if (wide[i] > 0 && h[i] == 0)
+                h[i] = 1;
     return e;
 }
 
@@ -171,15 +176,15 @@ static tq_status forward_cap(int16_t *q, int *e_q, void *ws, int cap, const int1
     size_t cnt = (size_t)n * TQ_NET_H1_SIZE;
     int ew = tq_conv_forward_ex_fx(w.wide, w.col, x, e_x, params + OFF_C1W, e[T_C1W],
                                    params + OFF_C1B, e[T_C1B], n, &conv1, ex);
-    const int e_h1 = relu_requant(w.h1, w.wide, cnt, ew);
+    const int e_h1 = relu_requant(w.h1, w.wide, cnt, ew, ex);
     cnt = (size_t)n * TQ_NET_H2_SIZE;
     ew = tq_conv_forward_ex_fx(w.wide, w.col, w.h1, e_h1, params + OFF_C2W, e[T_C2W],
                                params + OFF_C2B, e[T_C2B], n, &conv2, ex);
-    const int e_h2 = relu_requant(w.h2, w.wide, cnt, ew);
+    const int e_h2 = relu_requant(w.h2, w.wide, cnt, ew, ex);
     cnt = (size_t)n * TQ_NET_H3_SIZE;
     ew = tq_dense_forward_ex_fx(w.wide, w.h2, e_h2, params + OFF_F1W, e[T_F1W],
                                 params + OFF_F1B, e[T_F1B], n, FC1_IN, FC1_OUT, ex);
-    const int e_h3 = relu_requant(w.h3, w.wide, cnt, ew);
+    const int e_h3 = relu_requant(w.h3, w.wide, cnt, ew, ex);
     ew = tq_dense_forward_ex_fx(w.wide, w.h3, e_h3, params + OFF_F2W, e[T_F2W],
                                 params + OFF_F2B, e[T_F2B], n, FC1_OUT, FC2_OUT, ex);
     *e_q = tq_fx_requant16_auto(q, w.wide, (size_t)n * FC2_OUT, ew, N_, NULL);
@@ -235,11 +240,16 @@ tq_status tq_net_fx_activations(tq_net_fx_acts *a, const void *ws)
 /* ---- backward ------------------------------------------------------------------------------------ */
 
 /* wide gradient masked by the forward output y (ReLU'), requantized into y's storage */
-static int mask_requant(int16_t *y_to_dz, int64_t *wide, size_t cnt, int e_wide)
+static int mask_requant(int16_t *y_to_dz, int64_t *wide, size_t cnt, int e_wide,
+                        const tq_exec *ex)
 {
-    for (size_t i = 0; i < cnt; i++)
-        if (y_to_dz[i] <= 0)
-            wide[i] = 0;
+    if (tq_fx_fast(ex)) /* the same as a select, which vectorizes */
+        for (size_t i = 0; i < cnt; i++)
+            wide[i] = y_to_dz[i] > 0 ? wide[i] : 0;
+    else
+        for (size_t i = 0; i < cnt; i++)
+            if (y_to_dz[i] <= 0)
+                wide[i] = 0;
     return tq_fx_requant16_auto(y_to_dz, wide, cnt, e_wide, N_, NULL);
 }
 
@@ -308,7 +318,7 @@ tq_status tq_net_backward_ex_fx(int16_t *grads, tq_net_fx_scales *gs, void *ws,
                                      e_dq + st.e_h3, N_, NULL);
     ge[T_F2B] = tq_fx_requant16_auto(grads + OFF_F2B, w.wdb, FC2_OUT, e_dq, N_, NULL);
     const int e_dz3 =
-        mask_requant(w.h3, w.wide, (size_t)n * FC1_OUT, e_dq + e[T_F2W]);
+        mask_requant(w.h3, w.wide, (size_t)n * FC1_OUT, e_dq + e[T_F2W], ex);
     /* fc1: dW in chunks, db, dh2 -> dz2 in h2's place */
     ge[T_F1W] = fc1_dw(grads + OFF_F1W, w.wide, w.wide_elems, w.h3, w.h2, n, e_dz3 + st.e_h2, ex);
     for (int o = 0; o < FC1_OUT; o++) {
@@ -320,7 +330,7 @@ tq_status tq_net_backward_ex_fx(int16_t *grads, tq_net_fx_scales *gs, void *ws,
     ge[T_F1B] = tq_fx_requant16_auto(grads + OFF_F1B, w.wdb, FC1_OUT, e_dz3, N_, NULL);
     tq_gemm_ex_fx(w.wide, w.h3, params + OFF_F1W, n, FC1_IN, FC1_OUT, FC1_OUT, FC1_IN, FC1_IN, 0,
                   ex);
-    const int e_dz2 = mask_requant(w.h2, w.wide, (size_t)n * FC1_IN, e_dz3 + e[T_F1W]);
+    const int e_dz2 = mask_requant(w.h2, w.wide, (size_t)n * FC1_IN, e_dz3 + e[T_F1W], ex);
     /* conv2: dW, db, dh1 -> dz1 in h1's place */
     tq_conv_backward_ex_fx(w.wide, w.wdw, w.wdb, w.col, w.dcol, w.h2, w.h1, params + OFF_C2W, n,
                            &conv2, ex);
@@ -328,7 +338,7 @@ tq_status tq_net_backward_ex_fx(int16_t *grads, tq_net_fx_scales *gs, void *ws,
                                      e_dz2 + st.e_h1, N_, NULL);
     ge[T_C2B] = tq_fx_requant16_auto(grads + OFF_C2B, w.wdb, 32, e_dz2, N_, NULL);
     const int e_dz1 =
-        mask_requant(w.h1, w.wide, (size_t)n * TQ_NET_H1_SIZE, e_dz2 + e[T_C2W]);
+        mask_requant(w.h1, w.wide, (size_t)n * TQ_NET_H1_SIZE, e_dz2 + e[T_C2W], ex);
     /* conv1: no input gradient */
     tq_conv_backward_ex_fx(NULL, w.wdw, w.wdb, w.col, NULL, w.h1, x, params + OFF_C1W, n, &conv1,
                            ex);
