@@ -184,9 +184,10 @@ static TGT void pack_b(int16_t *bp, const int16_t *b, int ldb, int j0, int nr, i
 {
     const int kp = (kc + 1) / 2;
     for (int q = 0; q < kp; q++) {
-        const int16_t *r0 = b + (size_t)(p0 + 2 * q) * ldb + j0, *r1 = r0 + ldb;
-        int16_t *d = bp + (size_t)q * NR * 2;
         const int has1 = 2 * q + 1 < kc;
+        /* (r1 is formed only inside B) */
+        const int16_t *r0 = b + (size_t)(p0 + 2 * q) * ldb + j0, *r1 = has1 ? r0 + ldb : r0;
+        int16_t *d = bp + (size_t)q * NR * 2;
         if (nr == NR && has1) {
             const __m128i x0 = _mm_loadu_si128((const __m128i *)(const void *)r0);
             const __m128i x1 = _mm_loadu_si128((const __m128i *)(const void *)r1);
