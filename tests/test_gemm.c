@@ -295,7 +295,10 @@ static void test_fast_matches_model_and_reference(void **state)
      * shapes (conv taps 16 x 419 x 64, fc1 32 x 256 x 2592) */
     const int dims[][3] = {{1, 1, 1},      {3, 5, 7},     {8, 48, 16},    {9, 49, 129},
                            {5, 23, 17},    {16, 419, 64}, {32, 256, 2592}, {130, 30, 40},
-                           {2, 100, 300},  {7, 12, 0},    {64, 89, 32},   {33, 25, 256}};
+                           {2, 100, 300},  {7, 12, 0},    {64, 89, 32},   {33, 25, 256},
+                           /* AVX2 edge tiles of 8 and 16 columns, all valid or not: fc1's
+                            * forward (n = 32 = 24 + 8), 16, 8 + 3 */
+                           {26, 32, 300},  {6, 16, 9},    {5, 11, 20}};
     tq_rng r;
     tq_rng_seed(&r, 21, 0);
     for (int i = 0; i < n_isa; i++)

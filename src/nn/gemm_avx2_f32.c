@@ -23,86 +23,107 @@ static TGT inline __m256i lane_mask(int left)
 #define A_AT(ap, ars, direct, i, p)                                                                \
     ((direct) ? (ap) + (long)(i) * (ars) + (p) : (ap) + (long)(p) * MR + (i))
 
-/* one 4 x 24 tile, nr <= 24 columns and mr <= 4 rows valid; full: nr == 24 (plain loads); a
- * direct A has only mr rows (the missing ones repeat row 0 and are not stored) */
+/* B rows at least PF_MIN_LDB floats apart (fc1's weights read by column tiles for its input
+ * gradient: every depth step on another page) defeat the hardware prefetchers; the tiles
+ * then fetch the row PF_ROWS ahead themselves (a hint: results unchanged) */
+#define PF_ROWS 16
+#define PF_MIN_LDB 1024
+
+/* one 4 x (8 nv) tile, nr <= 8 nv columns and mr <= 4 rows valid; full: all 8 nv columns
+ * valid (plain loads), else only the last vector is masked; a direct A has only mr rows (the
+ * missing ones repeat row 0 and are not stored). nv < 3 keeps the FMAs of a narrow edge tile
+ * (fc1's 32 batch columns: 24 + 8) to the columns it has. */
 static TGT inline __attribute__((always_inline)) void
 tile_body(float *c, int ldc, const float *ap, int ars, const float *b0p, int ldb, int kc,
-          const int *off, int nseg, int mr, int nr, int accumulate, const int full,
+          const int *off, int nseg, int mr, int nr, int accumulate, const int nv, const int full,
           const int direct)
 {
     const int r1 = mr > 1, r2 = mr > 2 ? 2 : 0, r3 = mr > 3 ? 3 : 0;
-    const __m256i k0 = lane_mask(nr), k1 = lane_mask(nr - 8), k2 = lane_mask(nr - 16);
+    const int pf = ldb >= PF_MIN_LDB;
+    const __m256i km = lane_mask(nr - 8 * (nv - 1)); /* the last vector's lanes */
     __m256 c00 = _mm256_setzero_ps(), c01 = c00, c02 = c00, c10 = c00, c11 = c00, c12 = c00;
     __m256 c20 = c00, c21 = c00, c22 = c00, c30 = c00, c31 = c00, c32 = c00;
     for (int sg = 0, p = 0; sg < nseg; sg++)
     for (const float *b = b0p + (off ? off[sg] : 0), *bend = b + (long)kc * ldb; b != bend;
          p++, b += ldb) {
-        __m256 b0, b1, b2;
-        if (full) {
-            b0 = _mm256_loadu_ps(b);
-            b1 = _mm256_loadu_ps(b + 8);
-            b2 = _mm256_loadu_ps(b + 16);
-        } else {
-            b0 = _mm256_maskload_ps(b, k0);
-            b1 = _mm256_maskload_ps(b + 8, k1);
-            b2 = _mm256_maskload_ps(b + 16, k2);
+        if (pf) { /* rows far apart: fetch a later row's chunk (first and last byte) */
+            const char *q = (const char *)(b + (long)PF_ROWS * ldb);
+            _mm_prefetch(q, _MM_HINT_T0);
+            _mm_prefetch(q + 32 * nv - 4, _MM_HINT_T0);
         }
+#define LD(v)                                                                                      \
+    (full || (v) < nv - 1 ? _mm256_loadu_ps(b + 8 * (v)) : _mm256_maskload_ps(b + 8 * (v), km))
+        const __m256 b0 = LD(0);
+        const __m256 b1 = nv > 1 ? LD(1) : b0;
+        const __m256 b2 = nv > 2 ? LD(2) : b0;
+#undef LD
         __m256 a;
 #define ROW(i, ri)                                                                                 \
     a = _mm256_broadcast_ss(A_AT(ap, ars, direct, direct ? ri : i, p));                           \
     c##i##0 = _mm256_fmadd_ps(a, b0, c##i##0);                                                     \
-    c##i##1 = _mm256_fmadd_ps(a, b1, c##i##1);                                                     \
-    c##i##2 = _mm256_fmadd_ps(a, b2, c##i##2);
+    if (nv > 1)                                                                                    \
+        c##i##1 = _mm256_fmadd_ps(a, b1, c##i##1);                                                 \
+    if (nv > 2)                                                                                    \
+        c##i##2 = _mm256_fmadd_ps(a, b2, c##i##2);
         ROW(0, 0) ROW(1, r1) ROW(2, r2) ROW(3, r3)
 #undef ROW
     }
     const __m256 acc[MR][3] = {{c00, c01, c02}, {c10, c11, c12}, {c20, c21, c22},
                                {c30, c31, c32}};
-    const __m256i km[3] = {k0, k1, k2};
     for (int i = 0; i < mr; i++)
-        for (int v = 0; v < 3 && 8 * v < nr; v++) {
+        for (int v = 0; v < nv; v++) {
             float *cv = c + (long)i * ldc + 8 * v;
             __m256 t = acc[i][v];
-            if (full) {
+            if (full || v < nv - 1) {
                 if (accumulate)
                     t = _mm256_add_ps(_mm256_loadu_ps(cv), t);
                 _mm256_storeu_ps(cv, t);
             } else {
                 if (accumulate)
-                    t = _mm256_add_ps(_mm256_maskload_ps(cv, km[v]), t);
-                _mm256_maskstore_ps(cv, km[v], t);
+                    t = _mm256_add_ps(_mm256_maskload_ps(cv, km), t);
+                _mm256_maskstore_ps(cv, km, t);
             }
         }
 }
 
-#define TILE_FN(name, full, direct)                                                                \
+typedef void tile_fn(float *c, int ldc, const float *ap, int ars, const float *b, int ldb, int kc,
+                     const int *off, int nseg, int mr, int nr, int accumulate);
+#define TILE_FN(name, nv, full, direct)                                                            \
     static TGT void name(float *c, int ldc, const float *ap, int ars, const float *b, int ldb,   \
                          int kc, const int *off, int nseg, int mr, int nr, int accumulate)        \
     {                                                                                              \
-        tile_body(c, ldc, ap, ars, b, ldb, kc, off, nseg, mr, nr, accumulate, full, direct);       \
+        tile_body(c, ldc, ap, ars, b, ldb, kc, off, nseg, mr, nr, accumulate, nv, full, direct);   \
     }
-TILE_FN(tile_full, 1, 0)
-TILE_FN(tile_part, 0, 0)
-TILE_FN(tile_full_direct, 1, 1)
-TILE_FN(tile_part_direct, 0, 1)
+/* 24, 16 and 8 columns, all valid (f) or not, packed or direct A */
+TILE_FN(tile24f, 3, 1, 0)
+TILE_FN(tile24, 3, 0, 0)
+TILE_FN(tile16f, 2, 1, 0)
+TILE_FN(tile16, 2, 0, 0)
+TILE_FN(tile8f, 1, 1, 0)
+TILE_FN(tile8, 1, 0, 0)
+TILE_FN(tile24f_direct, 3, 1, 1)
+TILE_FN(tile24_direct, 3, 0, 1)
+TILE_FN(tile16f_direct, 2, 1, 1)
+TILE_FN(tile16_direct, 2, 0, 1)
+TILE_FN(tile8f_direct, 1, 1, 1)
+TILE_FN(tile8_direct, 1, 0, 1)
 #undef TILE_FN
 
 TGT void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, long apanel, int ars, int m,
                             const float *b, int ldb, int j0, int j1, int kc, const int *off,
                             int nseg, int accumulate)
 {
+    static tile_fn *const fns[2][3][2] = {
+        {{tile8, tile8f}, {tile16, tile16f}, {tile24, tile24f}},
+        {{tile8_direct, tile8f_direct}, {tile16_direct, tile16f_direct},
+         {tile24_direct, tile24f_direct}}};
     for (int jr = j0; jr < j1; jr += NR) {
-        const int nr = j1 - jr < NR ? j1 - jr : NR;
+        const int nr = j1 - jr < NR ? j1 - jr : NR, nv = (nr + 7) / 8;
+        tile_fn *f = fns[ars != 0][nv - 1][nr == 8 * nv];
         for (int ir = 0; ir < m; ir += MR) {
             const int mr = m - ir < MR ? m - ir : MR;
-            float *ct = c + (long)ir * ldc + jr;
-            const float *at = ap + ir / MR * apanel;
-            if (ars)
-                (nr == NR ? tile_full_direct : tile_part_direct)(ct, ldc, at, ars, b + jr, ldb, kc,
-                                                                 off, nseg, mr, nr, accumulate);
-            else
-                (nr == NR ? tile_full : tile_part)(ct, ldc, at, 0, b + jr, ldb, kc, off,
-                                                   nseg, mr, nr, accumulate);
+            f(c + (long)ir * ldc + jr, ldc, ap + ir / MR * apanel, ars, b + jr, ldb, kc, off,
+              nseg, mr, nr, accumulate);
         }
     }
 }

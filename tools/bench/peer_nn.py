@@ -4,7 +4,8 @@
 Same network (paper §IV-A), same train step as tinyq's benchmark: batch 32, online forward +
 MSE TD loss on the chosen action + backward, target forward on the next states (no grad),
 gradient-norm clipping, Adam. Single thread. Prints the same line names as `tinyq bench nn`:
-    train_step_ms V / train_step_cpu_ms V / train_gflops V / forward_ms V / forward_gflops V
+    train_step_ms V / train_step_cpu_ms V / train_gflops V / forward_ms V / forward_cpu_ms V /
+    forward_gflops V
 Usage: tools/bench/peer_nn.py [--iters N] [--threads T] [--batch B]
 """
 import argparse
@@ -76,6 +77,9 @@ def main():
     with torch.no_grad():
         ms1 = best_ms(lambda: online(x1), args.iters * 10)
     print("forward_ms %.4f" % ms1)
+    with torch.no_grad():
+        print("forward_cpu_ms %.4f" % best_ms(lambda: online(x1), args.iters * 10,
+                                              time.process_time))
     print("forward_gflops %.2f" % (FWD_FLOPS / (ms1 * 1e6)))
 
 

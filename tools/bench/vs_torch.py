@@ -83,7 +83,7 @@ def main():
             pt.append(run(pcmd))
         print("threads %d, batch %d, kernels %s (isa %s), medians of %d rounds:" %
               (t, batch, args.kernels, tq[0].get("isa", "?"), args.rounds))
-        for key in ("train_step_ms", "train_step_cpu_ms", "forward_ms"):
+        for key in ("train_step_ms", "train_step_cpu_ms", "forward_ms", "forward_cpu_ms"):
             if any(key not in r for r in tq + pt):
                 continue  # an older program without this line
             a = statistics.median(r[key] for r in tq)

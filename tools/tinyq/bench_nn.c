@@ -57,7 +57,8 @@ typedef struct bench_state {
     const tq_exec *ex;
 } bench_state;
 
-/* phases of the train step, for --profile */
+/* phases of the train step, for --profile; timed in process CPU time like train_step_cpu_ms
+ * (wall time on a loaded machine counts the preemptions) */
 enum { PH_TARGET, PH_ONLINE, PH_LOSS, PH_BACKWARD, PH_CLIP, PH_ADAM, PH_COUNT };
 static const char *const phase_names[PH_COUNT] = {"target_forward", "online_forward", "loss",
                                                   "backward", "clip", "adam"};
@@ -68,27 +69,27 @@ static tq_status train_step(bench_state *b, double *ph)
     const int n = b->n;
     float loss;
     double t[PH_COUNT + 1];
-    t[0] = ph ? tq_cli_now_s() : 0.0;
+    t[0] = ph ? cpu_s() : 0.0;
     tq_status st = tq_net_forward_ex_f32(b->qn, b->ws, b->tparams, b->s2, n, b->ex);
-    t[1] = ph ? tq_cli_now_s() : 0.0;
+    t[1] = ph ? cpu_s() : 0.0;
     if (st == TQ_OK) {
         tq_td_target_f32(b->y, b->qn, b->r, b->done, 0.99f, n, 5);
         st = tq_net_forward_ex_f32(b->q, b->ws, b->params, b->s, n, b->ex);
     }
-    t[2] = ph ? tq_cli_now_s() : 0.0;
+    t[2] = ph ? cpu_s() : 0.0;
     if (st == TQ_OK)
         st = tq_td_loss_f32(&loss, b->dq, b->q, b->a, b->y, n, 5, TQ_LOSS_MSE, 0.0f);
-    t[3] = ph ? tq_cli_now_s() : 0.0;
+    t[3] = ph ? cpu_s() : 0.0;
     if (st == TQ_OK)
         st = tq_net_backward_ex_f32(b->grads, b->ws, b->params, b->s, b->dq, n, b->ex);
-    t[4] = ph ? tq_cli_now_s() : 0.0;
+    t[4] = ph ? cpu_s() : 0.0;
     if (st == TQ_OK)
         tq_clip_grad_norm_f32(b->grads, TQ_NET_N_PARAMS, 10.0f);
-    t[5] = ph ? tq_cli_now_s() : 0.0;
+    t[5] = ph ? cpu_s() : 0.0;
     if (st == TQ_OK)
         st = tq_adam_step_ex_f32(b->params, b->m, b->v, &b->step, b->grads, TQ_NET_N_PARAMS,
                                  &b->cfg, b->ex);
-    t[6] = ph ? tq_cli_now_s() : 0.0;
+    t[6] = ph ? cpu_s() : 0.0;
     if (ph)
         for (int i = 0; i < PH_COUNT; i++)
             ph[i] = t[i + 1] - t[i];
@@ -115,8 +116,8 @@ static void layer_pass(bench_state *b, const layer_bufs *l, double *ly)
     /* block offsets of conv1.weight .. fc2.bias (tq_net_tensors) */
     size_t nt;
     const tq_net_tensor *t = tq_net_tensors(&nt);
-    double t0 = tq_cli_now_s(), t1;
-#define LAP(i) (t1 = tq_cli_now_s(), ly[i] = t1 - t0, t0 = t1)
+    double t0 = cpu_s(), t1;
+#define LAP(i) (t1 = cpu_s(), ly[i] = t1 - t0, t0 = t1)
     tq_conv_forward_ex_f32(l->h1, l->scratch, b->s, p + t[0].offset, p + t[1].offset, n, &c1,
                            b->ex);
     LAP(LY_C1F);
@@ -157,8 +158,9 @@ static void usage(FILE *f)
             "Times the DQN train step (target forward, online forward + backward, clipping,\n"
             "Adam) at batch B (default and most %d) and the batch-1 forward; prints\n"
             "train_step_ms, train_step_cpu_ms (process CPU time, all threads: less disturbed\n"
-            "by other work on the machine), train_gflops, forward_ms, forward_gflops (medians of N runs,\n"
-            "default 30; the forward runs 10N times), then peak_gflops_<mix> for each\n"
+            "by other work on the machine), train_gflops, forward_ms, forward_cpu_ms,\n"
+            "forward_gflops (medians of N runs, default 30; the forward runs 10N times),\n"
+            "then peak_gflops_<mix> for each\n"
             "instruction mix this CPU runs (one core, independent FMA chains) and\n"
             "train_peak_share / forward_peak_share: the GFLOP/s over the peak of the mix the\n"
             "kernels use times the threads. Compare: tools/bench/vs_torch.py (PyTorch side by side).\n"
@@ -167,7 +169,8 @@ static void usage(FILE *f)
             "  --threads T  tasks for the fast kernels, 1..%d (default 1)\n"
             "  --profile    also profile_<phase>_ms (target_forward, online_forward, loss,\n"
             "               backward, clip, adam) and profile_<layer>_ms (each layer's forward\n"
-            "               and backward kernel alone): medians over N more runs\n",
+            "               and backward kernel alone): process CPU time, medians over N\n"
+            "               more runs\n",
             TQ_MAX_BATCH, TQ_MAX_THREADS);
 }
 
@@ -231,7 +234,7 @@ int tq_bench_nn(int argc, char **argv)
 
     bench_state *b = calloc(1, sizeof *b);
     const size_t in = (size_t)TQ_MAX_BATCH * TQ_NET_IN_SIZE;
-    double *t = calloc((size_t)iters * 10, sizeof *t);
+    double *t = calloc((size_t)iters * 20, sizeof *t);
     double *pt = calloc((size_t)iters * (PH_COUNT + LY_COUNT), sizeof *pt);
     if (!b || !t || !pt)
         return tq_cli_fail("bench nn", "allocation", TQ_ERR_NOMEM);
@@ -313,16 +316,18 @@ int tq_bench_nn(int argc, char **argv)
     for (int w = 0; w < 10 && st == TQ_OK; w++)
         st = tq_net_infer_ex_f32(b->q, b->infer_ws, b->params, b->s, &ex);
     for (long i = 0; i < iters1 && st == TQ_OK; i++) {
-        double t0 = tq_cli_now_s();
+        double t0 = tq_cli_now_s(), c0 = cpu_s();
         st = tq_net_infer_ex_f32(b->q, b->infer_ws, b->params,
                                  b->s + (size_t)(i % TQ_MAX_BATCH) * TQ_NET_IN_SIZE, &ex);
         t[i] = tq_cli_now_s() - t0;
+        t[iters1 + i] = cpu_s() - c0;
     }
     if (st != TQ_OK)
         return tq_cli_fail("bench nn", "forward", st);
     const double ms1 = 1e3 * median(t, iters1);
     const double fwd_gflops = FWD_FLOPS / (ms1 * 1e6);
     printf("forward_ms %.4f\n", ms1);
+    printf("forward_cpu_ms %.4f\n", 1e3 * median(t + iters1, iters1));
     printf("forward_gflops %.2f\n", fwd_gflops);
 
     double peak[TQ_PEAK_COUNT];
