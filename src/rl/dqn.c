@@ -415,16 +415,89 @@ static tq_status learn_fx(float *loss, float *grad_norm, tq_dqn *a)
     return TQ_OK;
 }
 
-tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
+/* The f32 learn step on two threads (exec.h, threads == 2, plain DQN): the work between the
+ * draws and the backward runs as two tasks of the host's parallel-for instead of one after
+ * the other, each with the fast kernels on one thread: first the two halves of the minibatch
+ * converted to float, then the target network's forward on s' (its own workspace) beside the
+ * online network's forward on s. The tasks write disjoint memory and compute exactly what
+ * the serial code computes, so the bits are those of one thread (the kernels give the same
+ * bits for any thread count). The backward and Adam then split over the threads inside. */
+typedef struct learn_job {
+    tq_dqn *a;
+    const uint64_t *idx;
+    tq_exec one; /* the agent's kernels on one thread */
+    tq_status st[2];
+} learn_job;
+
+/* half t of the minibatch: s, s', action, reward, done as tq_replay_sample_f32 fills them */
+static void sample_task(void *arg, int t)
 {
-    if (a == NULL)
-        return TQ_ERR_ARG;
-    if (a->cfg.numeric == TQ_NUMERIC_FX)
-        return learn_fx(loss, grad_norm, a);
+    const learn_job *j = arg;
+    tq_dqn *a = j->a;
+    const tq_replay *rb = &a->replay;
+    const int n = a->cfg.batch;
+    for (int b = n * t / 2; b < n * (t + 1) / 2; b++) {
+        const uint8_t *f[TQ_PP_STACK];
+        const size_t k = (size_t)(j->idx[b] % rb->capacity);
+        tq_status st = tq_replay_stack(f, rb, j->idx[b]);
+        TQ_ASSERT(st == TQ_OK);
+        tq_frames_to_f32(a->bs + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, f);
+        st = tq_replay_stack(f, rb, j->idx[b] + 1);
+        TQ_ASSERT(st == TQ_OK);
+        (void)st;
+        tq_frames_to_f32(a->bs_next + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, f);
+        a->action_b[b] = rb->action[k];
+        a->reward_b[b] = rb->reward[k];
+        a->done_b[b] = rb->done[k];
+    }
+}
+
+/* task 0: the target network on s' and the TD targets; task 1: the online network on s */
+static void forward_task(void *arg, int t)
+{
+    learn_job *j = arg;
+    tq_dqn *a = j->a;
+    const int n = a->cfg.batch;
+    if (t == 1) {
+        j->st[1] = tq_net_forward_ex_f32(a->q, a->ws, a->online, a->bs, n, &j->one);
+        return;
+    }
+    j->st[0] = tq_net_forward_ex_f32(a->q_next, a->ws_target, a->target, a->bs_next, n, &j->one);
+    if (j->st[0] == TQ_OK)
+        tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, a->cfg.gamma, n,
+                         TQ_NET_N_ACTIONS);
+}
+
+static int learn_two_tasks(const tq_dqn *a)
+{
+    const tq_exec *ex = a->exec;
+    return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads == 2 && ex->parallel_for &&
+           !a->cfg.double_dqn;
+}
+
+/* the minibatch and both forwards on two tasks (learn_job); the draws come first, on this
+ * thread, in tq_replay_sample_f32's order */
+static tq_status learn_forwards_2(tq_dqn *a)
+{
+    uint64_t idx[TQ_MAX_BATCH];
+    tq_status st = tq_replay_sample_idx(idx, &a->replay, &a->rng, a->cfg.batch);
+    if (st != TQ_OK)
+        return st;
+    learn_job j = {a, idx, *a->exec, {TQ_OK, TQ_OK}};
+    j.one.threads = 1, j.one.parallel_for = NULL, j.one.pool = NULL;
+    a->exec->parallel_for(a->exec->pool, sample_task, &j, 2);
+    a->exec->parallel_for(a->exec->pool, forward_task, &j, 2);
+    return j.st[0] != TQ_OK ? j.st[0] : j.st[1];
+}
+
+/* the minibatch, the target network's forward on s' with the TD targets, the online
+ * network's forward on s: one after the other */
+static tq_status learn_forwards_1(tq_dqn *a)
+{
     const tq_dqn_config *c = &a->cfg;
     const int n = c->batch, A = TQ_NET_N_ACTIONS;
-    tq_status st = tq_replay_sample_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b,
-                                        NULL, &a->replay, &a->rng, n);
+    tq_status st = tq_replay_sample_f32(a->bs, a->bs_next, a->action_b, a->reward_b,
+                                        a->done_b, NULL, &a->replay, &a->rng, n);
     if (st != TQ_OK)
         return st;
     if (c->double_dqn) {
@@ -443,7 +516,19 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
     } else {
         tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, c->gamma, n, A);
     }
-    if ((st = net_forward(a, a->q, a->ws, a->online, a->bs, n)) != TQ_OK)
+    return net_forward(a, a->q, a->ws, a->online, a->bs, n);
+}
+
+tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
+{
+    if (a == NULL)
+        return TQ_ERR_ARG;
+    if (a->cfg.numeric == TQ_NUMERIC_FX)
+        return learn_fx(loss, grad_norm, a);
+    const tq_dqn_config *c = &a->cfg;
+    const int n = c->batch, A = TQ_NET_N_ACTIONS;
+    tq_status st = learn_two_tasks(a) ? learn_forwards_2(a) : learn_forwards_1(a);
+    if (st != TQ_OK)
         return st;
     float l = 0.0f;
     st = tq_td_loss_f32(&l, a->dq, a->q, a->action_b, a->target_b, n, A, c->loss,
