@@ -90,6 +90,47 @@ static void test_shape_valid(void **state)
             fail_msg("edge shape %zu refused", k);
 }
 
+/* tq_im2col_f32 against its definition, col[(c*K + ki)*K + kj][j] = x[c][oh*S - P + ki]
+ * [ow*S - P + kj] for patch p0 + j = (oh, ow) (0 outside the image), on all patches and on
+ * ranges that start inside an output row and end a column or three past a multiple of 4 (the
+ * 4 x 4 transposes of the unpadded K % 4 == 0 shapes, conv1 and conv2 among them) */
+static void test_im2col_definition(void **state)
+{
+    (void)state;
+    tq_rng r;
+    tq_rng_seed(&r, 6, 0);
+    for (size_t s = 0; s < N_SHAPES; s++) {
+        const tq_conv_shape *g = &shapes[s];
+        const int np = tq_conv_h_out(g) * tq_conv_w_out(g), rows = tq_conv_col_rows(g);
+        const int H = g->h_in, W = g->w_in, K = g->k, S = g->stride, P = g->pad;
+        const size_t nx = (size_t)g->c_in * H * W;
+        float *x = alloc_f(nx), *col = alloc_f((size_t)rows * np);
+        tqt_fill_uniform(x, nx, &r, -1, 1);
+        const int ranges[4][2] = {{0, np}, {1, np - 1}, {np / 3, np / 2 + 3}, {np - 1, 1}};
+        for (int k = 0; k < 4; k++) {
+            const int p0 = ranges[k][0], nc = p0 + ranges[k][1] <= np ? ranges[k][1] : np - p0;
+            if (nc < 1 || p0 >= np)
+                continue;
+            tq_im2col_f32(col, x, p0, nc, g);
+            for (int c = 0; c < g->c_in; c++)
+                for (int ki = 0; ki < K; ki++)
+                    for (int kj = 0; kj < K; kj++)
+                        for (int j = 0; j < nc; j++) {
+                            const int oh = (p0 + j) / tq_conv_w_out(g);
+                            const int ow = (p0 + j) % tq_conv_w_out(g);
+                            const int ih = oh * S - P + ki, iw = ow * S - P + kj;
+                            const float want = ih >= 0 && ih < H && iw >= 0 && iw < W
+                                                   ? x[((size_t)c * H + ih) * W + iw] : 0.0f;
+                            const float got = col[(size_t)((c * K + ki) * K + kj) * nc + j];
+                            if (got != want)
+                                fail_msg("shape %zu range %d: row %d column %d", s, k,
+                                         (c * K + ki) * K + kj, j);
+                        }
+        }
+        free(x), free(col);
+    }
+}
+
 /* the packed im2col variants write exactly pack_b of the plain column matrix */
 static void test_im2col_packed_layouts(void **state)
 {
@@ -337,6 +378,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_im2col_by_hand),
         cmocka_unit_test(test_shape_valid),
+        cmocka_unit_test(test_im2col_definition),
         cmocka_unit_test(test_im2col_packed_layouts),
         cmocka_unit_test(test_col2im_is_adjoint),
         cmocka_unit_test(test_forward_matches_direct),

@@ -5,10 +5,52 @@
 
 #include "tinyq/config.h"
 
+#include "vec4.h"
+
 static void check_shape(const tq_conv_shape *g)
 {
     TQ_ASSERT(tq_conv_shape_valid(g));
 }
+
+#if defined(__GNUC__)
+/* No padding, K a multiple of 4: each column's K taps of one kernel row are K consecutive
+ * pixels, so 4 columns x 4 taps go through a 4 x 4 transpose in registers (the batch-1
+ * forward's blocks were a scalar gather per float). Rows ld floats apart (a packed-B panel is
+ * such a block with ld = TQ_GEMM_NR); columns past a multiple of 4 are copied one by one. */
+static void im2col_rows4(float *restrict col, size_t ld, const float *restrict x, int p0,
+                         int n_cols, const tq_conv_shape *g)
+{
+    const int H = g->h_in, W = g->w_in, K = g->k, S = g->stride, wo = tq_conv_w_out(g);
+    const size_t plane = (size_t)H * W;
+    for (int j = 0; j < n_cols; j += 4) {
+        const int nj = n_cols - j < 4 ? n_cols - j : 4;
+        size_t off[4]; /* each column's first pixel; the offsets repeat for every (c, ki) */
+        for (int u = 0; u < 4; u++) {
+            const int p = p0 + j + (u < nj ? u : 0);
+            off[u] = (size_t)(p / wo) * S * W + (size_t)(p % wo) * S;
+        }
+        for (int c = 0; c < g->c_in; c++)
+            for (int ki = 0; ki < K; ki++) {
+                const float *xr = x + c * plane + (size_t)ki * W;
+                float *row = col + (size_t)((c * K + ki) * K) * ld + j;
+                if (nj < 4) { /* the last columns, fewer than 4 */
+                    for (int u = 0; u < nj; u++)
+                        for (int kj = 0; kj < K; kj++)
+                            row[(size_t)kj * ld + u] = xr[off[u] + kj];
+                    continue;
+                }
+                for (int kj = 0; kj < K; kj += 4) {
+                    tq_v4f r0, r1, r2, r3;
+                    memcpy(&r0, xr + off[0] + kj, sizeof r0);
+                    memcpy(&r1, xr + off[1] + kj, sizeof r1);
+                    memcpy(&r2, xr + off[2] + kj, sizeof r2);
+                    memcpy(&r3, xr + off[3] + kj, sizeof r3);
+                    tq_transpose4_v(row + (size_t)kj * ld, ld, r0, r1, r2, r3);
+                }
+            }
+    }
+}
+#endif
 
 void tq_im2col_f32(float *col, const float *x, int p0, int n_cols, const tq_conv_shape *g)
 {
@@ -16,6 +58,12 @@ void tq_im2col_f32(float *col, const float *x, int p0, int n_cols, const tq_conv
     const int H = g->h_in, W = g->w_in, K = g->k, S = g->stride, P = g->pad;
     const int wo = tq_conv_w_out(g);
     TQ_ASSERT(col && x && p0 >= 0 && n_cols >= 1 && p0 + n_cols <= tq_conv_h_out(g) * wo);
+#if defined(__GNUC__)
+    if (P == 0 && K % 4 == 0) {
+        im2col_rows4(col, (size_t)n_cols, x, p0, n_cols, g);
+        return;
+    }
+#endif
     for (int c = 0; c < g->c_in; c++)
         for (int ki = 0; ki < K; ki++)
             for (int kj = 0; kj < K; kj++) {
@@ -76,6 +124,15 @@ void tq_im2col_packed_f32(float *colp, const float *x, int p0, int n_cols,
             base[jj] = ihb[jj] * W + iwb[jj];
         }
         float *dst = colp + (size_t)q0 * rows;
+#if defined(__GNUC__)
+        if (P == 0 && K % 4 == 0 && S > 1) { /* the panel is a (rows, PNR) block */
+            im2col_rows4(dst, PNR, x, p0 + q0, nv, g);
+            for (int r = 0; r < rows && nv < PNR; r++)
+                for (int jj = nv; jj < PNR; jj++)
+                    dst[(size_t)r * PNR + jj] = 0.0f;
+            continue;
+        }
+#endif
         if (S == 1 && P == 0) {
             /* stride 1: the panel's patches read runs of consecutive pixels, one run per
              * output row they span; the same runs for every row of the panel */

@@ -21,6 +21,7 @@
 
 #include <string.h>
 
+#include "gemm_fast.h" /* TQ_FAST_MR_MAX: rows of the fast kernels' packed panels */
 #include "net_layout.h" /* OFF_* offsets of the parameter block */
 
 #define FC1_IN TQ_NET_H2_SIZE
@@ -187,12 +188,36 @@ tq_status tq_net_backward_ex_f32(float *grads, float *ws, const float *params, c
     return TQ_OK;
 }
 
+/* Output positions per chunk of the fast kernels' batch-1 convolution when its plain
+ * im2col block (rows, WIDE) fits the scratch beside the packed weights (conv1: 24, three
+ * full AVX2 vectors, where the packed-B panels of CHUNK = 12 fill 12 of 16 lanes). */
+#define WIDE 24
+
 /* conv + bias + ReLU of one sample, CHUNK output positions at a time; the weights are packed
- * once (into gs) for all chunks */
+ * once (into gs) for all chunks. The fast kernels take WIDE positions at a time where the
+ * block fits (col and gs are one region of infer_scratch_floats()): the same products summed
+ * in the same order, so the same bits. */
 static void conv_relu_chunked(float *y, float *col, float *gs, const float *x, const float *wt,
                               const float *b, const tq_conv_shape *g, const tq_exec *ex)
 {
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
+    const size_t wfloats = (size_t)(g->c_out + TQ_FAST_MR_MAX - 1) /
+                           TQ_FAST_MR_MAX * TQ_FAST_MR_MAX * (size_t)rows;
+    if (tq_gemm_fast_ex(ex) && wfloats + (size_t)rows * WIDE <= infer_scratch_floats()) {
+        float *colw = col + wfloats;
+        tq_gemm_pack_a_ex_f32(col, wt, g->c_out, rows, rows, 0, ex);
+        for (int p0 = 0; p0 < np; p0 += WIDE) {
+            const int nc = np - p0 < WIDE ? np - p0 : WIDE;
+            tq_im2col_f32(colw, x, p0, nc, g);
+            for (int o = 0; o < g->c_out; o++)
+                for (int j = 0; j < nc; j++)
+                    y[(size_t)o * np + p0 + j] = b[o];
+            tq_gemm_ex_f32(y + p0, NULL, col, colw, g->c_out, nc, rows, 0, nc, np,
+                           TQ_GEMM_ACCUMULATE | TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT, ex);
+        }
+        tq_relu_forward_f32(y, y, (size_t)g->c_out * np);
+        return;
+    }
     tq_gemm_pack_a_ex_f32(gs, wt, g->c_out, rows, rows, 0, ex);
     for (int p0 = 0; p0 < np; p0 += CHUNK) {
         int nc = np - p0 < CHUNK ? np - p0 : CHUNK;

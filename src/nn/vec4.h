@@ -11,15 +11,10 @@
 typedef float tq_v4f __attribute__((vector_size(16)));
 typedef int tq_v4i __attribute__((vector_size(16)));
 
-/* dst[r * lddst + i] = src[i * ldsrc + r] for r, i < 4 */
-static inline void tq_transpose4(float *restrict dst, size_t lddst, const float *restrict src,
-                                 size_t ldsrc)
+/* dst[r * lddst + i] = lane r of row i, for r, i < 4 (rows already in registers) */
+static inline void tq_transpose4_v(float *dst, size_t lddst, tq_v4f r0, tq_v4f r1, tq_v4f r2,
+                                   tq_v4f r3)
 {
-    tq_v4f r0, r1, r2, r3;
-    memcpy(&r0, src, sizeof r0);
-    memcpy(&r1, src + ldsrc, sizeof r1);
-    memcpy(&r2, src + 2 * ldsrc, sizeof r2);
-    memcpy(&r3, src + 3 * ldsrc, sizeof r3);
     const tq_v4i lo = {0, 4, 1, 5}, hi = {2, 6, 3, 7};
     const tq_v4i even = {0, 1, 4, 5}, odd = {2, 3, 6, 7};
     tq_v4f t0 = __builtin_shuffle(r0, r1, lo), t1 = __builtin_shuffle(r2, r3, lo);
@@ -30,6 +25,18 @@ static inline void tq_transpose4(float *restrict dst, size_t lddst, const float 
     memcpy(dst + lddst, &o1, sizeof o1);
     memcpy(dst + 2 * lddst, &o2, sizeof o2);
     memcpy(dst + 3 * lddst, &o3, sizeof o3);
+}
+
+/* dst[r * lddst + i] = src[i * ldsrc + r] for r, i < 4 */
+static inline void tq_transpose4(float *restrict dst, size_t lddst, const float *restrict src,
+                                 size_t ldsrc)
+{
+    tq_v4f r0, r1, r2, r3;
+    memcpy(&r0, src, sizeof r0);
+    memcpy(&r1, src + ldsrc, sizeof r1);
+    memcpy(&r2, src + 2 * ldsrc, sizeof r2);
+    memcpy(&r3, src + 3 * ldsrc, sizeof r3);
+    tq_transpose4_v(dst, lddst, r0, r1, r2, r3);
 }
 #endif
 
