@@ -298,7 +298,9 @@ static void test_fast_matches_model_and_reference(void **state)
                            {2, 100, 300},  {7, 12, 0},    {64, 89, 32},   {33, 25, 256},
                            /* AVX2 edge tiles of 8 and 16 columns, all valid or not: fc1's
                             * forward (n = 32 = 24 + 8), 16, 8 + 3 */
-                           {26, 32, 300},  {6, 16, 9},    {5, 11, 20}};
+                           {26, 32, 300},  {6, 16, 9},    {5, 11, 20},
+                           /* one A row: the AVX2 dots' 1 x 4 blocks, 3 left, depth 16 + 3 */
+                           {1, 7, 19}};
     tq_rng r;
     tq_rng_seed(&r, 21, 0);
     for (int i = 0; i < n_isa; i++)

@@ -140,9 +140,49 @@ static TGT float reduce16(__m256 lo, __m256 hi)
     return l[0];
 }
 
+/* one A row against B rows j0..j1-1, 4 at a time (the batch-1 forward's dense layers: the
+ * 2 x 2 blocks below would load and multiply the one row twice) */
+static TGT void dots_row(float *c, const float *a, const float *b, int ldb, int j0, int j1, int k,
+                         int accumulate)
+{
+    const int k16 = k / 16 * 16, t = k - k16;
+    const __m256i klo = lane_mask(t), khi = lane_mask(t - 8);
+    for (int j = j0; j < j1; j += 4) {
+        const float *br[4];
+        for (int v = 0; v < 4; v++)
+            br[v] = b + (long)(j + v < j1 ? j + v : j1 - 1) * ldb;
+        __m256 sl[4], sh[4];
+        for (int v = 0; v < 4; v++)
+            sl[v] = _mm256_setzero_ps(), sh[v] = sl[v];
+        for (int p = 0; p < k16; p += 16) {
+            const __m256 al = _mm256_loadu_ps(a + p), ah = _mm256_loadu_ps(a + p + 8);
+            for (int v = 0; v < 4; v++) {
+                sl[v] = _mm256_fmadd_ps(al, _mm256_loadu_ps(br[v] + p), sl[v]);
+                sh[v] = _mm256_fmadd_ps(ah, _mm256_loadu_ps(br[v] + p + 8), sh[v]);
+            }
+        }
+        if (t) {
+            const __m256 al = _mm256_maskload_ps(a + k16, klo);
+            const __m256 ah = _mm256_maskload_ps(a + k16 + 8, khi);
+            for (int v = 0; v < 4; v++) {
+                sl[v] = _mm256_fmadd_ps(al, _mm256_maskload_ps(br[v] + k16, klo), sl[v]);
+                sh[v] = _mm256_fmadd_ps(ah, _mm256_maskload_ps(br[v] + k16 + 8, khi), sh[v]);
+            }
+        }
+        for (int v = 0; v < 4 && j + v < j1; v++) {
+            const float d = reduce16(sl[v], sh[v]);
+            c[j + v] = accumulate ? c[j + v] + d : d;
+        }
+    }
+}
+
 TGT void tq_gemm_dots_avx2(float *c, int ldc, const float *a, int lda, const float *b, int ldb,
                            int i0, int i1, int j0, int j1, int k, int accumulate)
 {
+    if (i1 - i0 == 1) {
+        dots_row(c + (long)i0 * ldc, a + (long)i0 * lda, b, ldb, j0, j1, k, accumulate);
+        return;
+    }
     const int k16 = k / 16 * 16, t = k - k16;
     const __m256i klo = lane_mask(t), khi = lane_mask(t - 8);
     /* blocks of 2 B rows x 2 A rows, 16 lanes as two 8-float halves; edge blocks repeat
