@@ -372,6 +372,20 @@ tq_status tq_dqn_act(int *action, int *explored, tq_dqn *a, const float *x, floa
 
 /* ---- learning --------------------------------------------------------------------------- */
 
+/* 1 if no x[i] is an infinity or a NaN (exponent bits all ones): one OR over all of them,
+ * which GCC vectorises (an early-exit isfinite loop ran a float at a time, 0.3 ms a learn
+ * step over the 677,429 weights) */
+static int all_finite(const float *x, size_t n)
+{
+    uint32_t bad = 0;
+    for (size_t i = 0; i < n; i++) {
+        uint32_t b;
+        memcpy(&b, x + i, sizeof b);
+        bad |= (b & 0x7f800000u) == 0x7f800000u;
+    }
+    return !bad;
+}
+
 /* reward r as int16 at 2^e, rounded to nearest (half away from zero), saturated and counted */
 static int16_t reward_fx(tq_dqn *a, float r, int e)
 {
@@ -554,10 +568,7 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
     a->grad_steps++;
     /* numeric health at the step it happens: a finite gradient can still carry a weight out
      * of range (an overflowing update, a corrupt moment); the target is a copy of these */
-    for (size_t i = 0; i < TQ_NET_N_PARAMS; i++)
-        if (!isfinite(a->online[i]))
-            return TQ_ERR_RANGE;
-    return TQ_OK;
+    return all_finite(a->online, TQ_NET_N_PARAMS) ? TQ_OK : TQ_ERR_RANGE;
 }
 
 void tq_dqn_sync_target(tq_dqn *a)
@@ -576,10 +587,7 @@ int tq_dqn_weights_finite(const tq_dqn *a)
 {
     if (a->cfg.numeric == TQ_NUMERIC_FX)
         return 1; /* integers */
-    for (size_t i = 0; i < TQ_NET_N_PARAMS; i++)
-        if (!isfinite(a->online[i]) || !isfinite(a->target[i]))
-            return 0;
-    return 1;
+    return all_finite(a->online, TQ_NET_N_PARAMS) && all_finite(a->target, TQ_NET_N_PARAMS);
 }
 
 /* ---- the environment loop --------------------------------------------------------------- */
