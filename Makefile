@@ -177,7 +177,7 @@ test: $(REPLAY_CHECK)
 # vector extensions (clang has no __builtin_shuffle): those are built by GCC, without
 # sanitizers or coverage (only the checkpoint target links them, through the agent, and runs
 # none of their kernels)
-FUZZ_GCC_SRC  := src/nn/conv_f32.c src/nn/dense_f32.c src/nn/gemm_f32.c
+FUZZ_GCC_SRC  := src/nn/conv_f32.c src/nn/dense_f32.c src/nn/gemm_f32.c src/nn/im2col_f32.c
 FUZZ_CORE_SRC := $(filter-out $(FUZZ_GCC_SRC),$(CORE_SRC))
 FUZZ_CORE_OBJ := $(FUZZ_CORE_SRC:%.c=$(FUZZ_DIR)/obj/%.o) $(FUZZ_GCC_SRC:%.c=$(FUZZ_DIR)/obj-gcc/%.o)
 $(FUZZ_DIR)/obj-gcc/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
