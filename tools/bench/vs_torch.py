@@ -89,10 +89,13 @@ def main():
             a = statistics.median(r[key] for r in tq)
             b = statistics.median(r[key] for r in pt)
             print("  %-17s tinyq %8.3f  pytorch %8.3f  pytorch/tinyq %5.2fx" % (key, a, b, b / a))
-        g = statistics.median(r["train_gflops"] for r in tq)
+        g = statistics.median(r.get("train_cpu_gflops", r["train_gflops"]) for r in tq)
         share = statistics.median(r.get("train_peak_share", 0.0) for r in tq)
-        print("  tinyq train step %.1f GFLOP/s, %.0f %% of the measured %s peak x %d threads" %
-              (g, 100 * share, tq[0].get("peak_mix", "?"), t))
+        peak = statistics.median(r.get("peak_gflops_" + str(tq[0].get("peak_mix")), 0.0)
+                                 for r in tq)
+        print("  tinyq train step %.1f GFLOP/s per CPU second, %.0f %% of the measured %s peak"
+              " (%.1f GFLOP/s, one core, thread CPU time)" %
+              (g, 100 * share, tq[0].get("peak_mix", "?"), peak))
 
 
 if __name__ == "__main__":

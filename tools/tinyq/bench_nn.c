@@ -161,9 +161,10 @@ static void usage(FILE *f)
             "by other work on the machine), train_gflops, forward_ms, forward_cpu_ms,\n"
             "forward_gflops (medians of N runs, default 30; the forward runs 10N times),\n"
             "then peak_gflops_<mix> for each\n"
-            "instruction mix this CPU runs (one core, independent FMA chains) and\n"
-            "train_peak_share / forward_peak_share: the GFLOP/s over the peak of the mix the\n"
-            "kernels use times the threads. Compare: tools/bench/vs_torch.py (PyTorch side by side).\n"
+            "instruction mix this CPU runs (one core, independent FMA chains, in thread CPU\n"
+            "time) and train_peak_share / forward_peak_share: the GFLOP/s per CPU second\n"
+            "(train_cpu_gflops: all threads) over the peak of the mix the kernels use.\n"
+            "Compare: tools/bench/vs_torch.py (PyTorch side by side).\n"
             "  --kernels K  ref: the portable reference kernels (serial); fast (default): FMA\n"
             "               kernels for this CPU (AVX-512 or AVX2), threads\n"
             "  --threads T  tasks for the fast kernels, 1..%d (default 1)\n"
@@ -277,11 +278,13 @@ int tq_bench_nn(int argc, char **argv)
     }
     if (st != TQ_OK)
         return tq_cli_fail("bench nn", "train step", st);
-    const double ms = 1e3 * median(t, iters);
+    const double ms = 1e3 * median(t, iters), cpu_ms = 1e3 * median(t + iters, iters);
     const double train_gflops = batch * (2 * FWD_FLOPS + BWD_FLOPS) / (ms * 1e6);
+    const double train_cpu_gflops = batch * (2 * FWD_FLOPS + BWD_FLOPS) / (cpu_ms * 1e6);
     printf("train_step_ms %.3f\n", ms);
-    printf("train_step_cpu_ms %.3f\n", 1e3 * median(t + iters, iters));
+    printf("train_step_cpu_ms %.3f\n", cpu_ms);
     printf("train_gflops %.2f\n", train_gflops);
+    printf("train_cpu_gflops %.2f\n", train_cpu_gflops);
     if (profile) {
         double ph[PH_COUNT], ly[LY_COUNT];
         layer_bufs l;
@@ -324,10 +327,10 @@ int tq_bench_nn(int argc, char **argv)
     }
     if (st != TQ_OK)
         return tq_cli_fail("bench nn", "forward", st);
-    const double ms1 = 1e3 * median(t, iters1);
+    const double ms1 = 1e3 * median(t, iters1), cpu_ms1 = 1e3 * median(t + iters1, iters1);
     const double fwd_gflops = FWD_FLOPS / (ms1 * 1e6);
     printf("forward_ms %.4f\n", ms1);
-    printf("forward_cpu_ms %.4f\n", 1e3 * median(t + iters1, iters1));
+    printf("forward_cpu_ms %.4f\n", cpu_ms1);
     printf("forward_gflops %.2f\n", fwd_gflops);
 
     double peak[TQ_PEAK_COUNT];
@@ -343,8 +346,10 @@ int tq_bench_nn(int argc, char **argv)
                                             : TQ_PEAK_SSE_MULADD;
     if (peak[mix] > 0.0) {
         printf("peak_mix %s\n", tq_peak_name(mix));
-        printf("train_peak_share %.3f\n", train_gflops / (peak[mix] * (double)threads));
-        printf("forward_peak_share %.3f\n", fwd_gflops / (peak[mix] * (double)threads));
+        /* per core busy: the FLOPs over the CPU time of all threads (the peak is one
+         * thread's CPU-time figure too), so other work on the machine leaves it alone */
+        printf("train_peak_share %.3f\n", train_cpu_gflops / peak[mix]);
+        printf("forward_peak_share %.3f\n", FWD_FLOPS / (cpu_ms1 * 1e6) / peak[mix]);
     }
     free(b->params), free(b->tparams), free(b->grads), free(b->m), free(b->v), free(b->ws);
     free(b->infer_ws), free(b->s), free(b->s2), free(b), free(t), free(pt);

@@ -5,10 +5,12 @@
 
 #include <time.h>
 
+/* this thread's CPU time: on a shared machine the wall clock counts the time other work held
+ * the core (a loaded 2-core machine read half its AVX2 peak) */
 static double now_s(void)
 {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
