@@ -159,6 +159,25 @@ static void test_sampling(void **state)
             assert_int_equal(d[b], term[e] && k == len[e] - 1);
         }
     }
+    /* the draws alone, then the rows filled in two pieces (the two-thread learn step): the
+     * indices and every row of sample_f32 with an rng in the same state */
+    {
+        static float t[B * 4 * TQ_PP_FRAME], t2[B * 4 * TQ_PP_FRAME];
+        uint8_t a2[B], d2[B];
+        float r2[B];
+        uint64_t idx2[B];
+        tq_rng g1 = rng, g2 = rng;
+        assert_int_equal(tq_replay_sample_f32(s, s2, a, r, d, idx, &rb, &g1, B), TQ_OK);
+        assert_int_equal(tq_replay_sample_idx(idx2, &rb, &g2, B), TQ_OK);
+        assert_memory_equal(idx, idx2, sizeof idx);
+        tq_replay_fill_f32(t, t2, a2, r2, d2, idx2, B / 2, B, &rb);
+        tq_replay_fill_f32(t, t2, a2, r2, d2, idx2, 0, B / 2, &rb);
+        assert_memory_equal(s, t, sizeof s);
+        assert_memory_equal(s2, t2, sizeof s2);
+        assert_memory_equal(a, a2, sizeof a);
+        assert_memory_equal(r, r2, sizeof r);
+        assert_memory_equal(d, d2, sizeof d);
+    }
     /* uniform: each valid transition expected ROUNDS*B/n_valid times; all within 40 % */
     double expect = (double)ROUNDS * B / n_valid;
     for (uint64_t i = first; i < rb.total; i++) {

@@ -95,6 +95,12 @@ tq_status tq_replay_sample_f32(float *s,         /* (N, 4, 84, 84) gray / 255 */
                                uint64_t *idx,    /* (N) or NULL */
                                tq_replay *rb, tq_rng *rng, int n);
 
+/* The rest of tq_replay_sample_f32 for rows b0..b1-1 of a minibatch drawn by
+ * tq_replay_sample_idx: the stacks of idx[b] and idx[b] + 1 as floats into s and s_next,
+ * action, reward and done, row b each (disjoint rows may be filled on different threads). */
+void tq_replay_fill_f32(float *s, float *s_next, uint8_t *action, float *reward, uint8_t *done,
+                        const uint64_t *idx, int b0, int b1, const tq_replay *rb);
+
 /* Checkpoint support: logical entry i (stored) as TQ_REPLAY_RECORD_BYTES bytes, and back.
  * tq_replay_put_record writes slot i % capacity; tq_replay_set_count then sets total and
  * open (the ring's bookkeeping) once every stored entry has been put. */

@@ -13,10 +13,11 @@ static void check_shape(const tq_conv_shape *g)
 }
 
 #if defined(__GNUC__)
-/* No padding, K a multiple of 4: each column's K taps of one kernel row are K consecutive
- * pixels, so 4 columns x 4 taps go through a 4 x 4 transpose in registers (the batch-1
- * forward's blocks were a scalar gather per float). Rows ld floats apart (a packed-B panel is
- * such a block with ld = TQ_GEMM_NR); columns past a multiple of 4 are copied one by one. */
+/* No padding, stride > 1, K a multiple of 4: each column's K taps of one kernel row are K
+ * consecutive pixels, so 4 columns x 4 taps go through a 4 x 4 transpose in registers (the
+ * batch-1 forward's blocks were a scalar gather per float). Rows ld floats apart (a packed-B
+ * panel is such a block with ld = TQ_GEMM_NR); columns past a multiple of 4 are copied one by
+ * one. */
 static void im2col_rows4(float *restrict col, size_t ld, const float *restrict x, int p0,
                          int n_cols, const tq_conv_shape *g)
 {
@@ -59,7 +60,7 @@ void tq_im2col_f32(float *col, const float *x, int p0, int n_cols, const tq_conv
     const int wo = tq_conv_w_out(g);
     TQ_ASSERT(col && x && p0 >= 0 && n_cols >= 1 && p0 + n_cols <= tq_conv_h_out(g) * wo);
 #if defined(__GNUC__)
-    if (P == 0 && K % 4 == 0) {
+    if (P == 0 && K % 4 == 0 && S > 1) {
         im2col_rows4(col, (size_t)n_cols, x, p0, n_cols, g);
         return;
     }

@@ -10,7 +10,8 @@
  * has read it, and one buffer g for the unmasked gradients dh3, dh2, dh1 in turn.
  *
  * Batch-1 workspace: h1 (6400) | h2 (2592) | h3 (256) | col (256, CHUNK = TQ_GEMM_NR = 12)
- * in the packed-B layout | the layer's packed weights (packed A). */
+ * in the packed-B layout | the layer's packed weights (packed A). The fast kernels' conv1
+ * uses col and the weights' room as one: its packed weights, then a plain (256, 24) block. */
 #include "tinyq/net.h"
 
 #include "tinyq/act.h"

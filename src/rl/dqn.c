@@ -1,6 +1,7 @@
-/* tinyq — the DQN agent. Every network call goes through the three functions of the first
- * block (net_forward, net_backward, net_infer), which pass the agent's execution context
- * (threads, fast kernels; NULL = reference) on. */
+/* tinyq — the DQN agent. Every network call goes through the functions of the first block
+ * (net_forward, net_backward, net_infer), which pass the agent's execution context (threads,
+ * fast kernels; NULL = reference) on; net_forward_on takes another (the two-thread learn
+ * step's tasks run the agent's kernels on one thread each). */
 #include "tinyq/dqn.h"
 
 #include <math.h>
@@ -11,10 +12,16 @@
 
 /* ---- the network calls (one place) ------------------------------------------------------ */
 
+static tq_status net_forward_on(const tq_exec *ex, float *q, float *ws, const float *params,
+                                const float *x, int n)
+{
+    return tq_net_forward_ex_f32(q, ws, params, x, n, ex);
+}
+
 static tq_status net_forward(tq_dqn *a, float *q, float *ws, const float *params,
                              const float *x, int n)
 {
-    return tq_net_forward_ex_f32(q, ws, params, x, n, a->exec);
+    return net_forward_on(a->exec, q, ws, params, x, n);
 }
 
 static tq_status net_backward(tq_dqn *a, const float *x, const float *dq, int n)
@@ -448,22 +455,9 @@ static void sample_task(void *arg, int t)
 {
     const learn_job *j = arg;
     tq_dqn *a = j->a;
-    const tq_replay *rb = &a->replay;
     const int n = a->cfg.batch;
-    for (int b = n * t / 2; b < n * (t + 1) / 2; b++) {
-        const uint8_t *f[TQ_PP_STACK];
-        const size_t k = (size_t)(j->idx[b] % rb->capacity);
-        tq_status st = tq_replay_stack(f, rb, j->idx[b]);
-        TQ_ASSERT(st == TQ_OK);
-        tq_frames_to_f32(a->bs + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, f);
-        st = tq_replay_stack(f, rb, j->idx[b] + 1);
-        TQ_ASSERT(st == TQ_OK);
-        (void)st;
-        tq_frames_to_f32(a->bs_next + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, f);
-        a->action_b[b] = rb->action[k];
-        a->reward_b[b] = rb->reward[k];
-        a->done_b[b] = rb->done[k];
-    }
+    tq_replay_fill_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b, j->idx,
+                       n * t / 2, n * (t + 1) / 2, &a->replay);
 }
 
 /* task 0: the target network on s' and the TD targets; task 1: the online network on s */
@@ -473,10 +467,10 @@ static void forward_task(void *arg, int t)
     tq_dqn *a = j->a;
     const int n = a->cfg.batch;
     if (t == 1) {
-        j->st[1] = tq_net_forward_ex_f32(a->q, a->ws, a->online, a->bs, n, &j->one);
+        j->st[1] = net_forward_on(&j->one, a->q, a->ws, a->online, a->bs, n);
         return;
     }
-    j->st[0] = tq_net_forward_ex_f32(a->q_next, a->ws_target, a->target, a->bs_next, n, &j->one);
+    j->st[0] = net_forward_on(&j->one, a->q_next, a->ws_target, a->target, a->bs_next, n);
     if (j->st[0] == TQ_OK)
         tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, a->cfg.gamma, n,
                          TQ_NET_N_ACTIONS);

@@ -140,6 +140,24 @@ tq_status tq_replay_sample_idx(uint64_t *idx, tq_replay *rb, tq_rng *rng, int n)
     return TQ_OK;
 }
 
+/* row b of a minibatch: transition i's stacks s and s' as floats, its action, reward, done */
+static void fill_one(float *s, float *s_next, uint8_t *action, float *reward, uint8_t *done,
+                     const tq_replay *rb, uint64_t i, int b)
+{
+    const uint8_t *f[TQ_PP_STACK];
+    tq_status st = tq_replay_stack(f, rb, i);
+    TQ_ASSERT(st == TQ_OK);
+    tq_frames_to_f32(s + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, f);
+    st = tq_replay_stack(f, rb, i + 1);
+    TQ_ASSERT(st == TQ_OK);
+    (void)st;
+    tq_frames_to_f32(s_next + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, f);
+    size_t k = slot(rb, i);
+    action[b] = rb->action[k];
+    reward[b] = rb->reward[k];
+    done[b] = rb->done[k];
+}
+
 tq_status tq_replay_sample_f32(float *s, float *s_next, uint8_t *action, float *reward,
                                uint8_t *done, uint64_t *idx, tq_replay *rb, tq_rng *rng, int n)
 {
@@ -152,22 +170,19 @@ tq_status tq_replay_sample_f32(float *s, float *s_next, uint8_t *action, float *
         uint64_t i = 0;
         if (!draw_valid(&i, rb, rng))
             return TQ_ERR_STATE;
-        const uint8_t *f[TQ_PP_STACK];
-        tq_status st = tq_replay_stack(f, rb, i);
-        TQ_ASSERT(st == TQ_OK);
-        tq_frames_to_f32(s + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, f);
-        st = tq_replay_stack(f, rb, i + 1);
-        TQ_ASSERT(st == TQ_OK);
-        (void)st;
-        tq_frames_to_f32(s_next + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, f);
-        size_t k = slot(rb, i);
-        action[b] = rb->action[k];
-        reward[b] = rb->reward[k];
-        done[b] = rb->done[k];
+        fill_one(s, s_next, action, reward, done, rb, i, b);
         if (idx)
             idx[b] = i;
     }
     return TQ_OK;
+}
+
+void tq_replay_fill_f32(float *s, float *s_next, uint8_t *action, float *reward, uint8_t *done,
+                        const uint64_t *idx, int b0, int b1, const tq_replay *rb)
+{
+    TQ_ASSERT(s && s_next && action && reward && done && idx && rb && 0 <= b0 && b0 <= b1);
+    for (int b = b0; b < b1; b++)
+        fill_one(s, s_next, action, reward, done, rb, idx[b], b);
 }
 
 static void wr32(uint8_t *p, uint32_t v)
