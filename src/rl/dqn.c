@@ -1,6 +1,7 @@
-/* tinyq — the DQN agent. Every network call goes through the three functions of the first
- * block (net_forward, net_backward, net_infer), which pass the agent's execution context
- * (threads, fast kernels; NULL = reference) on. */
+/* tinyq — the DQN agent. Every network call goes through the functions of the first block
+ * (net_forward, net_backward, net_infer), which pass the agent's execution context (threads,
+ * fast kernels; NULL = reference) on; net_forward_on takes another (the two-thread learn
+ * step's tasks run the agent's kernels on one thread each). */
 #include "tinyq/dqn.h"
 
 #include <math.h>
@@ -11,10 +12,16 @@
 
 /* ---- the network calls (one place) ------------------------------------------------------ */
 
+static tq_status net_forward_on(const tq_exec *ex, float *q, float *ws, const float *params,
+                                const float *x, int n)
+{
+    return tq_net_forward_ex_f32(q, ws, params, x, n, ex);
+}
+
 static tq_status net_forward(tq_dqn *a, float *q, float *ws, const float *params,
                              const float *x, int n)
 {
-    return tq_net_forward_ex_f32(q, ws, params, x, n, a->exec);
+    return net_forward_on(a->exec, q, ws, params, x, n);
 }
 
 static tq_status net_backward(tq_dqn *a, const float *x, const float *dq, int n)
@@ -373,6 +380,20 @@ tq_status tq_dqn_act(int *action, int *explored, tq_dqn *a, const float *x, floa
 
 /* ---- learning --------------------------------------------------------------------------- */
 
+/* 1 if no x[i] is an infinity or a NaN (exponent bits all ones): one OR over all of them,
+ * which GCC vectorises (an early-exit isfinite loop ran a float at a time, 0.3 ms a learn
+ * step over the 677,429 weights) */
+static int all_finite(const float *x, size_t n)
+{
+    uint32_t bad = 0;
+    for (size_t i = 0; i < n; i++) {
+        uint32_t b;
+        memcpy(&b, x + i, sizeof b);
+        bad |= (b & 0x7f800000u) == 0x7f800000u;
+    }
+    return !bad;
+}
+
 /* reward r as int16 at 2^e, rounded to nearest (half away from zero), saturated and counted */
 static int16_t reward_fx(tq_dqn *a, float r, int e)
 {
@@ -416,16 +437,76 @@ static tq_status learn_fx(float *loss, float *grad_norm, tq_dqn *a)
     return TQ_OK;
 }
 
-tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
+/* The f32 learn step on two threads (exec.h, threads == 2, plain DQN): the work between the
+ * draws and the backward runs as two tasks of the host's parallel-for instead of one after
+ * the other, each with the fast kernels on one thread: first the two halves of the minibatch
+ * converted to float, then the target network's forward on s' (its own workspace) beside the
+ * online network's forward on s. The tasks write disjoint memory and compute exactly what
+ * the serial code computes, so the bits are those of one thread (the kernels give the same
+ * bits for any thread count). The backward and Adam then split over the threads inside. */
+typedef struct learn_job {
+    tq_dqn *a;
+    const uint64_t *idx;
+    tq_exec one; /* the agent's kernels on one thread */
+    tq_status st[2];
+} learn_job;
+
+/* half t of the minibatch: s, s', action, reward, done as tq_replay_sample_f32 fills them */
+static void sample_task(void *arg, int t)
 {
-    if (a == NULL)
-        return TQ_ERR_ARG;
-    if (a->cfg.numeric == TQ_NUMERIC_FX)
-        return learn_fx(loss, grad_norm, a);
+    const learn_job *j = arg;
+    tq_dqn *a = j->a;
+    const int n = a->cfg.batch;
+    tq_replay_fill_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b, j->idx,
+                       n * t / 2, n * (t + 1) / 2, &a->replay);
+}
+
+/* task 0: the target network on s' and the TD targets; task 1: the online network on s */
+static void forward_task(void *arg, int t)
+{
+    learn_job *j = arg;
+    tq_dqn *a = j->a;
+    const int n = a->cfg.batch;
+    if (t == 1) {
+        j->st[1] = net_forward_on(&j->one, a->q, a->ws, a->online, a->bs, n);
+        return;
+    }
+    j->st[0] = net_forward_on(&j->one, a->q_next, a->ws_target, a->target, a->bs_next, n);
+    if (j->st[0] == TQ_OK)
+        tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, a->cfg.gamma, n,
+                         TQ_NET_N_ACTIONS);
+}
+
+static int learn_two_tasks(const tq_dqn *a)
+{
+    const tq_exec *ex = a->exec;
+    return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads == 2 && ex->parallel_for &&
+           !a->cfg.double_dqn;
+}
+
+/* the minibatch and both forwards on two tasks (learn_job); the draws come first, on this
+ * thread, in tq_replay_sample_f32's order */
+static tq_status learn_forwards_2(tq_dqn *a)
+{
+    uint64_t idx[TQ_MAX_BATCH];
+    tq_status st = tq_replay_sample_idx(idx, &a->replay, &a->rng, a->cfg.batch);
+    if (st != TQ_OK)
+        return st;
+    learn_job j = {a, idx, *a->exec, {TQ_OK, TQ_OK}};
+    j.one.threads = 1, j.one.parallel_for = NULL, j.one.pool = NULL;
+    a->exec->parallel_for(a->exec->pool, sample_task, &j, 2);
+    a->exec->parallel_for(a->exec->pool, forward_task, &j, 2);
+    return j.st[0] != TQ_OK ? j.st[0] : j.st[1];
+}
+
+/* the minibatch, the target network's forward on s' with the TD targets, the online
+ * network's forward on s: one after the other */
+static tq_status learn_forwards_1(tq_dqn *a)
+{
     const tq_dqn_config *c = &a->cfg;
     const int n = c->batch, A = TQ_NET_N_ACTIONS;
-    tq_status st = tq_replay_sample_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b,
-                                        NULL, &a->replay, &a->rng, n);
+    tq_status st = tq_replay_sample_f32(a->bs, a->bs_next, a->action_b, a->reward_b,
+                                        a->done_b, NULL, &a->replay, &a->rng, n);
     if (st != TQ_OK)
         return st;
     if (c->double_dqn) {
@@ -444,7 +525,19 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
     } else {
         tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, c->gamma, n, A);
     }
-    if ((st = net_forward(a, a->q, a->ws, a->online, a->bs, n)) != TQ_OK)
+    return net_forward(a, a->q, a->ws, a->online, a->bs, n);
+}
+
+tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
+{
+    if (a == NULL)
+        return TQ_ERR_ARG;
+    if (a->cfg.numeric == TQ_NUMERIC_FX)
+        return learn_fx(loss, grad_norm, a);
+    const tq_dqn_config *c = &a->cfg;
+    const int n = c->batch, A = TQ_NET_N_ACTIONS;
+    tq_status st = learn_two_tasks(a) ? learn_forwards_2(a) : learn_forwards_1(a);
+    if (st != TQ_OK)
         return st;
     float l = 0.0f;
     st = tq_td_loss_f32(&l, a->dq, a->q, a->action_b, a->target_b, n, A, c->loss,
@@ -470,10 +563,7 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
     a->grad_steps++;
     /* numeric health at the step it happens: a finite gradient can still carry a weight out
      * of range (an overflowing update, a corrupt moment); the target is a copy of these */
-    for (size_t i = 0; i < TQ_NET_N_PARAMS; i++)
-        if (!isfinite(a->online[i]))
-            return TQ_ERR_RANGE;
-    return TQ_OK;
+    return all_finite(a->online, TQ_NET_N_PARAMS) ? TQ_OK : TQ_ERR_RANGE;
 }
 
 void tq_dqn_sync_target(tq_dqn *a)
@@ -492,10 +582,7 @@ int tq_dqn_weights_finite(const tq_dqn *a)
 {
     if (a->cfg.numeric == TQ_NUMERIC_FX)
         return 1; /* integers */
-    for (size_t i = 0; i < TQ_NET_N_PARAMS; i++)
-        if (!isfinite(a->online[i]) || !isfinite(a->target[i]))
-            return 0;
-    return 1;
+    return all_finite(a->online, TQ_NET_N_PARAMS) && all_finite(a->target, TQ_NET_N_PARAMS);
 }
 
 /* ---- the environment loop --------------------------------------------------------------- */

@@ -83,16 +83,19 @@ def main():
             pt.append(run(pcmd))
         print("threads %d, batch %d, kernels %s (isa %s), medians of %d rounds:" %
               (t, batch, args.kernels, tq[0].get("isa", "?"), args.rounds))
-        for key in ("train_step_ms", "train_step_cpu_ms", "forward_ms"):
+        for key in ("train_step_ms", "train_step_cpu_ms", "forward_ms", "forward_cpu_ms"):
             if any(key not in r for r in tq + pt):
                 continue  # an older program without this line
             a = statistics.median(r[key] for r in tq)
             b = statistics.median(r[key] for r in pt)
             print("  %-17s tinyq %8.3f  pytorch %8.3f  pytorch/tinyq %5.2fx" % (key, a, b, b / a))
-        g = statistics.median(r["train_gflops"] for r in tq)
+        g = statistics.median(r.get("train_cpu_gflops", r["train_gflops"]) for r in tq)
         share = statistics.median(r.get("train_peak_share", 0.0) for r in tq)
-        print("  tinyq train step %.1f GFLOP/s, %.0f %% of the measured %s peak x %d threads" %
-              (g, 100 * share, tq[0].get("peak_mix", "?"), t))
+        peak = statistics.median(r.get("peak_gflops_" + str(tq[0].get("peak_mix")), 0.0)
+                                 for r in tq)
+        print("  tinyq train step %.1f GFLOP/s per CPU second, %.0f %% of the measured %s peak"
+              " (%.1f GFLOP/s, one core, thread CPU time)" %
+              (g, 100 * share, tq[0].get("peak_mix", "?"), peak))
 
 
 if __name__ == "__main__":
