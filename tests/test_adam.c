@@ -11,6 +11,7 @@
 
 #include "tinyq/adam.h"
 #include "util/nn_check.h"
+#include "util/tasks.h"
 
 static void test_defaults(void **state)
 {
@@ -120,14 +121,6 @@ static void test_grad_norm_and_clip(void **state)
     assert_memory_equal(g, g0, sizeof g);
 }
 
-/* a "parallel-for" that runs the tasks in reverse order on this thread */
-static void reverse_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
-{
-    for (int t = ntasks - 1; t >= 0; t--)
-        fn(arg, t);
-    ++*(int *)pool;
-}
-
 /* split into 3 tasks: the same bits as the serial step, every element updated */
 static void test_adam_split_same_bits(void **state)
 {
@@ -142,7 +135,7 @@ static void test_adam_split_same_bits(void **state)
     uint32_t step[2] = {0, 0};
     int calls = 0;
     tq_exec ex;
-    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, 3, reverse_for, &calls), TQ_OK);
+    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, 3, tqt_reverse_for, &calls), TQ_OK);
     const tq_adam_config cfg = tq_adam_default_config();
     for (int k = 0; k < 2; k++) {
         p[k] = calloc(n, sizeof *p[k]), m[k] = calloc(n, sizeof *m[k]);

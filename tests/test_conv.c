@@ -15,6 +15,7 @@
 #include "tinyq/exec.h"
 #include "util/nn_check.h"
 #include "util/skip.h"
+#include "util/tasks.h"
 
 static float *alloc_f(size_t n)
 {
@@ -267,14 +268,6 @@ static void test_backward_finite_differences(void **state)
     }
 }
 
-/* a "parallel-for" that runs the tasks in reverse order on this thread */
-static void reverse_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
-{
-    (void)pool;
-    for (int t = ntasks - 1; t >= 0; t--)
-        fn(arg, t);
-}
-
 /* The fast kernels (the tap-chain products of the space-to-depth shapes included) on every
  * shape, AVX2 and AVX-512, 1 and 3 tasks: y, dX, dW and db within rounding of the
  * reference kernels, and the same bits for every ISA and task count */
@@ -309,7 +302,7 @@ static void test_fast_matches_reference(void **state)
         for (int isa = TQ_ISA_AVX2; isa <= best; isa++)
             for (int threads = 1; threads <= 3; threads += 2) {
                 tq_exec ex;
-                assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, reverse_for, NULL),
+                assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, tqt_reverse_for, NULL),
                                  TQ_OK);
                 ex.isa = isa;
                 const int k = runs++ ? 2 : 1;

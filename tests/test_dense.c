@@ -13,6 +13,7 @@
 #include "tinyq/exec.h"
 #include "util/nn_check.h"
 #include "util/skip.h"
+#include "util/tasks.h"
 
 static float *alloc_f(size_t n)
 {
@@ -99,14 +100,6 @@ static void test_backward_finite_differences(void **state)
     }
 }
 
-/* a "parallel-for" that runs the tasks in reverse order on this thread */
-static void reverse_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
-{
-    (void)pool;
-    for (int t = ntasks - 1; t >= 0; t--)
-        fn(arg, t);
-}
-
 /* The fast forward (from 8 samples on: Y^T = W X^T with W read in place, both transposes
  * through 4 x 4 blocks and scalar edges) against the double loop, for batches and sizes
  * that are and are not multiples of 4 and of the tiles; AVX2 and AVX-512, 1 and 3 tasks give
@@ -141,7 +134,7 @@ static void test_fast_forward(void **state)
         for (int isa = TQ_ISA_AVX2; isa <= best; isa++)
             for (int threads = 1; threads <= 3; threads += 2) {
                 tq_exec ex;
-                assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, reverse_for, NULL),
+                assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, tqt_reverse_for, NULL),
                                  TQ_OK);
                 ex.isa = isa;
                 tq_dense_forward_ex_f32(runs ? y : y0, s, x, w, b, n, in, out, &ex);

@@ -14,6 +14,7 @@
 #include "tinyq/gemm.h"
 #include "util/skip.h"
 #include "util/nn_check.h"
+#include "util/tasks.h"
 
 /* 2x3 * 3x2 by hand, in all four storage combinations */
 static void test_ref_small_by_hand(void **state)
@@ -197,14 +198,6 @@ static void fast_model(float *c, const float *a, const float *b, int m, int n, i
         }
 }
 
-/* a "parallel-for" that runs the tasks in reverse order on this thread and counts calls */
-static void reverse_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
-{
-    for (int t = ntasks - 1; t >= 0; t--)
-        fn(arg, t);
-    ++*(int *)pool;
-}
-
 /* tq_gemm_ex_f32 with the given ISA and threads on one case against the model (bit-exact),
  * the reference (rounding) and itself with B or A pre-packed / B read in place */
 static void check_fast_case(int m, int n, int k, unsigned flags, int isa, int threads,
@@ -224,7 +217,7 @@ static void check_fast_case(int m, int n, int k, unsigned flags, int isa, int th
     tqt_fill_uniform(b, nb, r, -1, 1);
     tqt_fill_uniform(c0, nc, r, -1, 1);
     tq_exec ex;
-    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, reverse_for, pool), TQ_OK);
+    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, tqt_reverse_for, pool), TQ_OK);
     ex.isa = isa;
     memcpy(c, c0, nc * sizeof *c), memcpy(cm, c0, nc * sizeof *c), memcpy(cref, c0, nc * sizeof *c);
     tq_gemm_ex_f32(c, ns ? s : NULL, a, b, m, n, k, lda, ldb, ldc, flags, &ex);
@@ -387,8 +380,9 @@ static void test_fast_taps_match_model(void **state)
                 for (int threads = 1; threads <= 3; threads += 2) {
                     int calls = 0;
                     tq_exec ex;
-                    assert_int_equal(
-                        tq_exec_init(&ex, TQ_KERNELS_FAST, threads, reverse_for, &calls), TQ_OK);
+                    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, tqt_reverse_for,
+                                                  &calls),
+                                     TQ_OK);
                     ex.isa = isas[i];
                     assert_true(tq_gemm_fast_ex(&ex));
                     tq_gemm_pack_a_ex_f32(ap, a, m, kt, kt, 0, &ex);
@@ -422,7 +416,7 @@ static void test_exec_init_checks(void **state)
     assert_int_equal(ex.isa, TQ_ISA_GENERIC);
     assert_int_equal(tq_exec_init(&ex, 7, 1, NULL, NULL), TQ_ERR_ARG);
     assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, 0, NULL, NULL), TQ_ERR_ARG);
-    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, TQ_MAX_THREADS + 1, reverse_for, &ex),
+    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, TQ_MAX_THREADS + 1, tqt_reverse_for, &ex),
                      TQ_ERR_ARG);
     assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, 2, NULL, NULL), TQ_ERR_ARG);
     assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, 1, NULL, NULL), TQ_OK);

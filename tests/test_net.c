@@ -24,6 +24,7 @@
 #include "util/net_golden.h"
 #include "util/skip.h"
 #include "util/nn_check.h"
+#include "util/tasks.h"
 
 #define GOLDEN_DIR "tests/data/"
 #define TOL 1e-4
@@ -540,14 +541,6 @@ static void test_memory_map_pinned(void **state)
 
 /* ---- fast kernels ----------------------------------------------------------------------- */
 
-/* a "parallel-for" that runs the tasks in reverse order on this thread and counts calls */
-static void reverse_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
-{
-    for (int t = ntasks - 1; t >= 0; t--)
-        fn(arg, t);
-    ++*(int *)pool;
-}
-
 typedef struct fast_run {
     float q_next[BATCH * 5], q[BATCH * 5], q1[5];
     float *grads;
@@ -601,7 +594,7 @@ static void test_fast_kernels_golden_and_deterministic(void **state)
     for (int isa = TQ_ISA_AVX2; isa <= best; isa++)
         for (int threads = 1; threads <= 3; threads += 2) {
             tq_exec ex;
-            assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, reverse_for, &calls),
+            assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, tqt_reverse_for, &calls),
                              TQ_OK);
             ex.isa = isa;
             fast_run *r = &runs[nruns++];
