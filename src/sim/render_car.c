@@ -67,7 +67,7 @@ static void axis_start(const car_axis *a, int o, int *s, int *counter)
 
 /* Background colour of canvas pixels along one row: painter's order over the non-car
  * polygons at pixel centres (x + 0.5, y + 0.5) in the draw list's coordinates (which carry
- * the sample path's +0.5 and the road's outline growth), half-open as sw_span. */
+ * the sample path's +0.5 and the road's outline growth), the centre rule of sw_span. */
 static void paint_background(const tq_renderer *r, const uint16_t *list, int n_list, int y_up,
                              int x0, int w, uint32_t *row)
 {
@@ -87,11 +87,9 @@ static void paint_background(const tq_renderer *r, const uint16_t *list, int n_l
             xl = xi < xl ? xi : xl;
             xr = xi > xr ? xi : xr;
         }
-        if (!(xl <= xr))
+        int a, b;
+        if (!rnd_centre_span(xl, xr, x0, w, &a, &b))
             continue;
-        int a = (int)ceilf(xl - 0.5f) - x0, b = (int)ceilf(xr - 0.5f) - x0;
-        a = a < 0 ? 0 : a;
-        b = b > w ? w : b;
         uint32_t col;
         memcpy(&col, pr->rgba, 4); /* memory order R, G, B, A */
         for (int x = a; x < b; x++)

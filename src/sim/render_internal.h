@@ -20,6 +20,7 @@
 
 #include <GL/gl.h>
 #include <GL/osmesa.h>
+#include <math.h>
 #include <stdio.h>
 
 #define CANVAS_W 1000.0
@@ -151,6 +152,21 @@ static inline void set_err(char *err, size_t err_len, const char *msg)
 {
     if (err != NULL && err_len > 0)
         snprintf(err, err_len, "%s", msg);
+}
+
+/* The centre rule of the software observation (render_sw.c) and of the car's background
+ * (render_car.c): a row whose centre the polygon's edges cross from xl to xr (its leftmost
+ * and rightmost crossings; xl > xr or NaN: none) covers the pixels or samples i whose centre
+ * i + 0.5 lies in [xl, xr); they are [*a, *b), counted from x0 and clipped to [0, w).
+ * Returns 0 if that is empty (*a, *b then unset when no edge crossed). */
+static inline int rnd_centre_span(float xl, float xr, int x0, int w, int *a, int *b)
+{
+    if (!(xl <= xr))
+        return 0;
+    int i0 = (int)ceilf(xl - 0.5f) - x0, i1 = (int)ceilf(xr - 0.5f) - x0;
+    *a = i0 < 0 ? 0 : i0;
+    *b = i1 > w ? w : i1;
+    return *a < *b;
 }
 
 /* osmesa_loader.c: loads r->osmesa_lib, its GL entry points, the GL buffers and a context,

@@ -34,10 +34,7 @@ static int sw_setup(sw_poly *sp, const float *v, int n, uint32_t col)
         ymax = y[i] > ymax ? y[i] : ymax;
     }
     /* rows whose centre j + 0.5 lies in [ymin, ymax) */
-    int j0 = (int)ceilf(ymin - 0.5f), j1 = (int)ceilf(ymax - 0.5f);
-    sp->j0 = j0 < 0 ? 0 : j0;
-    sp->j1 = j1 > OBS_FB_H ? OBS_FB_H : j1;
-    if (sp->j0 >= sp->j1)
+    if (!rnd_centre_span(ymin, ymax, 0, OBS_FB_H, &sp->j0, &sp->j1))
         return 0;
     /* per edge: y range [lo, hi) and x at y = 0 plus slope, so a row costs no division */
     int ne = 0;
@@ -68,12 +65,7 @@ static int sw_span(const sw_poly *sp, int j, int *a, int *b)
             xr = xi > xr ? xi : xr;
         }
     }
-    if (!(xl <= xr))
-        return 0; /* no edge crossed (degenerate polygon) */
-    int i0 = (int)ceilf(xl - 0.5f), i1 = (int)ceilf(xr - 0.5f);
-    *a = i0 < 0 ? 0 : i0;
-    *b = i1 > OBS_FB_W ? OBS_FB_W : i1;
-    return *a < *b;
+    return rnd_centre_span(xl, xr, 0, OBS_FB_W, a, b); /* none if no edge crossed */
 }
 
 /* A sample row as runs: run k covers [x[k], x[k + 1]) (x[n] = OBS_FB_W) in colour c[k]. */
