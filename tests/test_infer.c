@@ -42,15 +42,6 @@ static void write_bytes(const char *name, const void *data, size_t n)
         fail_msg("%s", err);
 }
 
-/* whole file into a NUL-terminated malloc()ed string */
-static char *slurp(const char *path)
-{
-    char *s;
-    if (tqt_slurp_path(path, &s) < 0)
-        fail_msg("cannot read %s", path);
-    return s;
-}
-
 /* Runs `tinyq ARGS`; stdout and stderr into *out, *err (free them). prefix goes before the
  * program (e.g. "cat x |"). Returns the exit status. */
 static int run_tinyq(char **out, char **err, const char *prefix, const char *args)
@@ -501,7 +492,7 @@ static void test_file_write_atomic(void **state)
     snprintf(path, sizeof path, "%s/f", dir);
     assert_int_equal(tq_file_write_atomic(err, path, "old", 3, sizeof err), TQ_OK);
     assert_int_equal(tq_file_write_atomic(err, path, "newer", 5, sizeof err), TQ_OK);
-    char *s = slurp(path);
+    char *s = tqt_slurp_must(path, NULL);
     assert_string_equal(s, "newer");
     free(s);
     assert_int_equal(count_entries(dir), 1); /* no temporary left behind */

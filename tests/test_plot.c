@@ -42,14 +42,6 @@ static void write_text(const char *rel, const char *text)
         fail_msg("%s", err);
 }
 
-static char *slurp(const char *path)
-{
-    char *s;
-    if (tqt_slurp_path(path, &s) < 0)
-        fail_msg("cannot read %s", path);
-    return s;
-}
-
 static int exists(const char *rel)
 {
     char path[512];
@@ -73,7 +65,7 @@ static int run_plot(char **err, const char *args)
     int rc = system(cmd);
     free(cmd);
     assert_true(rc != -1 && WIFEXITED(rc));
-    *err = slurp(e);
+    *err = tqt_slurp_must(e, NULL);
     return WEXITSTATUS(rc);
 }
 
@@ -453,7 +445,7 @@ static void test_plot_bad_input(void **state)
 
     char *s;
     path_in_tmp(path, sizeof path, "out/score.png");
-    s = slurp(path);
+    s = tqt_slurp_must(path, NULL);
     assert_string_equal(s, "earlier");
     free(s);
     assert_false(exists("out/loss.png") || exists("out/filters.png"));

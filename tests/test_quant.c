@@ -19,6 +19,7 @@
 #include "tinyq/quant.h"
 #include "tinyq/rng.h"
 #include "util/program.h"
+#include "util/slurp.h"
 #include "util/tmpdir.h"
 
 #define STACK_FLOATS ((size_t)TQ_NET_IN_SIZE)
@@ -46,22 +47,6 @@ static const char *p_of(char *p, size_t cap, const char *name)
     return p;
 }
 
-static uint8_t *slurp(const char *path, size_t *n)
-{
-    FILE *f = fopen(path, "rb");
-    assert_non_null(f);
-    fseek(f, 0, SEEK_END);
-    long len = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    uint8_t *b = malloc((size_t)len + 1);
-    assert_non_null(b);
-    assert_int_equal(fread(b, 1, (size_t)len, f), (size_t)len);
-    fclose(f);
-    b[len] = 0;
-    *n = (size_t)len;
-    return b;
-}
-
 static void spit(const char *path, const void *d, size_t n)
 {
     FILE *f = fopen(path, "wb");
@@ -73,7 +58,7 @@ static void spit(const char *path, const void *d, size_t n)
 static float *stacks(const char *path, size_t *n)
 {
     size_t bytes;
-    uint8_t *b = slurp(path, &bytes);
+    uint8_t *b = (uint8_t *)tqt_slurp_must(path, &bytes);
     assert_true(bytes % (STACK_FLOATS * 4) == 0);
     float *x = malloc(bytes);
     assert_non_null(x);
@@ -404,7 +389,7 @@ static void test_commands(void **state)
              dir, dir);
     assert_int_equal(run(args, b, err, sizeof err), 0);
     size_t na, nb;
-    uint8_t *ta = slurp(a, &na), *tb = slurp(b, &nb);
+    uint8_t *ta = (uint8_t *)tqt_slurp_must(a, &na), *tb = (uint8_t *)tqt_slurp_must(b, &nb);
     assert_true(na > 0 && na == nb && memcmp(ta, tb, na) == 0);
     free(ta);
     free(tb);
@@ -416,7 +401,7 @@ static void test_commands(void **state)
     /* an int8 file of the earlier format (int8 fc2 weights): refused, with what to do */
     {
         size_t n;
-        uint8_t *t = slurp(p_of(p, sizeof p, "x7s8.safetensors"), &n);
+        uint8_t *t = (uint8_t *)tqt_slurp_must(p_of(p, sizeof p, "x7s8.safetensors"), &n);
         char *hit = strstr((char *)t + 8, "\"fc2.weight\":{\"dtype\":\"I16\"");
         assert_non_null(hit);
         memcpy(hit + 23, "I8\" ", 4); /* same header length: "I8" then a blank */
@@ -459,7 +444,7 @@ static void test_commands(void **state)
     /* an int8 file with a wrong scale: the multipliers no longer agree */
     size_t n;
     snprintf(p, sizeof p, "%s/x7s8.safetensors", dir);
-    uint8_t *f = slurp(p, &n);
+    uint8_t *f = (uint8_t *)tqt_slurp_must(p, &n);
     char *hdr = (char *)f + 8;
     char *key = strstr(hdr, "\"h2.scale\"");
     assert_non_null(key);
@@ -482,7 +467,7 @@ static void test_commands(void **state)
     /* ... and one with a wrong shape */
     snprintf(p, sizeof p, "%s/x7s8.safetensors", dir);
     free(f);
-    f = slurp(p, &n);
+    f = (uint8_t *)tqt_slurp_must(p, &n);
     char *sh = strstr((char *)f + 8, "\"shape\":[256,2592]");
     assert_non_null(sh);
     memcpy(sh, "\"shape\":[256,2593]", 18);
@@ -511,7 +496,7 @@ static void test_commands(void **state)
              dir);
     assert_int_equal(run(args, "/dev/null", err, sizeof err), 0);
     snprintf(p, sizeof p, "%s/obs.h", dir);
-    f = slurp(p, &n);
+    f = (uint8_t *)tqt_slurp_must(p, &n);
     assert_non_null(strstr((char *)f, "#define TQ_OBS_N 5\n#define TQ_OBS_FRAMES 5\n"));
     assert_non_null(strstr((char *)f, "{0, 0, 0, 0},\n    {0, 0, 0, 1},"));
     free(f);
@@ -527,7 +512,7 @@ static void test_report(void **state)
              "'%s/s0.f32' --input '%s/s1.f32'", dir, dir, dir);
     assert_int_equal(run(args, out, err, sizeof err), 0);
     size_t n;
-    char *r = (char *)slurp(out, &n);
+    char *r = tqt_slurp_must(out, &n);
     char *last = r + n - 1;
     while (last > r && last[-1] != '\n')
         last--;
@@ -580,7 +565,7 @@ static void test_make_mcu_without_tools(void **state)
         int rc = system(cmd);
         assert_true(rc != -1 && WIFEXITED(rc) && WEXITSTATUS(rc) != 0);
         size_t n;
-        char *out = (char *)slurp(path, &n);
+        char *out = tqt_slurp_must(path, &n);
         if (!strstr(out, want[i]))
             fail_msg("make mcu-tools said: %s", out);
         free(out);

@@ -1,8 +1,13 @@
 /* tinyq tests — reading a whole file into memory. */
 #include "slurp.h"
 
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
+
+#include <cmocka.h>
 
 long tqt_slurp(const char *dir, const char *name, char **out)
 {
@@ -29,4 +34,15 @@ long tqt_slurp_path(const char *path, char **out)
     }
     fclose(f);
     return *out ? n : -1;
+}
+
+char *tqt_slurp_must(const char *path, size_t *n)
+{
+    char *s;
+    long len = tqt_slurp_path(path, &s);
+    if (len < 0)
+        fail_msg("cannot read %s", path);
+    if (n)
+        *n = (size_t)len;
+    return s;
 }

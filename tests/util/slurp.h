@@ -2,10 +2,15 @@
 #ifndef TINYQ_TESTS_SLURP_H
 #define TINYQ_TESTS_SLURP_H
 
+#include <stddef.h>
+
 /* Reads dir/name into *out (malloc'd, NUL-terminated; free it) and returns its size, or -1
  * with *out NULL when it cannot be opened. */
 long tqt_slurp(const char *dir, const char *name, char **out);
 /* The same for a path. */
 long tqt_slurp_path(const char *path, char **out);
+/* The whole file at path (malloc'd, NUL-terminated; free it), its size in *n (n may be NULL);
+ * fails the running CMocka test ("cannot read PATH") when it cannot be read. */
+char *tqt_slurp_must(const char *path, size_t *n);
 
 #endif /* TINYQ_TESTS_SLURP_H */
