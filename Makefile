@@ -58,8 +58,9 @@ TOOL_OBJ := $(TOOL_SRC:%.c=$(BUILD)/obj/%.o)
 # the fx learn run shared by `tinyq learn` and the training firmware (issue 11)
 TOOL_OBJ += $(BUILD)/obj/tools/mcu/learn.o
 TEST_UOBJ:= $(TEST_UTIL:%.c=$(BUILD)/obj/%.o)
-# program objects the tests exercise directly (test_infer: the file helpers)
-TEST_TOOL_OBJ := $(BUILD)/obj/tools/tinyq/fileio.o
+# program objects the tests exercise directly (test_infer: the file helpers; test_net,
+# test_net_fx: the golden vectors' inputs, which `tinyq bench fx` uses too)
+TEST_TOOL_OBJ := $(BUILD)/obj/tools/tinyq/fileio.o $(BUILD)/obj/tools/tinyq/net_golden.o
 TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 
 LIB      := $(BUILD)/libtinyq.a
@@ -95,8 +96,6 @@ $(BUILD)/obj/tools/tinyq/report_mcu.o: CFLAGS += -DTQ_SOURCE_DIR='"$(CURDIR)"'
 # carry the Makefile's VERSION in their metadata
 TOOL_LIBS := -linih
 $(BUILD)/obj/tools/tinyq/model_file.o: CFLAGS = $(CFLAGS_HOST) -DTQ_VERSION_STRING='"$(VERSION)"'
-# bench_fx.c compiles the tests' golden inputs in (tests/util/net_golden.c)
-$(BUILD)/obj/tools/tinyq/bench_fx.o: tests/util/net_golden.c
 
 $(BUILD)/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)

@@ -21,17 +21,17 @@
 #include "tinyq/adam.h"
 #include "tinyq/loss.h"
 #include "tinyq/net.h"
-#include "util/net_golden.h"
+#include "../tools/tinyq/net_golden.h"
 #include "util/skip.h"
 #include "util/nn_check.h"
 #include "util/tasks.h"
 
 #define GOLDEN_DIR "tests/data/"
 #define TOL 1e-4
-#define SEED TQT_GOLDEN_SEED
-#define STREAM TQT_GOLDEN_STREAM
-#define SALT2 TQT_GOLDEN_SALT2
-#define BATCH TQT_GOLDEN_BATCH
+#define SEED TQ_GOLDEN_SEED
+#define STREAM TQ_GOLDEN_STREAM
+#define SALT2 TQ_GOLDEN_SALT2
+#define BATCH TQ_GOLDEN_BATCH
 #define GAMMA 0.99f
 #define MAX_NORM 1.0f
 #define FC1_STRIDE 61
@@ -133,8 +133,8 @@ static void expect_scalar(const char *what, double got, double want)
 
 /* ---- the generator's inputs, rebuilt ------------------------------------------------------ */
 
-#define golden_params tqt_golden_params
-#define golden_input tqt_golden_input
+#define golden_params tq_golden_params
+#define golden_input tq_golden_input
 
 typedef struct fixture {
     float *params, *params0, *tparams, *grads, *m, *v, *ws, *s, *s2;

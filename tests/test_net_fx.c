@@ -1,5 +1,5 @@
 /* tinyq tests — the fx network (net_fx.h) against the float32 network on the golden inputs
- * (tests/util/net_golden.h: the parameters and observation batches of tests/data/net_golden.*,
+ * (tools/tinyq/net_golden.h: the parameters and observation batches of tests/data/net_golden.*,
  * for which test_net.c checks the f32 network against PyTorch).
  *
  * Each fx result is compared with the f32 network run on the SAME values: the fx parameters
@@ -27,10 +27,10 @@
 #include "tinyq/loss.h"
 #include "tinyq/net.h"
 #include "tinyq/net_fx.h"
-#include "util/net_golden.h"
+#include "../tools/tinyq/net_golden.h"
 #include "util/nn_check.h"
 
-#define B TQT_GOLDEN_BATCH
+#define B TQ_GOLDEN_BATCH
 #define NP TQ_NET_N_PARAMS
 #define OFF_TEST 5000 /* an element of conv2.weight */
 
@@ -57,7 +57,7 @@ static fx_fixture *fixture_new(void)
 {
     fx_fixture *f = xcalloc(1, sizeof *f);
     f->pf = xcalloc(NP, 4), f->pd = xcalloc(NP, 4), f->p = xcalloc(NP, 2);
-    tqt_golden_params(f->pf);
+    tq_golden_params(f->pf);
     assert_int_equal(tq_net_fx_from_f32(f->p, &f->sc, f->pf), TQ_OK);
     tq_net_fx_to_f32(f->pd, f->p, &f->sc);
     size_t nt;
@@ -79,8 +79,8 @@ static fx_fixture *fixture_new(void)
     const size_t nx = (size_t)B * TQ_NET_IN_SIZE;
     f->s = xcalloc(nx, 4), f->s2 = xcalloc(nx, 4), f->sd = xcalloc(nx, 4), f->s2d = xcalloc(nx, 4);
     f->x = xcalloc(nx, 2), f->x2 = xcalloc(nx, 2);
-    tqt_golden_input(f->s, 0);
-    tqt_golden_input(f->s2, TQT_GOLDEN_SALT2);
+    tq_golden_input(f->s, 0);
+    tq_golden_input(f->s2, TQ_GOLDEN_SALT2);
     assert_int_equal(tq_fx16_from_f32(f->x, &f->e_x, f->s, nx, 15), TQ_OK);
     assert_int_equal(tq_fx16_from_f32(f->x2, &f->e_x2, f->s2, nx, 15), TQ_OK);
     tq_fx16_to_f32(f->sd, f->x, nx, f->e_x);

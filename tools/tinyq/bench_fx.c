@@ -30,14 +30,13 @@
 #include "cli.h"
 #include "cmds.h"
 #include "fileio.h"
+#include "net_golden.h"
 #include "tinyq/adam.h"
 #include "tinyq/checkpoint.h"
 #include "tinyq/dqn.h"
 #include "tinyq/loss.h"
 #include "tinyq/net.h"
 #include "tinyq/net_fx.h"
-/* the golden vectors' parameters and inputs, as the tests build them */
-#include "../../tests/util/net_golden.c"
 
 #define NP TQ_NET_N_PARAMS
 #define CMD "bench fx"
@@ -172,13 +171,6 @@ static tq_status f32_learn(nets *n, float *loss, const float *s, const uint8_t *
 
 /* ---- part 1: golden inputs ---------------------------------------------------------------------- */
 
-/* tqt_golden_input's values as gray levels (it returns them / 255) */
-static void golden_gray(uint8_t *g, size_t count, uint32_t salt)
-{
-    for (size_t i = 0; i < count; i++)
-        g[i] = (uint8_t)(((uint32_t)i * 2654435761u + salt) >> 24);
-}
-
 typedef struct batch {
     uint8_t *gs, *gs2; /* observations, gray levels */
     float *s, *s2;     /* gray / 255 */
@@ -231,12 +223,12 @@ static int part_golden(nets *nt_, batch *b, int n)
 {
     float *p0 = nt_->tp; /* scratch: original float params */
     float *pd = nt_->p;  /* fx params as floats */
-    tqt_golden_params(p0);
+    tq_golden_params(p0);
     tq_status st = quantize_params(nt_->px, &nt_->sc, pd, p0, 14);
     if (st != TQ_OK)
         return tq_cli_fail(CMD, "quantizing the parameters", st);
-    golden_gray(b->gs, (size_t)n * TQ_NET_IN_SIZE, 0);
-    golden_gray(b->gs2, (size_t)n * TQ_NET_IN_SIZE, TQT_GOLDEN_SALT2);
+    tq_golden_gray(b->gs, (size_t)n * TQ_NET_IN_SIZE, 0);
+    tq_golden_gray(b->gs2, (size_t)n * TQ_NET_IN_SIZE, TQ_GOLDEN_SALT2);
     for (int i = 0; i < n; i++) {
         b->a[i] = (uint8_t)((3 * i + 1) % 5);
         b->r[i] = (float)(i % 7 - 3) * 0.25f;
