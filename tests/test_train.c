@@ -478,6 +478,10 @@ static void test_eval(void **state)
                         "--max-steps 40 --stacks nodir/st.f32"),
                      1);
     expect_err("tinyq eval: cannot write nodir/st.f32");
+    assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1 --seed 5 "
+                        "--max-steps 40 --actions nodir/a.txt"),
+                     1);
+    expect_err("tinyq eval: cannot write nodir/a.txt");
     assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1"), 2);
     expect_err("--seed S are required");
     assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1 --seed 0 --renderer x"),

@@ -50,6 +50,19 @@ static void eval_usage(FILE *f)
                "                   tinyq infer and of int8 calibration; written whole or not at all\n");
 }
 
+/* Opens an output file's temporary (*is_open = 1); 1 with a message if that fails or if
+ * e_before, an error met getting ready for the file (ENOMEM for its buffer), is not 0. */
+static int out_open(tq_outfile *o, const char *path, int e_before, int *is_open)
+{
+    int e = e_before ? e_before : tq_outfile_open(o, path);
+    if (e != 0) {
+        fprintf(stderr, "tinyq " CMD ": cannot write %s: %s\n", path, strerror(e));
+        return 1;
+    }
+    *is_open = 1;
+    return 0;
+}
+
 /* Finishes an output file (kept if !failed, else removed); 1 with a message if that fails. */
 static int out_close(tq_outfile *o, const char *path, int failed, int durable)
 {
@@ -182,24 +195,16 @@ int tq_cmd_eval(int argc, char **argv)
     int rcode = 0, actions_open = 0, stacks_open = 0;
     tq_outfile actions, stacks;
     float *xs = NULL; /* (TQ_NET_IN_SIZE) the stack as the network input, for --stacks */
-    if (actions_path) {
-        int e = tq_outfile_open(&actions, actions_path);
-        if (e != 0) {
-            fprintf(stderr, "tinyq " CMD ": cannot write %s: %s\n", actions_path, strerror(e));
-            rcode = 1;
-            goto done;
-        }
-        actions_open = 1;
+    if (actions_path && out_open(&actions, actions_path, 0, &actions_open)) {
+        rcode = 1;
+        goto done;
     }
     if (stacks_path) {
         xs = malloc((size_t)TQ_NET_IN_SIZE * sizeof *xs);
-        int e = xs ? tq_outfile_open(&stacks, stacks_path) : ENOMEM;
-        if (e != 0) {
-            fprintf(stderr, "tinyq " CMD ": cannot write %s: %s\n", stacks_path, strerror(e));
+        if (out_open(&stacks, stacks_path, xs ? 0 : ENOMEM, &stacks_open)) {
             rcode = 1;
             goto done;
         }
-        stacks_open = 1;
     }
     if (video_path) {
         signal(SIGPIPE, SIG_IGN);
