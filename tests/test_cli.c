@@ -58,16 +58,7 @@ static int teardown(void **state)
 }
 
 /* runs tinyq ARGS in dir; returns the status; *out and *err what it wrote (free them) */
-static int tq(char **out, char **err, const char *fmt, ...)
-{
-    char args[1024], prefix[512];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(args, sizeof args, fmt, ap);
-    va_end(ap);
-    snprintf(prefix, sizeof prefix, "cd '%s' &&", dir);
-    return tqt_run_tinyq(dir, prefix, args, NULL, out, err);
-}
+#define tq(out, err, ...) tqt_run_tinyq_in(dir, "", NULL, out, err, __VA_ARGS__)
 
 static void test_table_covers_every_command(void **state)
 {

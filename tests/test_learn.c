@@ -24,16 +24,7 @@ static const char *tinyq_bin;
 enum { N_ACT = 12, FRAME = 84 * 84 };
 
 /* tinyq ARGS in dir, stdout and stderr captured (free them) */
-static int tq(const char *prefix, char **out, char **err, const char *fmt, ...)
-{
-    char args[4096], pre[1024];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(args, sizeof args, fmt, ap);
-    va_end(ap);
-    snprintf(pre, sizeof pre, "cd '%s' && %s", dir, prefix);
-    return tqt_run_tinyq(dir, pre, args, NULL, out, err);
-}
+#define tq(prefix, out, err, ...) tqt_run_tinyq_in(dir, prefix, NULL, out, err, __VA_ARGS__)
 
 static void write_file(const char *name, const void *p, size_t n)
 {

@@ -47,13 +47,10 @@ static int setup(void **state)
     (void)state;
     if (tqt_tmpdir_make(dir, sizeof dir, "soak") != 0)
         return -1;
-    char prefix[512];
-    snprintf(prefix, sizeof prefix, "cd '%s' &&", dir);
-    return tqt_run_tinyq(dir, prefix,
-                         "train --episodes 6 --out run --seed 4 --replay_capacity 50 "
-                         "--max_episode_steps 40 --batch_size 4 --action_repeat 3 "
-                         "--learning_starts 10 --checkpoint_every 2",
-                         ">/dev/null", NULL, NULL) == 0
+    return tqt_run_tinyq_in(dir, "", ">/dev/null", NULL, NULL,
+                            "train --episodes 6 --out run --seed 4 --replay_capacity 50 "
+                            "--max_episode_steps 40 --batch_size 4 --action_repeat 3 "
+                            "--learning_starts 10 --checkpoint_every 2") == 0
                ? 0
                : -1;
 }

@@ -40,13 +40,10 @@ static char dir[256];
 /* runs `tinyq ARGS` (printf-style) in dir, stdout/stderr to dir/out.txt, dir/stderr.txt */
 static int tq(const char *fmt, ...)
 {
-    char args[2048], prefix[512];
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(args, sizeof args, fmt, ap);
+    int rc = tqt_run_tinyq_v(dir, "", ">out.txt", NULL, NULL, fmt, ap);
     va_end(ap);
-    snprintf(prefix, sizeof prefix, "cd '%s' &&", dir);
-    int rc = tqt_run_tinyq(dir, prefix, args, ">out.txt", NULL, NULL);
     assert_true(rc >= 0);
     return rc;
 }
@@ -93,10 +90,8 @@ static int setup(void **state)
     if (tqt_tmpdir_make(dir, sizeof dir, "train") != 0)
         return -1;
     /* the reference: 4 uninterrupted episodes */
-    char prefix[512];
-    snprintf(prefix, sizeof prefix, "cd '%s' &&", dir);
-    return tqt_run_tinyq(dir, prefix, "train --episodes 4 --out ref --seed 3 " TINY, ">/dev/null",
-                         NULL, NULL) == 0 ? 0 : -1;
+    return tqt_run_tinyq_in(dir, "", ">/dev/null", NULL, NULL,
+                            "train --episodes 4 --out ref --seed 3 " TINY) == 0 ? 0 : -1;
 }
 
 static int teardown(void **state)

@@ -1,6 +1,7 @@
 /* tinyq tests — locating and running the `tinyq` program. */
 #define _XOPEN_SOURCE 700 /* realpath */
 #include "program.h"
+#include "slurp.h"
 
 #include <limits.h>
 
@@ -34,32 +35,12 @@ const char *tqt_program_init(const char *argv0)
     return tinyq_bin;
 }
 
-/* the whole file as a NUL-terminated malloc()ed string ("" if unreadable) */
-static char *slurp(const char *path)
+/* the whole file as a NUL-terminated malloc()ed string ("" if unreadable; NULL without memory) */
+static char *slurp_or_empty(const char *path)
 {
-    FILE *f = fopen(path, "rb");
-    size_t n = 0, cap = 4096;
-    char *s = malloc(cap);
-    if (s == NULL) {
-        if (f)
-            fclose(f);
-        return NULL;
-    }
-    if (f != NULL) {
-        size_t got;
-        while ((got = fread(s + n, 1, cap - n - 1, f)) > 0) {
-            n += got;
-            if (cap - n - 1 == 0) {
-                char *t = realloc(s, 2 * cap);
-                if (t == NULL)
-                    break;
-                s = t;
-                cap *= 2;
-            }
-        }
-        fclose(f);
-    }
-    s[n] = '\0';
+    char *s;
+    if (tqt_slurp_path(path, &s) < 0 && (s = malloc(1)) != NULL)
+        s[0] = '\0';
     return s;
 }
 
@@ -89,8 +70,35 @@ int tqt_run_tinyq(const char *dir, const char *prefix, const char *args, const c
     int rc = system(cmd);
     free(cmd);
     if (out != NULL)
-        *out = stdout_to == NULL ? slurp(opath) : NULL;
+        *out = stdout_to == NULL ? slurp_or_empty(opath) : NULL;
     if (err != NULL)
-        *err = slurp(epath);
+        *err = slurp_or_empty(epath);
     return rc != -1 && WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+int tqt_run_tinyq_v(const char *dir, const char *prefix, const char *stdout_to, char **out,
+                    char **err, const char *fmt, va_list ap)
+{
+    char args[4096], pre[1024];
+    int n = vsnprintf(args, sizeof args, fmt, ap);
+    if (n < 0 || (size_t)n >= sizeof args ||
+        (size_t)snprintf(pre, sizeof pre, "cd '%s' && %s", dir, prefix) >= sizeof pre)
+    {
+        if (out != NULL)
+            *out = NULL;
+        if (err != NULL)
+            *err = NULL;
+        return -1; /* a command cut short would run something else */
+    }
+    return tqt_run_tinyq(dir, pre, args, stdout_to, out, err);
+}
+
+int tqt_run_tinyq_in(const char *dir, const char *prefix, const char *stdout_to, char **out,
+                     char **err, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    int rc = tqt_run_tinyq_v(dir, prefix, stdout_to, out, err, fmt, ap);
+    va_end(ap);
+    return rc;
 }

@@ -3,6 +3,7 @@
 #ifndef TINYQ_TESTS_PROGRAM_H
 #define TINYQ_TESTS_PROGRAM_H
 
+#include <stdarg.h>
 #include <stddef.h>
 
 /* From the test binary's argv[0] (BUILD/tests/test_x) writes BUILD/tinyq into out. */
@@ -21,5 +22,13 @@ const char *tqt_program_init(const char *argv0);
  * (libOSMesa keeps its framebuffers to the end), written to DIR/lsan.supp. */
 int tqt_run_tinyq(const char *dir, const char *prefix, const char *args, const char *stdout_to,
                   char **out, char **err);
+
+/* tqt_run_tinyq with `cd 'DIR' && PREFIX` before the program (the run's files, relative
+ * paths included, are in dir) and ARGS made from a printf format. */
+int tqt_run_tinyq_in(const char *dir, const char *prefix, const char *stdout_to, char **out,
+                     char **err, const char *fmt, ...) __attribute__((format(printf, 6, 7)));
+/* The same with a va_list, for a test's own printf-style wrapper. */
+int tqt_run_tinyq_v(const char *dir, const char *prefix, const char *stdout_to, char **out,
+                    char **err, const char *fmt, va_list ap) __attribute__((format(printf, 6, 0)));
 
 #endif /* TINYQ_TESTS_PROGRAM_H */
