@@ -41,34 +41,16 @@ static tq_dqn_config cfg(void)
     return c;
 }
 
-static void *agent(tq_dqn *a, const tq_dqn_config *c, uint64_t seed)
-{
-    void *mem = tqt_dqn_new(a, c, seed);
-    assert_non_null(mem);
-    return mem;
-}
-
-static void episodes(tq_dqn *a, tq_env *env, uint64_t first, int n)
-{
-    for (int e = 0; e < n; e++) {
-        assert_int_equal(tq_dqn_episode_begin(a, env, first + (uint64_t)e, 1), TQ_OK);
-        tq_dqn_step_info info;
-        do
-            assert_int_equal(tq_dqn_episode_step(&info, a, env), TQ_OK);
-        while (!info.done);
-    }
-}
-
 static void test_round_trip_continues_identically(void **state)
 {
     (void)state;
     tq_dqn_config c = cfg();
     tq_dqn a, b;
-    void *ma = agent(&a, &c, 11), *mb = agent(&b, &c, 999);
+    void *ma = tqt_dqn_new(&a, &c, 11), *mb = tqt_dqn_new(&b, &c, 999);
     tqt_side_env e;
     tq_env env;
     tqt_side_env_make(&env, &e, 12);
-    episodes(&a, &env, 100, 4); /* 52 entries through a 40-entry ring */
+    tqt_dqn_episodes(&a, &env, 100, 4); /* 52 entries through a 40-entry ring */
     const uint8_t user[5] = {1, 2, 3, 4, 5};
     uint32_t size = tq_replay_size(&a.replay);
     uint64_t first = a.replay.total - size;
@@ -95,8 +77,8 @@ static void test_round_trip_continues_identically(void **state)
     tq_env env2;
     tqt_side_env_make(&env2, &e2, 12);
     e2.frames = e.frames; /* the corner pixel counts frames */
-    episodes(&a, &env, 200, 3);
-    episodes(&b, &env2, 200, 3);
+    tqt_dqn_episodes(&a, &env, 200, 3);
+    tqt_dqn_episodes(&b, &env2, 200, 3);
     assert_true(a.grad_steps > 20 && a.grad_steps == b.grad_steps);
     assert_memory_equal(a.online, b.online, (size_t)TQ_NET_N_PARAMS * 4);
     assert_memory_equal(a.target, b.target, (size_t)TQ_NET_N_PARAMS * 4);
@@ -127,7 +109,7 @@ static void test_round_trip_continues_identically(void **state)
     tq_dqn_config c2 = c;
     c2.gamma = 0.9f;
     tq_dqn d;
-    void *md = agent(&d, &c2, 1);
+    void *md = tqt_dqn_new(&d, &c2, 1);
     float w0 = d.online[0];
     assert_int_equal(tq_checkpoint_load(&d, &what, buf, written, zcrc), TQ_ERR_ARG);
     assert_non_null(strstr(what, "config"));

@@ -33,13 +33,6 @@ static tq_dqn_config small_config(void)
     return c;
 }
 
-static void *new_agent(tq_dqn *a, const tq_dqn_config *c, uint64_t seed)
-{
-    void *mem = tqt_dqn_new(a, c, seed);
-    assert_non_null(mem);
-    return mem;
-}
-
 /* runs agent steps until `steps` have been taken; returns the mean reward of the last 100 */
 static double run_steps(tq_dqn *a, const tq_env *env, long steps, uint64_t seed)
 {
@@ -63,7 +56,7 @@ static void test_learns_bandit(void **state)
     (void)state;
     tq_dqn_config c = small_config();
     tq_dqn a;
-    void *mem = new_agent(&a, &c, 7);
+    void *mem = tqt_dqn_new(&a, &c, 7);
     tqt_side_env e;
     tq_env env;
     tqt_side_env_make(&env, &e, 20);
@@ -94,7 +87,7 @@ static void test_repeat_early_end_termination(void **state)
     c.no_reward_steps = 4;
     c.learning_starts = 1000000; /* no learning here */
     tq_dqn a;
-    void *mem = new_agent(&a, &c, 1);
+    void *mem = tqt_dqn_new(&a, &c, 1);
     tqt_side_env e;
     tq_env env;
     tqt_side_env_make(&env, &e, 1000);
@@ -138,7 +131,7 @@ static void test_deterministic(void **state)
     c.grad_clip = 1.0f;
     c.train_freq = 2;
     tq_dqn a, b;
-    void *ma = new_agent(&a, &c, 99), *mb = new_agent(&b, &c, 99);
+    void *ma = tqt_dqn_new(&a, &c, 99), *mb = tqt_dqn_new(&b, &c, 99);
     tqt_side_env ea, eb;
     tq_env enva, envb;
     tqt_side_env_make(&enva, &ea, 15);
@@ -150,7 +143,7 @@ static void test_deterministic(void **state)
     assert_memory_equal(a.adam_v, b.adam_v, (size_t)TQ_NET_N_PARAMS * 4);
     /* another seed gives other weights */
     tq_dqn d;
-    void *md = new_agent(&d, &c, 100);
+    void *md = tqt_dqn_new(&d, &c, 100);
     assert_true(memcmp(d.online, a.online, 4096) != 0);
     free(ma);
     free(mb);
@@ -164,7 +157,7 @@ static void test_nonfinite_stops(void **state)
     c.learning_starts = 0;
     c.batch = 4;
     tq_dqn a;
-    void *mem = new_agent(&a, &c, 3);
+    void *mem = tqt_dqn_new(&a, &c, 3);
     tqt_side_env e;
     tq_env env;
     tqt_side_env_make(&env, &e, 100);
@@ -197,7 +190,7 @@ static void test_nonfinite_weight_at_step(void **state)
     c.batch = 4;
     c.train_freq = 1;
     tq_dqn a;
-    void *mem = new_agent(&a, &c, 3);
+    void *mem = tqt_dqn_new(&a, &c, 3);
     tqt_side_env e;
     tq_env env;
     tqt_side_env_make(&env, &e, 100);

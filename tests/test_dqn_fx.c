@@ -37,13 +37,6 @@ static tq_dqn_config fx_config(void)
     return c;
 }
 
-static void *new_agent(tq_dqn *a, const tq_dqn_config *c, uint64_t seed)
-{
-    void *mem = tqt_dqn_new(a, c, seed);
-    assert_non_null(mem);
-    return mem;
-}
-
 /* agent steps without learning (learning_starts far away) to fill the replay */
 static void fill(tq_dqn *a, const tq_env *env, int steps)
 {
@@ -71,7 +64,7 @@ static void test_learn_step_is_net_learn_fx(void **state)
     tq_dqn_config c = fx_config();
     c.learning_starts = 1000000;
     tq_dqn a;
-    void *mem = new_agent(&a, &c, 3);
+    void *mem = tqt_dqn_new(&a, &c, 3);
     tqt_side_env e;
     tq_env env;
     tqt_side_env_make(&env, &e, 12);
@@ -133,9 +126,9 @@ static void test_double_dqn(void **state)
     tq_dqn_config c = fx_config();
     c.learning_starts = 1000000;
     tq_dqn a, b;
-    void *ma = new_agent(&a, &c, 5);
+    void *ma = tqt_dqn_new(&a, &c, 5);
     c.double_dqn = 1;
-    void *mb = new_agent(&b, &c, 5);
+    void *mb = tqt_dqn_new(&b, &c, 5);
     tqt_side_env e1, e2;
     tq_env env1, env2;
     tqt_side_env_make(&env1, &e1, 12);
@@ -164,7 +157,7 @@ static void test_greedy_is_infer_fx(void **state)
     (void)state;
     tq_dqn_config c = fx_config();
     tq_dqn a;
-    void *mem = new_agent(&a, &c, 9);
+    void *mem = tqt_dqn_new(&a, &c, 9);
     tqt_side_env e;
     tq_env env;
     tqt_side_env_make(&env, &e, 12);
@@ -199,29 +192,17 @@ static void test_greedy_is_infer_fx(void **state)
     free(mem);
 }
 
-/* runs agent steps with learning through episodes of the side env */
-static void run(tq_dqn *a, const tq_env *env, int episodes, uint64_t seed0)
-{
-    for (int ep = 0; ep < episodes; ep++) {
-        assert_int_equal(tq_dqn_episode_begin(a, env, seed0 + (uint64_t)ep, 1), TQ_OK);
-        tq_dqn_step_info info;
-        do
-            assert_int_equal(tq_dqn_episode_step(&info, a, env), TQ_OK);
-        while (!info.done);
-    }
-}
-
 static void test_checkpoint_round_trip_and_refusals(void **state)
 {
     (void)state;
     tq_dqn_config c = fx_config();
     tq_dqn a, b;
-    void *ma = new_agent(&a, &c, 21);
+    void *ma = tqt_dqn_new(&a, &c, 21);
     tqt_side_env e1, e2;
     tq_env env1, env2;
     tqt_side_env_make(&env1, &e1, 6);
     tqt_side_env_make(&env2, &e2, 6);
-    run(&a, &env1, 3, 100);
+    tqt_dqn_episodes(&a, &env1, 100, 3);
     assert_true(a.grad_steps > 0);
     size_t cap = tq_checkpoint_size_numeric(TQ_NUMERIC_FX, 3, a.replay.total);
     uint8_t *buf = malloc(cap);
@@ -235,12 +216,12 @@ static void test_checkpoint_round_trip_and_refusals(void **state)
     assert_int_equal(tq_checkpoint_peek(&info, &what, buf, len, NULL), TQ_OK);
     assert_int_equal(info.numeric, TQ_NUMERIC_FX);
     assert_int_equal(info.cfg.fx_reward_exp, -6);
-    void *mb = new_agent(&b, &c, 999); /* other init: everything comes from the checkpoint */
+    void *mb = tqt_dqn_new(&b, &c, 999); /* other init: everything comes from the checkpoint */
     assert_int_equal(tq_checkpoint_load(&b, &what, buf, len, NULL), TQ_OK);
     e2 = e1;
     env2.self = &e2;
-    run(&a, &env1, 2, 200);
-    run(&b, &env2, 2, 200);
+    tqt_dqn_episodes(&a, &env1, 200, 2);
+    tqt_dqn_episodes(&b, &env2, 200, 2);
     assert_true(a.grad_steps == b.grad_steps);
     assert_memory_equal(a.fx.online, b.fx.online, TQ_NET_N_PARAMS * 2);
     assert_memory_equal(a.fx.target, b.fx.target, TQ_NET_N_PARAMS * 2);
@@ -251,7 +232,7 @@ static void test_checkpoint_round_trip_and_refusals(void **state)
     tq_dqn_config cf = c;
     cf.numeric = TQ_NUMERIC_F32;
     tq_dqn f;
-    void *mf = new_agent(&f, &cf, 1);
+    void *mf = tqt_dqn_new(&f, &cf, 1);
     assert_int_equal(tq_checkpoint_load(&f, &what, buf, len, NULL), TQ_ERR_ARG);
     assert_string_equal(what, "the checkpoint holds a fixed-point (numeric fx) agent, this "
                               "agent is f32");

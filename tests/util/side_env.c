@@ -1,8 +1,14 @@
 /* tinyq tests — the synthetic two-sided environment (side_env.h). */
 #include "side_env.h"
 
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+
+#include <cmocka.h>
 
 
 void tqt_side_draw(tqt_side_env *e)
@@ -74,5 +80,18 @@ void *tqt_dqn_new(tq_dqn *a, const tq_dqn_config *c, uint64_t seed)
         free(mem);
         mem = NULL;
     }
+    if (mem == NULL)
+        fail_msg("no agent (%zu bytes of memory, or tq_dqn_init refused the config)", bytes);
     return mem;
+}
+
+void tqt_dqn_episodes(tq_dqn *a, const tq_env *env, uint64_t seed0, int n)
+{
+    for (int e = 0; e < n; e++) {
+        assert_int_equal(tq_dqn_episode_begin(a, env, seed0 + (uint64_t)e, 1), TQ_OK);
+        tq_dqn_step_info info;
+        do
+            assert_int_equal(tq_dqn_episode_step(&info, a, env), TQ_OK);
+        while (!info.done);
+    }
 }

@@ -28,8 +28,11 @@ void tqt_side_env_make(tq_env *env, tqt_side_env *e, int len);
 /* Draws a new side and its frame into e->obs. */
 void tqt_side_draw(tqt_side_env *e);
 
-/* An agent in a new malloc()ed block (returned; free it), or NULL if allocation or
- * tq_dqn_init failed. */
+/* An agent in a new malloc()ed block (returned; free it); fails the running CMocka test if
+ * allocation or tq_dqn_init fails. */
 void *tqt_dqn_new(tq_dqn *a, const tq_dqn_config *c, uint64_t seed);
+/* n whole episodes of agent steps (with learning, as the config says) on env, episode e on
+ * seed seed0 + e; fails the running test at a step that does not return TQ_OK. */
+void tqt_dqn_episodes(tq_dqn *a, const tq_env *env, uint64_t seed0, int n);
 
 #endif /* TINYQ_TESTS_SIDE_ENV_H */
