@@ -21,29 +21,15 @@
 #include "util/tmpdir.h"
 
 typedef struct fixture {
-    char dir[256];
+    char dir[TQT_TMPDIR_CAP];
     char path[320];
 } fixture;
 
+_Static_assert(offsetof(fixture, dir) == 0, "tqt_tmpdir_fixture_new writes dir first");
+
 static int setup(void **state)
 {
-    fixture *f = calloc(1, sizeof *f);
-    if (f == NULL)
-        return -1;
-    if (tqt_tmpdir_make(f->dir, sizeof f->dir, "image") != 0) {
-        free(f);
-        return -1;
-    }
-    *state = f;
-    return 0;
-}
-
-static int teardown(void **state)
-{
-    fixture *f = *state;
-    tqt_tmpdir_remove(f->dir);
-    free(f);
-    return 0;
+    return tqt_tmpdir_fixture_new(state, sizeof(fixture), "image");
 }
 
 static void pattern(uint8_t *rgb, int w, int h)
@@ -235,5 +221,5 @@ int main(void)
         cmocka_unit_test(test_failed_write_leaves_no_file),
         cmocka_unit_test(test_permissions_follow_umask),
     };
-    return cmocka_run_group_tests(tests, setup, teardown);
+    return cmocka_run_group_tests(tests, setup, tqt_tmpdir_fixture_free);
 }

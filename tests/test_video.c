@@ -26,30 +26,16 @@ enum { W = 96, H = 64 };
 #include "util/tmpdir.h"
 
 typedef struct fixture {
-    char dir[256];
+    char dir[TQT_TMPDIR_CAP];
     char path[320];
     uint8_t frame[W * H * 3];
 } fixture;
 
+_Static_assert(offsetof(fixture, dir) == 0, "tqt_tmpdir_fixture_new writes dir first");
+
 static int setup(void **state)
 {
-    fixture *f = calloc(1, sizeof *f);
-    if (f == NULL)
-        return -1;
-    if (tqt_tmpdir_make(f->dir, sizeof f->dir, "video") != 0) {
-        free(f);
-        return -1;
-    }
-    *state = f;
-    return 0;
-}
-
-static int teardown(void **state)
-{
-    fixture *f = *state;
-    tqt_tmpdir_remove(f->dir);
-    free(f);
-    return 0;
+    return tqt_tmpdir_fixture_new(state, sizeof(fixture), "video");
 }
 
 /* Left half background green, right half road grey, a red box moving with k (the colours as
@@ -361,5 +347,5 @@ int main(void)
         cmocka_unit_test(test_gif_write_fails),
         cmocka_unit_test(test_two_encoders),
     };
-    return cmocka_run_group_tests(tests, setup, teardown);
+    return cmocka_run_group_tests(tests, setup, tqt_tmpdir_fixture_free);
 }

@@ -22,3 +22,23 @@ void tqt_tmpdir_remove(const char *dir)
     if (system(cmd) != 0)
         fprintf(stderr, "could not remove %s\n", dir);
 }
+
+int tqt_tmpdir_fixture_new(void **state, size_t size, const char *tag)
+{
+    char *f = size >= TQT_TMPDIR_CAP ? calloc(1, size) : NULL;
+    if (f == NULL)
+        return -1;
+    if (tqt_tmpdir_make(f, TQT_TMPDIR_CAP, tag) != 0) {
+        free(f);
+        return -1;
+    }
+    *state = f;
+    return 0;
+}
+
+int tqt_tmpdir_fixture_free(void **state)
+{
+    tqt_tmpdir_remove(*state); /* the fixture's first member, dir */
+    free(*state);
+    return 0;
+}
