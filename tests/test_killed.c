@@ -24,6 +24,7 @@
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
+#include <limits.h>
 #include <poll.h>
 #include <signal.h>
 #include <stdio.h>
@@ -36,6 +37,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "util/env.h"
 #include "util/program.h"
 #include "util/slurp.h"
 #include "util/tmpdir.h"
@@ -174,17 +176,11 @@ static int teardown(void **state)
 
 /* ---- killed at random moments ------------------------------------------------------------ */
 
-static long env_long(const char *name, long dflt)
-{
-    const char *s = getenv(name);
-    return s && *s ? strtol(s, NULL, 10) : dflt;
-}
-
 static void test_killed_and_resumed(void **state)
 {
     (void)state;
-    long kills_wanted = env_long("TQ_KILLS", 12);
-    rng = (uint64_t)env_long("TQ_KILL_SEED", 12) * 0x9e3779b97f4a7c15ull + 1;
+    long kills_wanted = tqt_env_long("TQ_KILLS", 12, 0);
+    rng = (uint64_t)tqt_env_long("TQ_KILL_SEED", 12, LONG_MIN) * 0x9e3779b97f4a7c15ull + 1;
     char kdir[512];
     snprintf(kdir, sizeof kdir, "%s/k", dir);
     sh("rm -rf k && mkdir k", "");

@@ -26,6 +26,7 @@
 #include <unistd.h>
 #include <zlib.h>
 
+#include "util/env.h"
 #include "util/program.h"
 #include "util/slurp.h"
 #include "util/skip.h"
@@ -204,8 +205,8 @@ static void sigint_case(const char *extra, const char *ref)
         execl("/bin/sh", "sh", "-c", cmd, (char *)NULL);
         _exit(127);
     }
-    /* wait for two finished episodes, then interrupt */
-    for (int k = 0; k < 600; k++) {
+    /* wait for two finished episodes (12 s, longer under TQ_TEST_SLOW), then interrupt */
+    for (long k = 0; k < 600 * tqt_slow_factor(); k++) {
         char *log = NULL;
         read_file("sig/log.csv", &log);
         int rows = 0;

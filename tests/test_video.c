@@ -22,6 +22,7 @@
 
 enum { W = 96, H = 64 };
 
+#include "util/env.h"
 #include "util/skip.h"
 #include "util/tmpdir.h"
 
@@ -308,7 +309,8 @@ static void test_two_encoders(void **state)
     make_frame(f->frame, 0);
     assert_int_equal(tq_video_write(a, f->frame), TQ_OK);
     assert_int_equal(tq_video_write(b, f->frame), TQ_OK);
-    alarm(20); /* a hang here is the failure: SIGALRM ends the test binary */
+    /* a hang here is the failure: SIGALRM ends the test binary (20 s, x TQ_TEST_SLOW) */
+    alarm((unsigned)(20 * tqt_slow_factor()));
     assert_int_equal(tq_video_close(a, err, sizeof err), TQ_OK);
     assert_int_equal(tq_video_close(b, err, sizeof err), TQ_OK);
     alarm(0);
