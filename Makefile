@@ -278,6 +278,12 @@ valgrind: $(BUILD)/deps-test.stamp $(BUILD)/deps-valgrind.stamp all $(TEST_BIN)
 	@$(MAKE) --no-print-directory valgrind-train
 VALGRIND_TRAIN := --replay_capacity 300 --max_episode_steps 200 --batch_size 8 --action_repeat 4 \
                   --learning_starts 16 --train_freq 2 --target_sync 20 --seed 1
+# the same suite one program at a time at nice 19 (only idle CPU), a log per program and a
+# summary in $(BUILD)/valgrind/ (tests/valgrind-suite.sh: smaller modes for the heavy programs)
+.PHONY: valgrind-suite
+valgrind-suite: $(BUILD)/deps-test.stamp $(BUILD)/deps-valgrind.stamp all $(TEST_BIN) \
+        $(PORTABLE_GEMM_TEST) $(REPLAY_CHECK)
+	@bash tests/valgrind-suite.sh $(BUILD) $(BUILD)/valgrind
 valgrind-train: $(BUILD)/deps-valgrind.stamp all
 	@rm -rf $(BUILD)/valgrind-train
 	tests/valgrind.sh $(TOOL) train --episodes 3 --out $(BUILD)/valgrind-train $(VALGRIND_TRAIN) >/dev/null
