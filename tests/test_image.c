@@ -18,6 +18,7 @@
 
 #include "tinyq/sim/image.h"
 
+#include "util/slurp.h"
 #include "util/tmpdir.h"
 
 typedef struct fixture {
@@ -36,14 +37,6 @@ static void pattern(uint8_t *rgb, int w, int h)
 {
     for (int i = 0; i < w * h * 3; i++)
         rgb[i] = (uint8_t)(i * 7 + i / 5);
-}
-
-static void write_bytes(const char *path, const char *data, size_t n)
-{
-    FILE *fp = fopen(path, "wb");
-    assert_non_null(fp);
-    assert_int_equal(fwrite(data, 1, n, fp), n);
-    fclose(fp);
 }
 
 static void test_ppm_round_trip(void **state)
@@ -72,16 +65,16 @@ static void test_ppm_reader_rejects(void **state)
     uint8_t buf[64];
     int w = 0, h = 0;
     snprintf(f->path, sizeof f->path, "%s/b.ppm", f->dir);
-    write_bytes(f->path, "P3\n1 1\n255\n1 2 3\n", 17);
+    tqt_spit_path(f->path, "P3\n1 1\n255\n1 2 3\n", 17);
     assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_FORMAT);
-    write_bytes(f->path, "P6\n2 2\n255\nabc", 14); /* truncated pixels */
+    tqt_spit_path(f->path, "P6\n2 2\n255\nabc", 14); /* truncated pixels */
     assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_FORMAT);
-    write_bytes(f->path, "P6\n1 1\n65535\nabcdef", 19); /* 16-bit */
+    tqt_spit_path(f->path, "P6\n1 1\n65535\nabcdef", 19); /* 16-bit */
     assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_FORMAT);
-    write_bytes(f->path, "P6\n# made by hand\n1 1\n255\nxyz", 29); /* comments are fine */
+    tqt_spit_path(f->path, "P6\n# made by hand\n1 1\n255\nxyz", 29); /* comments are fine */
     assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_OK);
     assert_memory_equal(buf, "xyz", 3);
-    write_bytes(f->path, "P6\n4 4\n255\n", 11);
+    tqt_spit_path(f->path, "P6\n4 4\n255\n", 11);
     assert_int_equal(tq_image_read_ppm(f->path, buf, 10, &w, &h), TQ_ERR_SIZE);
     snprintf(f->path, sizeof f->path, "%s/missing.ppm", f->dir);
     assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_IO);

@@ -26,15 +26,7 @@ enum { N_ACT = 12, FRAME = 84 * 84 };
 /* tinyq ARGS in dir, stdout and stderr captured (free them) */
 #define tq(prefix, out, err, ...) tqt_run_tinyq_in(dir, prefix, NULL, out, err, __VA_ARGS__)
 
-static void write_file(const char *name, const void *p, size_t n)
-{
-    char path[512];
-    snprintf(path, sizeof path, "%s/%s", dir, name);
-    FILE *f = fopen(path, "wb");
-    assert_non_null(f);
-    assert_int_equal(fwrite(p, 1, n, f), n);
-    assert_int_equal(fclose(f), 0);
-}
+#define write_file(name, data, n) tqt_spit(dir, name, data, n)
 
 /* a Xavier network (seed 3), 12 recorded CarRacing steps of seed 5 */
 static int setup(void **state)

@@ -47,14 +47,6 @@ static const char *p_of(char *p, size_t cap, const char *name)
     return p;
 }
 
-static void spit(const char *path, const void *d, size_t n)
-{
-    FILE *f = fopen(path, "wb");
-    assert_non_null(f);
-    assert_int_equal(fwrite(d, 1, n, f), n);
-    fclose(f);
-}
-
 static float *stacks(const char *path, size_t *n)
 {
     size_t bytes;
@@ -406,7 +398,7 @@ static void test_commands(void **state)
         assert_non_null(hit);
         memcpy(hit + 23, "I8\" ", 4); /* same header length: "I8" then a blank */
         hit[22] = '"';
-        spit(p_of(p, sizeof p, "old.safetensors"), t, n);
+        tqt_spit_path(p_of(p, sizeof p, "old.safetensors"), t, n);
         free(t);
         snprintf(args, sizeof args, "infer --model '%s/old.safetensors' --input '%s/s1.f32'",
                  dir, dir);
@@ -421,7 +413,7 @@ static void test_commands(void **state)
     assert_non_null(strstr(err, "--calib"));
     /* a calibration set of the wrong size */
     snprintf(p, sizeof p, "%s/short.f32", dir);
-    spit(p, calib_x, STACK_FLOATS * 4 + 100);
+    tqt_spit_path(p, calib_x, STACK_FLOATS * 4 + 100);
     snprintf(args, sizeof args, "export --model '%s/x7.safetensors' --numeric s8 --calib '%s' "
              "--format c --out '%s/m.h'", dir, p, dir);
     assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
@@ -435,7 +427,7 @@ static void test_commands(void **state)
     assert_non_null(neg);
     memcpy(neg, calib_x, STACK_FLOATS * 4);
     neg[1234] = -0.5f;
-    spit(p, neg, STACK_FLOATS * 4);
+    tqt_spit_path(p, neg, STACK_FLOATS * 4);
     free(neg);
     snprintf(args, sizeof args, "export --model '%s/x7.safetensors' --numeric s8 --calib '%s' "
              "--format safetensors --out '%s/n.safetensors'", dir, p, dir);
@@ -460,7 +452,7 @@ static void test_commands(void **state)
     v *= 1.5f;
     memcpy(f + 8 + hlen + off0, &v, 4);
     snprintf(p, sizeof p, "%s/badscale.safetensors", dir);
-    spit(p, f, n);
+    tqt_spit_path(p, f, n);
     snprintf(args, sizeof args, "infer --model '%s' --input '%s/s1.f32'", p, dir);
     assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
     assert_non_null(strstr(err, "conv2 multiplier disagrees with the scales"));
@@ -472,7 +464,7 @@ static void test_commands(void **state)
     assert_non_null(sh);
     memcpy(sh, "\"shape\":[256,2593]", 18);
     snprintf(p, sizeof p, "%s/badshape.safetensors", dir);
-    spit(p, f, n);
+    tqt_spit_path(p, f, n);
     free(f);
     snprintf(args, sizeof args, "infer --model '%s' --input '%s/s1.f32'", p, dir);
     assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);

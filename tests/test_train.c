@@ -54,15 +54,7 @@ static long read_file(const char *name, char **out)
     return tqt_slurp(dir, name, out); /* -1 and NULL when missing */
 }
 
-static void write_file(const char *name, const void *data, size_t n)
-{
-    char path[512];
-    snprintf(path, sizeof path, "%s/%s", dir, name);
-    FILE *f = fopen(path, "wb");
-    assert_non_null(f);
-    assert_int_equal(fwrite(data, 1, n, f), n);
-    fclose(f);
-}
+#define write_file(name, data, n) tqt_spit(dir, name, data, n)
 
 static void expect_err(const char *want)
 {

@@ -1,4 +1,4 @@
-/* tinyq tests — reading a whole file into memory. */
+/* tinyq tests — reading a whole file into memory, and writing one. */
 #include "slurp.h"
 
 #include <setjmp.h>
@@ -45,4 +45,21 @@ char *tqt_slurp_must(const char *path, size_t *n)
     if (n)
         *n = (size_t)len;
     return s;
+}
+
+void tqt_spit(const char *dir, const char *name, const void *data, size_t n)
+{
+    char path[1024];
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    tqt_spit_path(path, data, n);
+}
+
+void tqt_spit_path(const char *path, const void *data, size_t n)
+{
+    FILE *f = fopen(path, "wb");
+    int ok = f != NULL && fwrite(data, 1, n, f) == n;
+    if (f != NULL && fclose(f) != 0)
+        ok = 0;
+    if (!ok)
+        fail_msg("cannot write %s", path);
 }
