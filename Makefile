@@ -58,8 +58,9 @@ TOOL_OBJ := $(TOOL_SRC:%.c=$(BUILD)/obj/%.o)
 # the fx learn run shared by `tinyq learn` and the training firmware (issue 11)
 TOOL_OBJ += $(BUILD)/obj/tools/mcu/learn.o
 TEST_UOBJ:= $(TEST_UTIL:%.c=$(BUILD)/obj/%.o)
-# program objects the tests exercise directly (test_infer: the file helpers)
-TEST_TOOL_OBJ := $(BUILD)/obj/tools/tinyq/fileio.o
+# program objects the tests exercise directly (test_infer: the file helpers; test_net,
+# test_net_fx: the golden vectors' inputs, which `tinyq bench fx` uses too)
+TEST_TOOL_OBJ := $(BUILD)/obj/tools/tinyq/fileio.o $(BUILD)/obj/tools/tinyq/net_golden.o
 TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 
 LIB      := $(BUILD)/libtinyq.a
@@ -95,8 +96,6 @@ $(BUILD)/obj/tools/tinyq/report_mcu.o: CFLAGS += -DTQ_SOURCE_DIR='"$(CURDIR)"'
 # carry the Makefile's VERSION in their metadata
 TOOL_LIBS := -linih
 $(BUILD)/obj/tools/tinyq/model_file.o: CFLAGS = $(CFLAGS_HOST) -DTQ_VERSION_STRING='"$(VERSION)"'
-# bench_fx.c compiles the tests' golden inputs in (tests/util/net_golden.c)
-$(BUILD)/obj/tools/tinyq/bench_fx.o: tests/util/net_golden.c
 
 $(BUILD)/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps.stamp
 	@mkdir -p $(dir $@)
@@ -279,6 +278,12 @@ valgrind: $(BUILD)/deps-test.stamp $(BUILD)/deps-valgrind.stamp all $(TEST_BIN)
 	@$(MAKE) --no-print-directory valgrind-train
 VALGRIND_TRAIN := --replay_capacity 300 --max_episode_steps 200 --batch_size 8 --action_repeat 4 \
                   --learning_starts 16 --train_freq 2 --target_sync 20 --seed 1
+# the same suite one program at a time at nice 19 (only idle CPU), a log per program and a
+# summary in $(BUILD)/valgrind/ (tests/valgrind-suite.sh: smaller modes for the heavy programs)
+.PHONY: valgrind-suite
+valgrind-suite: $(BUILD)/deps-test.stamp $(BUILD)/deps-valgrind.stamp all $(TEST_BIN) \
+        $(PORTABLE_GEMM_TEST) $(REPLAY_CHECK)
+	@bash tests/valgrind-suite.sh $(BUILD) $(BUILD)/valgrind
 valgrind-train: $(BUILD)/deps-valgrind.stamp all
 	@rm -rf $(BUILD)/valgrind-train
 	tests/valgrind.sh $(TOOL) train --episodes 3 --out $(BUILD)/valgrind-train $(VALGRIND_TRAIN) >/dev/null

@@ -18,46 +18,25 @@
 
 #include "tinyq/sim/image.h"
 
+#include "util/slurp.h"
 #include "util/tmpdir.h"
 
 typedef struct fixture {
-    char dir[256];
+    char dir[TQT_TMPDIR_CAP];
     char path[320];
 } fixture;
 
+_Static_assert(offsetof(fixture, dir) == 0, "tqt_tmpdir_fixture_new writes dir first");
+
 static int setup(void **state)
 {
-    fixture *f = calloc(1, sizeof *f);
-    if (f == NULL)
-        return -1;
-    if (tqt_tmpdir_make(f->dir, sizeof f->dir, "image") != 0) {
-        free(f);
-        return -1;
-    }
-    *state = f;
-    return 0;
-}
-
-static int teardown(void **state)
-{
-    fixture *f = *state;
-    tqt_tmpdir_remove(f->dir);
-    free(f);
-    return 0;
+    return tqt_tmpdir_fixture_new(state, sizeof(fixture), "image");
 }
 
 static void pattern(uint8_t *rgb, int w, int h)
 {
     for (int i = 0; i < w * h * 3; i++)
         rgb[i] = (uint8_t)(i * 7 + i / 5);
-}
-
-static void write_bytes(const char *path, const char *data, size_t n)
-{
-    FILE *fp = fopen(path, "wb");
-    assert_non_null(fp);
-    assert_int_equal(fwrite(data, 1, n, fp), n);
-    fclose(fp);
 }
 
 static void test_ppm_round_trip(void **state)
@@ -86,16 +65,16 @@ static void test_ppm_reader_rejects(void **state)
     uint8_t buf[64];
     int w = 0, h = 0;
     snprintf(f->path, sizeof f->path, "%s/b.ppm", f->dir);
-    write_bytes(f->path, "P3\n1 1\n255\n1 2 3\n", 17);
+    tqt_spit_path(f->path, "P3\n1 1\n255\n1 2 3\n", 17);
     assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_FORMAT);
-    write_bytes(f->path, "P6\n2 2\n255\nabc", 14); /* truncated pixels */
+    tqt_spit_path(f->path, "P6\n2 2\n255\nabc", 14); /* truncated pixels */
     assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_FORMAT);
-    write_bytes(f->path, "P6\n1 1\n65535\nabcdef", 19); /* 16-bit */
+    tqt_spit_path(f->path, "P6\n1 1\n65535\nabcdef", 19); /* 16-bit */
     assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_FORMAT);
-    write_bytes(f->path, "P6\n# made by hand\n1 1\n255\nxyz", 29); /* comments are fine */
+    tqt_spit_path(f->path, "P6\n# made by hand\n1 1\n255\nxyz", 29); /* comments are fine */
     assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_OK);
     assert_memory_equal(buf, "xyz", 3);
-    write_bytes(f->path, "P6\n4 4\n255\n", 11);
+    tqt_spit_path(f->path, "P6\n4 4\n255\n", 11);
     assert_int_equal(tq_image_read_ppm(f->path, buf, 10, &w, &h), TQ_ERR_SIZE);
     snprintf(f->path, sizeof f->path, "%s/missing.ppm", f->dir);
     assert_int_equal(tq_image_read_ppm(f->path, buf, sizeof buf, &w, &h), TQ_ERR_IO);
@@ -235,5 +214,5 @@ int main(void)
         cmocka_unit_test(test_failed_write_leaves_no_file),
         cmocka_unit_test(test_permissions_follow_umask),
     };
-    return cmocka_run_group_tests(tests, setup, teardown);
+    return cmocka_run_group_tests(tests, setup, tqt_tmpdir_fixture_free);
 }

@@ -21,16 +21,17 @@
 #include "tinyq/adam.h"
 #include "tinyq/loss.h"
 #include "tinyq/net.h"
-#include "util/net_golden.h"
+#include "../tools/tinyq/net_golden.h"
 #include "util/skip.h"
 #include "util/nn_check.h"
+#include "util/tasks.h"
 
 #define GOLDEN_DIR "tests/data/"
 #define TOL 1e-4
-#define SEED TQT_GOLDEN_SEED
-#define STREAM TQT_GOLDEN_STREAM
-#define SALT2 TQT_GOLDEN_SALT2
-#define BATCH TQT_GOLDEN_BATCH
+#define SEED TQ_GOLDEN_SEED
+#define STREAM TQ_GOLDEN_STREAM
+#define SALT2 TQ_GOLDEN_SALT2
+#define BATCH TQ_GOLDEN_BATCH
 #define GAMMA 0.99f
 #define MAX_NORM 1.0f
 #define FC1_STRIDE 61
@@ -132,8 +133,8 @@ static void expect_scalar(const char *what, double got, double want)
 
 /* ---- the generator's inputs, rebuilt ------------------------------------------------------ */
 
-#define golden_params tqt_golden_params
-#define golden_input tqt_golden_input
+#define golden_params tq_golden_params
+#define golden_input tq_golden_input
 
 typedef struct fixture {
     float *params, *params0, *tparams, *grads, *m, *v, *ws, *s, *s2;
@@ -540,14 +541,6 @@ static void test_memory_map_pinned(void **state)
 
 /* ---- fast kernels ----------------------------------------------------------------------- */
 
-/* a "parallel-for" that runs the tasks in reverse order on this thread and counts calls */
-static void reverse_for(void *pool, tq_task_fn fn, void *arg, int ntasks)
-{
-    for (int t = ntasks - 1; t >= 0; t--)
-        fn(arg, t);
-    ++*(int *)pool;
-}
-
 typedef struct fast_run {
     float q_next[BATCH * 5], q[BATCH * 5], q1[5];
     float *grads;
@@ -601,7 +594,7 @@ static void test_fast_kernels_golden_and_deterministic(void **state)
     for (int isa = TQ_ISA_AVX2; isa <= best; isa++)
         for (int threads = 1; threads <= 3; threads += 2) {
             tq_exec ex;
-            assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, reverse_for, &calls),
+            assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, tqt_reverse_for, &calls),
                              TQ_OK);
             ex.isa = isa;
             fast_run *r = &runs[nruns++];

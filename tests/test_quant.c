@@ -19,6 +19,7 @@
 #include "tinyq/quant.h"
 #include "tinyq/rng.h"
 #include "util/program.h"
+#include "util/slurp.h"
 #include "util/tmpdir.h"
 
 #define STACK_FLOATS ((size_t)TQ_NET_IN_SIZE)
@@ -46,22 +47,6 @@ static const char *p_of(char *p, size_t cap, const char *name)
     return p;
 }
 
-static uint8_t *slurp(const char *path, size_t *n)
-{
-    FILE *f = fopen(path, "rb");
-    assert_non_null(f);
-    fseek(f, 0, SEEK_END);
-    long len = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    uint8_t *b = malloc((size_t)len + 1);
-    assert_non_null(b);
-    assert_int_equal(fread(b, 1, (size_t)len, f), (size_t)len);
-    fclose(f);
-    b[len] = 0;
-    *n = (size_t)len;
-    return b;
-}
-
 /* the data of tensor name in a safetensors file image f (header length, then JSON) */
 static uint8_t *tensor_data(uint8_t *f, const char *name)
 {
@@ -79,18 +64,10 @@ static uint8_t *tensor_data(uint8_t *f, const char *name)
     return f + 8 + hlen + off0;
 }
 
-static void spit(const char *path, const void *d, size_t n)
-{
-    FILE *f = fopen(path, "wb");
-    assert_non_null(f);
-    assert_int_equal(fwrite(d, 1, n, f), n);
-    fclose(f);
-}
-
 static float *stacks(const char *path, size_t *n)
 {
     size_t bytes;
-    uint8_t *b = slurp(path, &bytes);
+    uint8_t *b = (uint8_t *)tqt_slurp_must(path, &bytes);
     assert_true(bytes % (STACK_FLOATS * 4) == 0);
     float *x = malloc(bytes);
     assert_non_null(x);
@@ -421,7 +398,7 @@ static void test_commands(void **state)
              dir, dir);
     assert_int_equal(run(args, b, err, sizeof err), 0);
     size_t na, nb;
-    uint8_t *ta = slurp(a, &na), *tb = slurp(b, &nb);
+    uint8_t *ta = (uint8_t *)tqt_slurp_must(a, &na), *tb = (uint8_t *)tqt_slurp_must(b, &nb);
     assert_true(na > 0 && na == nb && memcmp(ta, tb, na) == 0);
     free(ta);
     free(tb);
@@ -433,12 +410,12 @@ static void test_commands(void **state)
     /* an int8 file of the earlier format (int8 fc2 weights): refused, with what to do */
     {
         size_t n;
-        uint8_t *t = slurp(p_of(p, sizeof p, "x7s8.safetensors"), &n);
+        uint8_t *t = (uint8_t *)tqt_slurp_must(p_of(p, sizeof p, "x7s8.safetensors"), &n);
         char *hit = strstr((char *)t + 8, "\"fc2.weight\":{\"dtype\":\"I16\"");
         assert_non_null(hit);
         memcpy(hit + 23, "I8\" ", 4); /* same header length: "I8" then a blank */
         hit[22] = '"';
-        spit(p_of(p, sizeof p, "old.safetensors"), t, n);
+        tqt_spit_path(p_of(p, sizeof p, "old.safetensors"), t, n);
         free(t);
         snprintf(args, sizeof args, "infer --model '%s/old.safetensors' --input '%s/s1.f32'",
                  dir, dir);
@@ -449,12 +426,12 @@ static void test_commands(void **state)
     /* an int8 file of the int8-h2 format (h2 zero point -128): refused, with what to do */
     {
         size_t n;
-        uint8_t *t = slurp(p_of(p, sizeof p, "x7s8.safetensors"), &n);
+        uint8_t *t = (uint8_t *)tqt_slurp_must(p_of(p, sizeof p, "x7s8.safetensors"), &n);
         uint8_t *zp = tensor_data(t, "h2.zero_point");
         static const uint8_t m128[4] = {0x80, 0xff, 0xff, 0xff}; /* -128, little endian */
         assert_int_equal(zp[0], 0); /* it was 0 */
         memcpy(zp, m128, 4);
-        spit(p_of(p, sizeof p, "old_h2.safetensors"), t, n);
+        tqt_spit_path(p_of(p, sizeof p, "old_h2.safetensors"), t, n);
         free(t);
         snprintf(args, sizeof args, "infer --model '%s/old_h2.safetensors' --input '%s/s1.f32'",
                  dir, dir);
@@ -469,7 +446,7 @@ static void test_commands(void **state)
     assert_non_null(strstr(err, "--calib"));
     /* a calibration set of the wrong size */
     snprintf(p, sizeof p, "%s/short.f32", dir);
-    spit(p, calib_x, STACK_FLOATS * 4 + 100);
+    tqt_spit_path(p, calib_x, STACK_FLOATS * 4 + 100);
     snprintf(args, sizeof args, "export --model '%s/x7.safetensors' --numeric s8 --calib '%s' "
              "--format c --out '%s/m.h'", dir, p, dir);
     assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
@@ -483,7 +460,7 @@ static void test_commands(void **state)
     assert_non_null(neg);
     memcpy(neg, calib_x, STACK_FLOATS * 4);
     neg[1234] = -0.5f;
-    spit(p, neg, STACK_FLOATS * 4);
+    tqt_spit_path(p, neg, STACK_FLOATS * 4);
     free(neg);
     snprintf(args, sizeof args, "export --model '%s/x7.safetensors' --numeric s8 --calib '%s' "
              "--format safetensors --out '%s/n.safetensors'", dir, p, dir);
@@ -492,26 +469,26 @@ static void test_commands(void **state)
     /* an int8 file with a wrong scale: the multipliers no longer agree */
     size_t n;
     snprintf(p, sizeof p, "%s/x7s8.safetensors", dir);
-    uint8_t *f = slurp(p, &n);
+    uint8_t *f = (uint8_t *)tqt_slurp_must(p, &n);
     uint8_t *h2s = tensor_data(f, "h2.scale");
     float v;
     memcpy(&v, h2s, 4);
     v *= 1.5f;
     memcpy(h2s, &v, 4);
     snprintf(p, sizeof p, "%s/badscale.safetensors", dir);
-    spit(p, f, n);
+    tqt_spit_path(p, f, n);
     snprintf(args, sizeof args, "infer --model '%s' --input '%s/s1.f32'", p, dir);
     assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
     assert_non_null(strstr(err, "conv2 multiplier disagrees with the scales"));
     /* ... and one with a wrong shape */
     snprintf(p, sizeof p, "%s/x7s8.safetensors", dir);
     free(f);
-    f = slurp(p, &n);
+    f = (uint8_t *)tqt_slurp_must(p, &n);
     char *sh = strstr((char *)f + 8, "\"shape\":[256,2592]");
     assert_non_null(sh);
     memcpy(sh, "\"shape\":[256,2593]", 18);
     snprintf(p, sizeof p, "%s/badshape.safetensors", dir);
-    spit(p, f, n);
+    tqt_spit_path(p, f, n);
     free(f);
     snprintf(args, sizeof args, "infer --model '%s' --input '%s/s1.f32'", p, dir);
     assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
@@ -535,7 +512,7 @@ static void test_commands(void **state)
              dir);
     assert_int_equal(run(args, "/dev/null", err, sizeof err), 0);
     snprintf(p, sizeof p, "%s/obs.h", dir);
-    f = slurp(p, &n);
+    f = (uint8_t *)tqt_slurp_must(p, &n);
     assert_non_null(strstr((char *)f, "#define TQ_OBS_N 5\n#define TQ_OBS_FRAMES 5\n"));
     assert_non_null(strstr((char *)f, "{0, 0, 0, 0},\n    {0, 0, 0, 1},"));
     free(f);
@@ -551,7 +528,7 @@ static void test_report(void **state)
              "'%s/s0.f32' --input '%s/s1.f32'", dir, dir, dir);
     assert_int_equal(run(args, out, err, sizeof err), 0);
     size_t n;
-    char *r = (char *)slurp(out, &n);
+    char *r = tqt_slurp_must(out, &n);
     char *last = r + n - 1;
     while (last > r && last[-1] != '\n')
         last--;
@@ -604,7 +581,7 @@ static void test_make_mcu_without_tools(void **state)
         int rc = system(cmd);
         assert_true(rc != -1 && WIFEXITED(rc) && WEXITSTATUS(rc) != 0);
         size_t n;
-        char *out = (char *)slurp(path, &n);
+        char *out = tqt_slurp_must(path, &n);
         if (!strstr(out, want[i]))
             fail_msg("make mcu-tools said: %s", out);
         free(out);

@@ -26,6 +26,7 @@
 #include <unistd.h>
 #include <zlib.h>
 
+#include "util/env.h"
 #include "util/program.h"
 #include "util/slurp.h"
 #include "util/skip.h"
@@ -40,13 +41,10 @@ static char dir[256];
 /* runs `tinyq ARGS` (printf-style) in dir, stdout/stderr to dir/out.txt, dir/stderr.txt */
 static int tq(const char *fmt, ...)
 {
-    char args[2048], prefix[512];
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(args, sizeof args, fmt, ap);
+    int rc = tqt_run_tinyq_v(dir, "", ">out.txt", NULL, NULL, fmt, ap);
     va_end(ap);
-    snprintf(prefix, sizeof prefix, "cd '%s' &&", dir);
-    int rc = tqt_run_tinyq(dir, prefix, args, ">out.txt", NULL, NULL);
     assert_true(rc >= 0);
     return rc;
 }
@@ -56,15 +54,7 @@ static long read_file(const char *name, char **out)
     return tqt_slurp(dir, name, out); /* -1 and NULL when missing */
 }
 
-static void write_file(const char *name, const void *data, size_t n)
-{
-    char path[512];
-    snprintf(path, sizeof path, "%s/%s", dir, name);
-    FILE *f = fopen(path, "wb");
-    assert_non_null(f);
-    assert_int_equal(fwrite(data, 1, n, f), n);
-    fclose(f);
-}
+#define write_file(name, data, n) tqt_spit(dir, name, data, n)
 
 static void expect_err(const char *want)
 {
@@ -93,10 +83,8 @@ static int setup(void **state)
     if (tqt_tmpdir_make(dir, sizeof dir, "train") != 0)
         return -1;
     /* the reference: 4 uninterrupted episodes */
-    char prefix[512];
-    snprintf(prefix, sizeof prefix, "cd '%s' &&", dir);
-    return tqt_run_tinyq(dir, prefix, "train --episodes 4 --out ref --seed 3 " TINY, ">/dev/null",
-                         NULL, NULL) == 0 ? 0 : -1;
+    return tqt_run_tinyq_in(dir, "", ">/dev/null", NULL, NULL,
+                            "train --episodes 4 --out ref --seed 3 " TINY) == 0 ? 0 : -1;
 }
 
 static int teardown(void **state)
@@ -209,8 +197,8 @@ static void sigint_case(const char *extra, const char *ref)
         execl("/bin/sh", "sh", "-c", cmd, (char *)NULL);
         _exit(127);
     }
-    /* wait for two finished episodes, then interrupt */
-    for (int k = 0; k < 600; k++) {
+    /* wait for two finished episodes (12 s, longer under TQ_TEST_SLOW), then interrupt */
+    for (long k = 0; k < 600 * tqt_slow_factor(); k++) {
         char *log = NULL;
         read_file("sig/log.csv", &log);
         int rows = 0;
@@ -478,6 +466,10 @@ static void test_eval(void **state)
                         "--max-steps 40 --stacks nodir/st.f32"),
                      1);
     expect_err("tinyq eval: cannot write nodir/st.f32");
+    assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1 --seed 5 "
+                        "--max-steps 40 --actions nodir/a.txt"),
+                     1);
+    expect_err("tinyq eval: cannot write nodir/a.txt");
     assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1"), 2);
     expect_err("--seed S are required");
     assert_int_equal(tq("eval --model ref/model.safetensors --episodes 1 --seed 0 --renderer x"),

@@ -22,34 +22,21 @@
 
 enum { W = 96, H = 64 };
 
+#include "util/env.h"
 #include "util/skip.h"
 #include "util/tmpdir.h"
 
 typedef struct fixture {
-    char dir[256];
+    char dir[TQT_TMPDIR_CAP];
     char path[320];
     uint8_t frame[W * H * 3];
 } fixture;
 
+_Static_assert(offsetof(fixture, dir) == 0, "tqt_tmpdir_fixture_new writes dir first");
+
 static int setup(void **state)
 {
-    fixture *f = calloc(1, sizeof *f);
-    if (f == NULL)
-        return -1;
-    if (tqt_tmpdir_make(f->dir, sizeof f->dir, "video") != 0) {
-        free(f);
-        return -1;
-    }
-    *state = f;
-    return 0;
-}
-
-static int teardown(void **state)
-{
-    fixture *f = *state;
-    tqt_tmpdir_remove(f->dir);
-    free(f);
-    return 0;
+    return tqt_tmpdir_fixture_new(state, sizeof(fixture), "video");
 }
 
 /* Left half background green, right half road grey, a red box moving with k (the colours as
@@ -322,7 +309,8 @@ static void test_two_encoders(void **state)
     make_frame(f->frame, 0);
     assert_int_equal(tq_video_write(a, f->frame), TQ_OK);
     assert_int_equal(tq_video_write(b, f->frame), TQ_OK);
-    alarm(20); /* a hang here is the failure: SIGALRM ends the test binary */
+    /* a hang here is the failure: SIGALRM ends the test binary (20 s, x TQ_TEST_SLOW) */
+    alarm((unsigned)(20 * tqt_slow_factor()));
     assert_int_equal(tq_video_close(a, err, sizeof err), TQ_OK);
     assert_int_equal(tq_video_close(b, err, sizeof err), TQ_OK);
     alarm(0);
@@ -361,5 +349,5 @@ int main(void)
         cmocka_unit_test(test_gif_write_fails),
         cmocka_unit_test(test_two_encoders),
     };
-    return cmocka_run_group_tests(tests, setup, teardown);
+    return cmocka_run_group_tests(tests, setup, tqt_tmpdir_fixture_free);
 }
