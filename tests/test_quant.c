@@ -47,6 +47,20 @@ static const char *p_of(char *p, size_t cap, const char *name)
     return p;
 }
 
+/* writes the patched file image t (n bytes) as dir/name, frees it, and checks that `tinyq infer`
+ * refuses it (exit 1) with a message holding both why1 and why2 */
+static void infer_refuses(uint8_t *t, size_t n, const char *name, const char *why1,
+                          const char *why2)
+{
+    char p[600], args[1400], err[4096];
+    tqt_spit_path(p_of(p, sizeof p, name), t, n);
+    free(t);
+    snprintf(args, sizeof args, "infer --model '%s' --input '%s/s1.f32'", p, dir);
+    assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
+    assert_non_null(strstr(err, why1));
+    assert_non_null(strstr(err, why2));
+}
+
 /* the data of tensor name in a safetensors file image f (header length, then JSON) */
 static uint8_t *tensor_data(uint8_t *f, const char *name)
 {
@@ -415,13 +429,7 @@ static void test_commands(void **state)
         assert_non_null(hit);
         memcpy(hit + 23, "I8\" ", 4); /* same header length: "I8" then a blank */
         hit[22] = '"';
-        tqt_spit_path(p_of(p, sizeof p, "old.safetensors"), t, n);
-        free(t);
-        snprintf(args, sizeof args, "infer --model '%s/old.safetensors' --input '%s/s1.f32'",
-                 dir, dir);
-        assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
-        assert_non_null(strstr(err, "fc2.weight"));
-        assert_non_null(strstr(err, "an int8 file of an earlier tinyq"));
+        infer_refuses(t, n, "old.safetensors", "fc2.weight", "an int8 file of an earlier tinyq");
     }
     /* an int8 file of the int8-h2 format (h2 zero point -128): refused, with what to do */
     {
@@ -431,13 +439,7 @@ static void test_commands(void **state)
         static const uint8_t m128[4] = {0x80, 0xff, 0xff, 0xff}; /* -128, little endian */
         assert_int_equal(zp[0], 0); /* it was 0 */
         memcpy(zp, m128, 4);
-        tqt_spit_path(p_of(p, sizeof p, "old_h2.safetensors"), t, n);
-        free(t);
-        snprintf(args, sizeof args, "infer --model '%s/old_h2.safetensors' --input '%s/s1.f32'",
-                 dir, dir);
-        assert_int_equal(run(args, "/dev/null", err, sizeof err), 1);
-        assert_non_null(strstr(err, "h2 zero point"));
-        assert_non_null(strstr(err, "export it again"));
+        infer_refuses(t, n, "old_h2.safetensors", "h2 zero point", "export it again");
     }
     /* s8 from a float32 file without calibration */
     snprintf(args, sizeof args, "infer --model '%s/x7.safetensors' --numeric s8 --input "
