@@ -64,41 +64,18 @@
 #endif
 #endif
 
-/* y[o] = kbias[o] + w[o] . x for o in [0, out) */
-static void dense_acc(int32_t *y, const int8_t *x, const int8_t *w, const int32_t *kbias,
-                      int in, int out)
-{
-    int o = 0;
-#if TQ_S8_DSP
-    for (; o + 4 <= out; o += 4) {
-        const int8_t *w0 = w + (size_t)o * (size_t)in, *w1 = w0 + in, *w2 = w1 + in,
-                     *w3 = w2 + in;
-        int32_t s0 = kbias[o], s1 = kbias[o + 1], s2 = kbias[o + 2], s3 = kbias[o + 3];
-        int t = 0;
-#if defined(__GNUC__) && defined(__thumb2__)
-        if (in == 2592) {
-            const int8_t *px = x, *end = x + 2592;
-            TQ_S8_ASM_FC_LOOP(TQ_S8_ASM_X8);
-            t = 2592;
-        }
-#endif
-        for (; t + 4 <= in; t += 4) {
-            uint32_t v = tq_s8_ld4(x + t);
-            TQ_S8_4ROWS(__sxtb16(v), tq_s8_sxtb16_ror8(v), t);
-        }
-        for (; t < in; t++) {
-            int32_t xv = x[t];
-            s0 += xv * w0[t];
-            s1 += xv * w1[t];
-            s2 += xv * w2[t];
-            s3 += xv * w3[t];
-        }
-        y[o] = s0, y[o + 1] = s1, y[o + 2] = s2, y[o + 3] = s3;
-    }
-#endif
-    for (; o < out; o++)
-        y[o] = tq_s8_dot_1(kbias[o], x, w + (size_t)o * (size_t)in, in);
-}
+/* int8 input: one word is 4 taps, SXTB16 and SXTB16 ROR 8 give the pairs */
+#define DENSE_ACC_NAME dense_acc
+#define DENSE_ACC_XT int8_t
+#define DENSE_ACC_ASM_X TQ_S8_ASM_X8
+#define DENSE_ACC_PAIRS(x, t, x02, x13)                                                        \
+    do {                                                                                       \
+        uint32_t v_ = tq_s8_ld4((x) + (t));                                                    \
+        (x02) = __sxtb16(v_), (x13) = tq_s8_sxtb16_ror8(v_);                                   \
+    } while (0)
+#define DENSE_ACC_X1(x, t) ((int32_t)(x)[t])
+#define DENSE_ACC_ROW(s, x, wr, in) tq_s8_dot_1((s), (x), (wr), (in))
+#include "dense_s8_acc.h"
 
 void tq_dense_acc_s8(int32_t *y, const int8_t *x, const int8_t *w, const int32_t *kbias,
                      int in, int out)
@@ -149,49 +126,26 @@ static inline int32_t ld16(const int16_t *x, int t)
     return v;
 }
 
-/* y[o] = kbias[o] + w[o] . x for o in [0, out), x int16. On DSP targets the input words
- * (x0, x1), (x2, x3) are repacked to (x0, x2), (x1, x3) by PKHBT / PKHTB to meet SXTB16 of
- * the weights: the same 3 instructions per 4 taps of input as the int8 path's LDR + 2 SXTB16
- * (LDRD + 2 PKH), shared by 4 rows. Exact int32 sums under the bound of s8.h. */
-static void dense_acc_x16(int32_t *y, const int16_t *x, const int8_t *w, const int32_t *kbias,
-                          int in, int out)
+/* int16 input: the words (x0, x1), (x2, x3) repacked to the pairs (x0, x2), (x1, x3) by
+ * PKHBT / PKHTB on DSP targets: the same 3 instructions per 4 taps of input as the int8
+ * path's LDR + 2 SXTB16 (LDRD + 2 PKH), shared by 4 rows */
+static int32_t dense_row_x16(int32_t s, const int16_t *x, const int8_t *wr, int in)
 {
-    int o = 0;
-#if TQ_S8_DSP
-    for (; o + 4 <= out; o += 4) {
-        const int8_t *w0 = w + (size_t)o * (size_t)in, *w1 = w0 + in, *w2 = w1 + in,
-                     *w3 = w2 + in;
-        int32_t s0 = kbias[o], s1 = kbias[o + 1], s2 = kbias[o + 2], s3 = kbias[o + 3];
-        int t = 0;
-#if defined(__GNUC__) && defined(__thumb2__)
-        if (in == 2592) {
-            const int16_t *px = x, *end = x + 2592;
-            TQ_S8_ASM_FC_LOOP(TQ_S8_ASM_X16);
-            t = 2592;
-        }
-#endif
-        for (; t + 4 <= in; t += 4) {
-            uint32_t a = tq_s8_ld4(x + t), b = tq_s8_ld4(x + t + 2);
-            TQ_S8_4ROWS((a & 0xFFFFu) | (b << 16), (a >> 16) | (b & 0xFFFF0000u), t);
-        }
-        for (; t < in; t++) {
-            int32_t xv = ld16(x, t);
-            s0 += xv * w0[t];
-            s1 += xv * w1[t];
-            s2 += xv * w2[t];
-            s3 += xv * w3[t];
-        }
-        y[o] = s0, y[o + 1] = s1, y[o + 2] = s2, y[o + 3] = s3;
-    }
-#endif
-    for (; o < out; o++) {
-        const int8_t *wr = w + (size_t)o * (size_t)in;
-        int32_t s = kbias[o];
-        for (int t = 0; t < in; t++)
-            s += ld16(x, t) * (int32_t)wr[t];
-        y[o] = s;
-    }
+    for (int t = 0; t < in; t++)
+        s += ld16(x, t) * (int32_t)wr[t];
+    return s;
 }
+#define DENSE_ACC_NAME dense_acc_x16
+#define DENSE_ACC_XT int16_t
+#define DENSE_ACC_ASM_X TQ_S8_ASM_X16
+#define DENSE_ACC_PAIRS(x, t, x02, x13)                                                        \
+    do {                                                                                       \
+        uint32_t a_ = tq_s8_ld4((x) + (t)), b_ = tq_s8_ld4((x) + (t) + 2);                     \
+        (x02) = (a_ & 0xFFFFu) | (b_ << 16), (x13) = (a_ >> 16) | (b_ & 0xFFFF0000u);          \
+    } while (0)
+#define DENSE_ACC_X1(x, t) ld16((x), (t))
+#define DENSE_ACC_ROW(s, x, wr, in) dense_row_x16((s), (x), (wr), (in))
+#include "dense_s8_acc.h"
 
 void tq_dense_forward16x16_s8(int16_t *y, const int16_t *x, const int8_t *w,
                               const int32_t *kbias, const tq_s8_requant *rq, int in, int out)
