@@ -301,7 +301,8 @@ static TGT inline void transpose8x4_store(int16_t *dst, size_t row_step, const i
 typedef void transpose_fn(int16_t *dst, size_t row_step, const int16_t *src, size_t load_step);
 
 /* im2col of a K x K kernel without padding, 8 outputs of a row at a time by tr (K taps each;
- * inlined into each caller with its tr) */
+ * inlined into each caller with its tr, which must also be TGT: clang refuses to inline an
+ * AVX2 function into one compiled without it) */
 static TGT inline __attribute__((always_inline)) void
 im2col_transposed(int16_t *col, const int16_t *x, const tq_conv_shape *g, int K, transpose_fn *tr)
 {
@@ -328,12 +329,12 @@ im2col_transposed(int16_t *col, const int16_t *x, const tq_conv_shape *g, int K,
         }
 }
 
-void tq_im2col_k8_avx2_fx(int16_t *col, const int16_t *x, const tq_conv_shape *g)
+TGT void tq_im2col_k8_avx2_fx(int16_t *col, const int16_t *x, const tq_conv_shape *g)
 {
     im2col_transposed(col, x, g, 8, transpose8_store);
 }
 
-void tq_im2col_k4_avx2_fx(int16_t *col, const int16_t *x, const tq_conv_shape *g)
+TGT void tq_im2col_k4_avx2_fx(int16_t *col, const int16_t *x, const tq_conv_shape *g)
 {
     im2col_transposed(col, x, g, 4, transpose8x4_store);
 }
