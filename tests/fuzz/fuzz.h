@@ -21,4 +21,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
         }                                                                                      \
     } while (0)
 
+/* Inputs the target took whole: a target counts them with FUZZ_ACCEPTED() where the code under
+ * test accepted its input. The replay (make test) checks that every seed named ok_* was
+ * accepted, so a seed that the code has come to refuse (its file format changed under it: the
+ * fuzzer would then only exercise the refusal) fails the test instead of going unnoticed. */
+static size_t fuzz_accepted __attribute__((unused));
+#define FUZZ_ACCEPTED() ((void)fuzz_accepted++)
+
 #endif /* TINYQ_FUZZ_H */

@@ -25,6 +25,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (f)
             fclose(f);
         if (ok) {
+            FUZZ_ACCEPTED();
             FUZZ_CHECK(al.n == lines);
             for (size_t i = 0; i < al.n; i++) {
                 if (continuous) {

@@ -130,6 +130,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     tq_crc32_fn crc = NULL;
     uint32_t patch_at = 0;
     int patched = 0;
+    size_t written = 0; /* bytes of big after the blocks this input wrote (tail + CRC) */
     size_t head = PREFIX, zeros = PARAM_BYTES; /* the f32 layout */
     if (m & 1) {
         if (size >= 16 && data[12] == TQ_CHECKPOINT_TAG_FX && !data[13] && !data[14] &&
@@ -152,6 +153,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         memcpy(big, data, head);
         memcpy(big + head + zeros, tail, tail_n);
         n = head + zeros + tail_n + 4;
+        written = tail_n + 4;
         le32(big + n - 4, 0);
         if (m & 2)
             le64(big + 16, (uint64_t)(n - TQ_CHECKPOINT_HEADER - 4));
@@ -177,16 +179,22 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     train_cfg tc;
     long episode = 0;
     char err[700];
-    if (train_cfg_read_blob(&tc, &episode, (const char *)info.user, info.user_bytes, err,
-                            sizeof err))
+    const int blob_ok = train_cfg_read_blob(&tc, &episode, (const char *)info.user,
+                                            info.user_bytes, err, sizeof err);
+    if (blob_ok)
         FUZZ_CHECK(episode >= 1 && train_cfg_check(&tc, err, sizeof err));
     else
         FUZZ_CHECK(err[0] != '\0');
-    if ((m & 8) && info.cfg.replay_capacity <= MAX_CAP) {
+    if (!((m & 8) && info.cfg.replay_capacity <= MAX_CAP)) {
+        if (blob_ok)
+            FUZZ_ACCEPTED(); /* peeked whole, the resume's config read; no load asked */
+    } else {
         tq_dqn *a = agent_for(&info.cfg);
         st = tq_checkpoint_load(a, &what, buf, n, crc);
         FUZZ_CHECK(st == TQ_OK || st == TQ_ERR_FORMAT);
         if (st == TQ_OK) {
+            if (blob_ok)
+                FUZZ_ACCEPTED();
             check_loaded(a, &info, buf, n, (m & 16) && (m & 1));
             if (patched && info.numeric == TQ_NUMERIC_F32) { /* the one float not 0 */
                 size_t b = patch_at / TQ_NET_N_PARAMS, i = patch_at % TQ_NET_N_PARAMS;
@@ -198,7 +206,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             FUZZ_CHECK(what != NULL && what[0] != '\0');
     }
 out:
+    /* big back to all zeros, so the next input (e.g. an f32 one after an fx one, whose tail
+     * lies inside the f32 blocks) sees zero blocks, as its seed promises */
     if (patched)
         memset(big + head + 4 * (size_t)patch_at, 0, 4);
+    if (m & 1) {
+        memset(big, 0, head);
+        memset(big + head + zeros, 0, written);
+    }
     return 0;
 }

@@ -49,6 +49,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     FUZZ_CHECK(!has_nul || (!text_ok && !file_ok));
     FUZZ_CHECK(file_ok == text_ok);
     if (text_ok) {
+        FUZZ_ACCEPTED();
         FUZZ_CHECK(same(&fc, &tc));
         char *out = NULL;
         size_t len = 0;
@@ -69,9 +70,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     train_cfg bc;
     long episode = 0;
     err[0] = '\0';
-    if (train_cfg_read_blob(&bc, &episode, text, size, err, sizeof err))
+    if (train_cfg_read_blob(&bc, &episode, text, size, err, sizeof err)) {
+        FUZZ_ACCEPTED();
         FUZZ_CHECK(episode >= 1 && train_cfg_check(&bc, err, sizeof err) && !has_nul);
-    else
+    } else
         FUZZ_CHECK(err[0] != '\0');
     return 0;
 }

@@ -38,7 +38,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     for (size_t i = 0; whole && i + 3 < size; i += 4)
         finite &= (data[i + 3] & 0x7f) != 0x7f || (data[i + 2] & 0x80) == 0;
     FUZZ_CHECK((got == 0) == (whole && finite));
-    if (got == 0)
+    if (got == 0) {
+        FUZZ_ACCEPTED();
         FUZZ_CHECK(r.n * TQ_OBS_SAMPLE_BYTES == size);
+    }
     return 0;
 }

@@ -17,6 +17,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         FUZZ_CHECK(rows == NULL && n == 0 && strncmp(err, "in", 2) == 0);
         return 0;
     }
+    FUZZ_ACCEPTED();
     size_t lines = 0;
     for (size_t i = 0; i < size; i++)
         lines += data[i] == '\n';

@@ -73,6 +73,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         FUZZ_CHECK(mod.params == NULL && mod.s8 == NULL && mod.fx == NULL && !mod.has_f32 &&
                    !mod.has_s8 && !mod.has_fx);
     } else {
+        FUZZ_ACCEPTED();
         FUZZ_CHECK(msg_len == 0);
         FUZZ_CHECK(mod.has_f32 + mod.has_s8 == 1 && (!mod.has_fx || mod.has_f32));
         FUZZ_CHECK(mod.action_repeat >= 1 && mod.action_repeat <= 64);

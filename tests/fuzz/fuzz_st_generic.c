@@ -1,6 +1,6 @@
 /* Fuzz target: the generic safetensors reader (tq_st_parse, tq_st_load) with a small tensor
  * list of every rank 0..3, an escaped and a non-ASCII name (the list of tests/data/
- * st_small.safetensors, the seed), then the writer: a file that loads is saved again and must
+ * ok_st_small.safetensors, the seed), then the writer: a file that loads is saved again and must
  * load to the same bits. */
 #include <string.h>
 
@@ -57,6 +57,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         FUZZ_CHECK(len > 0 && strlen(msg) == (len < sizeof msg ? len : sizeof msg - 1));
         return 0;
     }
+    FUZZ_ACCEPTED();
     for (int k = 0; k < N; k++)
         FUZZ_CHECK(spans[k].found && spans[k].offset + spans[k].nbytes <= size);
     /* round trip through the writer */

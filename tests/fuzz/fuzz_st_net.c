@@ -14,7 +14,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     tq_st_error e;
     tq_status st = tq_st_net_load(params, &e, data, size);
     FUZZ_CHECK(st == TQ_OK || st == TQ_ERR_FORMAT || st == TQ_ERR_RANGE);
-    if (st != TQ_OK) {
+    if (st == TQ_OK)
+        FUZZ_ACCEPTED();
+    else {
         /* a refused file leaves the parameters untouched */
         FUZZ_CHECK(memcmp(before, params, sizeof before) == 0);
         char msg[300];

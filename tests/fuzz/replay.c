@@ -15,7 +15,8 @@
 
 #include FUZZ_FILE
 
-/* Runs every regular file of dir through the target; returns how many (0 if dir is absent). */
+/* Runs every regular file of dir through the target; returns how many (0 if dir is absent).
+ * A file named ok_* must be accepted (fuzz.h's FUZZ_ACCEPTED). */
 static size_t replay_dir(const char *dir)
 {
     DIR *d = opendir(dir);
@@ -47,9 +48,14 @@ static size_t replay_dir(const char *dir)
         assert_non_null(exact);
         memcpy(exact, buf, len);
         free(buf);
-        print_message("%s (%zu bytes)\n", path, len);
+        const size_t accepted = fuzz_accepted;
         LLVMFuzzerTestOneInput(exact, len);
         free(exact);
+        print_message("%s (%zu bytes)%s\n", path, len,
+                      fuzz_accepted > accepted ? ": accepted" : "");
+        if (strncmp(e->d_name, "ok_", 3) == 0 && fuzz_accepted == accepted)
+            fail_msg("%s: a seed named ok_ was refused: the format changed under it (make its "
+                     "seeds again, e.g. tests/fuzz/make-s8model-seeds.py)", path);
         n++;
     }
     closedir(d);
