@@ -48,11 +48,12 @@ static size_t replay_dir(const char *dir)
         assert_non_null(exact);
         memcpy(exact, buf, len);
         free(buf);
+        print_message("%s (%zu bytes)\n", path, len); /* first: a broken invariant aborts */
         const size_t accepted = fuzz_accepted;
         LLVMFuzzerTestOneInput(exact, len);
         free(exact);
-        print_message("%s (%zu bytes)%s\n", path, len,
-                      fuzz_accepted > accepted ? ": accepted" : "");
+        if (fuzz_accepted > accepted)
+            print_message("  accepted\n");
         if (strncmp(e->d_name, "ok_", 3) == 0 && fuzz_accepted == accepted)
             fail_msg("%s: a seed named ok_ was refused: the format changed under it (make its "
                      "seeds again, e.g. tests/fuzz/make-s8model-seeds.py)", path);
