@@ -185,6 +185,19 @@ static void test_infer_matches_forward(void **state)
     assert_string_equal(out, want);
     free(out);
     free(err);
+    /* TQ_ISA=generic (threads.h): the library's fast forward without the x86 kernels; an
+     * unknown name is refused */
+    fast.isa = TQ_ISA_GENERIC;
+    expected_lines(want, sizeof want, in, n, &fast);
+    assert_int_equal(run_infer(&out, &err, "TQ_ISA=generic", args), 0);
+    assert_string_equal(out, want);
+    free(out);
+    free(err);
+    assert_int_equal(run_infer(&out, &err, "TQ_ISA=avx1", args), 2);
+    assert_non_null(strstr(err, "tinyq infer: invalid value for TQ_ISA: 'avx1'"));
+    assert_string_equal(out, "");
+    free(out);
+    free(err);
     free(in);
 }
 

@@ -26,6 +26,7 @@
 #include <unistd.h>
 #include <zlib.h>
 
+#include "tinyq/exec.h"
 #include "util/env.h"
 #include "util/program.h"
 #include "util/slurp.h"
@@ -181,6 +182,52 @@ static void test_threads_and_kernels(void **state)
     expect_err("invalid value for kernels: 'turbo' (expected ref or fast)");
     assert_int_equal(tq("train --episodes 1 --out bad --threads 0 " TINY), 2);
     expect_err("--threads");
+}
+
+static int isa_run(const char *isa, const char *out)
+{
+    char prefix[64];
+    snprintf(prefix, sizeof prefix, "TQ_ISA=%s", isa);
+    return tqt_run_tinyq_in(dir, prefix, ">out.txt", NULL, NULL,
+                            "train --episodes 4 --out %s --seed 3 " TINY, out);
+}
+
+/* TQ_ISA lowers the fast kernels' instruction set (threads.h): avx2 is the default's bits on
+ * an AVX2 or AVX-512 CPU, generic (no x86 kernel) rounds differently from the FMA kernels and
+ * is still kernels = fast; an unknown name or one above the CPU is refused before the run's
+ * folder exists. Where TQ_ISA is already set (tests/valgrind-suite.sh sets generic) "ref"
+ * ran under it, so only the refusals are checked. */
+static void test_isa_env(void **state)
+{
+    (void)state;
+    const char *env = getenv("TQ_ISA");
+    const int best = tq_exec_detect_isa();
+    if (!(env && *env) && best >= TQ_ISA_AVX2) {
+        assert_int_equal(isa_run("avx2", "isa2"), 0);
+        same_file("ref/log.csv", "isa2/log.csv");
+        same_file("ref/model.safetensors", "isa2/model.safetensors");
+        assert_int_equal(isa_run("generic", "isag"), 0);
+        char *a, *b;
+        read_file("ref/model.safetensors", &a);
+        long n = read_file("isag/model.safetensors", &b);
+        assert_true(n > 0 && memcmp(a, b, (size_t)n) != 0);
+        free(a);
+        free(b);
+        read_file("isag/config.txt", &a);
+        assert_non_null(strstr(a, "kernels = fast\n"));
+        free(a);
+    }
+    assert_int_equal(isa_run("sse", "isabad"), 2);
+    expect_err("tinyq train: invalid value for TQ_ISA: 'sse' (expected generic, avx2 or avx512)");
+    struct stat st;
+    assert_int_not_equal(stat("isabad", &st), 0);
+    if (best < TQ_ISA_AVX512) {
+        assert_int_equal(isa_run("avx512", "isabad"), 2);
+        char want[96];
+        snprintf(want, sizeof want, "tinyq train: TQ_ISA=avx512: this CPU runs at most %s",
+                 tq_exec_isa_name(best));
+        expect_err(want);
+    }
 }
 
 /* a run of `extra` options stopped by SIGINT after 2 episodes, resumed to 4: ref's bytes */
@@ -724,6 +771,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_deterministic),
         cmocka_unit_test(test_resume_identical),
         cmocka_unit_test(test_threads_and_kernels),
+        cmocka_unit_test(test_isa_env),
         cmocka_unit_test(test_sigint_then_resume),
         cmocka_unit_test(test_bad_options_and_config),
         cmocka_unit_test(test_existing_run_not_overwritten),

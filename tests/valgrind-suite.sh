@@ -16,7 +16,12 @@
 # waits): TQ_TEST_SLOW=50 (tests/util/env.h: test_train's SIGINT wait and test_video's
 # close alarm wait 50 times longer), TQ_KILLS=3 (test_killed: 3 random kills and resumes
 # instead of 12; the kill at a temporary file and the full-disk cases are unchanged). Set
-# either beforehand to override.
+# either beforehand to override. The programs in VG_GENERIC (default test_killed, test_train,
+# test_quant: their training runs are most of their time) run their `tinyq` commands with
+# TQ_ISA=generic (tools/tinyq/threads.h): the fast kernels without the x86 FMA code, which
+# memcheck runs ~8x slower than multiply-then-add (a 256-bit FMA costs ~4 times a multiply
+# and an add there); the FMA kernels' memory use is checked by test_gemm, test_conv,
+# test_dense and test_net, which call them directly. VG_GENERIC= (empty) turns that off.
 #   usage: tests/valgrind-suite.sh [BUILD] [LOGDIR]   (defaults build, BUILD/valgrind)
 set -u
 build=${1:-build}
@@ -28,6 +33,7 @@ late="test_net test_plot test_video test_render test_infer test_gemm test_gemm_p
       test_net_fx test_dqn_fx test_checkpoint test_conv test_stacks test_cli test_soak
       test_racing test_dqn test_learn test_killed test_train test_quant"
 export TQ_TEST_SLOW=${TQ_TEST_SLOW:-50} TQ_KILLS=${TQ_KILLS:-3}
+generic=${VG_GENERIC-test_killed test_train test_quant}
 mkdir -p "$logdir"
 summary=$logdir/summary.txt
 : > "$summary"
@@ -60,8 +66,10 @@ for t in "${progs[@]}"; do
     start=$(date +%s)
     # timeout signals the whole process group: the traced tinyq runs end with the test;
     # memcheck's reports of the test and of every traced process go to NAME.vg/vg.PID
-    TQ_VG_LOG=$logdir/$name.vg nice -n "$nice_n" timeout -k 60 "$limit" "$here/valgrind.sh" \
-        "$t" > "$log" 2>&1
+    isa=${TQ_ISA:-}
+    case " $generic " in *" $name "*) isa=generic ;; esac
+    TQ_ISA=$isa TQ_VG_LOG=$logdir/$name.vg nice -n "$nice_n" timeout -k 60 "$limit" \
+        "$here/valgrind.sh" "$t" > "$log" 2>&1
     rc=$?
     secs=$(( $(date +%s) - start ))
     count() { sed -n "s/^\[$1\] \([0-9]*\) test.*/\1/p" "$log" | awk '{s+=$1} END {print s+0}'; }
@@ -73,7 +81,7 @@ for t in "${progs[@]}"; do
     elif [ "$rc" -ne 0 ] || [ "$f" -gt 0 ]; then verdict=failed
     else verdict=clean; fi
     [ "$verdict" = clean ] || bad=1
-    echo "$name $verdict rc=$rc secs=$secs passed=$p failed=$f skipped=$s memcheck=$vg procs=$procs" |
+    echo "$name $verdict rc=$rc secs=$secs passed=$p failed=$f skipped=$s memcheck=$vg procs=$procs${isa:+ TQ_ISA=$isa}" |
         tee -a "$summary"
 done
 echo "valgrind-suite: $(grep -c ' clean ' "$summary") of ${#progs[@]} programs clean (logs: $logdir)"

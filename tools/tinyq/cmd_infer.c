@@ -10,6 +10,7 @@
 #include "tinyq/exec.h"
 #include "cmds.h"
 #include "fileio.h"
+#include "threads.h"
 #include "model.h"
 #include "obsfile.h"
 #include "tinyq/net.h"
@@ -316,6 +317,10 @@ int tq_cmd_infer(int argc, char **argv)
     if (tq_exec_init(&ex, kernels, 1, NULL, NULL) != TQ_OK) {
         tqm_free(&m);
         return tq_cli_fail("infer", "execution context", TQ_ERR_ARG);
+    }
+    if (!tq_exec_isa_env(&ex, "infer")) {
+        tqm_free(&m);
+        return 2;
     }
     io.ex = &ex;
     if (io.compare && !m.has_f32) {

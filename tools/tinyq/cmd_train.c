@@ -68,7 +68,10 @@ static void train_usage(FILE *f)
                "comes from the checkpoint). SIGINT/SIGTERM stop after the current step, keeping\n"
                "the checkpoint of the last finished episode.\n"
                "--threads T (1..%d, default 1) splits the fast kernels' work; it changes no\n"
-               "result, so a run may be resumed with another T.\n\n"
+               "result, so a run may be resumed with another T.\n"
+               "The environment's TQ_ISA (generic, avx2, avx512) lowers the fast kernels'\n"
+               "instruction set (avx2 and avx512 give the same bits; generic, no x86 kernel,\n"
+               "rounds differently).\n\n"
                "keys (config file lines 'key = value', or options --key VALUE):\n",
             TQ_MAX_THREADS);
     for (size_t k = 0; k < train_cfg_n_keys(); k++)
@@ -725,6 +728,9 @@ int tq_cmd_train(int argc, char **argv)
         fprintf(stderr, "tinyq " CMD ": --episodes N is required\n");
         goto done;
     }
+    /* a bad TQ_ISA is refused before the run's folder is touched */
+    if (tq_exec_init(&ex, TQ_KERNELS_FAST, 1, NULL, NULL) != TQ_OK || !tq_exec_isa_env(&ex, CMD))
+        goto done;
     r.want_numeric = -1;
     if (resume_dir && npairs == 1 && !config && strcmp(pairs[0].key, "numeric") == 0) {
         /* --numeric with --resume: only checked against the checkpoint */

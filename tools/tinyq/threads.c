@@ -13,6 +13,7 @@
 #include <stdatomic.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 
 #define SPIN 20000 /* polls before a worker or the caller sleeps (tens of microseconds) */
 
@@ -165,5 +166,33 @@ int tq_exec_make(tq_exec *ex, tq_pool **pool, const char *cmd, int kernels, long
         *pool = NULL;
         return 0;
     }
+    if (!tq_exec_isa_env(ex, cmd)) {
+        tq_pool_destroy(*pool);
+        *pool = NULL;
+        return 0;
+    }
+    return 1;
+}
+
+int tq_exec_isa_env(tq_exec *ex, const char *cmd)
+{
+    const char *v = getenv("TQ_ISA");
+    if (!v || !*v || ex->kernels != TQ_KERNELS_FAST)
+        return 1;
+    int want = -1;
+    for (int isa = TQ_ISA_GENERIC; isa <= TQ_ISA_AVX512; isa++)
+        if (strcmp(v, tq_exec_isa_name(isa)) == 0)
+            want = isa;
+    if (want < 0) {
+        fprintf(stderr, "tinyq %s: invalid value for TQ_ISA: '%s' (expected generic, avx2 or "
+                        "avx512)\n", cmd, v);
+        return 0;
+    }
+    if (want > ex->isa) {
+        fprintf(stderr, "tinyq %s: TQ_ISA=%s: this CPU runs at most %s\n", cmd, v,
+                tq_exec_isa_name(ex->isa));
+        return 0;
+    }
+    ex->isa = want;
     return 1;
 }

@@ -21,4 +21,13 @@ void tq_pool_parallel_for(void *pool, tq_task_fn fn, void *arg, int ntasks);
  * the (serial) reference kernels, or threads that cannot start. */
 int tq_exec_make(tq_exec *ex, tq_pool **pool, const char *cmd, int kernels, long threads);
 
+/* The environment's TQ_ISA (generic, avx2 or avx512) lowers ex's instruction set below the
+ * best this CPU runs, for the fast kernels only: avx2 on an AVX-512 CPU runs the AVX2 kernels
+ * (the same bits), generic no x86 kernel (what a CPU without AVX2 runs: the portable GEMM in
+ * the fast layouts, rounding unlike both FMA and kernels ref; memcheck runs it ~8x faster,
+ * tests/valgrind-suite.sh). Unset or empty: unchanged. 0 with a
+ * message 'tinyq CMD: ...' for an unknown name or one above what the CPU runs.
+ * tq_exec_make applies it. */
+int tq_exec_isa_env(tq_exec *ex, const char *cmd);
+
 #endif /* TINYQ_THREADS_H */
