@@ -270,6 +270,14 @@ static void test_config(void **state)
     tqt_side_env_make(&env, &e, 10);
     env.n_actions = 4;
     assert_int_equal(tq_dqn_episode_begin(&a, &env, 1, 1), TQ_ERR_ARG);
+    /* the learning rate of a schedule: set, or refused with the agent unchanged */
+    assert_int_equal(tq_dqn_set_lr(&a, 2.5e-5f), TQ_OK);
+    assert_true(a.cfg.adam.lr == 2.5e-5f);
+    assert_int_equal(tq_dqn_set_lr(&a, 0.0f), TQ_ERR_ARG);
+    assert_int_equal(tq_dqn_set_lr(&a, NAN), TQ_ERR_ARG);
+    assert_int_equal(tq_dqn_set_lr(&a, -1e-4f), TQ_ERR_ARG);
+    assert_true(a.cfg.adam.lr == 2.5e-5f);
+    assert_int_equal(tq_dqn_set_lr(NULL, 1e-4f), TQ_ERR_ARG);
     free(mem);
 }
 

@@ -99,6 +99,13 @@ static void test_learn_step_is_net_learn_fx(void **state)
     tq_net_fx_scales ps = a.fx.online_scales, gs;
     tq_net_fx_opt opt;
     tq_net_fx_opt_init(&opt, m, r);
+    /* a schedule's rate reaches the integer Adam (Q32: round(2.5e-5 * 2^32)); one that Q32
+     * cannot hold is refused, the agent unchanged */
+    assert_int_equal(tq_dqn_set_lr(&a, 2.5e-5f), TQ_OK);
+    assert_int_equal(a.fx.cfg.learn.adam.lr_q32, 107374u);
+    assert_int_equal(tq_dqn_set_lr(&a, 1.5f), TQ_ERR_ARG);
+    assert_int_equal(a.fx.cfg.learn.adam.lr_q32, 107374u);
+    assert_true(a.cfg.adam.lr == 2.5e-5f);
     tq_net_fx_learn_config lc = a.fx.cfg.learn;
     tq_net_fx_learn_stats st_ref;
     memset(&st_ref, 0, sizeof st_ref);

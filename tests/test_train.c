@@ -184,6 +184,110 @@ static void test_threads_and_kernels(void **state)
     expect_err("--threads");
 }
 
+/* 1 when lines 1..n of a and b (files in dir, both that long) are the same */
+static int heads_same(const char *a, const char *b, int n)
+{
+    char *x, *y;
+    assert_true(read_file(a, &x) > 0 && read_file(b, &y) > 0);
+    const char *px = x, *py = y;
+    for (int i = 0; i < n; i++) {
+        px = strchr(px, '\n');
+        py = strchr(py, '\n');
+        assert_non_null(px);
+        assert_non_null(py);
+        px++;
+        py++;
+    }
+    int same = px - x == py - y && memcmp(x, y, (size_t)(px - x)) == 0;
+    free(x);
+    free(y);
+    return same;
+}
+
+static void same_head(const char *a, const char *b, int n)
+{
+    if (!heads_same(a, b, n))
+        fail_msg("the first %d lines of %s and %s differ", n, a, b);
+}
+
+static void files_differ(const char *a, const char *b)
+{
+    char *x, *y;
+    long nx = read_file(a, &x), ny = read_file(b, &y);
+    assert_true(nx > 0 && ny > 0);
+    if (nx == ny && memcmp(x, y, (size_t)nx) == 0)
+        fail_msg("%s and %s are the same", a, b);
+    free(x);
+    free(y);
+}
+
+/* lr_decay_from / _to / _episodes: the rate changes from that episode on (the log's lines
+ * before it are ref's), a run stopped inside a decay resumes bit for bit, and a resumed run
+ * may set a schedule that begins after its checkpoint: the uninterrupted run of that config.
+ * A schedule begun before the checkpoint, or one beginning there, is refused, as are other
+ * keys and a rate out of range. */
+static void test_lr_schedule(void **state)
+{
+    (void)state;
+#define SCHED "--lr_decay_from 3 --lr_decay_to 5e-5"
+    assert_int_equal(tq("train --episodes 4 --out lrs --seed 3 " TINY " " SCHED), 0);
+    same_head("ref/log.csv", "lrs/log.csv", 3); /* header and episodes 1, 2 */
+    assert_false(heads_same("ref/log.csv", "lrs/log.csv", 4)); /* episode 3 learned slower */
+    files_differ("ref/model.safetensors", "lrs/model.safetensors");
+    /* the schedule given when resuming the plain run after episode 2 */
+    assert_int_equal(tq("train --episodes 2 --out lrp --seed 3 " TINY), 0);
+    assert_int_equal(tq("train --resume lrp --episodes 4 --lr_decay_to 5e-5 --lr_decay_from 3"),
+                     0);
+    same_file("lrs/log.csv", "lrp/log.csv");
+    same_file("lrs/model.safetensors", "lrp/model.safetensors");
+    same_file("lrs/config.txt", "lrp/config.txt");
+    char *c;
+    read_file("lrp/config.txt", &c);
+    assert_non_null(strstr(c, "lr_decay_from = 3\n"));
+    assert_non_null(strstr(c, "lr_decay_episodes = 1\n"));
+    free(c);
+    /* a linear decay over 3 episodes is not the step; stopped inside it, resumed: the same */
+    assert_int_equal(tq("train --episodes 4 --out lrl --seed 3 " TINY
+                        " --lr_decay_from 2 --lr_decay_to 5e-5 --lr_decay_episodes 3"), 0);
+    same_head("ref/log.csv", "lrl/log.csv", 2);
+    assert_false(heads_same("ref/log.csv", "lrl/log.csv", 3));
+    files_differ("lrs/model.safetensors", "lrl/model.safetensors");
+    assert_int_equal(tq("train --episodes 2 --out lrq --seed 3 " TINY
+                        " --lr_decay_from 2 --lr_decay_to 5e-5 --lr_decay_episodes 3"), 0);
+    assert_int_equal(tq("train --resume lrq --episodes 4"), 0);
+    same_file("lrl/log.csv", "lrq/log.csv");
+    same_file("lrl/model.safetensors", "lrq/model.safetensors");
+    /* refusals, nothing changed */
+    assert_int_equal(tq("train --episodes 2 --out lrr --seed 3 " TINY), 0);
+    char *before;
+    long nb = read_file("lrr/config.txt", &before);
+    assert_int_equal(tq("train --resume lrr --episodes 4 --lr_decay_from 2 --lr_decay_to 5e-5"),
+                     1);
+    expect_err("--lr_decay_from 2: lrr's checkpoint holds 2 episodes trained at lr 0.0001; a "
+               "resumed run's decay must begin after them (--lr_decay_from 3 or later)");
+    assert_int_equal(tq("train --resume lrr --episodes 4 --lr_decay_from 3 --lr_decay_to 0"), 1);
+    expect_err("lr_decay_to must be > 0 with lr_decay_from = 3");
+    assert_int_equal(tq("train --resume lrr --episodes 4 --lr_decay_from 3 --lr 1e-3"), 2);
+    expect_err("--lr: a resumed run takes its config from its checkpoint");
+    char *after;
+    long na = read_file("lrr/config.txt", &after);
+    assert_true(nb > 0 && na == nb && memcmp(before, after, (size_t)nb) == 0);
+    free(before);
+    free(after);
+    assert_int_equal(tq("train --resume lrq --episodes 5 --lr_decay_from 9 --lr_decay_to 1e-5"),
+                     1);
+    expect_err("the learning-rate decay of lrq began at episode 2, before its checkpoint's 4");
+    assert_int_equal(tq("train --episodes 1 --out bad --lr_decay_to 5e-5 " TINY), 2);
+    expect_err("lr_decay_to applies only with lr_decay_from");
+    assert_int_equal(tq("train --episodes 1 --out bad --lr_decay_from 2 --lr_decay_episodes 0 "
+                        TINY), 2);
+    expect_err("invalid value for lr_decay_episodes: '0'");
+    assert_int_equal(tq("train --episodes 1 --out bad --numeric fx --lr_decay_from 2 "
+                        "--lr_decay_to 1.5 " TINY), 2);
+    expect_err("lr_decay_to out of range");
+#undef SCHED
+}
+
 static int isa_run(const char *isa, const char *out)
 {
     char prefix[64];
@@ -772,6 +876,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_resume_identical),
         cmocka_unit_test(test_threads_and_kernels),
         cmocka_unit_test(test_isa_env),
+        cmocka_unit_test(test_lr_schedule),
         cmocka_unit_test(test_sigint_then_resume),
         cmocka_unit_test(test_bad_options_and_config),
         cmocka_unit_test(test_existing_run_not_overwritten),

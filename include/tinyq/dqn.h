@@ -196,6 +196,13 @@ tq_status tq_dqn_episode_step(tq_dqn_step_info *info, tq_dqn *a, const tq_env *e
  * checkpoint). loss and grad_norm may be NULL. */
 tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a);
 
+/* Sets Adam's learning rate for the gradient steps that follow (a schedule: the host calls it
+ * between episodes): cfg.adam.lr and, numeric fx, the Q32 rate of the integer Adam. Adam's
+ * moments and step count are kept. TQ_ERR_ARG (the agent unchanged) for lr not > 0 or not
+ * finite, or not representable in Q32 with numeric fx. A checkpoint keeps the rate in force
+ * (cfg); loading one needs the same rate set first (tq_checkpoint_load compares configs). */
+tq_status tq_dqn_set_lr(tq_dqn *a, float lr);
+
 /* Copies the online weights to the target network. */
 void tq_dqn_sync_target(tq_dqn *a);
 

@@ -566,6 +566,24 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
     return all_finite(a->online, TQ_NET_N_PARAMS) ? TQ_OK : TQ_ERR_RANGE;
 }
 
+tq_status tq_dqn_set_lr(tq_dqn *a, float lr)
+{
+    if (a == NULL)
+        return TQ_ERR_ARG;
+    tq_dqn_config c = a->cfg;
+    c.adam.lr = lr;
+    if (tq_dqn_config_check(&c, NULL) != TQ_OK)
+        return TQ_ERR_ARG;
+    if (c.numeric == TQ_NUMERIC_FX) {
+        tq_dqn_fx_config fx;
+        if (tq_dqn_fx_config_of(&fx, NULL, &c) != TQ_OK)
+            return TQ_ERR_ARG;
+        a->fx.cfg.learn.adam.lr_q32 = fx.learn.adam.lr_q32;
+    }
+    a->cfg.adam.lr = lr;
+    return TQ_OK;
+}
+
 void tq_dqn_sync_target(tq_dqn *a)
 {
     TQ_ASSERT(a != NULL);

@@ -80,6 +80,10 @@ static void train_usage(FILE *f)
 
 /* ---- the run ------------------------------------------------------------------------------ */
 
+typedef struct kv {
+    const char *key, *value;
+} kv;
+
 typedef struct run {
     const char *dir;
     char p_log[4200], p_timing[4200], p_ck[4200], p_ring[4200], p_model[4200], p_cfg[4200];
@@ -101,6 +105,8 @@ typedef struct run {
     long n_returns;
     double t_start;
     int want_numeric;          /* --numeric given with --resume (0 f32, 1 fx), else -1 */
+    const kv *sched;           /* learning-rate schedule keys given with --resume */
+    size_t n_sched;
 } run;
 
 static void path_in(char *out, size_t cap, const char *dir, const char *name)
@@ -392,6 +398,56 @@ static int agent_alloc(run *r, uint64_t seed)
     return 0;
 }
 
+/* config.txt = the run's config (written whole, or the old file stays) */
+static int write_config(run *r)
+{
+    char err[4400];
+    char *text = NULL;
+    size_t len = 0;
+    FILE *m = open_memstream(&text, &len);
+    if (!m)
+        return fail("%s%s", "out of memory", "");
+    train_cfg_write(m, &r->cfg);
+    fclose(m);
+    tq_status st = tq_file_write_atomic(err, r->p_cfg, text, len, sizeof err);
+    free(text);
+    return st == TQ_OK ? 0 : fail("%s%s", err, "");
+}
+
+/* --lr_decay_* with --resume: the new schedule over the checkpoint's config. Only a schedule
+ * that has not begun by the checkpoint's episode may be changed, and only to one that begins
+ * after it: the run then is the uninterrupted run of the new config. 1 when accepted
+ * (resume() rewrites config.txt once the checkpoint has loaded). */
+static int resume_schedule(run *r, long episode)
+{
+    char err[4400], e[32];
+    const train_cfg old = r->cfg;
+    for (size_t k = 0; k < r->n_sched; k++)
+        if (!train_cfg_set(&r->cfg, r->sched[k].key, r->sched[k].value, err, sizeof err)) {
+            fprintf(stderr, "tinyq " CMD ": --%s\n", err);
+            return 0;
+        }
+    if (!train_cfg_check(&r->cfg, err, sizeof err)) {
+        fprintf(stderr, "tinyq " CMD ": %s\n", err);
+        return 0;
+    }
+    snprintf(e, sizeof e, "%ld", episode);
+    if (old.lr_decay_from > 0 && old.lr_decay_from <= episode) {
+        fprintf(stderr, "tinyq " CMD ": --%s: the learning-rate decay of %s began at episode "
+                        "%ld, before its checkpoint's %s; it cannot change now\n",
+                r->sched[0].key, r->dir, old.lr_decay_from, e);
+        return 0;
+    }
+    if (r->cfg.lr_decay_from > 0 && r->cfg.lr_decay_from <= episode) {
+        fprintf(stderr, "tinyq " CMD ": --lr_decay_from %ld: %s's checkpoint holds %s episodes "
+                        "trained at lr %g; a resumed run's decay must begin after them "
+                        "(--lr_decay_from %ld or later)\n",
+                r->cfg.lr_decay_from, r->dir, e, (double)old.dqn.adam.lr, episode + 1);
+        return 0;
+    }
+    return 1;
+}
+
 static int resume(run *r)
 {
     uint8_t *d = NULL;
@@ -416,6 +472,10 @@ static int resume(run *r)
                              sizeof err)) {
         free(d);
         return fail("%s: %s", r->p_ck, err);
+    }
+    if (r->n_sched && !resume_schedule(r, episode)) {
+        free(d);
+        return 1;
     }
     static const char *const num_name[2] = {"f32", "fx"};
     if (r->cfg.dqn.numeric != info.numeric) {
@@ -471,6 +531,11 @@ static int resume(run *r)
             return fail("%s: %s", r->p_ring, "malformed replay record");
         }
     }
+    /* the rate in force when the checkpoint was written (the loader compares configs) */
+    if (tq_dqn_set_lr(&r->agent, train_cfg_lr_at(&r->cfg, episode)) != TQ_OK) {
+        free(d);
+        return fail("%s: %s", r->p_ck, "learning rate of its schedule out of range");
+    }
     st = tq_checkpoint_load(&r->agent, &what, d, n, zcrc);
     free(d);
     if (st != TQ_OK)
@@ -481,6 +546,8 @@ static int resume(run *r)
     r->disk_episode = r->ck_episode = episode;
     r->done = episode;
     if (csv_keep(r, r->p_log, episode, 1) || csv_keep(r, r->p_timing, episode, 0))
+        return 1;
+    if (r->n_sched && write_config(r))
         return 1;
     fprintf(stderr, "tinyq " CMD ": resuming %s at episode %ld of %ld\n", r->dir, episode + 1,
             r->episodes);
@@ -500,18 +567,7 @@ static int fresh_start(run *r)
                         "another --out",
                         r->dir, held[k]);
     }
-    char *text = NULL;
-    size_t len = 0;
-    FILE *m = open_memstream(&text, &len);
-    if (!m)
-        return fail("%s%s", "out of memory", "");
-    train_cfg_write(m, &r->cfg);
-    fclose(m);
-    tq_status st = tq_file_write_atomic(err, r->p_cfg, text, len, sizeof err);
-    free(text);
-    if (st != TQ_OK)
-        return fail("%s%s", err, "");
-    if (agent_alloc(r, r->cfg.seed) || !ring_open(r, 1))
+    if (write_config(r) || agent_alloc(r, r->cfg.seed) || !ring_open(r, 1))
         return 1;
     return 0;
 }
@@ -542,7 +598,13 @@ static int train_loop(run *r)
         long ep = r->done + 1;
         double t_ep = tq_cli_now_s();
         uint64_t env_ep = a->env_steps;
-        tq_status st = tq_dqn_episode_begin(a, &r->tenv, r->cfg.seed + (uint64_t)ep - 1, 1);
+        tq_status st = tq_dqn_set_lr(a, train_cfg_lr_at(&r->cfg, ep));
+        if (st != TQ_OK) {
+            fprintf(stderr, "tinyq " CMD ": episode %ld: learning rate %g out of range\n", ep,
+                    (double)train_cfg_lr_at(&r->cfg, ep));
+            return 1;
+        }
+        st = tq_dqn_episode_begin(a, &r->tenv, r->cfg.seed + (uint64_t)ep - 1, 1);
         if (st != TQ_OK) {
             const char *detail = tq_racing_error(r->env);
             fprintf(stderr, "tinyq " CMD ": episode %ld: reset: %s%s%s\n", ep,
@@ -653,10 +715,6 @@ static int train_loop(run *r)
 
 /* ---- options ---------------------------------------------------------------------------- */
 
-typedef struct kv {
-    const char *key, *value;
-} kv;
-
 int tq_cmd_train(int argc, char **argv)
 {
     size_t nk = train_cfg_n_keys();
@@ -744,12 +802,19 @@ int tq_cmd_train(int argc, char **argv)
         }
     }
     if (resume_dir) {
-        if (config || npairs) {
+        size_t bad = 0;
+        while (bad < npairs && train_cfg_key_resumable(pairs[bad].key))
+            bad++;
+        if (config || bad < npairs) {
             fprintf(stderr, "tinyq " CMD ": --%s: a resumed run takes its config from its "
-                            "checkpoint; give only --resume DIR and --episodes N\n",
-                    config ? "config" : pairs[0].key);
+                            "checkpoint; give only --resume DIR and --episodes N (and the "
+                            "learning-rate schedule: --lr_decay_from, --lr_decay_to, "
+                            "--lr_decay_episodes)\n",
+                    config ? "config" : pairs[bad].key);
             goto done;
         }
+        r.sched = pairs;
+        r.n_sched = npairs;
         if (out && strcmp(out, resume_dir) != 0) {
             fprintf(stderr, "tinyq " CMD ": --out %s differs from --resume %s\n", out,
                     resume_dir);

@@ -64,6 +64,13 @@ static const key keys[] = {
     {"model_every", K_LONG, T(model_every), 1, 1e9, "episodes between model writes, >= 1"},
     {"checkpoint_every", K_LONG, T(checkpoint_every), 1, 1e9,
      "episodes between checkpoints, >= 1"},
+    {"lr_decay_from", K_LONG, T(lr_decay_from), 0, 1e9,
+     "first episode of a linear learning-rate decay from lr to lr_decay_to (0 off; a resumed "
+     "run may set it after its checkpoint)"},
+    {"lr_decay_to", K_F32, T(lr_decay_to), 0, 0,
+     "learning rate at the decay's end, > 0 (with lr_decay_from)"},
+    {"lr_decay_episodes", K_LONG, T(lr_decay_episodes), 1, 1e9,
+     "episodes of the decay, >= 1 (1: a step to lr_decay_to)"},
 };
 #define N_KEYS (sizeof keys / sizeof keys[0])
 
@@ -88,7 +95,28 @@ train_cfg train_cfg_default(void)
     c.kernels = 1;
     c.model_every = 10;
     c.checkpoint_every = 1;
+    c.lr_decay_from = 0;
+    c.lr_decay_to = 0.0f;
+    c.lr_decay_episodes = 1;
     return c;
+}
+
+float train_cfg_lr_at(const train_cfg *c, long episode)
+{
+    const float lr = c->dqn.adam.lr;
+    if (c->lr_decay_from <= 0 || episode < c->lr_decay_from)
+        return lr;
+    long k = episode - c->lr_decay_from + 1; /* steps of the decay taken */
+    if (k >= c->lr_decay_episodes)
+        return c->lr_decay_to;
+    return (float)((double)lr + ((double)c->lr_decay_to - (double)lr) * (double)k /
+                                    (double)c->lr_decay_episodes);
+}
+
+int train_cfg_key_resumable(const char *name)
+{
+    return strcmp(name, "lr_decay_from") == 0 || strcmp(name, "lr_decay_to") == 0 ||
+           strcmp(name, "lr_decay_episodes") == 0;
 }
 
 size_t train_cfg_n_keys(void) { return N_KEYS; }
@@ -199,8 +227,26 @@ int train_cfg_check(const train_cfg *c, char *err, size_t errcap)
                               "= f32)");
         return 0;
     }
-    if (tq_dqn_config_check(&c->dqn, &field) == TQ_OK)
+    if (c->lr_decay_from > 0 && !(c->lr_decay_to > 0.0f && isfinite(c->lr_decay_to))) {
+        snprintf(err, errcap, "lr_decay_to must be > 0 with lr_decay_from = %ld",
+                 c->lr_decay_from);
+        return 0;
+    }
+    if (c->lr_decay_from == 0 && c->lr_decay_to != 0.0f) {
+        snprintf(err, errcap, "lr_decay_to applies only with lr_decay_from (the first episode "
+                              "of the decay)");
+        return 0;
+    }
+    if (tq_dqn_config_check(&c->dqn, &field) == TQ_OK) {
+        /* numeric fx: every rate of the schedule must be representable */
+        train_cfg t = *c;
+        t.dqn.adam.lr = c->lr_decay_to;
+        if (c->lr_decay_from > 0 && tq_dqn_config_check(&t.dqn, &field) != TQ_OK) {
+            snprintf(err, errcap, "lr_decay_to out of range (%s)", "> 0; numeric fx: below 1");
+            return 0;
+        }
         return 1;
+    }
     for (size_t i = 0; i < N_KEYS; i++)
         if (strcmp(keys[i].name, field) == 0) {
             snprintf(err, errcap, "%s out of range (%s)", field, keys[i].help);

@@ -18,13 +18,15 @@ typedef struct train_cfg {
     int kernels;             /* TQ_KERNELS_REF (0) or TQ_KERNELS_FAST (1, default) */
     long model_every;        /* episodes between model.safetensors writes, >= 1 */
     long checkpoint_every;   /* episodes between checkpoints, >= 1 */
+    long lr_decay_from;      /* first episode of the learning-rate decay, 0 (off) or >= 1 */
+    float lr_decay_to;       /* learning rate at the decay's end, > 0 when lr_decay_from is */
+    long lr_decay_episodes;  /* episodes of the linear decay from lr to lr_decay_to, >= 1 */
     int fx_key_set;          /* fx_reward_frac was given (refused unless numeric = fx) */
     int kernels_set;         /* kernels was given */
 } train_cfg;
 
 /* Defaults: the paper's agent (tq_dqn_default_config), seed 0, 1000 steps, soft renderer,
- * fast kernels,
- * model every 10 episodes, checkpoint every episode. */
+ * fast kernels, model every 10 episodes, checkpoint every episode, no learning-rate decay. */
 train_cfg train_cfg_default(void);
 
 /* Number of keys, and key k's name / one-line help (unit and range). */
@@ -52,6 +54,14 @@ int train_cfg_read_text(train_cfg *c, const char *text, size_t len, char *err, s
  * message otherwise ("no episode number in the checkpoint", or the config's problem). */
 int train_cfg_read_blob(train_cfg *c, long *episode, const char *blob, size_t len, char *err,
                         size_t errcap);
+
+/* Adam's learning rate in episode e (from 1): lr before lr_decay_from (or when it is 0), then
+ * linear to lr_decay_to over lr_decay_episodes episodes (episode lr_decay_from already one
+ * step down; 1: a step), lr_decay_to after. */
+float train_cfg_lr_at(const train_cfg *c, long episode);
+
+/* The keys a resumed run may change (the learning-rate schedule): 1 for such a key's name. */
+int train_cfg_key_resumable(const char *key);
 
 /* Writes every key as "key = value\n", floats so that they read back exactly. */
 void train_cfg_write(FILE *f, const train_cfg *c);
