@@ -349,8 +349,10 @@ static void test_full_disk(void **state)
     assert_int_equal(run("train --resume fring --episodes 6", "fring", 100 << 10), 1);
     expect_err("fring", "tinyq train: fring/replay.bin: write: File too large");
     kept_and_resumable("fring");
-    /* config.txt (468 bytes) is the first file a fresh run writes */
-    assert_int_equal(run("train --episodes 2 --out fcfg --seed 3 " TINY, "fcfg", 100), 1);
+    /* config.txt (551 bytes) is the first file a fresh run writes; the limit stays above the
+     * command line (~250 bytes), which valgrind writes to a file of its own before tinyq
+     * starts (a 100-byte limit killed memcheck by SIGXFSZ, tests/valgrind-suite.sh) */
+    assert_int_equal(run("train --episodes 2 --out fcfg --seed 3 " TINY, "fcfg", 400), 1);
     expect_err("fcfg", "tinyq train: fcfg/config.txt: write failed: File too large");
     assert_int_equal(count_tmp("fcfg", NULL, 0), 0);
     /* the log (56 bytes of header, ~40 a row) outgrows 600 bytes near episode 14, before the

@@ -277,6 +277,10 @@ static void test_lr_schedule(void **state)
     assert_int_equal(tq("train --resume lrq --episodes 5 --lr_decay_from 9 --lr_decay_to 1e-5"),
                      1);
     expect_err("the learning-rate decay of lrq began at episode 2, before its checkpoint's 4");
+    /* its own schedule given again changes nothing */
+    assert_int_equal(tq("train --resume lrq --episodes 4 --lr_decay_from 2 --lr_decay_to 5e-5 "
+                        "--lr_decay_episodes 3"), 0);
+    same_file("lrl/model.safetensors", "lrq/model.safetensors");
     assert_int_equal(tq("train --episodes 1 --out bad --lr_decay_to 5e-5 " TINY), 2);
     expect_err("lr_decay_to applies only with lr_decay_from");
     assert_int_equal(tq("train --episodes 1 --out bad --lr_decay_from 2 --lr_decay_episodes 0 "

@@ -414,9 +414,10 @@ static int write_config(run *r)
     return st == TQ_OK ? 0 : fail("%s%s", err, "");
 }
 
-/* --lr_decay_* with --resume: the new schedule over the checkpoint's config. Only a schedule
- * that has not begun by the checkpoint's episode may be changed, and only to one that begins
- * after it: the run then is the uninterrupted run of the new config. 1 when accepted
+/* --lr_decay_* with --resume: the new schedule over the checkpoint's config. The run's own
+ * schedule may always be given again; otherwise only a schedule that has not begun by the
+ * checkpoint's episode may be changed, and only to one that begins after it: the run then is
+ * the uninterrupted run of the new config. 1 when accepted
  * (resume() rewrites config.txt once the checkpoint has loaded). */
 static int resume_schedule(run *r, long episode)
 {
@@ -432,6 +433,9 @@ static int resume_schedule(run *r, long episode)
         return 0;
     }
     snprintf(e, sizeof e, "%ld", episode);
+    if (old.lr_decay_from == r->cfg.lr_decay_from && old.lr_decay_to == r->cfg.lr_decay_to &&
+        old.lr_decay_episodes == r->cfg.lr_decay_episodes)
+        return 1; /* the schedule it has: nothing changes */
     if (old.lr_decay_from > 0 && old.lr_decay_from <= episode) {
         fprintf(stderr, "tinyq " CMD ": --%s: the learning-rate decay of %s began at episode "
                         "%ld, before its checkpoint's %s; it cannot change now\n",
