@@ -271,10 +271,13 @@ asan:
 # ---- valgrind (issue 12): the whole suite under memcheck, the tinyq runs of the tests included
 # (tests/valgrind.sh; suppressions in tests/valgrind.supp: leaks inside PLplot, fontconfig, Mesa),
 # then a short training run of its own (valgrind-train: 3 episodes with learning, then a resume
-# to a 4th); any memory error or definite leak fails
+# to a 4th, the FMA kernels included); any memory error or definite leak fails. The suite runs
+# as valgrind-suite does (its smaller modes, TQ_ISA=generic for the three training-heavy
+# programs), at normal priority.
 .PHONY: valgrind valgrind-train
-valgrind: $(BUILD)/deps-test.stamp $(BUILD)/deps-valgrind.stamp all $(TEST_BIN)
-	@TQ_TEST_WRAPPER=tests/valgrind.sh bash tests/run.sh $(BUILD)
+valgrind: $(BUILD)/deps-test.stamp $(BUILD)/deps-valgrind.stamp all $(TEST_BIN) \
+        $(PORTABLE_GEMM_TEST) $(REPLAY_CHECK)
+	@VG_NICE=0 bash tests/valgrind-suite.sh $(BUILD) $(BUILD)/valgrind
 	@$(MAKE) --no-print-directory valgrind-train
 VALGRIND_TRAIN := --replay_capacity 300 --max_episode_steps 200 --batch_size 8 --action_repeat 4 \
                   --learning_starts 16 --train_freq 2 --target_sync 20 --seed 1

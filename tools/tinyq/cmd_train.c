@@ -61,7 +61,8 @@ static void train_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq train --episodes N --out DIR [--config FILE] [--KEY VALUE ...]\n"
                "                   [--threads T]\n"
-               "       tinyq train --resume DIR --episodes N [--threads T]\n\n"
+               "       tinyq train --resume DIR --episodes N [--threads T]\n"
+               "                   [--lr_decay_from E --lr_decay_to R --lr_decay_episodes K]\n\n"
                "Trains the DQN agent on CarRacing-v3 (discrete) for N episodes in all and writes\n"
                "DIR/log.csv, DIR/timing.csv, DIR/config.txt, DIR/model.safetensors, DIR/checkpoint\n"
                "and DIR/replay.bin. --resume continues a stopped run bit-identically (its config\n"
