@@ -314,11 +314,8 @@ int tq_cmd_infer(int argc, char **argv)
         }
     }
     tq_exec ex;
-    if (tq_exec_init(&ex, kernels, 1, NULL, NULL) != TQ_OK) {
-        tqm_free(&m);
-        return tq_cli_fail("infer", "execution context", TQ_ERR_ARG);
-    }
-    if (!tq_exec_isa_env(&ex, "infer")) {
+    tq_pool *pool; /* NULL: one thread */
+    if (!tq_exec_make(&ex, &pool, "infer", kernels, 1)) { /* TQ_ISA refused */
         tqm_free(&m);
         return 2;
     }
