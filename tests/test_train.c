@@ -165,6 +165,12 @@ static void test_threads_and_kernels(void **state)
     assert_int_equal(tq("train --episodes 2 --out thrpart --seed 3 --threads 2 " TINY), 0);
     assert_int_equal(tq("train --resume thrpart --episodes 4 --threads 1"), 0);
     same_file("ref/model.safetensors", "thrpart/model.safetensors");
+    /* double DQN's two-task forwards (online and target on s', then online on s) */
+    assert_int_equal(tq("train --episodes 4 --out dd1 --seed 3 --double_dqn 1 " TINY), 0);
+    assert_int_equal(tq("train --episodes 4 --out dd2 --seed 3 --double_dqn 1 --threads 2 " TINY),
+                     0);
+    same_file("dd1/log.csv", "dd2/log.csv");
+    same_file("dd1/model.safetensors", "dd2/model.safetensors");
     char *c;
     read_file("ref/config.txt", &c);
     assert_non_null(strstr(c, "kernels = fast\n"));
@@ -664,6 +670,13 @@ static void test_report_and_help(void **state)
     }
     assert_int_equal(tq("bench train --steps 0"), 2);
     expect_err("invalid value for --steps: '0'");
+    assert_int_equal(tq("bench train --double_dqn 2"), 2);
+    expect_err("invalid value for --double_dqn: '2'");
+    /* double DQN's learn step timed, on two threads: it runs, and says what it timed */
+    assert_int_equal(tq("bench train --steps 2 --double_dqn 1 --threads 2"), 0);
+    read_file("out.txt", &out);
+    assert_non_null(strstr(out, "threads 2\ndouble_dqn 1\nagent_steps 2\n"));
+    free(out);
 }
 
 

@@ -437,13 +437,15 @@ static tq_status learn_fx(float *loss, float *grad_norm, tq_dqn *a)
     return TQ_OK;
 }
 
-/* The f32 learn step on two threads (exec.h, threads == 2, plain DQN): the work between the
- * draws and the backward runs as two tasks of the host's parallel-for instead of one after
- * the other, each with the fast kernels on one thread: first the two halves of the minibatch
- * converted to float, then the target network's forward on s' (its own workspace) beside the
- * online network's forward on s. The tasks write disjoint memory and compute exactly what
- * the serial code computes, so the bits are those of one thread (the kernels give the same
- * bits for any thread count). The backward and Adam then split over the threads inside. */
+/* The f32 learn step on two threads (exec.h, threads == 2): the work between the draws and
+ * the backward runs as two tasks of the host's parallel-for instead of one after the other,
+ * each with the fast kernels on one thread: first the two halves of the minibatch converted
+ * to float, then the target network's forward on s' (its own workspace) beside the online
+ * network's forward on s (plain DQN) or on s' (double DQN; its forward on s then follows with
+ * the kernels split, and overwrites the activations of s' as the serial order does). The
+ * tasks write disjoint memory and compute exactly what the serial code computes, so the bits
+ * are those of one thread (the kernels give the same bits for any thread count). The
+ * backward and Adam then split over the threads inside. */
 typedef struct learn_job {
     tq_dqn *a;
     const uint64_t *idx;
@@ -461,18 +463,20 @@ static void sample_task(void *arg, int t)
                        n * t / 2, n * (t + 1) / 2, &a->replay);
 }
 
-/* task 0: the target network on s' and the TD targets; task 1: the online network on s */
+/* task 0: the target network on s' (plain DQN: and the TD targets); task 1: the online
+ * network on s (plain DQN) or on s' (double DQN) */
 static void forward_task(void *arg, int t)
 {
     learn_job *j = arg;
     tq_dqn *a = j->a;
     const int n = a->cfg.batch;
     if (t == 1) {
-        j->st[1] = net_forward_on(&j->one, a->q, a->ws, a->online, a->bs, n);
+        j->st[1] = net_forward_on(&j->one, a->q, a->ws, a->online,
+                                  a->cfg.double_dqn ? a->bs_next : a->bs, n);
         return;
     }
     j->st[0] = net_forward_on(&j->one, a->q_next, a->ws_target, a->target, a->bs_next, n);
-    if (j->st[0] == TQ_OK)
+    if (j->st[0] == TQ_OK && !a->cfg.double_dqn)
         tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, a->cfg.gamma, n,
                          TQ_NET_N_ACTIONS);
 }
@@ -480,8 +484,20 @@ static void forward_task(void *arg, int t)
 static int learn_two_tasks(const tq_dqn *a)
 {
     const tq_exec *ex = a->exec;
-    return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads == 2 && ex->parallel_for &&
-           !a->cfg.double_dqn;
+    return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads == 2 && ex->parallel_for;
+}
+
+/* double DQN's TD targets: the target network's value of the online network's choice on s'
+ * (q: online(s'), q_next: target(s')) */
+static void double_targets(tq_dqn *a)
+{
+    const tq_dqn_config *c = &a->cfg;
+    const int A = TQ_NET_N_ACTIONS;
+    for (int i = 0; i < c->batch; i++) {
+        int best = argmax(a->q + (size_t)i * A, A);
+        float v = a->q_next[(size_t)i * A + best];
+        a->target_b[i] = a->reward_b[i] + (a->done_b[i] ? 0.0f : c->gamma * v);
+    }
 }
 
 /* the minibatch and both forwards on two tasks (learn_job); the draws come first, on this
@@ -496,7 +512,10 @@ static tq_status learn_forwards_2(tq_dqn *a)
     j.one.threads = 1, j.one.parallel_for = NULL, j.one.pool = NULL;
     a->exec->parallel_for(a->exec->pool, sample_task, &j, 2);
     a->exec->parallel_for(a->exec->pool, forward_task, &j, 2);
-    return j.st[0] != TQ_OK ? j.st[0] : j.st[1];
+    if ((st = j.st[0] != TQ_OK ? j.st[0] : j.st[1]) != TQ_OK || !a->cfg.double_dqn)
+        return st;
+    double_targets(a);
+    return net_forward(a, a->q, a->ws, a->online, a->bs, a->cfg.batch);
 }
 
 /* the minibatch, the target network's forward on s' with the TD targets, the online
@@ -516,15 +535,10 @@ static tq_status learn_forwards_1(tq_dqn *a)
     }
     if ((st = net_forward(a, a->q_next, a->ws_target, a->target, a->bs_next, n)) != TQ_OK)
         return st;
-    if (c->double_dqn) {
-        for (int i = 0; i < n; i++) {
-            int best = argmax(a->q + (size_t)i * A, A);
-            float v = a->q_next[(size_t)i * A + best];
-            a->target_b[i] = a->reward_b[i] + (a->done_b[i] ? 0.0f : c->gamma * v);
-        }
-    } else {
+    if (c->double_dqn)
+        double_targets(a);
+    else
         tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, c->gamma, n, A);
-    }
     return net_forward(a, a->q, a->ws, a->online, a->bs, n);
 }
 

@@ -1,6 +1,7 @@
 /* tinyq program — `tinyq bench train [--steps N]`: the whole training loop at the paper's
  * settings (tq_dqn_default_config: action repeat 1, one gradient step per environment step,
- * batch 32, replay 100,000) on CarRacing with the software observation renderer. After the
+ * batch 32, replay 100,000; --double_dqn 1 its learn step with double DQN) on CarRacing with
+ * the software observation renderer. After the
  * first 64 agent steps (the first full batch, warm-up), N agent steps are timed; prints
  * env_steps_per_s and grad_steps_per_s, and the wall and process CPU seconds of 1000 environment
  * steps (one full-length episode; compare tools/bench/peer_train.py, the paper's program). */
@@ -25,21 +26,25 @@ static double cpu_s(void)
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: tinyq bench train [--steps N] [--kernels ref|fast] [--threads T]\n\n"
+    fprintf(f, "usage: tinyq bench train [--steps N] [--kernels ref|fast] [--threads T]\n"
+               "                         [--double_dqn 0|1]\n\n"
                "Times N agent steps (default 200) of DQN training on CarRacing at the paper's\n"
                "settings after 64 warm-up steps; prints env_steps_per_s, grad_steps_per_s and\n"
                "the wall and CPU seconds of 1000 environment steps (s_per_1000_steps,\n"
                "cpu_s_per_1000_steps; compare tools/bench/peer_train.py).\n"
-               "  --kernels K  ref: portable reference kernels; fast (default): FMA kernels\n"
-               "  --threads T  tasks for the fast kernels, 1..%d (default 1)\n", TQ_MAX_THREADS);
+               "  --kernels K     ref: portable reference kernels; fast (default): FMA kernels\n"
+               "  --threads T     tasks for the fast kernels, 1..%d (default 1)\n"
+               "  --double_dqn D  1: the learn step of double DQN (three forwards; default 0,\n"
+               "                  the paper's)\n", TQ_MAX_THREADS);
 }
 
 int tq_bench_train(int argc, char **argv)
 {
     static const struct option opts[] = {
         {"steps", required_argument, 0, 's'}, {"kernels", required_argument, 0, 'k'},
-        {"threads", required_argument, 0, 't'}, {"help", no_argument, 0, 'h'}, {0, 0, 0, 0}};
-    long steps = 200, threads = 1;
+        {"threads", required_argument, 0, 't'}, {"double_dqn", required_argument, 0, 'd'},
+        {"help", no_argument, 0, 'h'}, {0, 0, 0, 0}};
+    long steps = 200, threads = 1, double_dqn = 0;
     int c, kernels = TQ_KERNELS_FAST;
     optind = 1;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
@@ -51,6 +56,9 @@ int tq_bench_train(int argc, char **argv)
                 return 2;
         } else if (c == 't') {
             if (!tq_cli_parse_long("bench train", "--threads", optarg, 1, TQ_MAX_THREADS, &threads))
+                return 2;
+        } else if (c == 'd') {
+            if (!tq_cli_parse_long("bench train", "--double_dqn", optarg, 0, 1, &double_dqn))
                 return 2;
         } else if (c == 'h') {
             usage(stdout);
@@ -69,6 +77,7 @@ int tq_bench_train(int argc, char **argv)
     if (!tq_exec_make(&ex, &pool, "bench train", kernels, threads))
         return 2;
     tq_dqn_config cfg = tq_dqn_default_config();
+    cfg.double_dqn = (int)double_dqn;
     size_t bytes = tq_dqn_mem_size(&cfg);
     void *mem = malloc(bytes);
     tq_dqn a;
@@ -114,7 +123,7 @@ int tq_bench_train(int argc, char **argv)
     }
     printf("kernels %s\nisa %s\nthreads %ld\n", kernels == TQ_KERNELS_FAST ? "fast" : "ref",
            tq_exec_isa_name(ex.isa), threads);
-    printf("agent_steps %ld\n", steps);
+    printf("double_dqn %ld\nagent_steps %ld\n", double_dqn, steps);
     printf("env_steps_per_s %.1f\n", (double)(a.env_steps - env0) / dt);
     printf("grad_steps_per_s %.1f\n", (double)(a.grad_steps - grad0) / dt);
     printf("s_per_1000_steps %.3f\n", 1000.0 * dt / (double)(a.env_steps - env0));
