@@ -180,6 +180,9 @@ static void test_threads_and_kernels(void **state)
     read_file("ref/model.safetensors", &a);
     long n = read_file("refk/model.safetensors", &b);
     assert_true(n > 0 && memcmp(a, b, (size_t)n) != 0);
+    free(b);
+    n = read_file("dd1/model.safetensors", &b); /* double DQN took effect */
+    assert_true(n > 0 && memcmp(a, b, (size_t)n) != 0);
     free(a);
     free(b);
     assert_int_equal(tq("train --episodes 1 --out bad --kernels ref --threads 2 " TINY), 2);

@@ -463,8 +463,8 @@ static void sample_task(void *arg, int t)
                        n * t / 2, n * (t + 1) / 2, &a->replay);
 }
 
-/* task 0: the target network on s' (plain DQN: and the TD targets); task 1: the online
- * network on s (plain DQN) or on s' (double DQN) */
+/* task 0: the target network on s'; task 1: the online network on s (plain DQN) or on s'
+ * (double DQN) */
 static void forward_task(void *arg, int t)
 {
     learn_job *j = arg;
@@ -476,9 +476,6 @@ static void forward_task(void *arg, int t)
         return;
     }
     j->st[0] = net_forward_on(&j->one, a->q_next, a->ws_target, a->target, a->bs_next, n);
-    if (j->st[0] == TQ_OK && !a->cfg.double_dqn)
-        tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, a->cfg.gamma, n,
-                         TQ_NET_N_ACTIONS);
 }
 
 static int learn_two_tasks(const tq_dqn *a)
@@ -487,12 +484,16 @@ static int learn_two_tasks(const tq_dqn *a)
     return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads == 2 && ex->parallel_for;
 }
 
-/* double DQN's TD targets: the target network's value of the online network's choice on s'
- * (q: online(s'), q_next: target(s')) */
-static void double_targets(tq_dqn *a)
+/* the TD targets from q_next = target(s'): eq. 8, or with double DQN the target network's
+ * value of the online network's choice on s' (q = online(s')) */
+static void td_targets(tq_dqn *a)
 {
     const tq_dqn_config *c = &a->cfg;
     const int A = TQ_NET_N_ACTIONS;
+    if (!c->double_dqn) {
+        tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, c->gamma, c->batch, A);
+        return;
+    }
     for (int i = 0; i < c->batch; i++) {
         int best = argmax(a->q + (size_t)i * A, A);
         float v = a->q_next[(size_t)i * A + best];
@@ -512,10 +513,10 @@ static tq_status learn_forwards_2(tq_dqn *a)
     j.one.threads = 1, j.one.parallel_for = NULL, j.one.pool = NULL;
     a->exec->parallel_for(a->exec->pool, sample_task, &j, 2);
     a->exec->parallel_for(a->exec->pool, forward_task, &j, 2);
-    if ((st = j.st[0] != TQ_OK ? j.st[0] : j.st[1]) != TQ_OK || !a->cfg.double_dqn)
+    if ((st = j.st[0] != TQ_OK ? j.st[0] : j.st[1]) != TQ_OK)
         return st;
-    double_targets(a);
-    return net_forward(a, a->q, a->ws, a->online, a->bs, a->cfg.batch);
+    td_targets(a);
+    return a->cfg.double_dqn ? net_forward(a, a->q, a->ws, a->online, a->bs, a->cfg.batch) : TQ_OK;
 }
 
 /* the minibatch, the target network's forward on s' with the TD targets, the online
@@ -523,7 +524,7 @@ static tq_status learn_forwards_2(tq_dqn *a)
 static tq_status learn_forwards_1(tq_dqn *a)
 {
     const tq_dqn_config *c = &a->cfg;
-    const int n = c->batch, A = TQ_NET_N_ACTIONS;
+    const int n = c->batch;
     tq_status st = tq_replay_sample_f32(a->bs, a->bs_next, a->action_b, a->reward_b,
                                         a->done_b, NULL, &a->replay, &a->rng, n);
     if (st != TQ_OK)
@@ -535,10 +536,7 @@ static tq_status learn_forwards_1(tq_dqn *a)
     }
     if ((st = net_forward(a, a->q_next, a->ws_target, a->target, a->bs_next, n)) != TQ_OK)
         return st;
-    if (c->double_dqn)
-        double_targets(a);
-    else
-        tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, c->gamma, n, A);
+    td_targets(a);
     return net_forward(a, a->q, a->ws, a->online, a->bs, n);
 }
 

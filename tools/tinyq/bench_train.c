@@ -1,10 +1,10 @@
 /* tinyq program — `tinyq bench train [--steps N]`: the whole training loop at the paper's
  * settings (tq_dqn_default_config: action repeat 1, one gradient step per environment step,
  * batch 32, replay 100,000; --double_dqn 1 its learn step with double DQN) on CarRacing with
- * the software observation renderer. After the
- * first 64 agent steps (the first full batch, warm-up), N agent steps are timed; prints
- * env_steps_per_s and grad_steps_per_s, and the wall and process CPU seconds of 1000 environment
- * steps (one full-length episode; compare tools/bench/peer_train.py, the paper's program). */
+ * the software observation renderer. After the first 64 agent steps (the first full batch,
+ * warm-up), N agent steps are timed; prints env_steps_per_s and grad_steps_per_s, and the wall
+ * and process CPU seconds of 1000 environment steps (one full-length episode; compare
+ * tools/bench/peer_train.py, the paper's program). */
 #include <getopt.h>
 #include <stdlib.h>
 #include <string.h>
@@ -123,7 +123,7 @@ int tq_bench_train(int argc, char **argv)
     }
     printf("kernels %s\nisa %s\nthreads %ld\n", kernels == TQ_KERNELS_FAST ? "fast" : "ref",
            tq_exec_isa_name(ex.isa), threads);
-    printf("double_dqn %ld\nagent_steps %ld\n", double_dqn, steps);
+    printf("double_dqn %d\nagent_steps %ld\n", a.cfg.double_dqn, steps); /* what was timed */
     printf("env_steps_per_s %.1f\n", (double)(a.env_steps - env0) / dt);
     printf("grad_steps_per_s %.1f\n", (double)(a.grad_steps - grad0) / dt);
     printf("s_per_1000_steps %.3f\n", 1000.0 * dt / (double)(a.env_steps - env0));
