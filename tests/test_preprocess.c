@@ -133,6 +133,32 @@ static void test_stack(void **state)
     assert_true(x[5] == 1.0f && x[TQ_PP_FRAME + 5] == 1.0f);
 }
 
+/* tq_frames_to_f32_reuse: every plane as tq_frames_to_f32 gives it, whether its frame is
+ * copied from the previous input (s' after s: three shared, shifted by one; the same frame
+ * twice, as at an episode's start) or converted (none shared) */
+static void test_reuse(void **state)
+{
+    (void)state;
+    static uint8_t f[6][TQ_PP_FRAME];
+    static float prev[4 * TQ_PP_FRAME], got[4 * TQ_PP_FRAME], want[4 * TQ_PP_FRAME];
+    for (int k = 0; k < 6; k++)
+        for (size_t i = 0; i < TQ_PP_FRAME; i++)
+            f[k][i] = (uint8_t)((i * 7 + (size_t)k * 61) % 256); /* every level, per frame */
+    const uint8_t *cases[][2][4] = {
+        {{f[0], f[1], f[2], f[3]}, {f[1], f[2], f[3], f[4]}},
+        {{f[0], f[0], f[0], f[1]}, {f[0], f[0], f[1], f[2]}},
+        {{f[0], f[1], f[2], f[3]}, {f[4], f[5], f[4], f[5]}},
+        {{f[3], f[2], f[1], f[0]}, {f[0], f[1], f[2], f[3]}},
+    };
+    for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        tq_frames_to_f32(prev, cases[c][0]);
+        tq_frames_to_f32(want, cases[c][1]);
+        memset(got, 0xff, sizeof got);
+        tq_frames_to_f32_reuse(got, cases[c][1], prev, cases[c][0]);
+        assert_memory_equal(got, want, sizeof want);
+    }
+}
+
 static void test_bad_args(void **state)
 {
     (void)state;
@@ -152,6 +178,7 @@ int main(void)
         cmocka_unit_test(test_gray_grid),
         cmocka_unit_test(test_crop_window),
         cmocka_unit_test(test_stack),
+        cmocka_unit_test(test_reuse),
         cmocka_unit_test(test_bad_args),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -48,6 +48,13 @@ void tq_stack_push(tq_frame_stack *s, const uint8_t *frame /* (84, 84) */);
 /* Network input from four frames given oldest first: x[k] = frames[k] / 255 (float). */
 void tq_frames_to_f32(float *x,                  /* (4, 84, 84) out */
                       const uint8_t *const *frames); /* (4) pointers to (84, 84) frames */
+/* The same floats as tq_frames_to_f32, but a plane whose frame pointer is one of
+ * prev_frames is copied from prev_x, the input converted from them (no division: a replay
+ * transition's s' shares three frames with its s). x and prev_x must not overlap. */
+void tq_frames_to_f32_reuse(float *x,                  /* (4, 84, 84) out */
+                            const uint8_t *const *frames,      /* (4) */
+                            const float *prev_x,               /* (4, 84, 84) */
+                            const uint8_t *const *prev_frames); /* (4): prev_x's frames */
 /* Network input of a stack. */
 void tq_stack_to_f32(float *x,                  /* (4, 84, 84) out */
                      const tq_frame_stack *s);

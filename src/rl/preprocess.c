@@ -40,14 +40,32 @@ void tq_stack_push(tq_frame_stack *s, const uint8_t *frame)
     memcpy(s->frames[TQ_PP_STACK - 1], frame, TQ_PP_FRAME);
 }
 
+static void frame_to_f32(float *restrict o, const uint8_t *restrict f)
+{
+    for (size_t i = 0; i < TQ_PP_FRAME; i++)
+        o[i] = (float)f[i] / 255.0f;
+}
+
 void tq_frames_to_f32(float *x, const uint8_t *const *frames)
 {
     TQ_ASSERT(x != NULL && frames != NULL);
+    for (int k = 0; k < TQ_PP_STACK; k++)
+        frame_to_f32(x + (size_t)k * TQ_PP_FRAME, frames[k]);
+}
+
+void tq_frames_to_f32_reuse(float *x, const uint8_t *const *frames, const float *prev_x,
+                            const uint8_t *const *prev_frames)
+{
+    TQ_ASSERT(x != NULL && frames != NULL && prev_x != NULL && prev_frames != NULL);
     for (int k = 0; k < TQ_PP_STACK; k++) {
-        const uint8_t *f = frames[k];
         float *o = x + (size_t)k * TQ_PP_FRAME;
-        for (size_t i = 0; i < TQ_PP_FRAME; i++)
-            o[i] = (float)f[i] / 255.0f;
+        int j = 0;
+        while (j < TQ_PP_STACK && prev_frames[j] != frames[k])
+            j++;
+        if (j < TQ_PP_STACK)
+            memcpy(o, prev_x + (size_t)j * TQ_PP_FRAME, TQ_PP_FRAME * sizeof *o);
+        else
+            frame_to_f32(o, frames[k]);
     }
 }
 

@@ -144,14 +144,16 @@ tq_status tq_replay_sample_idx(uint64_t *idx, tq_replay *rb, tq_rng *rng, int n)
 static void fill_one(float *s, float *s_next, uint8_t *action, float *reward, uint8_t *done,
                      const tq_replay *rb, uint64_t i, int b)
 {
-    const uint8_t *f[TQ_PP_STACK];
+    const uint8_t *f[TQ_PP_STACK], *fn[TQ_PP_STACK];
+    float *xs = s + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME;
     tq_status st = tq_replay_stack(f, rb, i);
     TQ_ASSERT(st == TQ_OK);
-    tq_frames_to_f32(s + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, f);
-    st = tq_replay_stack(f, rb, i + 1);
+    tq_frames_to_f32(xs, f);
+    st = tq_replay_stack(fn, rb, i + 1);
     TQ_ASSERT(st == TQ_OK);
     (void)st;
-    tq_frames_to_f32(s_next + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, f);
+    /* s' shares three frames with s: those planes are copied, not divided again */
+    tq_frames_to_f32_reuse(s_next + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, fn, xs, f);
     size_t k = slot(rb, i);
     action[b] = rb->action[k];
     reward[b] = rb->reward[k];
