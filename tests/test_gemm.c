@@ -290,8 +290,10 @@ static void test_fast_matches_model_and_reference(void **state)
                            {5, 23, 17},    {16, 419, 64}, {32, 256, 2592}, {130, 30, 40},
                            {2, 100, 300},  {7, 12, 0},    {64, 89, 32},   {33, 25, 256},
                            /* AVX2 edge tiles of 8 and 16 columns, all valid or not: fc1's
-                            * forward (n = 32 = 24 + 8), 16, 8 + 3 */
-                           {26, 32, 300},  {6, 16, 9},    {5, 11, 20},
+                            * forward (n = 32 = 16 + 16), 16, 8 + 3, and the other
+                            * remainders of 25..32 columns (24 + 32, 16 + 13) */
+                           {26, 32, 300},  {6, 16, 9},    {5, 11, 20},    {3, 56, 20},
+                           {7, 29, 40},
                            /* one A row: the AVX2 dots' 1 x 4 blocks, 3 left, depth 16 + 3 */
                            {1, 7, 19}};
     tq_rng r;

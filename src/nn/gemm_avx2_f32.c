@@ -117,8 +117,12 @@ TGT void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, long apanel, int
         {{tile8, tile8f}, {tile16, tile16f}, {tile24, tile24f}},
         {{tile8_direct, tile8f_direct}, {tile16_direct, tile16f_direct},
          {tile24_direct, tile24f_direct}}};
-    for (int jr = j0; jr < j1; jr += NR) {
-        const int nr = j1 - jr < NR ? j1 - jr : NR, nv = (nr + 7) / 8;
+    for (int jr = j0, nr; jr < j1; jr += nr) {
+        /* 25..32 columns left (fc1's forward: 32 batch columns) as 16 + the rest, not 24 + 8:
+         * an 8-column tile has 4 FMA chains, too few to cover the FMA latency */
+        const int left = j1 - jr;
+        nr = left > NR && left <= NR + 8 ? 16 : left < NR ? left : NR;
+        const int nv = (nr + 7) / 8;
         tile_fn *f = fns[ars != 0][nv - 1][nr == 8 * nv];
         for (int ir = 0; ir < m; ir += MR) {
             const int mr = m - ir < MR ? m - ir : MR;
