@@ -32,7 +32,7 @@ static TGT inline __m256i lane_mask(int left)
 /* one 4 x (8 nv) tile, nr <= 8 nv columns and mr <= 4 rows valid; full: all 8 nv columns
  * valid (plain loads), else only the last vector is masked; a direct A has only mr rows (the
  * missing ones repeat row 0 and are not stored). nv < 3 keeps the FMAs of a narrow edge tile
- * (fc1's 32 batch columns: 24 + 8) to the columns it has. */
+ * (fc1's 32 batch columns: 16 + 16) to the columns it has. */
 static TGT inline __attribute__((always_inline)) void
 tile_body(float *c, int ldc, const float *ap, int ars, const float *b0p, int ldb, int kc,
           const int *off, int nseg, int mr, int nr, int accumulate, const int nv, const int full,
