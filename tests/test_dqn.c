@@ -278,6 +278,23 @@ static void test_config(void **state)
     assert_int_equal(tq_dqn_set_lr(&a, -1e-4f), TQ_ERR_ARG);
     assert_true(a.cfg.adam.lr == 2.5e-5f);
     assert_int_equal(tq_dqn_set_lr(NULL, 1e-4f), TQ_ERR_ARG);
+    /* the late epsilon phase: the end value moves, the decay's line aims at it; a value
+     * outside [0, 1] is refused with the agent unchanged */
+    a.agent_steps = s.eps_decay_steps / 2;
+    float mid = tq_dqn_epsilon(&a);
+    assert_int_equal(tq_dqn_set_eps_end(&a, 0.0f), TQ_OK);
+    assert_true(a.cfg.eps_end == 0.0f);
+    assert_float_equal(tq_dqn_epsilon(&a), (double)s.eps_start * 0.5, 1e-6);
+    assert_true(tq_dqn_epsilon(&a) != mid);
+    a.agent_steps = s.eps_decay_steps;
+    assert_true(tq_dqn_epsilon(&a) == 0.0f);
+    assert_int_equal(tq_dqn_set_eps_end(&a, 0.01f), TQ_OK);
+    assert_true(tq_dqn_epsilon(&a) == 0.01f);
+    assert_int_equal(tq_dqn_set_eps_end(&a, 1.5f), TQ_ERR_ARG);
+    assert_int_equal(tq_dqn_set_eps_end(&a, -0.01f), TQ_ERR_ARG);
+    assert_int_equal(tq_dqn_set_eps_end(&a, NAN), TQ_ERR_ARG);
+    assert_true(a.cfg.eps_end == 0.01f);
+    assert_int_equal(tq_dqn_set_eps_end(NULL, 0.1f), TQ_ERR_ARG);
     free(mem);
 }
 

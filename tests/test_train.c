@@ -273,7 +273,7 @@ static void test_lr_schedule(void **state)
     assert_int_equal(tq("train --resume lrr --episodes 4 --lr_decay_from 2 --lr_decay_to 5e-5"),
                      1);
     expect_err("--lr_decay_from 2: lrr's checkpoint holds 2 episodes trained at lr 0.0001; a "
-               "resumed run's decay must begin after them (--lr_decay_from 3 or later)");
+               "resumed run's learning-rate decay must begin after them (--lr_decay_from 3 or later)");
     assert_int_equal(tq("train --resume lrr --episodes 4 --lr_decay_from 3 --lr_decay_to 0"), 1);
     expect_err("lr_decay_to must be > 0 with lr_decay_from = 3");
     assert_int_equal(tq("train --resume lrr --episodes 4 --lr_decay_from 3 --lr 1e-3"), 2);
@@ -299,6 +299,107 @@ static void test_lr_schedule(void **state)
                         "--lr_decay_to 1.5 " TINY), 2);
     expect_err("lr_decay_to out of range");
 #undef SCHED
+}
+
+/* the epsilon column (6th) of log line n (1: the header) of a file in dir */
+static double log_epsilon(const char *name, int n)
+{
+    char *x;
+    assert_true(read_file(name, &x) > 0);
+    const char *p = x;
+    for (int i = 1; i < n; i++) {
+        p = strchr(p, '\n');
+        assert_non_null(p);
+        p++;
+    }
+    for (int c = 0; c < 5; c++) {
+        p = strchr(p, ',');
+        assert_non_null(p);
+        p++;
+    }
+    double e = strtod(p, NULL);
+    free(x);
+    return e;
+}
+
+/* epsilon_late_from / _to / _episodes: epsilon_end moves from that episode on (TINY's decay
+ * is still running, so its line now aims at the new end), with the same resume rules as the
+ * learning rate's schedule: stopped inside, resumed bit for bit; given at a resume after the
+ * checkpoint, the uninterrupted run; begun before it, or beginning at it, refused. */
+static void test_epsilon_late(void **state)
+{
+    (void)state;
+    assert_int_equal(tq("train --episodes 4 --out els --seed 3 " TINY
+                        " --epsilon_late_from 3 --epsilon_late_to 0"), 0);
+    same_head("ref/log.csv", "els/log.csv", 3); /* header and episodes 1, 2 */
+    assert_false(heads_same("ref/log.csv", "els/log.csv", 4));
+    /* 20 agent steps an episode; after episode 4 (80 steps of TINY's 100-step decay from 1):
+     * 1 - 0.8 * (1 - 0.1) = 0.28 with the default end, 1 - 0.8 = 0.2 with the late end 0 */
+    assert_float_equal(log_epsilon("ref/log.csv", 5), 0.28, 1e-6);
+    assert_float_equal(log_epsilon("els/log.csv", 5), 0.2, 1e-6);
+    files_differ("ref/model.safetensors", "els/model.safetensors");
+    char *c;
+    read_file("els/config.txt", &c);
+    assert_non_null(strstr(c, "epsilon_late_from = 3\nepsilon_late_to = 0\n"));
+    free(c);
+    read_file("ref/config.txt", &c);
+    assert_null(strstr(c, "epsilon_late")); /* off: not written, the file of an older run */
+    free(c);
+    /* given when resuming the plain run after episode 2: the uninterrupted run */
+    assert_int_equal(tq("train --episodes 2 --out elp --seed 3 " TINY), 0);
+    assert_int_equal(tq("train --resume elp --episodes 4 --epsilon_late_from 3 "
+                        "--epsilon_late_to 0"), 0);
+    same_file("els/log.csv", "elp/log.csv");
+    same_file("els/model.safetensors", "elp/model.safetensors");
+    same_file("els/config.txt", "elp/config.txt");
+    /* linear over 3 episodes from episode 2, stopped inside it and resumed: the same */
+    assert_int_equal(tq("train --episodes 4 --out ell --seed 3 " TINY
+                        " --epsilon_late_from 2 --epsilon_late_to 0.5 --epsilon_late_episodes 3"),
+                     0);
+    same_head("ref/log.csv", "ell/log.csv", 2);
+    assert_false(heads_same("ref/log.csv", "ell/log.csv", 3));
+    assert_int_equal(tq("train --episodes 3 --out elq --seed 3 " TINY
+                        " --epsilon_late_from 2 --epsilon_late_to 0.5 --epsilon_late_episodes 3"),
+                     0);
+    assert_int_equal(tq("train --resume elq --episodes 4"), 0);
+    same_file("ell/log.csv", "elq/log.csv");
+    same_file("ell/model.safetensors", "elq/model.safetensors");
+    /* both schedules at once, given at a resume */
+    assert_int_equal(tq("train --episodes 4 --out elb --seed 3 " TINY
+                        " --epsilon_late_from 3 --epsilon_late_to 0 --lr_decay_from 3 "
+                        "--lr_decay_to 5e-5"), 0);
+    files_differ("els/model.safetensors", "elb/model.safetensors");
+    assert_int_equal(tq("train --episodes 2 --out elc --seed 3 " TINY), 0);
+    assert_int_equal(tq("train --resume elc --episodes 4 --lr_decay_from 3 --lr_decay_to 5e-5 "
+                        "--epsilon_late_to 0 --epsilon_late_from 3"), 0);
+    same_file("elb/log.csv", "elc/log.csv");
+    same_file("elb/model.safetensors", "elc/model.safetensors");
+    /* refusals, nothing changed */
+    assert_int_equal(tq("train --episodes 2 --out elr --seed 3 " TINY), 0);
+    char *before, *after;
+    long nb = read_file("elr/config.txt", &before);
+    assert_int_equal(tq("train --resume elr --episodes 4 --epsilon_late_from 2 "
+                        "--epsilon_late_to 0"), 1);
+    expect_err("--epsilon_late_from 2: elr's checkpoint holds 2 episodes trained at "
+               "epsilon_end 0.1; a resumed run's late epsilon phase must begin after them "
+               "(--epsilon_late_from 3 or later)");
+    assert_int_equal(tq("train --resume elr --episodes 4 --epsilon_late_to 0"), 1);
+    expect_err("epsilon_late_to applies only with epsilon_late_from");
+    assert_int_equal(tq("train --resume elr --episodes 4 --epsilon_late_from 3"), 1);
+    expect_err("epsilon_late_from = 3 needs epsilon_late_to");
+    long na = read_file("elr/config.txt", &after);
+    assert_true(nb > 0 && na == nb && memcmp(before, after, (size_t)nb) == 0);
+    free(before);
+    free(after);
+    assert_int_equal(tq("train --resume elq --episodes 5 --epsilon_late_from 9 "
+                        "--epsilon_late_to 0"), 1);
+    expect_err("the late epsilon phase of elq began at episode 2, before its checkpoint's 4");
+    assert_int_equal(tq("train --episodes 1 --out bad --epsilon_late_from 2 "
+                        "--epsilon_late_to 1.5 " TINY), 2);
+    expect_err("epsilon_late_to out of range (in [0, 1])");
+    assert_int_equal(tq("train --episodes 1 --out bad --epsilon_late_from 2 "
+                        "--epsilon_late_to 0 --epsilon_late_episodes 0 " TINY), 2);
+    expect_err("invalid value for epsilon_late_episodes: '0'");
 }
 
 static int isa_run(const char *isa, const char *out)
@@ -897,6 +998,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_threads_and_kernels),
         cmocka_unit_test(test_isa_env),
         cmocka_unit_test(test_lr_schedule),
+        cmocka_unit_test(test_epsilon_late),
         cmocka_unit_test(test_sigint_then_resume),
         cmocka_unit_test(test_bad_options_and_config),
         cmocka_unit_test(test_existing_run_not_overwritten),

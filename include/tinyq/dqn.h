@@ -203,6 +203,13 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a);
  * (cfg); loading one needs the same rate set first (tq_checkpoint_load compares configs). */
 tq_status tq_dqn_set_lr(tq_dqn *a, float lr);
 
+/* Sets the exploration probability the epsilon schedule ends at (cfg.eps_end) for the steps
+ * that follow (a late-phase schedule: the host calls it between episodes). Once the decay is
+ * over tq_dqn_epsilon is this value; inside the decay the line runs from eps_start to it.
+ * TQ_ERR_ARG (the agent unchanged) for a value outside [0, 1]. A checkpoint keeps the value
+ * in force (cfg); loading one needs the same value set first. */
+tq_status tq_dqn_set_eps_end(tq_dqn *a, float eps_end);
+
 /* Copies the online weights to the target network. */
 void tq_dqn_sync_target(tq_dqn *a);
 

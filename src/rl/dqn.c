@@ -596,6 +596,18 @@ tq_status tq_dqn_set_lr(tq_dqn *a, float lr)
     return TQ_OK;
 }
 
+tq_status tq_dqn_set_eps_end(tq_dqn *a, float eps_end)
+{
+    if (a == NULL)
+        return TQ_ERR_ARG;
+    tq_dqn_config c = a->cfg;
+    c.eps_end = eps_end;
+    if (tq_dqn_config_check(&c, NULL) != TQ_OK)
+        return TQ_ERR_ARG;
+    a->cfg.eps_end = eps_end;
+    return TQ_OK;
+}
+
 void tq_dqn_sync_target(tq_dqn *a)
 {
     TQ_ASSERT(a != NULL);

@@ -62,7 +62,9 @@ static void train_usage(FILE *f)
     fprintf(f, "usage: tinyq train --episodes N --out DIR [--config FILE] [--KEY VALUE ...]\n"
                "                   [--threads T]\n"
                "       tinyq train --resume DIR --episodes N [--threads T]\n"
-               "                   [--lr_decay_from E --lr_decay_to R --lr_decay_episodes K]\n\n"
+               "                   [--lr_decay_from E --lr_decay_to R --lr_decay_episodes K]\n"
+               "                   [--epsilon_late_from E --epsilon_late_to P "
+               "--epsilon_late_episodes K]\n\n"
                "Trains the DQN agent on CarRacing-v3 (discrete) for N episodes in all and writes\n"
                "DIR/log.csv, DIR/timing.csv, DIR/config.txt, DIR/model.safetensors, DIR/checkpoint\n"
                "and DIR/replay.bin. --resume continues a stopped run bit-identically (its config\n"
@@ -415,10 +417,30 @@ static int write_config(run *r)
     return st == TQ_OK ? 0 : fail("%s%s", err, "");
 }
 
-/* --lr_decay_* with --resume: the new schedule over the checkpoint's config. The run's own
- * schedule may always be given again; otherwise only a schedule that has not begun by the
- * checkpoint's episode may be changed, and only to one that begins after it: the run then is
- * the uninterrupted run of the new config. 1 when accepted
+/* A per-episode schedule of the config (train_cfg.h): the learning-rate decay or the late
+ * epsilon phase, for resume_schedule's rules. */
+typedef struct sched_view {
+    const char *from_key; /* its first-episode key */
+    const char *what;     /* "learning-rate decay" */
+    long from;            /* its first episode (0 off) */
+    double to;            /* the value it ends at */
+    long episodes;        /* its length */
+    double before;        /* the value before it */
+} sched_view;
+
+static int sched_views(sched_view v[2], const train_cfg *c)
+{
+    v[0] = (sched_view){"lr_decay_from", "learning-rate decay", c->lr_decay_from,
+                        c->lr_decay_to, c->lr_decay_episodes, c->dqn.adam.lr};
+    v[1] = (sched_view){"epsilon_late_from", "late epsilon phase", c->eps_late_from,
+                        c->eps_late_to, c->eps_late_episodes, c->dqn.eps_end};
+    return 2;
+}
+
+/* --lr_decay_* / --epsilon_late_* with --resume: the new schedules over the checkpoint's
+ * config. A run's own schedule may always be given again; otherwise only a schedule that has
+ * not begun by the checkpoint's episode may be changed, and only to one that begins after it:
+ * the run then is the uninterrupted run of the new config. 1 when accepted
  * (resume() rewrites config.txt once the checkpoint has loaded). */
 static int resume_schedule(run *r, long episode)
 {
@@ -434,21 +456,27 @@ static int resume_schedule(run *r, long episode)
         return 0;
     }
     snprintf(e, sizeof e, "%ld", episode);
-    if (old.lr_decay_from == r->cfg.lr_decay_from && old.lr_decay_to == r->cfg.lr_decay_to &&
-        old.lr_decay_episodes == r->cfg.lr_decay_episodes)
-        return 1; /* the schedule it has: nothing changes */
-    if (old.lr_decay_from > 0 && old.lr_decay_from <= episode) {
-        fprintf(stderr, "tinyq " CMD ": --%s: the learning-rate decay of %s began at episode "
-                        "%ld, before its checkpoint's %s; it cannot change now\n",
-                r->sched[0].key, r->dir, old.lr_decay_from, e);
-        return 0;
-    }
-    if (r->cfg.lr_decay_from > 0 && r->cfg.lr_decay_from <= episode) {
-        fprintf(stderr, "tinyq " CMD ": --lr_decay_from %ld: %s's checkpoint holds %s episodes "
-                        "trained at lr %g; a resumed run's decay must begin after them "
-                        "(--lr_decay_from %ld or later)\n",
-                r->cfg.lr_decay_from, r->dir, e, (double)old.dqn.adam.lr, episode + 1);
-        return 0;
+    sched_view was[2], now[2];
+    int n = sched_views(was, &old);
+    (void)sched_views(now, &r->cfg);
+    for (int k = 0; k < n; k++) {
+        const sched_view *o = &was[k], *w = &now[k];
+        if (o->from == w->from && o->to == w->to && o->episodes == w->episodes)
+            continue; /* the schedule it has: nothing changes */
+        if (o->from > 0 && o->from <= episode) {
+            fprintf(stderr, "tinyq " CMD ": --%s: the %s of %s began at episode %ld, before "
+                            "its checkpoint's %s; it cannot change now\n",
+                    w->from_key, o->what, r->dir, o->from, e);
+            return 0;
+        }
+        if (w->from > 0 && w->from <= episode) {
+            fprintf(stderr, "tinyq " CMD ": --%s %ld: %s's checkpoint holds %s episodes "
+                            "trained at %s %g; a resumed run's %s must begin after them "
+                            "(--%s %ld or later)\n",
+                    w->from_key, w->from, r->dir, e, k == 0 ? "lr" : "epsilon_end", o->before,
+                    w->what, w->from_key, episode + 1);
+            return 0;
+        }
     }
     return 1;
 }
@@ -536,10 +564,15 @@ static int resume(run *r)
             return fail("%s: %s", r->p_ring, "malformed replay record");
         }
     }
-    /* the rate in force when the checkpoint was written (the loader compares configs) */
+    /* the rate and epsilon in force when the checkpoint was written (the loader compares
+     * configs) */
     if (tq_dqn_set_lr(&r->agent, train_cfg_lr_at(&r->cfg, episode)) != TQ_OK) {
         free(d);
         return fail("%s: %s", r->p_ck, "learning rate of its schedule out of range");
+    }
+    if (tq_dqn_set_eps_end(&r->agent, train_cfg_eps_end_at(&r->cfg, episode)) != TQ_OK) {
+        free(d);
+        return fail("%s: %s", r->p_ck, "epsilon of its late phase out of range");
     }
     st = tq_checkpoint_load(&r->agent, &what, d, n, zcrc);
     free(d);
@@ -607,6 +640,12 @@ static int train_loop(run *r)
         if (st != TQ_OK) {
             fprintf(stderr, "tinyq " CMD ": episode %ld: learning rate %g out of range\n", ep,
                     (double)train_cfg_lr_at(&r->cfg, ep));
+            return 1;
+        }
+        st = tq_dqn_set_eps_end(a, train_cfg_eps_end_at(&r->cfg, ep));
+        if (st != TQ_OK) {
+            fprintf(stderr, "tinyq " CMD ": episode %ld: epsilon_end %g out of range\n", ep,
+                    (double)train_cfg_eps_end_at(&r->cfg, ep));
             return 1;
         }
         st = tq_dqn_episode_begin(a, &r->tenv, r->cfg.seed + (uint64_t)ep - 1, 1);
@@ -813,8 +852,9 @@ int tq_cmd_train(int argc, char **argv)
         if (config || bad < npairs) {
             fprintf(stderr, "tinyq " CMD ": --%s: a resumed run takes its config from its "
                             "checkpoint; give only --resume DIR and --episodes N (and the "
-                            "learning-rate schedule: --lr_decay_from, --lr_decay_to, "
-                            "--lr_decay_episodes)\n",
+                            "schedules: --lr_decay_from, --lr_decay_to, --lr_decay_episodes, "
+                            "--epsilon_late_from, --epsilon_late_to, "
+                            "--epsilon_late_episodes)\n",
                     config ? "config" : pairs[bad].key);
             goto done;
         }

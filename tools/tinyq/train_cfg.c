@@ -71,6 +71,13 @@ static const key keys[] = {
      "learning rate at the decay's end, > 0 (with lr_decay_from)"},
     {"lr_decay_episodes", K_LONG, T(lr_decay_episodes), 1, 1e9,
      "episodes of the decay, >= 1 (1: a step to lr_decay_to)"},
+    {"epsilon_late_from", K_LONG, T(eps_late_from), 0, 1e9,
+     "first episode of a late exploration phase: epsilon_end moves linearly to "
+     "epsilon_late_to (0 off; a resumed run may set it after its checkpoint)"},
+    {"epsilon_late_to", K_F32, T(eps_late_to), 0, 0,
+     "epsilon_end at the late phase's end, in [0, 1] (with epsilon_late_from)"},
+    {"epsilon_late_episodes", K_LONG, T(eps_late_episodes), 1, 1e9,
+     "episodes of the late phase's change, >= 1 (1: a step to epsilon_late_to)"},
 };
 #define N_KEYS (sizeof keys / sizeof keys[0])
 
@@ -98,25 +105,39 @@ train_cfg train_cfg_default(void)
     c.lr_decay_from = 0;
     c.lr_decay_to = 0.0f;
     c.lr_decay_episodes = 1;
+    c.eps_late_from = 0;
+    c.eps_late_to = 0.0f;
+    c.eps_late_episodes = 1;
     return c;
+}
+
+/* a per-episode schedule: v0 before episode `from` (or with from 0), then linear to v1 over n
+ * episodes (episode `from` already one step along), v1 after */
+static float sched_at(float v0, long from, float v1, long n, long episode)
+{
+    if (from <= 0 || episode < from)
+        return v0;
+    long k = episode - from + 1; /* steps taken */
+    if (k >= n)
+        return v1;
+    return (float)((double)v0 + ((double)v1 - (double)v0) * (double)k / (double)n);
 }
 
 float train_cfg_lr_at(const train_cfg *c, long episode)
 {
-    const float lr = c->dqn.adam.lr;
-    if (c->lr_decay_from <= 0 || episode < c->lr_decay_from)
-        return lr;
-    long k = episode - c->lr_decay_from + 1; /* steps of the decay taken */
-    if (k >= c->lr_decay_episodes)
-        return c->lr_decay_to;
-    return (float)((double)lr + ((double)c->lr_decay_to - (double)lr) * (double)k /
-                                    (double)c->lr_decay_episodes);
+    return sched_at(c->dqn.adam.lr, c->lr_decay_from, c->lr_decay_to, c->lr_decay_episodes,
+                    episode);
+}
+
+float train_cfg_eps_end_at(const train_cfg *c, long episode)
+{
+    return sched_at(c->dqn.eps_end, c->eps_late_from, c->eps_late_to, c->eps_late_episodes,
+                    episode);
 }
 
 int train_cfg_key_resumable(const char *name)
 {
-    return strcmp(name, "lr_decay_from") == 0 || strcmp(name, "lr_decay_to") == 0 ||
-           strcmp(name, "lr_decay_episodes") == 0;
+    return strncmp(name, "lr_decay_", 9) == 0 || strncmp(name, "epsilon_late_", 13) == 0;
 }
 
 size_t train_cfg_n_keys(void) { return N_KEYS; }
@@ -152,6 +173,8 @@ int train_cfg_set(train_cfg *c, const char *name, const char *value, char *err, 
         c->fx_key_set = 1;
     if (strcmp(name, "kernels") == 0)
         c->kernels_set = 1;
+    if (strcmp(name, "epsilon_late_to") == 0)
+        c->eps_late_to_set = 1;
     switch (k->type) {
     case K_F32: {
         char *end;
@@ -235,6 +258,20 @@ int train_cfg_check(const train_cfg *c, char *err, size_t errcap)
     if (c->lr_decay_from == 0 && c->lr_decay_to != 0.0f) {
         snprintf(err, errcap, "lr_decay_to applies only with lr_decay_from (the first episode "
                               "of the decay)");
+        return 0;
+    }
+    if (c->eps_late_from > 0 && !c->eps_late_to_set) {
+        snprintf(err, errcap, "epsilon_late_from = %ld needs epsilon_late_to (the exploration "
+                              "the late phase ends at)", c->eps_late_from);
+        return 0;
+    }
+    if (c->eps_late_from == 0 && c->eps_late_to_set) {
+        snprintf(err, errcap, "epsilon_late_to applies only with epsilon_late_from (the first "
+                              "episode of the late phase)");
+        return 0;
+    }
+    if (!(c->eps_late_to >= 0.0f && c->eps_late_to <= 1.0f)) {
+        snprintf(err, errcap, "epsilon_late_to out of range (in [0, 1])");
         return 0;
     }
     if (tq_dqn_config_check(&c->dqn, &field) == TQ_OK) {
@@ -388,6 +425,8 @@ void train_cfg_write(FILE *f, const train_cfg *c)
         int fx = c->dqn.numeric == TQ_NUMERIC_FX;
         if (!fx && strcmp(k->name, "fx_reward_frac") == 0)
             continue; /* meaningless for this numeric format (train_cfg_check refuses it) */
+        if (c->eps_late_from == 0 && strncmp(k->name, "epsilon_late_", 13) == 0)
+            continue; /* off: the file stays the one of a run without the phase */
         fprintf(f, "%s = ", k->name);
         switch (k->type) {
         case K_F32: fprintf(f, "%.9g\n", (double)*(const float *)(const void *)p); break;

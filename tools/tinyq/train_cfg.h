@@ -21,6 +21,10 @@ typedef struct train_cfg {
     long lr_decay_from;      /* first episode of the learning-rate decay, 0 (off) or >= 1 */
     float lr_decay_to;       /* learning rate at the decay's end, > 0 when lr_decay_from is */
     long lr_decay_episodes;  /* episodes of the linear decay from lr to lr_decay_to, >= 1 */
+    long eps_late_from;      /* first episode of the late epsilon phase, 0 (off) or >= 1 */
+    float eps_late_to;       /* epsilon_end at the late phase's end, in [0, 1] */
+    long eps_late_episodes;  /* episodes of the linear change epsilon_end -> eps_late_to, >= 1 */
+    int eps_late_to_set;     /* epsilon_late_to was given (it needs epsilon_late_from) */
     int fx_key_set;          /* fx_reward_frac was given (refused unless numeric = fx) */
     int kernels_set;         /* kernels was given */
 } train_cfg;
@@ -60,7 +64,13 @@ int train_cfg_read_blob(train_cfg *c, long *episode, const char *blob, size_t le
  * step down; 1: a step), lr_decay_to after. */
 float train_cfg_lr_at(const train_cfg *c, long episode);
 
-/* The keys a resumed run may change (the learning-rate schedule): 1 for such a key's name. */
+/* epsilon_end in episode e (from 1), the late exploration phase: epsilon_end before
+ * epsilon_late_from (or when it is 0), then linear to epsilon_late_to over
+ * epsilon_late_episodes episodes in the same way as the learning rate's decay. */
+float train_cfg_eps_end_at(const train_cfg *c, long episode);
+
+/* The keys a resumed run may change (the learning-rate schedule and the late epsilon phase):
+ * 1 for such a key's name. */
 int train_cfg_key_resumable(const char *key);
 
 /* Writes every key as "key = value\n", floats so that they read back exactly. */
