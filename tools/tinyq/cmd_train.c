@@ -422,6 +422,7 @@ static int write_config(run *r)
 typedef struct sched_view {
     const char *from_key; /* its first-episode key */
     const char *what;     /* "learning-rate decay" */
+    const char *value;    /* the key it moves: "lr" */
     long from;            /* its first episode (0 off) */
     double to;            /* the value it ends at */
     long episodes;        /* its length */
@@ -430,10 +431,11 @@ typedef struct sched_view {
 
 static int sched_views(sched_view v[2], const train_cfg *c)
 {
-    v[0] = (sched_view){"lr_decay_from", "learning-rate decay", c->lr_decay_from,
+    v[0] = (sched_view){"lr_decay_from", "learning-rate decay", "lr", c->lr_decay_from,
                         c->lr_decay_to, c->lr_decay_episodes, c->dqn.adam.lr};
-    v[1] = (sched_view){"epsilon_late_from", "late epsilon phase", c->eps_late_from,
-                        c->eps_late_to, c->eps_late_episodes, c->dqn.eps_end};
+    v[1] = (sched_view){"epsilon_late_from", "late epsilon phase", "epsilon_end",
+                        c->eps_late_from, c->eps_late_to, c->eps_late_episodes,
+                        c->dqn.eps_end};
     return 2;
 }
 
@@ -473,7 +475,7 @@ static int resume_schedule(run *r, long episode)
             fprintf(stderr, "tinyq " CMD ": --%s %ld: %s's checkpoint holds %s episodes "
                             "trained at %s %g; a resumed run's %s must begin after them "
                             "(--%s %ld or later)\n",
-                    w->from_key, w->from, r->dir, e, k == 0 ? "lr" : "epsilon_end", o->before,
+                    w->from_key, w->from, r->dir, e, w->value, o->before,
                     w->what, w->from_key, episode + 1);
             return 0;
         }
