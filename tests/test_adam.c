@@ -157,6 +157,41 @@ static void test_adam_split_same_bits(void **state)
     free(g);
 }
 
+/* the norm and the clipping on 3 tasks (reverse order): the serial calls' bits, over one
+ * and over two rounds of block sums, and serial below the size that pays for tasks */
+static void test_clip_split_same_bits(void **state)
+{
+    (void)state;
+    const size_t sizes[3] = {677429, 100003, 5000}; /* the network; one round; serial */
+    const int want_calls[3] = {3, 2, 0};            /* 2 norm rounds + scaling; 1 + 1; none */
+    float *g = malloc(sizes[0] * sizeof *g), *h = malloc(sizes[0] * sizeof *h);
+    assert_non_null(g);
+    assert_non_null(h);
+    tq_rng r;
+    tq_rng_seed(&r, 9, 0);
+    for (size_t i = 0; i < sizes[0]; i++)
+        g[i] = tq_rng_f32(&r) - 0.5f;
+    for (int k = 0; k < 3; k++) {
+        const size_t n = sizes[k];
+        int calls = 0;
+        tq_exec ex;
+        assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, 3, tqt_reverse_for, &calls), TQ_OK);
+        float a = tq_grad_norm_f32(g, n), b = tq_grad_norm_ex_f32(g, n, &ex);
+        assert_memory_equal(&a, &b, sizeof a);
+        memcpy(h, g, n * sizeof *g);
+        const float max_norm = 0.5f * a;
+        a = tq_clip_grad_norm_f32(g, n, max_norm);
+        calls = 0;
+        b = tq_clip_grad_norm_ex_f32(h, n, max_norm, &ex);
+        assert_int_equal(calls, want_calls[k]);
+        assert_memory_equal(&a, &b, sizeof a);
+        assert_memory_equal(g, h, n * sizeof *g); /* clipped, and alike */
+        assert_float_equal(tq_grad_norm_f32(h, n), max_norm, 1e-4 * max_norm);
+    }
+    free(g);
+    free(h);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -165,6 +200,7 @@ int main(void)
         cmocka_unit_test(test_adam_first_step_is_lr_sign),
         cmocka_unit_test(test_grad_norm_and_clip),
         cmocka_unit_test(test_adam_split_same_bits),
+        cmocka_unit_test(test_clip_split_same_bits),
     };
     return cmocka_run_group_tests_name("adam", tests, NULL, NULL);
 }

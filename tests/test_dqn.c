@@ -17,6 +17,7 @@
 
 #include "tinyq/dqn.h"
 #include "util/side_env.h"
+#include "util/tasks.h"
 
 static tq_dqn_config small_config(void)
 {
@@ -181,35 +182,46 @@ static void test_nonfinite_stops(void **state)
 }
 
 /* a weight that turns non-finite inside the Adam step (here a corrupt first moment: loss and
- * gradient stay finite) is caught at that gradient step, not at the episode's end */
+ * gradient stay finite) is caught at that gradient step, not at the episode's end: serial,
+ * and on 3 tasks with the weight in the first task's share or in the last's */
 static void test_nonfinite_weight_at_step(void **state)
 {
     (void)state;
-    tq_dqn_config c = small_config();
-    c.learning_starts = 0;
-    c.batch = 4;
-    c.train_freq = 1;
-    tq_dqn a;
-    void *mem = tqt_dqn_new(&a, &c, 3);
-    tqt_side_env e;
-    tq_env env;
-    tqt_side_env_make(&env, &e, 100);
-    assert_int_equal(tq_dqn_episode_begin(&a, &env, 1, 1), TQ_OK);
-    tq_dqn_step_info info;
-    long learned = 0;
-    for (int k = 0; k < 6; k++) {
-        assert_int_equal(tq_dqn_episode_step(&info, &a, &env), TQ_OK);
-        learned += info.learned;
+    const size_t where[3] = {TQ_NET_N_PARAMS - 1, 0, TQ_NET_N_PARAMS - 1};
+    for (int k = 0; k < 3; k++) {
+        tq_dqn_config c = small_config();
+        c.learning_starts = 0;
+        c.batch = 4;
+        c.train_freq = 1;
+        tq_dqn a;
+        void *mem = tqt_dqn_new(&a, &c, 3);
+        int calls = 0;
+        tq_exec ex;
+        assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, 3, tqt_reverse_for, &calls), TQ_OK);
+        if (k > 0)
+            tq_dqn_set_exec(&a, &ex);
+        tqt_side_env e;
+        tq_env env;
+        tqt_side_env_make(&env, &e, 100);
+        assert_int_equal(tq_dqn_episode_begin(&a, &env, 1, 1), TQ_OK);
+        tq_dqn_step_info info;
+        long learned = 0;
+        for (int s = 0; s < 6; s++) {
+            assert_int_equal(tq_dqn_episode_step(&info, &a, &env), TQ_OK);
+            learned += info.learned;
+        }
+        assert_true(learned > 0);
+        assert_true(k == 0 ? calls == 0 : calls > 0);
+        uint64_t grads = a.grad_steps;
+        /* fc2's last bias and conv1's first weight: updated at every step */
+        a.adam_m[where[k]] = NAN;
+        tq_status st = tq_dqn_episode_step(&info, &a, &env);
+        assert_int_equal(st, TQ_ERR_RANGE);
+        assert_int_equal(a.grad_steps, grads + 1);
+        assert_true(isfinite(info.loss) && isfinite(info.grad_norm));
+        assert_false(tq_dqn_weights_finite(&a));
+        free(mem);
     }
-    assert_true(learned > 0);
-    uint64_t grads = a.grad_steps;
-    a.adam_m[TQ_NET_N_PARAMS - 1] = NAN; /* fc2's last bias: updated at every step */
-    tq_status st = tq_dqn_episode_step(&info, &a, &env);
-    assert_int_equal(st, TQ_ERR_RANGE);
-    assert_int_equal(a.grad_steps, grads + 1);
-    assert_true(isfinite(info.loss) && isfinite(info.grad_norm));
-    assert_false(tq_dqn_weights_finite(&a));
-    free(mem);
 }
 
 static void test_config(void **state)

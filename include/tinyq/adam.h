@@ -57,6 +57,15 @@ float tq_grad_norm_f32(const float *grad, /* (count) */
 float tq_clip_grad_norm_f32(float *grad, /* (count) */
                             size_t count, float max_norm);
 
+/* The norm and the clipping above split into ex->threads tasks of the host's parallel-for
+ * (exec.h) when ex asks for the fast kernels with threads (and count is large enough to
+ * pay for it), else serial. The tasks sum whole blocks; their sums are added in block
+ * order, so the results are the bits of the serial calls whatever the split. */
+float tq_grad_norm_ex_f32(const float *grad, /* (count) */
+                          size_t count, const tq_exec *ex);
+float tq_clip_grad_norm_ex_f32(float *grad, /* (count) */
+                               size_t count, float max_norm, const tq_exec *ex);
+
 #ifdef __cplusplus
 }
 #endif

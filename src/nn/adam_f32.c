@@ -84,39 +84,117 @@ tq_status tq_adam_step_f32(float *params, float *m, float *v, uint32_t *step,
 }
 
 #define NORM_BLOCK 1024
+/* blocks whose sums the tasks of tq_grad_norm_ex_f32 fill at a time (2 KiB of stack) */
+#define NORM_ROUND 512
+/* below this many parameters one thread does the norm and the scaling */
+#define NORM_PAR_MIN 65536
+
+/* sum of squares of one block: 16 lanes, folded pairwise (keeps float rounding small) */
+static float block_sumsq(const float *gb, size_t bn)
+{
+    float lane[16];
+    for (int l = 0; l < 16; l++)
+        lane[l] = 0.0f;
+    size_t i = 0;
+    for (; i + 16 <= bn; i += 16)
+        for (int l = 0; l < 16; l++)
+            lane[l] += gb[i + l] * gb[i + l];
+    for (int l = 0; i < bn; i++, l++)
+        lane[l] += gb[i] * gb[i];
+    for (int w = 8; w >= 1; w /= 2)
+        for (int l = 0; l < w; l++)
+            lane[l] += lane[l + w];
+    return lane[0];
+}
 
 float tq_grad_norm_f32(const float *grad, size_t count)
 {
-    TQ_ASSERT(count == 0 || grad);
-    /* 16 lanes within a block, block sums added up: keeps float rounding small */
-    float total = 0.0f;
-    for (size_t b0 = 0; b0 < count; b0 += NORM_BLOCK) {
-        size_t bn = count - b0 < NORM_BLOCK ? count - b0 : NORM_BLOCK;
-        const float *gb = grad + b0;
-        float lane[16];
-        for (int l = 0; l < 16; l++)
-            lane[l] = 0.0f;
-        size_t i = 0;
-        for (; i + 16 <= bn; i += 16)
-            for (int l = 0; l < 16; l++)
-                lane[l] += gb[i + l] * gb[i + l];
-        for (int l = 0; i < bn; i++, l++)
-            lane[l] += gb[i] * gb[i];
-        for (int w = 8; w >= 1; w /= 2)
-            for (int l = 0; l < w; l++)
-                lane[l] += lane[l + w];
-        total += lane[0];
+    return tq_grad_norm_ex_f32(grad, count, NULL);
+}
+
+/* the tasks of the norm and of the scaling: a share of whole blocks / elements each */
+typedef struct norm_job {
+    float *grad;
+    const float *cgrad;
+    size_t count, b0, nb; /* blocks b0 .. b0 + nb - 1 this round */
+    float *sums;          /* (nb) */
+    float coef;
+    int ntasks;
+} norm_job;
+
+static void norm_task(void *arg, int t)
+{
+    const norm_job *j = arg;
+    for (size_t b = j->nb * (size_t)t / (size_t)j->ntasks;
+         b < j->nb * (size_t)(t + 1) / (size_t)j->ntasks; b++) {
+        const size_t i0 = (j->b0 + b) * NORM_BLOCK;
+        const size_t bn = j->count - i0 < NORM_BLOCK ? j->count - i0 : NORM_BLOCK;
+        j->sums[b] = block_sumsq(j->cgrad + i0, bn);
     }
+}
+
+static void scale_task(void *arg, int t)
+{
+    const norm_job *j = arg;
+    const size_t i1 = j->count * (size_t)(t + 1) / (size_t)j->ntasks;
+    for (size_t i = j->count * (size_t)t / (size_t)j->ntasks; i < i1; i++)
+        j->grad[i] *= j->coef;
+}
+
+static int norm_tasks(const tq_exec *ex, size_t count)
+{
+    return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads > 1 && ex->parallel_for &&
+                   count >= NORM_PAR_MIN
+               ? ex->threads
+               : 1;
+}
+
+/* the parallel norm, in rounds of NORM_ROUND blocks (its own frame: the serial path, which
+ * the firmware build runs, needs no buffer) */
+static float norm_par(const float *grad, size_t count, const tq_exec *ex, int nt)
+{
+    float total = 0.0f, sums[NORM_ROUND];
+    const size_t blocks = (count + NORM_BLOCK - 1) / NORM_BLOCK;
+    for (size_t b0 = 0; b0 < blocks; b0 += NORM_ROUND) {
+        norm_job j = {NULL, grad, count, b0, blocks - b0 < NORM_ROUND ? blocks - b0 : NORM_ROUND,
+                      sums, 0.0f, nt};
+        ex->parallel_for(ex->pool, norm_task, &j, nt);
+        for (size_t b = 0; b < j.nb; b++)
+            total += sums[b];
+    }
+    return total;
+}
+
+float tq_grad_norm_ex_f32(const float *grad, size_t count, const tq_exec *ex)
+{
+    TQ_ASSERT(count == 0 || grad);
+    const int nt = norm_tasks(ex, count);
+    if (nt > 1)
+        return sqrtf(norm_par(grad, count, ex, nt));
+    /* the block sums added up in block order: the parallel path's order too */
+    float total = 0.0f;
+    for (size_t i0 = 0; i0 < count; i0 += NORM_BLOCK)
+        total += block_sumsq(grad + i0, count - i0 < NORM_BLOCK ? count - i0 : NORM_BLOCK);
     return sqrtf(total);
 }
 
 float tq_clip_grad_norm_f32(float *grad, size_t count, float max_norm)
 {
+    return tq_clip_grad_norm_ex_f32(grad, count, max_norm, NULL);
+}
+
+float tq_clip_grad_norm_ex_f32(float *grad, size_t count, float max_norm, const tq_exec *ex)
+{
     TQ_ASSERT(max_norm > 0.0f);
-    float norm = tq_grad_norm_f32(grad, count);
+    float norm = tq_grad_norm_ex_f32(grad, count, ex);
     float coef = max_norm / (norm + 1e-6f);
-    if (coef < 1.0f)
-        for (size_t i = 0; i < count; i++)
-            grad[i] *= coef;
+    if (coef < 1.0f) {
+        const int nt = norm_tasks(ex, count);
+        norm_job j = {grad, grad, count, 0, 0, NULL, coef, nt};
+        if (nt > 1)
+            ex->parallel_for(ex->pool, scale_task, &j, nt);
+        else
+            scale_task(&j, 0);
+    }
     return norm;
 }

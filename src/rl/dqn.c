@@ -394,6 +394,32 @@ static int all_finite(const float *x, size_t n)
     return !bad;
 }
 
+typedef struct finite_job {
+    const float *x;
+    size_t n;
+    int ntasks, ok[TQ_MAX_THREADS];
+} finite_job;
+
+static void finite_task(void *arg, int t)
+{
+    finite_job *j = arg;
+    const size_t i0 = j->n * (size_t)t / (size_t)j->ntasks;
+    j->ok[t] = all_finite(j->x + i0, j->n * (size_t)(t + 1) / (size_t)j->ntasks - i0);
+}
+
+/* all_finite on the exec's tasks (the weights after the learn step's Adam) */
+static int all_finite_ex(const float *x, size_t n, const tq_exec *ex)
+{
+    if (!ex || ex->kernels != TQ_KERNELS_FAST || ex->threads < 2 || !ex->parallel_for)
+        return all_finite(x, n);
+    finite_job j = {x, n, ex->threads, {0}};
+    ex->parallel_for(ex->pool, finite_task, &j, j.ntasks);
+    int ok = 1;
+    for (int t = 0; t < j.ntasks; t++)
+        ok &= j.ok[t];
+    return ok;
+}
+
 /* reward r as int16 at 2^e, rounded to nearest (half away from zero), saturated and counted */
 static int16_t reward_fx(tq_dqn *a, float r, int e)
 {
@@ -559,8 +585,8 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
     if ((st = net_backward(a, a->bs, a->dq, n)) != TQ_OK)
         return st;
     float norm = c->grad_clip > 0.0f
-                     ? tq_clip_grad_norm_f32(a->grads, TQ_NET_N_PARAMS, c->grad_clip)
-                     : tq_grad_norm_f32(a->grads, TQ_NET_N_PARAMS);
+                     ? tq_clip_grad_norm_ex_f32(a->grads, TQ_NET_N_PARAMS, c->grad_clip, a->exec)
+                     : tq_grad_norm_ex_f32(a->grads, TQ_NET_N_PARAMS, a->exec);
     if (loss)
         *loss = l;
     if (grad_norm)
@@ -575,7 +601,7 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
     a->grad_steps++;
     /* numeric health at the step it happens: a finite gradient can still carry a weight out
      * of range (an overflowing update, a corrupt moment); the target is a copy of these */
-    return all_finite(a->online, TQ_NET_N_PARAMS) ? TQ_OK : TQ_ERR_RANGE;
+    return all_finite_ex(a->online, TQ_NET_N_PARAMS, a->exec) ? TQ_OK : TQ_ERR_RANGE;
 }
 
 tq_status tq_dqn_set_lr(tq_dqn *a, float lr)

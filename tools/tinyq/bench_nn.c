@@ -84,7 +84,7 @@ static tq_status train_step(bench_state *b, double *ph)
         st = tq_net_backward_ex_f32(b->grads, b->ws, b->params, b->s, b->dq, n, b->ex);
     t[4] = ph ? cpu_s() : 0.0;
     if (st == TQ_OK)
-        tq_clip_grad_norm_f32(b->grads, TQ_NET_N_PARAMS, 10.0f);
+        tq_clip_grad_norm_ex_f32(b->grads, TQ_NET_N_PARAMS, 10.0f, b->ex);
     t[5] = ph ? cpu_s() : 0.0;
     if (st == TQ_OK)
         st = tq_adam_step_ex_f32(b->params, b->m, b->v, &b->step, b->grads, TQ_NET_N_PARAMS,
