@@ -499,6 +499,49 @@ static void sigint_case(const char *extra, const char *ref)
     same_file(b, "sig/model.safetensors");
 }
 
+/* 1 if dir/name exists */
+static int has_file(const char *name)
+{
+    char p[512];
+    snprintf(p, sizeof p, "%s/%s", dir, name);
+    struct stat sb;
+    return stat(p, &sb) == 0;
+}
+
+/* --keep-models K: model-E.safetensors at every episode E that K divides, the model of a run
+ * stopped at E; fresh and resumed (with another K); the run itself unchanged; a bad K is
+ * refused before the folder is made */
+static void test_keep_models(void **state)
+{
+    (void)state;
+    assert_int_equal(tq("train --episodes 4 --out keep --seed 3 --keep-models 2 " TINY), 0);
+    same_file("ref/log.csv", "keep/log.csv");
+    same_file("ref/model.safetensors", "keep/model.safetensors");
+    same_file("ref/model.safetensors", "keep/model-4.safetensors");
+    assert_int_equal(tq("train --episodes 2 --out keep2 --seed 3 " TINY), 0);
+    same_file("keep2/model.safetensors", "keep/model-2.safetensors");
+    assert_false(has_file("keep/model-1.safetensors"));
+    assert_false(has_file("keep/model-3.safetensors"));
+    /* resumed with another K: episodes 3 and 4 kept, 2 (before the resume) stays */
+    assert_int_equal(tq("train --episodes 1 --out keepr --seed 3 --keep-models 1 " TINY), 0);
+    assert_int_equal(tq("train --resume keepr --episodes 2"), 0);
+    same_file("keep/model-2.safetensors", "keepr/model.safetensors");
+    assert_int_equal(tq("train --resume keepr --episodes 4 --keep-models 1 --threads 2"), 0);
+    same_file("ref/log.csv", "keepr/log.csv");
+    assert_true(has_file("keepr/model-1.safetensors"));
+    assert_false(has_file("keepr/model-2.safetensors"));
+    same_file("ref/model.safetensors", "keepr/model-4.safetensors");
+    assert_true(has_file("keepr/model-3.safetensors"));
+    for (int k = 0; k < 3; k++) {
+        const char *bad[3] = {"0", "-2", "x"};
+        assert_int_equal(tq("train --episodes 1 --out keepbad --keep-models %s", bad[k]), 2);
+        char want[64];
+        snprintf(want, sizeof want, "invalid value for --keep-models: '%s'", bad[k]);
+        expect_err(want);
+        assert_false(has_file("keepbad"));
+    }
+}
+
 static void test_sigint_then_resume(void **state)
 {
     (void)state;
@@ -999,6 +1042,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_isa_env),
         cmocka_unit_test(test_lr_schedule),
         cmocka_unit_test(test_epsilon_late),
+        cmocka_unit_test(test_keep_models),
         cmocka_unit_test(test_sigint_then_resume),
         cmocka_unit_test(test_bad_options_and_config),
         cmocka_unit_test(test_existing_run_not_overwritten),

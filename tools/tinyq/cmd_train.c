@@ -6,6 +6,7 @@
  *   timing.csv       episode,elapsed_s,episode_s,env_steps_per_s,grad_steps_per_s
  *   config.txt       the run's configuration (key = value, readable by --config)
  *   model.safetensors every model_every episodes and at the end (metadata: model_file.h)
+ *   model-E.safetensors with --keep-models K: the model at every episode E that K divides
  *   checkpoint       the agent (checkpoint.h) at the last checkpointed episode end, with the
  *                    replay records added since the checkpoint before it; temp + rename
  *   replay.bin       the replay ring as slots (logical index, record, CRC-32), brought up to
@@ -60,8 +61,8 @@ static uint32_t zcrc(uint32_t crc, const uint8_t *p, size_t n)
 static void train_usage(FILE *f)
 {
     fprintf(f, "usage: tinyq train --episodes N --out DIR [--config FILE] [--KEY VALUE ...]\n"
-               "                   [--threads T]\n"
-               "       tinyq train --resume DIR --episodes N [--threads T]\n"
+               "                   [--threads T] [--keep-models K]\n"
+               "       tinyq train --resume DIR --episodes N [--threads T] [--keep-models K]\n"
                "                   [--lr_decay_from E --lr_decay_to R --lr_decay_episodes K]\n"
                "                   [--epsilon_late_from E --epsilon_late_to P "
                "--epsilon_late_episodes K]\n\n"
@@ -72,6 +73,9 @@ static void train_usage(FILE *f)
                "the checkpoint of the last finished episode.\n"
                "--threads T (1..%d, default 1) splits the fast kernels' work; it changes no\n"
                "result, so a run may be resumed with another T.\n"
+               "--keep-models K also writes DIR/model-E.safetensors at the end of every\n"
+               "episode E that K divides (this invocation's episodes; it changes no result),\n"
+               "for choosing a model among many by a validation evaluation.\n"
                "The environment's TQ_ISA (generic, avx2, avx512) lowers the fast kernels'\n"
                "instruction set (avx2 and avx512 give the same bits; generic, no x86 kernel,\n"
                "rounds differently).\n\n"
@@ -110,6 +114,7 @@ typedef struct run {
     int want_numeric;          /* --numeric given with --resume (0 f32, 1 fx), else -1 */
     const kv *sched;           /* learning-rate schedule keys given with --resume */
     size_t n_sched;
+    long keep_every;           /* --keep-models K (0: off) */
 } run;
 
 static void path_in(char *out, size_t cap, const char *dir, const char *name)
@@ -615,15 +620,26 @@ static int fresh_start(run *r)
 /* ---- the loop --------------------------------------------------------------------------- */
 
 /* model.safetensors in the run's numeric format */
-static int save_model(run *r)
+static int save_model_to(run *r, const char *path)
 {
     char err[4400];
     const tq_dqn *a = &r->agent;
     int ok = a->cfg.numeric == TQ_NUMERIC_FX
-                 ? model_save_fx(r->p_model, a->fx.online, &a->fx.online_scales,
+                 ? model_save_fx(path, a->fx.online, &a->fx.online_scales,
                                  a->cfg.action_repeat, err, sizeof err)
-                 : model_save(r->p_model, a->online, a->cfg.action_repeat, err, sizeof err);
+                 : model_save(path, a->online, a->cfg.action_repeat, err, sizeof err);
     return ok ? 0 : fail("%s%s", err, "");
+}
+
+static int save_model(run *r) { return save_model_to(r, r->p_model); }
+
+/* --keep-models: DIR/model-E.safetensors, the model at the end of episode E */
+static int keep_model(run *r, long ep)
+{
+    char name[64], path[4200];
+    snprintf(name, sizeof name, "model-%ld.safetensors", ep);
+    path_in(path, sizeof path, r->dir, name);
+    return save_model_to(r, path);
 }
 
 static int train_loop(run *r)
@@ -749,6 +765,8 @@ static int train_loop(run *r)
                 return 1;
         if ((ep % r->cfg.model_every == 0 || ep == r->episodes) && save_model(r))
             return 1;
+        if (r->keep_every > 0 && ep % r->keep_every == 0 && keep_model(r, ep))
+            return 1;
     }
     /* nothing left to train: a run killed after its last checkpoint but before the model
      * write gets its model now (the checkpoint's weights are the final ones) */
@@ -764,8 +782,8 @@ static int train_loop(run *r)
 int tq_cmd_train(int argc, char **argv)
 {
     size_t nk = train_cfg_n_keys();
-    enum { O_EPISODES = 1000, O_OUT, O_CONFIG, O_RESUME, O_THREADS, O_HELP };
-    struct option *opts = calloc(2 * nk + 7, sizeof *opts);
+    enum { O_EPISODES = 1000, O_OUT, O_CONFIG, O_RESUME, O_THREADS, O_KEEP, O_HELP };
+    struct option *opts = calloc(2 * nk + 8, sizeof *opts);
     char **dashed = calloc(nk, sizeof *dashed);
     kv *pairs = calloc((size_t)argc + 1, sizeof *pairs);
     if (!opts || !dashed || !pairs)
@@ -785,13 +803,14 @@ int tq_cmd_train(int argc, char **argv)
     opts[no++] = (struct option){"config", required_argument, 0, O_CONFIG};
     opts[no++] = (struct option){"resume", required_argument, 0, O_RESUME};
     opts[no++] = (struct option){"threads", required_argument, 0, O_THREADS};
+    opts[no++] = (struct option){"keep-models", required_argument, 0, O_KEEP};
     opts[no++] = (struct option){"help", no_argument, 0, O_HELP};
     opts[no] = (struct option){0, 0, 0, 0};
 
     int rc = 2, c;
     size_t npairs = 0;
     const char *out = NULL, *config = NULL, *resume_dir = NULL;
-    long episodes = -1, threads = 1;
+    long episodes = -1, threads = 1, keep_every = 0;
     tq_pool *pool = NULL;
     tq_exec ex;
     run r;
@@ -813,6 +832,10 @@ int tq_cmd_train(int argc, char **argv)
         case O_RESUME: resume_dir = optarg; break;
         case O_THREADS:
             if (!tq_cli_parse_long(CMD, "--threads", optarg, 1, TQ_MAX_THREADS, &threads))
+                goto done;
+            break;
+        case O_KEEP:
+            if (!tq_cli_parse_long(CMD, "--keep-models", optarg, 1, 1000000000L, &keep_every))
                 goto done;
             break;
         case O_HELP:
@@ -901,6 +924,7 @@ int tq_cmd_train(int argc, char **argv)
         }
     }
     r.episodes = episodes;
+    r.keep_every = keep_every;
     path_in(r.p_log, sizeof r.p_log, r.dir, "log.csv");
     path_in(r.p_timing, sizeof r.p_timing, r.dir, "timing.csv");
     path_in(r.p_ck, sizeof r.p_ck, r.dir, "checkpoint");
