@@ -430,6 +430,20 @@ static void test_usage_of_every_command(void **state)
     expect_run("bench nn --batch 0", 2, "invalid value for --batch: '0'");
     expect_run("bench nn --threads 2 --kernels ref", 2,
                "tinyq bench nn: --threads 2 needs --kernels fast");
+    /* two threads (the forwards side by side, as training runs them, then the rest split):
+     * the last step's loss has the bits of one thread's */
+    {
+        char *o1, *o2, *e1, *e2;
+        assert_int_equal(run_tinyq(&o1, &e1, "", "bench nn --threads 1 --iters 3"), 0);
+        assert_int_equal(run_tinyq(&o2, &e2, "", "bench nn --threads 2 --iters 3"), 0);
+        const char *l1 = strstr(o1, "train_loss "), *l2 = strstr(o2, "train_loss ");
+        assert_non_null(l1);
+        assert_non_null(l2);
+        size_t n1 = strcspn(l1, "\n"), n2 = strcspn(l2, "\n");
+        if (n1 != n2 || memcmp(l1, l2, n1) != 0)
+            fail_msg("bench nn: 1 thread %.*s, 2 threads %.*s", (int)n1, l1, (int)n2, l2);
+        free(o1), free(o2), free(e1), free(e2);
+    }
     expect_run("bench fx --steps", 2, "tinyq bench fx: option '--steps' requires a value");
     expect_run("bench fx --steps 0", 2, "invalid value for --steps: '0'");
     expect_run("bench fx --batch 33", 2, "invalid value for --batch: '33'");

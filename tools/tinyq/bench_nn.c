@@ -47,11 +47,12 @@ static double median(double *t, long n)
 }
 
 typedef struct bench_state {
-    float *params, *tparams, *grads, *m, *v, *ws, *infer_ws, *s, *s2;
+    float *params, *tparams, *grads, *m, *v, *ws, *ws_t, *infer_ws, *s, *s2;
     float q[TQ_MAX_BATCH * 5], qn[TQ_MAX_BATCH * 5], y[TQ_MAX_BATCH], dq[TQ_MAX_BATCH * 5];
     float r[TQ_MAX_BATCH];
     uint8_t a[TQ_MAX_BATCH], done[TQ_MAX_BATCH];
     uint32_t step;
+    float loss; /* of the last step: the same bits for every thread count */
     int n;
     tq_adam_config cfg;
     const tq_exec *ex;
@@ -63,22 +64,57 @@ enum { PH_TARGET, PH_ONLINE, PH_LOSS, PH_BACKWARD, PH_CLIP, PH_ADAM, PH_COUNT };
 static const char *const phase_names[PH_COUNT] = {"target_forward", "online_forward", "loss",
                                                   "backward", "clip", "adam"};
 
-/* One DQN update; with ph != NULL the seconds of each phase go to ph[PH_*]. */
+/* the two forwards side by side on two threads, each with the kernels on one thread, as
+ * tq_dqn_learn runs them (dqn.c learn_forwards_2): task 0 the target network on s' (its own
+ * workspace), task 1 the online network on s */
+typedef struct fwd_pair {
+    bench_state *b;
+    tq_exec one;
+    tq_status st[2];
+} fwd_pair;
+
+static void fwd_pair_task(void *arg, int t)
+{
+    fwd_pair *j = arg;
+    bench_state *b = j->b;
+    j->st[t] = t == 0 ? tq_net_forward_ex_f32(b->qn, b->ws_t, b->tparams, b->s2, b->n, &j->one)
+                      : tq_net_forward_ex_f32(b->q, b->ws, b->params, b->s, b->n, &j->one);
+}
+
+static int forwards_paired(const tq_exec *ex)
+{
+    return ex->kernels == TQ_KERNELS_FAST && ex->threads == 2 && ex->parallel_for;
+}
+
+/* One DQN update; with ph != NULL the seconds of each phase go to ph[PH_*] (the phases one
+ * after the other, each on all threads). */
 static tq_status train_step(bench_state *b, double *ph)
 {
     const int n = b->n;
     float loss;
     double t[PH_COUNT + 1];
+    tq_status st = TQ_OK;
     t[0] = ph ? cpu_s() : 0.0;
-    tq_status st = tq_net_forward_ex_f32(b->qn, b->ws, b->tparams, b->s2, n, b->ex);
-    t[1] = ph ? cpu_s() : 0.0;
-    if (st == TQ_OK) {
-        tq_td_target_f32(b->y, b->qn, b->r, b->done, 0.99f, n, 5);
-        st = tq_net_forward_ex_f32(b->q, b->ws, b->params, b->s, n, b->ex);
+    if (!ph && forwards_paired(b->ex)) {
+        fwd_pair j = {b, *b->ex, {TQ_OK, TQ_OK}};
+        j.one.threads = 1, j.one.parallel_for = NULL, j.one.pool = NULL;
+        b->ex->parallel_for(b->ex->pool, fwd_pair_task, &j, 2);
+        st = j.st[0] != TQ_OK ? j.st[0] : j.st[1];
+        if (st == TQ_OK)
+            tq_td_target_f32(b->y, b->qn, b->r, b->done, 0.99f, n, 5);
+    } else {
+        st = tq_net_forward_ex_f32(b->qn, b->ws_t, b->tparams, b->s2, n, b->ex);
+        t[1] = ph ? cpu_s() : 0.0;
+        if (st == TQ_OK) {
+            tq_td_target_f32(b->y, b->qn, b->r, b->done, 0.99f, n, 5);
+            st = tq_net_forward_ex_f32(b->q, b->ws, b->params, b->s, n, b->ex);
+        }
     }
     t[2] = ph ? cpu_s() : 0.0;
-    if (st == TQ_OK)
+    if (st == TQ_OK) {
         st = tq_td_loss_f32(&loss, b->dq, b->q, b->a, b->y, n, 5, TQ_LOSS_MSE, 0.0f);
+        b->loss = loss;
+    }
     t[3] = ph ? cpu_s() : 0.0;
     if (st == TQ_OK)
         st = tq_net_backward_ex_f32(b->grads, b->ws, b->params, b->s, b->dq, n, b->ex);
@@ -157,6 +193,7 @@ static void usage(FILE *f)
             "                      [--profile]\n\n"
             "Times the DQN train step (target forward, online forward + backward, clipping,\n"
             "Adam) at batch B (default and most %d) and the batch-1 forward; prints\n"
+            "train_loss (the last step's: the same bits for every --threads),\n"
             "train_step_ms, train_step_cpu_ms (process CPU time, all threads: less disturbed\n"
             "by other work on the machine), train_gflops, forward_ms, forward_cpu_ms,\n"
             "forward_gflops (medians of N runs, default 30; the forward runs 10N times),\n"
@@ -164,6 +201,8 @@ static void usage(FILE *f)
             "instruction mix this CPU runs (one core, independent FMA chains, in thread CPU\n"
             "time) and train_peak_share / forward_peak_share: the GFLOP/s per CPU second\n"
             "(train_cpu_gflops: all threads) over the peak of the mix the kernels use.\n"
+            "With --threads 2 the two forwards run side by side, one thread each, as\n"
+            "training runs them (tq_dqn_learn); the rest splits over both threads.\n"
             "Compare: tools/bench/vs_torch.py (PyTorch side by side).\n"
             "  --kernels K  ref: the portable reference kernels (serial); fast (default): FMA\n"
             "               kernels for this CPU (AVX-512 or AVX2; the environment's\n"
@@ -172,7 +211,7 @@ static void usage(FILE *f)
             "  --profile    also profile_<phase>_ms (target_forward, online_forward, loss,\n"
             "               backward, clip, adam) and profile_<layer>_ms (each layer's forward\n"
             "               and backward kernel alone): process CPU time, medians over N\n"
-            "               more runs\n",
+            "               more runs, the phases one after the other on all threads\n",
             TQ_MAX_BATCH, TQ_MAX_THREADS);
 }
 
@@ -243,9 +282,10 @@ int tq_bench_nn(int argc, char **argv)
     b->params = falloc(TQ_NET_N_PARAMS), b->tparams = falloc(TQ_NET_N_PARAMS);
     b->grads = falloc(TQ_NET_N_PARAMS), b->m = falloc(TQ_NET_N_PARAMS);
     b->v = falloc(TQ_NET_N_PARAMS), b->ws = falloc(tq_net_train_ws_size_f32());
+    b->ws_t = falloc(tq_net_train_ws_size_f32());
     b->infer_ws = falloc(tq_net_infer_ws_size_f32()), b->s = falloc(in), b->s2 = falloc(in);
-    if (!b->params || !b->tparams || !b->grads || !b->m || !b->v || !b->ws || !b->infer_ws ||
-        !b->s || !b->s2)
+    if (!b->params || !b->tparams || !b->grads || !b->m || !b->v || !b->ws || !b->ws_t ||
+        !b->infer_ws || !b->s || !b->s2)
         return tq_cli_fail("bench nn", "allocation", TQ_ERR_NOMEM);
     b->n = (int)batch;
     b->ex = &ex;
@@ -282,6 +322,7 @@ int tq_bench_nn(int argc, char **argv)
     const double ms = 1e3 * median(t, iters), cpu_ms = 1e3 * median(t + iters, iters);
     const double train_gflops = batch * (2 * FWD_FLOPS + BWD_FLOPS) / (ms * 1e6);
     const double train_cpu_gflops = batch * (2 * FWD_FLOPS + BWD_FLOPS) / (cpu_ms * 1e6);
+    printf("train_loss %.9g\n", (double)b->loss);
     printf("train_step_ms %.3f\n", ms);
     printf("train_step_cpu_ms %.3f\n", cpu_ms);
     printf("train_gflops %.2f\n", train_gflops);
@@ -353,7 +394,7 @@ int tq_bench_nn(int argc, char **argv)
         printf("forward_peak_share %.3f\n", FWD_FLOPS / (cpu_ms1 * 1e6) / peak[mix]);
     }
     free(b->params), free(b->tparams), free(b->grads), free(b->m), free(b->v), free(b->ws);
-    free(b->infer_ws), free(b->s), free(b->s2), free(b), free(t), free(pt);
+    free(b->ws_t), free(b->infer_ws), free(b->s), free(b->s2), free(b), free(t), free(pt);
     tq_pool_destroy(pool);
     return 0;
 }
