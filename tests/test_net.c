@@ -488,6 +488,41 @@ static void test_backward_needs_its_forward(void **state)
     fixture_free(f);
 }
 
+/* tq_net_forward2_ex_f32: the bits of the two forwards one after the other, serial and on
+ * two tasks (reverse order, fast kernels), the online workspace ready for its backward; one
+ * workspace for both refused */
+static void test_forward2_same_bits(void **state)
+{
+    (void)state;
+    fixture *f = fixture_new();
+    const size_t wsn = tq_net_train_ws_size_f32();
+    float *ws_t = alloc_f(wsn), *ws2 = alloc_f(wsn), *ws2_t = alloc_f(wsn);
+    float qa[BATCH * 5], qb[BATCH * 5];
+    int calls = 0;
+    tq_exec two;
+    assert_int_equal(tq_exec_init(&two, TQ_KERNELS_FAST, 2, tqt_reverse_for, &calls), TQ_OK);
+    const tq_exec *execs[2] = {NULL, &two};
+    for (int k = 0; k < 2; k++) {
+        const tq_exec *ex = execs[k];
+        assert_int_equal(tq_net_forward_ex_f32(f->q_next, ws_t, f->tparams, f->s2, 3, ex), TQ_OK);
+        assert_int_equal(tq_net_forward_ex_f32(f->q, f->ws, f->params, f->s, 3, ex), TQ_OK);
+        calls = 0;
+        assert_int_equal(tq_net_forward2_ex_f32(qa, ws2_t, f->tparams, f->s2, qb, ws2, f->params,
+                                                f->s, 3, ex),
+                         TQ_OK);
+        assert_int_equal(calls, k); /* one parallel-for with two threads, none serial */
+        assert_memory_equal(qa, f->q_next, 3 * 5 * sizeof(float));
+        assert_memory_equal(qb, f->q, 3 * 5 * sizeof(float));
+        assert_int_equal(tq_net_backward_ex_f32(f->grads, ws2, f->params, f->s, f->dq, 3, ex),
+                         TQ_OK);
+    }
+    assert_int_equal(tq_net_forward2_ex_f32(qa, ws2, f->tparams, f->s2, qb, ws2, f->params, f->s,
+                                            3, &two),
+                     TQ_ERR_ARG);
+    free(ws_t), free(ws2), free(ws2_t);
+    fixture_free(f);
+}
+
 static void test_argument_errors(void **state)
 {
     (void)state;
@@ -635,6 +670,7 @@ int main(void)
         cmocka_unit_test(test_infer_matches_batch),
         cmocka_unit_test(test_fast_kernels_golden_and_deterministic),
         cmocka_unit_test(test_backward_needs_its_forward),
+        cmocka_unit_test(test_forward2_same_bits),
         cmocka_unit_test(test_argument_errors),
         cmocka_unit_test(test_tensor_table_tiles_block),
         cmocka_unit_test(test_memory_map_pinned),

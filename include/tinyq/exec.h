@@ -63,6 +63,14 @@ const char *tq_exec_isa_name(int isa);
 tq_status tq_exec_init(tq_exec *ex, int kernels, int threads, tq_parallel_for_fn parallel_for,
                        void *pool);
 
+/* Tasks a split of work into parallel-for calls may use: ex->threads when ex asks for the
+ * fast kernels with more than one thread (and a parallel_for), else 1 (NULL included). */
+int tq_exec_tasks(const tq_exec *ex);
+
+/* ex's kernels on one thread (no parallel_for): what a task of a parallel-for passes to the
+ * kernels it calls. NULL gives the reference kernels. */
+tq_exec tq_exec_serial(const tq_exec *ex);
+
 #ifdef __cplusplus
 }
 #endif

@@ -146,6 +146,16 @@ tq_status tq_net_infer_ex_f32(float *q,            /* (5) */
                               const float *x,      /* (4, 84, 84) */
                               const tq_exec *ex);
 
+/* Two batch forwards of one learn step (the target network on s' into ws_a, the online
+ * network into ws_b): with ex's fast kernels on exactly two threads, side by side on the two
+ * tasks of the host's parallel-for, each with the kernels on one thread; otherwise one after
+ * the other, each with ex. Either way each is tq_net_forward_ex_f32(q, ws, params, x, n, ex),
+ * bit for bit. ws_a and ws_b must differ. Returns the first error (a's before b's). */
+tq_status tq_net_forward2_ex_f32(float *q_a, float *ws_a, const float *params_a,
+                                 const float *x_a, float *q_b, float *ws_b,
+                                 const float *params_b, const float *x_b, int n,
+                                 const tq_exec *ex);
+
 #ifdef __cplusplus
 }
 #endif

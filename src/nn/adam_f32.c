@@ -67,9 +67,8 @@ tq_status tq_adam_step_ex_f32(float *params, float *m, float *v, uint32_t *step,
     const float bc1 = 1.0f - powf(cfg->beta1, (float)t);
     adam_job j = {params, m, v, grad, count, sqrtf(1.0f - powf(cfg->beta2, (float)t)),
                   cfg->lr / bc1, 1.0f - cfg->beta1, cfg->beta2, 1.0f - cfg->beta2, cfg->eps, 1};
-    if (ex && ex->kernels == TQ_KERNELS_FAST && ex->threads > 1 && ex->parallel_for &&
-        count >= 4096) {
-        j.ntasks = ex->threads;
+    if (tq_exec_tasks(ex) > 1 && count >= 4096) {
+        j.ntasks = tq_exec_tasks(ex);
         ex->parallel_for(ex->pool, adam_task, &j, j.ntasks);
     } else {
         adam_range(&j, 0, count);
@@ -112,15 +111,21 @@ float tq_grad_norm_f32(const float *grad, size_t count)
     return tq_grad_norm_ex_f32(grad, count, NULL);
 }
 
-/* the tasks of the norm and of the scaling: a share of whole blocks / elements each */
+/* a round of the norm's tasks: a share of whole blocks each */
 typedef struct norm_job {
-    float *grad;
-    const float *cgrad;
+    const float *grad;
     size_t count, b0, nb; /* blocks b0 .. b0 + nb - 1 this round */
     float *sums;          /* (nb) */
-    float coef;
     int ntasks;
 } norm_job;
+
+/* the scaling's tasks: a share of the elements each */
+typedef struct scale_job {
+    float *grad;
+    size_t count;
+    float coef;
+    int ntasks;
+} scale_job;
 
 static void norm_task(void *arg, int t)
 {
@@ -129,13 +134,13 @@ static void norm_task(void *arg, int t)
          b < j->nb * (size_t)(t + 1) / (size_t)j->ntasks; b++) {
         const size_t i0 = (j->b0 + b) * NORM_BLOCK;
         const size_t bn = j->count - i0 < NORM_BLOCK ? j->count - i0 : NORM_BLOCK;
-        j->sums[b] = block_sumsq(j->cgrad + i0, bn);
+        j->sums[b] = block_sumsq(j->grad + i0, bn);
     }
 }
 
 static void scale_task(void *arg, int t)
 {
-    const norm_job *j = arg;
+    const scale_job *j = arg;
     const size_t i1 = j->count * (size_t)(t + 1) / (size_t)j->ntasks;
     for (size_t i = j->count * (size_t)t / (size_t)j->ntasks; i < i1; i++)
         j->grad[i] *= j->coef;
@@ -143,10 +148,7 @@ static void scale_task(void *arg, int t)
 
 static int norm_tasks(const tq_exec *ex, size_t count)
 {
-    return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads > 1 && ex->parallel_for &&
-                   count >= NORM_PAR_MIN
-               ? ex->threads
-               : 1;
+    return count >= NORM_PAR_MIN ? tq_exec_tasks(ex) : 1;
 }
 
 /* the parallel norm, in rounds of NORM_ROUND blocks (its own frame: the serial path, which
@@ -156,8 +158,8 @@ static float norm_par(const float *grad, size_t count, const tq_exec *ex, int nt
     float total = 0.0f, sums[NORM_ROUND];
     const size_t blocks = (count + NORM_BLOCK - 1) / NORM_BLOCK;
     for (size_t b0 = 0; b0 < blocks; b0 += NORM_ROUND) {
-        norm_job j = {NULL, grad, count, b0, blocks - b0 < NORM_ROUND ? blocks - b0 : NORM_ROUND,
-                      sums, 0.0f, nt};
+        norm_job j = {grad, count, b0, blocks - b0 < NORM_ROUND ? blocks - b0 : NORM_ROUND, sums,
+                      nt};
         ex->parallel_for(ex->pool, norm_task, &j, nt);
         for (size_t b = 0; b < j.nb; b++)
             total += sums[b];
@@ -190,7 +192,7 @@ float tq_clip_grad_norm_ex_f32(float *grad, size_t count, float max_norm, const 
     float coef = max_norm / (norm + 1e-6f);
     if (coef < 1.0f) {
         const int nt = norm_tasks(ex, count);
-        norm_job j = {grad, grad, count, 0, 0, NULL, coef, nt};
+        scale_job j = {grad, count, coef, nt};
         if (nt > 1)
             ex->parallel_for(ex->pool, scale_task, &j, nt);
         else

@@ -190,16 +190,7 @@ static int conv_tasks(const tq_exec *ex)
 {
     /* one scratch slot per task: never more tasks than TQ_MAX_THREADS (tq_exec_init checks) */
     TQ_ASSERT(!ex || (ex->threads >= 1 && ex->threads <= TQ_MAX_THREADS));
-    return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads > 1 && ex->parallel_for
-               ? ex->threads : 1;
-}
-
-static tq_exec serial_exec(const tq_exec *ex)
-{
-    tq_exec e = {TQ_KERNELS_REF, TQ_ISA_GENERIC, 1, NULL, NULL};
-    if (ex)
-        e = *ex, e.threads = 1, e.parallel_for = NULL, e.pool = NULL;
-    return e;
+    return tq_exec_tasks(ex);
 }
 
 static void run_tasks(const tq_exec *ex, tq_task_fn fn, void *job, int ntasks)
@@ -324,7 +315,7 @@ void tq_conv_forward_ex_f32(float *y, float *scratch, const float *x, const floa
             pack_taps(wkp, wk, &gd, 0, ex);
         }
         fwd_job j = {y, wkp + taps_packed_floats(&gd, 0), x, wkp, b, n, conv_tasks(ex), g, &gd,
-                     serial_exec(ex)};
+                     tq_exec_serial(ex)};
         run_tasks(ex, fwd_task, &j, j.ntasks);
         return;
     }
@@ -520,7 +511,7 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
             pack_taps(wkt, wk, &gd, 1, ex);
     }
     bwd_job j = {wkt + taps_packed_floats(&gd, 1), dx, dy, x, wkt, n, conv_tasks(ex), g, &gd,
-                 serial_exec(ex), taps_chain};
+                 tq_exec_serial(ex), taps_chain};
     if (!ex || ex->kernels != TQ_KERNELS_FAST) {
         /* the reference: one sum over the samples in order */
         bwd_samples(dwk, bwd_slot(&j, 0) + dw_floats, &j, 0, n);

@@ -38,3 +38,18 @@ tq_status tq_exec_init(tq_exec *ex, int kernels, int threads, tq_parallel_for_fn
     ex->pool = pool;
     return TQ_OK;
 }
+
+int tq_exec_tasks(const tq_exec *ex)
+{
+    return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads > 1 && ex->parallel_for
+               ? ex->threads
+               : 1;
+}
+
+tq_exec tq_exec_serial(const tq_exec *ex)
+{
+    tq_exec e = {TQ_KERNELS_REF, TQ_ISA_GENERIC, 1, NULL, NULL};
+    if (ex)
+        e = *ex, e.threads = 1, e.parallel_for = NULL, e.pool = NULL;
+    return e;
+}

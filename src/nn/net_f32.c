@@ -153,6 +153,38 @@ tq_status tq_net_forward_ex_f32(float *q, float *ws, const float *params, const 
     return TQ_OK;
 }
 
+/* the two forwards of tq_net_forward2_ex_f32, one a task */
+typedef struct fwd2_job {
+    float *q[2], *ws[2];
+    const float *params[2], *x[2];
+    int n;
+    tq_exec one;
+    tq_status st[2];
+} fwd2_job;
+
+static void fwd2_task(void *arg, int t)
+{
+    fwd2_job *j = arg;
+    j->st[t] = tq_net_forward_ex_f32(j->q[t], j->ws[t], j->params[t], j->x[t], j->n, &j->one);
+}
+
+tq_status tq_net_forward2_ex_f32(float *q_a, float *ws_a, const float *params_a,
+                                 const float *x_a, float *q_b, float *ws_b,
+                                 const float *params_b, const float *x_b, int n,
+                                 const tq_exec *ex)
+{
+    if (ws_a == ws_b)
+        return TQ_ERR_ARG;
+    if (tq_exec_tasks(ex) != 2) {
+        tq_status st = tq_net_forward_ex_f32(q_a, ws_a, params_a, x_a, n, ex);
+        return st != TQ_OK ? st : tq_net_forward_ex_f32(q_b, ws_b, params_b, x_b, n, ex);
+    }
+    fwd2_job j = {{q_a, q_b}, {ws_a, ws_b}, {params_a, params_b}, {x_a, x_b}, n,
+                  tq_exec_serial(ex), {TQ_OK, TQ_OK}};
+    ex->parallel_for(ex->pool, fwd2_task, &j, 2);
+    return j.st[0] != TQ_OK ? j.st[0] : j.st[1];
+}
+
 tq_status tq_net_backward_f32(float *grads, float *ws, const float *params, const float *x,
                               const float *dq, int n)
 {

@@ -1,7 +1,6 @@
 /* tinyq — the DQN agent. Every network call goes through the functions of the first block
- * (net_forward, net_backward, net_infer), which pass the agent's execution context (threads,
- * fast kernels; NULL = reference) on; net_forward_on takes another (the two-thread learn
- * step's tasks run the agent's kernels on one thread each). */
+ * (net_forward, net_forward2, net_backward, net_infer), which pass the agent's execution
+ * context (threads, fast kernels; NULL = reference) on. */
 #include "tinyq/dqn.h"
 
 #include <math.h>
@@ -12,16 +11,17 @@
 
 /* ---- the network calls (one place) ------------------------------------------------------ */
 
-static tq_status net_forward_on(const tq_exec *ex, float *q, float *ws, const float *params,
-                                const float *x, int n)
-{
-    return tq_net_forward_ex_f32(q, ws, params, x, n, ex);
-}
-
 static tq_status net_forward(tq_dqn *a, float *q, float *ws, const float *params,
                              const float *x, int n)
 {
-    return net_forward_on(a->exec, q, ws, params, x, n);
+    return tq_net_forward_ex_f32(q, ws, params, x, n, a->exec);
+}
+
+/* the target network on s' and the online network on x, side by side on two threads */
+static tq_status net_forward2(tq_dqn *a, const float *x, int n)
+{
+    return tq_net_forward2_ex_f32(a->q_next, a->ws_target, a->target, a->bs_next, a->q, a->ws,
+                                  a->online, x, n, a->exec);
 }
 
 static tq_status net_backward(tq_dqn *a, const float *x, const float *dq, int n)
@@ -410,9 +410,9 @@ static void finite_task(void *arg, int t)
 /* all_finite on the exec's tasks (the weights after the learn step's Adam) */
 static int all_finite_ex(const float *x, size_t n, const tq_exec *ex)
 {
-    if (!ex || ex->kernels != TQ_KERNELS_FAST || ex->threads < 2 || !ex->parallel_for)
+    if (tq_exec_tasks(ex) < 2)
         return all_finite(x, n);
-    finite_job j = {x, n, ex->threads, {0}};
+    finite_job j = {x, n, tq_exec_tasks(ex), {0}};
     ex->parallel_for(ex->pool, finite_task, &j, j.ntasks);
     int ok = 1;
     for (int t = 0; t < j.ntasks; t++)
@@ -466,17 +466,15 @@ static tq_status learn_fx(float *loss, float *grad_norm, tq_dqn *a)
 /* The f32 learn step on two threads (exec.h, threads == 2): the work between the draws and
  * the backward runs as two tasks of the host's parallel-for instead of one after the other,
  * each with the fast kernels on one thread: first the two halves of the minibatch converted
- * to float, then the target network's forward on s' (its own workspace) beside the online
- * network's forward on s (plain DQN) or on s' (double DQN; its forward on s then follows with
- * the kernels split, and overwrites the activations of s' as the serial order does). The
- * tasks write disjoint memory and compute exactly what the serial code computes, so the bits
- * are those of one thread (the kernels give the same bits for any thread count). The
- * backward and Adam then split over the threads inside. */
+ * to float, then (tq_net_forward2_ex_f32) the target network's forward on s' (its own
+ * workspace) beside the online network's forward on s (plain DQN) or on s' (double DQN; its
+ * forward on s then follows with the kernels split, and overwrites the activations of s' as
+ * the serial order does). The tasks write disjoint memory and compute exactly what the serial
+ * code computes, so the bits are those of one thread (the kernels give the same bits for any
+ * thread count). The backward and Adam then split over the threads inside. */
 typedef struct learn_job {
     tq_dqn *a;
     const uint64_t *idx;
-    tq_exec one; /* the agent's kernels on one thread */
-    tq_status st[2];
 } learn_job;
 
 /* half t of the minibatch: s, s', action, reward, done as tq_replay_sample_f32 fills them */
@@ -489,25 +487,9 @@ static void sample_task(void *arg, int t)
                        n * t / 2, n * (t + 1) / 2, &a->replay);
 }
 
-/* task 0: the target network on s'; task 1: the online network on s (plain DQN) or on s'
- * (double DQN) */
-static void forward_task(void *arg, int t)
-{
-    learn_job *j = arg;
-    tq_dqn *a = j->a;
-    const int n = a->cfg.batch;
-    if (t == 1) {
-        j->st[1] = net_forward_on(&j->one, a->q, a->ws, a->online,
-                                  a->cfg.double_dqn ? a->bs_next : a->bs, n);
-        return;
-    }
-    j->st[0] = net_forward_on(&j->one, a->q_next, a->ws_target, a->target, a->bs_next, n);
-}
-
 static int learn_two_tasks(const tq_dqn *a)
 {
-    const tq_exec *ex = a->exec;
-    return ex && ex->kernels == TQ_KERNELS_FAST && ex->threads == 2 && ex->parallel_for;
+    return tq_exec_tasks(a->exec) == 2;
 }
 
 /* the TD targets from q_next = target(s'): eq. 8, or with double DQN the target network's
@@ -527,43 +509,29 @@ static void td_targets(tq_dqn *a)
     }
 }
 
-/* the minibatch and both forwards on two tasks (learn_job); the draws come first, on this
- * thread, in tq_replay_sample_f32's order */
-static tq_status learn_forwards_2(tq_dqn *a)
-{
-    uint64_t idx[TQ_MAX_BATCH];
-    tq_status st = tq_replay_sample_idx(idx, &a->replay, &a->rng, a->cfg.batch);
-    if (st != TQ_OK)
-        return st;
-    learn_job j = {a, idx, *a->exec, {TQ_OK, TQ_OK}};
-    j.one.threads = 1, j.one.parallel_for = NULL, j.one.pool = NULL;
-    a->exec->parallel_for(a->exec->pool, sample_task, &j, 2);
-    a->exec->parallel_for(a->exec->pool, forward_task, &j, 2);
-    if ((st = j.st[0] != TQ_OK ? j.st[0] : j.st[1]) != TQ_OK)
-        return st;
-    td_targets(a);
-    return a->cfg.double_dqn ? net_forward(a, a->q, a->ws, a->online, a->bs, a->cfg.batch) : TQ_OK;
-}
-
-/* the minibatch, the target network's forward on s' with the TD targets, the online
- * network's forward on s: one after the other */
-static tq_status learn_forwards_1(tq_dqn *a)
+/* the minibatch (on two tasks with two threads: the draws first, on this thread, in
+ * tq_replay_sample_f32's order, then learn_job's halves), the target network's forward on s'
+ * beside the online network's on s (plain DQN) or on s' (double DQN's choice; its forward on
+ * s follows and overwrites those activations), and the TD targets */
+static tq_status learn_forwards(tq_dqn *a)
 {
     const tq_dqn_config *c = &a->cfg;
     const int n = c->batch;
-    tq_status st = tq_replay_sample_f32(a->bs, a->bs_next, a->action_b, a->reward_b,
-                                        a->done_b, NULL, &a->replay, &a->rng, n);
-    if (st != TQ_OK)
-        return st;
-    if (c->double_dqn) {
-        /* the online network's choice on s' (its activations are overwritten below) */
-        if ((st = net_forward(a, a->q, a->ws, a->online, a->bs_next, n)) != TQ_OK)
+    tq_status st;
+    if (learn_two_tasks(a)) {
+        uint64_t idx[TQ_MAX_BATCH];
+        if ((st = tq_replay_sample_idx(idx, &a->replay, &a->rng, n)) != TQ_OK)
             return st;
+        learn_job j = {a, idx};
+        a->exec->parallel_for(a->exec->pool, sample_task, &j, 2);
+    } else if ((st = tq_replay_sample_f32(a->bs, a->bs_next, a->action_b, a->reward_b,
+                                          a->done_b, NULL, &a->replay, &a->rng, n)) != TQ_OK) {
+        return st;
     }
-    if ((st = net_forward(a, a->q_next, a->ws_target, a->target, a->bs_next, n)) != TQ_OK)
+    if ((st = net_forward2(a, c->double_dqn ? a->bs_next : a->bs, n)) != TQ_OK)
         return st;
     td_targets(a);
-    return net_forward(a, a->q, a->ws, a->online, a->bs, n);
+    return c->double_dqn ? net_forward(a, a->q, a->ws, a->online, a->bs, n) : TQ_OK;
 }
 
 tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
@@ -574,7 +542,7 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
         return learn_fx(loss, grad_norm, a);
     const tq_dqn_config *c = &a->cfg;
     const int n = c->batch, A = TQ_NET_N_ACTIONS;
-    tq_status st = learn_two_tasks(a) ? learn_forwards_2(a) : learn_forwards_1(a);
+    tq_status st = learn_forwards(a);
     if (st != TQ_OK)
         return st;
     float l = 0.0f;

@@ -64,28 +64,6 @@ enum { PH_TARGET, PH_ONLINE, PH_LOSS, PH_BACKWARD, PH_CLIP, PH_ADAM, PH_COUNT };
 static const char *const phase_names[PH_COUNT] = {"target_forward", "online_forward", "loss",
                                                   "backward", "clip", "adam"};
 
-/* the two forwards side by side on two threads, each with the kernels on one thread, as
- * tq_dqn_learn runs them (dqn.c learn_forwards_2): task 0 the target network on s' (its own
- * workspace), task 1 the online network on s */
-typedef struct fwd_pair {
-    bench_state *b;
-    tq_exec one;
-    tq_status st[2];
-} fwd_pair;
-
-static void fwd_pair_task(void *arg, int t)
-{
-    fwd_pair *j = arg;
-    bench_state *b = j->b;
-    j->st[t] = t == 0 ? tq_net_forward_ex_f32(b->qn, b->ws_t, b->tparams, b->s2, b->n, &j->one)
-                      : tq_net_forward_ex_f32(b->q, b->ws, b->params, b->s, b->n, &j->one);
-}
-
-static int forwards_paired(const tq_exec *ex)
-{
-    return ex->kernels == TQ_KERNELS_FAST && ex->threads == 2 && ex->parallel_for;
-}
-
 /* One DQN update; with ph != NULL the seconds of each phase go to ph[PH_*] (the phases one
  * after the other, each on all threads). */
 static tq_status train_step(bench_state *b, double *ph)
@@ -95,16 +73,14 @@ static tq_status train_step(bench_state *b, double *ph)
     double t[PH_COUNT + 1];
     tq_status st = TQ_OK;
     t[0] = ph ? cpu_s() : 0.0;
-    if (!ph && forwards_paired(b->ex)) {
-        fwd_pair j = {b, *b->ex, {TQ_OK, TQ_OK}};
-        j.one.threads = 1, j.one.parallel_for = NULL, j.one.pool = NULL;
-        b->ex->parallel_for(b->ex->pool, fwd_pair_task, &j, 2);
-        st = j.st[0] != TQ_OK ? j.st[0] : j.st[1];
+    if (!ph) { /* as tq_dqn_learn: side by side with two threads */
+        st = tq_net_forward2_ex_f32(b->qn, b->ws_t, b->tparams, b->s2, b->q, b->ws, b->params,
+                                    b->s, n, b->ex);
         if (st == TQ_OK)
             tq_td_target_f32(b->y, b->qn, b->r, b->done, 0.99f, n, 5);
-    } else {
+    } else { /* each phase timed alone */
         st = tq_net_forward_ex_f32(b->qn, b->ws_t, b->tparams, b->s2, n, b->ex);
-        t[1] = ph ? cpu_s() : 0.0;
+        t[1] = cpu_s();
         if (st == TQ_OK) {
             tq_td_target_f32(b->y, b->qn, b->r, b->done, 0.99f, n, 5);
             st = tq_net_forward_ex_f32(b->q, b->ws, b->params, b->s, n, b->ex);
