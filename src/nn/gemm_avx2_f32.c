@@ -109,6 +109,40 @@ TILE_FN(tile8f_direct, 1, 1, 1)
 TILE_FN(tile8_direct, 1, 0, 1)
 #undef TILE_FN
 
+/* A read in place, 16 valid columns: 6 rows x 2 vectors, 12 FMA chains where the 4-row tile
+ * of 16 columns has 8 (too few to cover the FMA latency: fc1's forward, 32 batch columns);
+ * mr <= 6 rows valid, the missing ones repeat row 0 and are not stored */
+static TGT void tile6x16_direct(float *c, int ldc, const float *ap, int ars, const float *b0p,
+                                int ldb, int kc, int mr, int accumulate)
+{
+    const float *ar[6];
+    for (int i = 0; i < 6; i++)
+        ar[i] = ap + (long)(i < mr ? i : 0) * ars;
+    __m256 c00 = _mm256_setzero_ps(), c01 = c00, c10 = c00, c11 = c00, c20 = c00, c21 = c00;
+    __m256 c30 = c00, c31 = c00, c40 = c00, c41 = c00, c50 = c00, c51 = c00;
+    const float *b = b0p;
+    for (int p = 0; p < kc; p++, b += ldb) {
+        const __m256 b0 = _mm256_loadu_ps(b), b1 = _mm256_loadu_ps(b + 8);
+        __m256 a;
+#define ROW6(i)                                                                                    \
+    a = _mm256_broadcast_ss(ar[i] + p);                                                            \
+    c##i##0 = _mm256_fmadd_ps(a, b0, c##i##0);                                                     \
+    c##i##1 = _mm256_fmadd_ps(a, b1, c##i##1);
+        ROW6(0) ROW6(1) ROW6(2) ROW6(3) ROW6(4) ROW6(5)
+#undef ROW6
+    }
+    const __m256 acc[6][2] = {{c00, c01}, {c10, c11}, {c20, c21},
+                              {c30, c31}, {c40, c41}, {c50, c51}};
+    for (int i = 0; i < mr; i++)
+        for (int v = 0; v < 2; v++) {
+            float *cv = c + (long)i * ldc + 8 * v;
+            __m256 t = acc[i][v];
+            if (accumulate)
+                t = _mm256_add_ps(_mm256_loadu_ps(cv), t);
+            _mm256_storeu_ps(cv, t);
+        }
+}
+
 TGT void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, long apanel, int ars, int m,
                             const float *b, int ldb, int j0, int j1, int kc, const int *off,
                             int nseg, int accumulate)
@@ -124,10 +158,17 @@ TGT void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, long apanel, int
         nr = left > NR && left <= NR + 8 ? 16 : left < NR ? left : NR;
         const int nv = (nr + 7) / 8;
         tile_fn *f = fns[ars != 0][nv - 1][nr == 8 * nv];
+        if (ars != 0 && nr == 16 && nseg == 1) {
+            for (int ir = 0; ir < m; ir += 6)
+                tile6x16_direct(c + (long)ir * ldc + jr, ldc, ap + (long)ir * ars, ars, b + jr,
+                                ldb, kc, m - ir < 6 ? m - ir : 6, accumulate);
+            continue;
+        }
         for (int ir = 0; ir < m; ir += MR) {
             const int mr = m - ir < MR ? m - ir : MR;
-            f(c + (long)ir * ldc + jr, ldc, ap + ir / MR * apanel, ars, b + jr, ldb, kc, off,
-              nseg, mr, nr, accumulate);
+            /* a direct A's rows are ars apart (the caller's panels may hold more rows) */
+            f(c + (long)ir * ldc + jr, ldc, ars ? ap + (long)ir * ars : ap + ir / MR * apanel,
+              ars, b + jr, ldb, kc, off, nseg, mr, nr, accumulate);
         }
     }
 }

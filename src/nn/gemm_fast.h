@@ -20,6 +20,7 @@
 #define TQ_AVX512_NR 48
 #define TQ_AVX2_MR 4
 #define TQ_AVX2_NR 24
+#define TQ_AVX2_DIRECT_MR 12 /* rows per call of the AVX2 tiles when A is read in place */
 #define TQ_FAST_MR_MAX 8
 
 #include <stddef.h>

@@ -256,9 +256,11 @@ void tq_gemm_ex_f32(float *c, float *scratch, const float *a, const float *b, in
     const int packed_b = (flags & TQ_GEMM_B_PACKED) != 0;
     const int unit = packed_b ? TQ_GEMM_NR : isa == TQ_ISA_AVX512 ? TQ_AVX512_NR : TQ_AVX2_NR;
     if (direct) { /* A in place, k in depth blocks inside (run_direct) */
-        const int col_units = (n + unit - 1) / unit, row_units = (m + mr - 1) / mr;
-        tile_job j = {isa, c, ldc, a, b, (long)mr * lda, lda, m, n, k, ldb, 0, 0, accumulate,
-                      packed_b, 1, unit, mr, 0, NULL, 1};
+        /* AVX2 walks 12 rows at a time: 3 tiles of 4 rows, or 2 of the 6-row 16-column tile */
+        const int dmr = isa == TQ_ISA_AVX512 ? TQ_AVX512_MR : TQ_AVX2_DIRECT_MR;
+        const int col_units = (n + unit - 1) / unit, row_units = (m + dmr - 1) / dmr;
+        tile_job j = {isa, c, ldc, a, b, (long)dmr * lda, lda, m, n, k, ldb, 0, 0, accumulate,
+                      packed_b, 1, unit, dmr, 0, NULL, 1};
         j.ntasks = task_count(ex, (long)m * n * k, col_units);
         if (j.ntasks < ex->threads && row_units > col_units) { /* narrow C: split rows */
             j.by_rows = 1;
