@@ -8,11 +8,18 @@ tinyq is faster). train_step_cpu_ms is process CPU time (all threads, spinning i
 machine shared with other work it leaves out the waits for a core, a steadier 1-thread ratio. Both programs time the same thing (medians of --iters runs). The CPU and
 the date are printed first, so the output can go into the README as it is.
 
+With --e2e STEPS it times the whole training instead: `tinyq bench train --steps STEPS` against
+tools/bench/peer_train.py (the paper's program, PyTorch + Gymnasium) at each thread count,
+alternating, and prints each round's pair and the median, lowest and highest of the paired
+ratios (a pair runs minutes apart at most, so the host's load moves both sides; the ratio of
+medians would mix quiet and busy minutes).
+
 Development tool (needs PyTorch):
     /opt/tqvenv/bin/python tools/bench/vs_torch.py --tinyq build/tinyq --threads 1 2
     /opt/tqvenv/bin/python tools/bench/vs_torch.py --kernels ref      # the portable kernels
     make BUILD=build/b256 SAN=-DTQ_MAX_BATCH=256 build/b256/tinyq     # scaling with the batch:
     /opt/tqvenv/bin/python tools/bench/vs_torch.py --tinyq build/b256/tinyq --batch 1 8 32 128 256
+    /opt/tqvenv/bin/python tools/bench/vs_torch.py --e2e 400 --threads 2 1 --rounds 4
 """
 import argparse
 import datetime
@@ -55,6 +62,30 @@ def cpu_name():
     return platform.processor() or "unknown CPU"
 
 
+def end_to_end(args):
+    """tinyq bench train and peer_train.py alternating: one pair per round and thread count"""
+    peer = [sys.executable, os.path.join(HERE, "peer_train.py")]
+    keys = ("s_per_1000_steps", "cpu_s_per_1000_steps")
+    for t in args.threads:
+        tcmd = [args.tinyq, "bench", "train", "--steps", str(args.e2e), "--threads", str(t),
+                "--kernels", args.kernels]
+        pcmd = peer + ["--steps", str(args.e2e), "--threads", str(t)]
+        ratios = {k: [] for k in keys}
+        print("threads %d, %d steps, kernels %s (paper's settings; peer_train/tinyq above 1:"
+              " tinyq is faster):" % (t, args.e2e, args.kernels))
+        for i in range(args.rounds):
+            a, b = run(tcmd), run(pcmd)
+            for k in keys:
+                ratios[k].append(b[k] / a[k])
+            print("  round %d  s_per_1000_steps tinyq %7.3f  peer %7.3f  %5.2fx   cpu tinyq %7.3f"
+                  "  peer %7.3f  %5.2fx" % (i + 1, a[keys[0]], b[keys[0]], ratios[keys[0]][-1],
+                                           a[keys[1]], b[keys[1]], ratios[keys[1]][-1]))
+        for k in keys:
+            r = ratios[k]
+            print("  %-21s paired ratio median %5.2fx (lowest %5.2fx, highest %5.2fx)" %
+                  (k, statistics.median(r), min(r), max(r)))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--tinyq", default="build/tinyq")
@@ -64,7 +95,11 @@ def main():
                     help="batch sizes (above 32 needs a tinyq built with -DTQ_MAX_BATCH=...)")
     ap.add_argument("--iters", type=int, default=30)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--e2e", type=int, metavar="STEPS", default=0,
+                    help="time STEPS training steps end to end against peer_train.py instead")
     args = ap.parse_args()
+    if args.e2e < 0 or args.rounds < 1 or args.iters < 1:
+        ap.error("--e2e, --rounds and --iters must be positive")
     print("cpu %s, %d logical CPUs" % (cpu_name(), os.cpu_count()))
     print("date %s" % datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"))
     try:
@@ -72,6 +107,9 @@ def main():
         print("load_average_1min %.2f (other work on the machine slows both sides)" % load)
     except OSError:
         pass
+    if args.e2e:
+        end_to_end(args)
+        return
     peer = [sys.executable, os.path.join(HERE, "peer_nn.py")]
     for t, batch in [(t, b) for t in args.threads for b in args.batch]:
         tq, pt = [], []
