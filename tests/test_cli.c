@@ -39,6 +39,7 @@ static const row rows[] = {
     {"plot", "run --out ''", "invalid value for --out: ''"},
     {"report", "--replay-capacity 7", "invalid value for --replay-capacity: '7'"},
     {"rollout", "--seed -5 --actions a", "invalid value for --seed: '-5'"},
+    {"select", "--seed 1 --stages 0 m", "invalid value for --stages: '0'"},
     {"track", "--seed 99999999999999999999", "invalid value for --seed: '99999999999999999999'"},
     {"train", "--episodes 1 --out x --gamma 1.5", "gamma out of range"},
 };

@@ -19,14 +19,9 @@
 
 #include "cli.h"
 #include "cmds.h"
-#include "model_file.h"
-#include "obsfile.h"
+#include "evalrun.h"
 #include "tinyq/sim/outfile.h"
-#include "tinyq/dqn.h"
-#include "tinyq/preprocess.h"
-#include "tinyq/sim/racing.h"
 #include "tinyq/sim/render.h"
-#include "tinyq/sim/video.h"
 
 #define CMD "eval"
 
@@ -141,53 +136,23 @@ int tq_cmd_eval(int argc, char **argv)
     }
     /* a minimal agent: only its batch-1 forward is used; its numeric format is the model's
      * (an fx model runs tq_net_infer_fx, dqn_fx.h) */
-    char err[4400];
-    int repeat = 1, numeric = 0;
-    float *f32 = malloc((size_t)TQ_NET_N_PARAMS * sizeof *f32);
-    int16_t *fxq = malloc((size_t)TQ_NET_N_PARAMS * sizeof *fxq);
-    tq_net_fx_scales fxs;
-    if (!f32 || !fxq) {
-        free(f32);
-        free(fxq);
-        return tq_cli_fail(CMD, "model", TQ_ERR_NOMEM);
-    }
-    if (!model_load_ex(model, f32, fxq, &fxs, &numeric, &repeat, err, sizeof err)) {
-        fprintf(stderr, "tinyq " CMD ": %s\n", err);
-        free(f32);
-        free(fxq);
+    tq_eval_agent agent;
+    if (tq_eval_agent_new(&agent, CMD))
+        return 1;
+    if (tq_eval_agent_load(&agent, CMD, model)) {
+        tq_eval_agent_free(&agent);
         return 1;
     }
-    tq_dqn_config dc = tq_dqn_default_config();
-    dc.replay_capacity = TQ_REPLAY_MIN_CAPACITY;
-    dc.batch = 1;
-    dc.numeric = numeric ? TQ_NUMERIC_FX : TQ_NUMERIC_F32;
-    size_t bytes = tq_dqn_mem_size(&dc);
-    void *mem = malloc(bytes);
-    tq_dqn agent;
-    if (!mem || tq_dqn_init(&agent, mem, bytes, &dc, 0) != TQ_OK) {
-        free(mem);
-        free(f32);
-        free(fxq);
-        return tq_cli_fail(CMD, "agent", TQ_ERR_NOMEM);
-    }
-    if (numeric) {
-        memcpy(agent.fx.online, fxq, (size_t)TQ_NET_N_PARAMS * sizeof *fxq);
-        agent.fx.online_scales = fxs;
-    } else {
-        memcpy(agent.online, f32, (size_t)TQ_NET_N_PARAMS * sizeof *f32);
-    }
-    free(f32);
-    free(fxq);
     tq_racing_config rc = tq_racing_default_config();
     rc.max_episode_steps = (int)max_steps;
     rc.obs_osmesa = gl;
     tq_racing *env = NULL;
-    char eerr[512];
+    char eerr[512], err[4400];
     tq_status st = tq_racing_create(&env, &rc, eerr, sizeof eerr);
     if (st != TQ_OK) {
         fprintf(stderr, "tinyq " CMD ": creating the environment: %s%s%s\n", tq_status_str(st),
                 eerr[0] ? ": " : "", eerr);
-        free(mem);
+        tq_eval_agent_free(&agent);
         return 1;
     }
     tq_video *video = NULL;
@@ -220,53 +185,15 @@ int tq_cmd_eval(int argc, char **argv)
     double sum = 0, sum2 = 0, tiles_sum = 0, steps_sum = 0;
     for (long i = 0; i < episodes; i++) {
         unsigned long long s = seed + (unsigned long long)i;
-        st = tq_racing_reset(env, s, 1);
-        const char *what = "reset";
-        if (st != TQ_OK)
-            goto env_fail;
-        tq_preprocess_frame(agent.frame, tq_racing_obs(env), 96, 96, 3);
-        tq_stack_reset(agent.stack, agent.frame);
-        double score = 0;
-        long steps = 0;
-        int over = 0;
-        while (!over) {
-            int action;
-            if (stacks_open) {
-                tq_stack_to_f32(xs, agent.stack);
-                if (!tq_obs_write(stacks.f, xs)) {
-                    fprintf(stderr, "tinyq " CMD ": writing %s: %s\n", stacks_path,
-                            strerror(errno));
-                    rcode = 1;
-                    goto done;
-                }
-            }
-            if ((st = tq_dqn_greedy_stack(&action, NULL, &agent)) != TQ_OK) {
-                what = "forward";
-                goto env_fail;
-            }
-            for (int k = 0; k < repeat && !over; k++) {
-                tq_racing_outcome o;
-                what = "step";
-                if ((st = tq_racing_step_discrete(env, action, &o)) != TQ_OK)
-                    goto env_fail;
-                score += o.reward;
-                steps++;
-                if (actions_open && i == 0)
-                    fprintf(actions.f, "%d\n", action);
-                over = o.terminated || o.truncated;
-                if (video) {
-                    what = "video";
-                    st = tq_racing_render_view(env, view);
-                    if (st == TQ_OK)
-                        st = tq_video_write(video, view);
-                    if (st != TQ_OK)
-                        goto env_fail;
-                }
-            }
-            tq_preprocess_frame(agent.frame, tq_racing_obs(env), 96, 96, 3);
-            tq_stack_push(agent.stack, agent.frame);
+        tq_eval_out out = {actions_open && i == 0 ? actions.f : NULL,
+                           stacks_open ? stacks.f : NULL, stacks_path, xs, video, view};
+        double score;
+        size_t tiles;
+        long steps;
+        if (tq_eval_episode(&agent, env, CMD, i, s, &out, &score, &tiles, &steps)) {
+            rcode = 1;
+            goto done;
         }
-        size_t tiles = tq_racing_tiles_visited(env);
         printf("episode %ld seed %llu score %.4f tiles %zu steps %ld\n", i, s, score, tiles,
                steps);
         fflush(stdout);
@@ -274,12 +201,6 @@ int tq_cmd_eval(int argc, char **argv)
         sum2 += score * score;
         tiles_sum += (double)tiles;
         steps_sum += (double)steps;
-        continue;
-    env_fail:
-        fprintf(stderr, "tinyq " CMD ": episode %ld (seed %llu): %s: %s%s%s\n", i, s, what,
-                tq_status_str(st), tq_racing_error(env)[0] ? ": " : "", tq_racing_error(env));
-        rcode = 1;
-        goto done;
     }
     double n = (double)episodes, mean = sum / n, var = sum2 / n - mean * mean;
     printf("episodes %ld score_mean %.4f score_std %.4f tiles_mean %.2f steps_mean %.1f\n",
@@ -303,7 +224,7 @@ done:
     }
     free(view);
     tq_racing_destroy(env);
-    free(mem);
+    tq_eval_agent_free(&agent);
     if (fflush(stdout) != 0)
         rcode = 1;
     return rcode;

@@ -13,6 +13,7 @@ const tq_cmd tq_cmds[] = {
     {"plot", tq_cmd_plot, "draw the score, loss and filter pictures of a training run (PNG)"},
     {"report", tq_cmd_report, "print the memory map of the reference network"},
     {"rollout", tq_cmd_rollout, "replay CarRacing actions, print the trajectory (CSV)"},
+    {"select", tq_cmd_select, "choose the best of many models by validation tracks in stages"},
     {"track", tq_cmd_track, "print the CarRacing track of a seed (CSV)"},
     {"train", tq_cmd_train, "train the DQN agent on CarRacing (log, model, checkpoint)"},
     {0, 0, 0},

@@ -13,6 +13,7 @@ int tq_cmd_export(int argc, char **argv);
 int tq_cmd_train(int argc, char **argv);
 int tq_cmd_eval(int argc, char **argv);
 int tq_cmd_learn(int argc, char **argv);
+int tq_cmd_select(int argc, char **argv);
 
 /* BENCH-PROTOS: benchmarks run by tq_cmd_bench (argv[0] is the benchmark name) */
 int tq_bench_env(int argc, char **argv);
