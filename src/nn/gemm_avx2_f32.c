@@ -156,14 +156,15 @@ TGT void tq_gemm_tiles_avx2(float *c, int ldc, const float *ap, long apanel, int
          * an 8-column tile has 4 FMA chains, too few to cover the FMA latency */
         const int left = j1 - jr;
         nr = left > NR && left <= NR + 8 ? 16 : left < NR ? left : NR;
-        const int nv = (nr + 7) / 8;
-        tile_fn *f = fns[ars != 0][nv - 1][nr == 8 * nv];
-        if (ars != 0 && nr == 16 && nseg == 1) {
+        /* (B rows far apart keep the 4-row tiles, which prefetch them) */
+        if (ars != 0 && nr == 16 && nseg == 1 && ldb < PF_MIN_LDB) {
             for (int ir = 0; ir < m; ir += 6)
                 tile6x16_direct(c + (long)ir * ldc + jr, ldc, ap + (long)ir * ars, ars, b + jr,
                                 ldb, kc, m - ir < 6 ? m - ir : 6, accumulate);
             continue;
         }
+        const int nv = (nr + 7) / 8;
+        tile_fn *f = fns[ars != 0][nv - 1][nr == 8 * nv];
         for (int ir = 0; ir < m; ir += MR) {
             const int mr = m - ir < MR ? m - ir : MR;
             /* a direct A's rows are ars apart (the caller's panels may hold more rows) */

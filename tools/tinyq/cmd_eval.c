@@ -143,18 +143,13 @@ int tq_cmd_eval(int argc, char **argv)
         tq_eval_agent_free(&agent);
         return 1;
     }
-    tq_racing_config rc = tq_racing_default_config();
-    rc.max_episode_steps = (int)max_steps;
-    rc.obs_osmesa = gl;
-    tq_racing *env = NULL;
-    char eerr[512], err[4400];
-    tq_status st = tq_racing_create(&env, &rc, eerr, sizeof eerr);
-    if (st != TQ_OK) {
-        fprintf(stderr, "tinyq " CMD ": creating the environment: %s%s%s\n", tq_status_str(st),
-                eerr[0] ? ": " : "", eerr);
+    tq_racing *env = tq_eval_env_new(CMD, max_steps, gl);
+    if (!env) {
         tq_eval_agent_free(&agent);
         return 1;
     }
+    char err[4400];
+    tq_status st;
     tq_video *video = NULL;
     uint8_t *view = NULL;
     int rcode = 0, actions_open = 0, stacks_open = 0;

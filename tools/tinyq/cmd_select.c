@@ -93,20 +93,23 @@ static void rank(entry **order, int n)
         }
 }
 
+/* tracks from .. from+count-1 of e; *stage_sum: their scores' sum */
 static int run_tracks(entry *e, tq_eval_agent *agent, tq_racing *env, unsigned long long seed,
-                      long from, long count)
+                      long from, long count, double *stage_sum)
 {
     if (tq_eval_agent_load(agent, CMD, e->path))
         return 1;
     const tq_eval_out none = {0};
+    *stage_sum = 0;
     for (long t = from; t < from + count; t++) {
         size_t tiles;
         long steps;
         if (tq_eval_episode(agent, env, CMD, t, seed + (unsigned long long)t, &none,
                             &e->score[t], &tiles, &steps))
             return 1;
-        e->sum += e->score[t];
+        *stage_sum += e->score[t];
     }
+    e->sum += *stage_sum;
     e->ran = from + count;
     return 0;
 }
@@ -202,15 +205,8 @@ int tq_cmd_select(int argc, char **argv)
     for (int m = 0; m < n; m++) /* every file checked before the first episode */
         if (tq_eval_agent_load(&agent, CMD, es[m].path))
             goto done;
-    tq_racing_config rc = tq_racing_default_config();
-    rc.max_episode_steps = (int)max_steps;
-    char eerr[512];
-    tq_status st = tq_racing_create(&env, &rc, eerr, sizeof eerr);
-    if (st != TQ_OK) {
-        fprintf(stderr, "tinyq " CMD ": creating the environment: %s%s%s\n", tq_status_str(st),
-                eerr[0] ? ": " : "", eerr);
+    if (!(env = tq_eval_env_new(CMD, max_steps, 0)))
         goto done;
-    }
     entry *inc = incumbent ? &es[n_models] : NULL;
     int alive = n_models; /* order[0 .. alive-1]: the candidates still in */
     long from = 0;
@@ -227,11 +223,9 @@ int tq_cmd_select(int argc, char **argv)
                 in = order[q] == e;
             if (!in)
                 continue;
-            if (run_tracks(e, &agent, env, seed, from, stages[j]))
+            double sm;
+            if (run_tracks(e, &agent, env, seed, from, stages[j], &sm))
                 goto done;
-            double sm = 0;
-            for (long t = from; t < from + stages[j]; t++)
-                sm += e->score[t];
             printf("stage %d seeds %llu-%llu model %s mean %.4f total_mean %.4f tracks %ld\n",
                    j + 1, seed + (unsigned long long)from,
                    seed + (unsigned long long)(from + stages[j] - 1), e->path,
@@ -244,19 +238,16 @@ int tq_cmd_select(int argc, char **argv)
     const entry *w = order[0];
     printf("winner %s total_mean %.4f tracks %ld\n", w->path, mean_of(w), w->ran);
     if (inc) {
-        /* track by track over the winner's tracks (the incumbent ran them all) */
+        /* track by track: the winner, in the last stage, ran every track, as the incumbent */
+        TQ_ASSERT(w->ran == inc->ran);
         double d = 0, d2 = 0;
         for (long t = 0; t < w->ran; t++) {
             const double x = w->score[t] - inc->score[t];
             d += x, d2 += x * x;
         }
-        const double k = (double)w->ran, md = d / k;
+        const double k = (double)w->ran, md = d / k, inc_mean = mean_of(inc);
         const double var = k > 1 ? (d2 - k * md * md) / (k - 1) : 0.0;
-        double inc_mean = 0;
-        for (long t = 0; t < w->ran; t++)
-            inc_mean += inc->score[t];
-        inc_mean /= k;
-        printf("incumbent %s total_mean %.4f tracks %ld\n", inc->path, inc_mean, w->ran);
+        printf("incumbent %s total_mean %.4f tracks %ld\n", inc->path, inc_mean, inc->ran);
         printf("paired_difference %.4f stderr %.4f tracks %ld\n", md,
                sqrt(var > 0 ? var / k : 0.0), w->ran);
         printf("result %s\n", mean_of(w) > inc_mean ? "replaces" : "keeps");

@@ -73,6 +73,22 @@ void tq_eval_agent_free(tq_eval_agent *a)
     a->mem = NULL;
 }
 
+tq_racing *tq_eval_env_new(const char *cmd, long max_steps, int osmesa)
+{
+    tq_racing_config rc = tq_racing_default_config();
+    rc.max_episode_steps = (int)max_steps;
+    rc.obs_osmesa = osmesa;
+    tq_racing *env = NULL;
+    char err[512];
+    tq_status st = tq_racing_create(&env, &rc, err, sizeof err);
+    if (st != TQ_OK) {
+        fprintf(stderr, "tinyq %s: creating the environment: %s%s%s\n", cmd, tq_status_str(st),
+                err[0] ? ": " : "", err);
+        return NULL;
+    }
+    return env;
+}
+
 int tq_eval_episode(tq_eval_agent *a, tq_racing *env, const char *cmd, long i,
                     unsigned long long seed, const tq_eval_out *out, double *score,
                     size_t *tiles, long *steps)

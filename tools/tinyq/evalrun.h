@@ -25,6 +25,10 @@ int tq_eval_agent_new(tq_eval_agent *a, const char *cmd);
 int tq_eval_agent_load(tq_eval_agent *a, const char *cmd, const char *model);
 void tq_eval_agent_free(tq_eval_agent *a);
 
+/* The environment the episodes run in: CarRacing with max_steps frames before truncation,
+ * observations by the software renderer or (osmesa) OSMesa. NULL after a message. */
+tq_racing *tq_eval_env_new(const char *cmd, long max_steps, int osmesa);
+
 /* What an episode may write beside its score (all optional: NULL / 0). */
 typedef struct tq_eval_out {
     FILE *actions;            /* every frame's action, one a line */
