@@ -56,6 +56,9 @@ static const tq_conv_shape shapes[] = {
     {1, 5, 5, 1, 3, 1, 0}, {2, 7, 6, 3, 3, 2, 1},  {3, 9, 9, 2, 4, 3, 2},
     {2, 6, 8, 4, 2, 2, 0}, {1, 4, 4, 2, 5, 1, 2},  {4, 20, 20, 5, 8, 4, 0},
     {3, 11, 7, 2, 3, 2, 1}, {16, 20, 20, 32, 4, 2, 0},
+    /* C_out a multiple of 16: the fast kernels' gathered patches (conv1's 8/4, 3/3, and 15
+     * output positions: an edge tile of 3 rows) */
+    {4, 24, 24, 16, 8, 4, 0}, {2, 9, 9, 16, 3, 3, 0},  {3, 8, 12, 48, 4, 2, 0},
 };
 #define N_SHAPES (sizeof shapes / sizeof shapes[0])
 
@@ -309,8 +312,8 @@ static void test_backward_finite_differences(void **state)
     }
 }
 
-/* The fast kernels (the tap-chain products of the space-to-depth shapes included) on every
- * shape, AVX2 and AVX-512, 1 and 3 tasks: y, dX, dW and db within rounding of the
+/* The fast kernels (the tap-chain products and the gathered patches of the space-to-depth
+ * shapes included) on every shape, AVX2 and AVX-512, 1 and 3 tasks: y, dX, dW and db within rounding of the
  * reference kernels, and the same bits for every ISA and task count */
 static void test_fast_matches_reference(void **state)
 {

@@ -97,7 +97,10 @@ void tq_conv_backward_f32(float *dx,       /* (N, C_in, H, W) or NULL */
                           int n, const tq_conv_shape *g);
 
 /* The same two calls with the kernels and threads of an execution context (exec.h; NULL =
- * the calls above). Same scratch. */
+ * the calls above). Same scratch. With fast kernels, the space-to-depth shapes with C_out a
+ * multiple of 16 (both network layers) take a third path: the forward and the weight
+ * gradient read the patches where they lie (tq_gemm_gather_ex_f32: output positions x
+ * patch, no rearranged copy of the input), the input gradient stays on the tap chain. */
 void tq_conv_forward_ex_f32(float *y,       /* (N, C_out, H_out, W_out) */
                             float *scratch, /* (tq_conv_scratch_size_f32(g)) */
                             const float *x, /* (N, C_in, H, W) */

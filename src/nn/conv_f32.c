@@ -160,12 +160,75 @@ static void pack_taps(float *wkp, const float *wk, const tq_conv_shape *gd, int 
     }
 }
 
+/* The fast kernels' path for the space-to-depth shapes with C_out a multiple of 16 (both
+ * network layers): the patches read where they lie (tq_gemm_gather_ex_f32), no rearranged
+ * copy of the input. Output positions are the rows: Y^T (P, C_out) = X_col^T (P, CKK) W^T,
+ * X_col^T[q][p] = x[ri[q] + pi[p]]; its weight gradient swaps the roles:
+ * dW^T (CKK, C_out) = sum over samples of X_col (CKK, P) dY^T, the same offsets. */
+#define GATHER_MAX 4096 /* entries of each offset table (on the stack) */
+
+static int use_gather(const tq_conv_shape *g, const tq_exec *ex)
+{
+    return tq_gemm_fast_ex(ex) && use_s2d(g) && g->c_out % 16 == 0 &&
+           tq_conv_h_out(g) * tq_conv_w_out(g) <= GATHER_MAX &&
+           tq_conv_col_rows(g) <= GATHER_MAX;
+}
+
+/* ri: each output position's patch origin in a sample; pi: each (c, ki, kj) of the patch
+ * (W's column order) */
+static void gather_offsets(int *ri, int *pi, const tq_conv_shape *g)
+{
+    const int S = g->stride, W = g->w_in, K = g->k, ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
+    for (int oh = 0; oh < ho; oh++)
+        for (int ow = 0; ow < wo; ow++)
+            ri[oh * wo + ow] = S * oh * W + S * ow;
+    for (int c = 0; c < g->c_in; c++)
+        for (int ki = 0; ki < K; ki++)
+            for (int kj = 0; kj < K; kj++)
+                pi[(c * K + ki) * K + kj] = (c * g->h_in + ki) * W + kj;
+}
+
+/* dst (cols, rows) = src (rows, cols)^T (+ bias[col] when bias), 4 x 4 blocks in registers */
+static void transpose_bias(float *restrict dst, const float *restrict src, int rows, int cols,
+                           const float *bias)
+{
+    int r0 = 0, c4 = 0;
+#if defined(__GNUC__)
+    c4 = cols / 4 * 4;
+    for (; r0 + 4 <= rows; r0 += 4)
+        for (int c0 = 0; c0 < c4; c0 += 4)
+            tq_transpose4(dst + (size_t)c0 * rows + r0, (size_t)rows,
+                          src + (size_t)r0 * cols + c0, (size_t)cols);
+#endif
+    for (int r = 0; r < rows; r++) /* what the blocks left: the last rows, the last columns */
+        for (int c = r < r0 ? c4 : 0; c < cols; c++)
+            dst[(size_t)c * rows + r] = src[(size_t)r * cols + c];
+    if (bias)
+        for (int c = 0; c < cols; c++)
+            for (int r = 0; r < rows; r++)
+                dst[(size_t)c * rows + r] += bias[c];
+}
+
 /* floats of one task's slot in the space-to-depth forward: xd | yw | GEMM scratch */
 static size_t fwd_slot_floats(const tq_conv_shape *g)
 {
     const tq_conv_shape gd = s2d_shape(g);
     return (size_t)g->c_in * g->h_in * g->w_in + (size_t)g->c_out * wide_cols(&gd) +
            s2d_gemm_floats(&gd);
+}
+
+/* dY_wide with the zeros in front and behind that the fast kernels' dX chain reads (gd the
+ * space-to-depth shape): its row stride */
+static int dpad_stride(const tq_conv_shape *gd)
+{
+    return (gd->k - 1) * gd->w_in + (gd->k - 1) + gd->h_in * gd->w_in;
+}
+
+/* the room of xt in a backward slot: the transposed input sample, or the padded dY_wide */
+static size_t xt_floats(const tq_conv_shape *g)
+{
+    const tq_conv_shape gd = s2d_shape(g);
+    return zmax((size_t)g->c_in * g->h_in * g->w_in, (size_t)g->c_out * dpad_stride(&gd));
 }
 
 /* and in its backward: dyp | dyw | xt | dxd | GEMM scratch */
@@ -178,7 +241,8 @@ static size_t bwd_slot_floats(const tq_conv_shape *g)
                                          TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT);
     gb = zmax(gb, tq_gemm_scratch_size_f32(gd.c_in, wide_cols(&gd), gd.c_out,
                                            TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT));
-    return tq_gemm_packed_a_size_f32(g->c_out, wide_cols(&gd)) + wide + 2 * in_size + gb;
+    return tq_gemm_packed_a_size_f32(g->c_out, wide_cols(&gd)) + wide + xt_floats(g) + in_size +
+           gb;
 }
 
 /* Sample-parallel layers (exec.h): the fast kernels with threads > 1 split the batch into
@@ -219,6 +283,10 @@ size_t tq_conv_scratch_size_f32(const tq_conv_shape *g)
                         TQ_MAX_THREADS * fwd_slot_floats(g));
         s = zmax(s, 2 * (size_t)g->c_out * rows + taps_packed_floats(&gd, 1) +
                         TQ_MAX_THREADS * ((size_t)g->c_out * rows + bwd_slot_floats(g)));
+        /* the gathered forward (W^T, then per slot Y^T) fits in the first; its backward
+         * uses the second's layout (dY^T where the packed wide dY was) */
+        const size_t np = (size_t)tq_conv_h_out(g) * tq_conv_w_out(g);
+        s = zmax(s, (size_t)g->c_out * rows + TQ_MAX_THREADS * np * g->c_out);
     }
     return s;
 }
@@ -291,6 +359,32 @@ static void fwd_task(void *arg, int t)
     }
 }
 
+typedef struct gfwd_job {
+    float *y, *slots;
+    const float *x, *wt, *b;
+    const int *ri, *pi;
+    int n, ntasks;
+    const tq_conv_shape *g;
+    tq_exec inner;
+} gfwd_job;
+
+/* samples n*t/T .. n*(t+1)/T - 1 of the gathered forward: Y^T into slot t, then Y + b */
+static void gfwd_task(void *arg, int t)
+{
+    const gfwd_job *j = arg;
+    const tq_conv_shape *g = j->g;
+    const int np = tq_conv_h_out(g) * tq_conv_w_out(g), rows = tq_conv_col_rows(g);
+    const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
+    float *yt = j->slots + (size_t)t * np * g->c_out;
+    for (int s = j->n * t / j->ntasks; s < j->n * (t + 1) / j->ntasks; s++) {
+        const int last = s + 1 >= j->n * (t + 1) / j->ntasks; /* next: the task's next sample */
+        tq_gemm_gather_ex_f32(yt, j->x + (size_t)s * in_size, j->ri, j->pi, j->wt, np, g->c_out,
+                              rows, g->c_out, g->c_out, 0,
+                              last ? NULL : j->x + (size_t)(s + 1) * in_size, in_size, &j->inner);
+        transpose_bias(j->y + (size_t)s * g->c_out * np, yt, np, g->c_out, j->b);
+    }
+}
+
 void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *w,
                          const float *b, int n, const tq_conv_shape *g)
 {
@@ -304,6 +398,16 @@ void tq_conv_forward_ex_f32(float *y, float *scratch, const float *x, const floa
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
     const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
     const size_t out_size = (size_t)g->c_out * np;
+    if (use_gather(g, ex)) { /* W^T (CKK, C_out), then one slot of Y^T per task */
+        int ri[GATHER_MAX], pi[GATHER_MAX];
+        gather_offsets(ri, pi, g);
+        float *wt = scratch;
+        transpose_bias(wt, w, g->c_out, rows, NULL);
+        gfwd_job j = {y, wt + (size_t)g->c_out * rows, x, wt, b, ri, pi, n, conv_tasks(ex), g,
+                      tq_exec_serial(ex)};
+        run_tasks(ex, gfwd_task, &j, j.ntasks);
+        return;
+    }
     if (use_s2d(g)) {
         const tq_conv_shape gd = s2d_shape(g);
         float *wk = scratch, *wkp = wk + (size_t)g->c_out * rows;
@@ -397,6 +501,7 @@ typedef struct bwd_job {
     const tq_conv_shape *g, *gd;
     tq_exec inner;
     int taps_chain; /* wkt holds one packed (Cd, taps*C_out) matrix for tq_gemm_taps_ex_f32 */
+    const int *ri, *pi; /* the gathered weight gradient's offsets (use_gather), else NULL */
 } bwd_job;
 
 /* slot t of the backward: a partial weight gradient (C_out, taps*Cd), then the temporaries */
@@ -415,11 +520,21 @@ static void bwd_samples(float *dwk, float *tmp, const bwd_job *j, int s0, int s1
     const int Wd = gd->w_in, ho = tq_conv_h_out(g), wo = tq_conv_w_out(g), nw = wide_cols(gd);
     const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in, np = (size_t)ho * wo;
     float *dyp = tmp, *dyw = dyp + tq_gemm_packed_a_size_f32(g->c_out, nw);
-    float *xt = dyw + (size_t)g->c_out * nw, *dxd = xt + in_size, *gs = dxd + in_size;
+    float *xt = dyw + (size_t)g->c_out * nw, *dxd = xt + xt_floats(g), *gs = dxd + in_size;
     const size_t tstep = tap_packed_floats(gd, 1);
     const tq_exec *ex = &j->inner;
     for (int s = s0; s < s1; s++) {
         const float *dys = j->dy + (size_t)s * g->c_out * np;
+        if (j->ri) { /* dW^T (CKK, C_out) (+)= X_col dY^T, dY^T where dyp would be */
+            transpose_bias(dyp, dys, g->c_out, (int)np, NULL);
+            tq_gemm_gather_ex_f32(dwk, j->x + (size_t)s * in_size, j->pi, j->ri, dyp, rows,
+                                  g->c_out, (int)np, g->c_out, g->c_out,
+                                  s > s0 ? TQ_GEMM_ACCUMULATE : 0u,
+                                  s + 1 < j->n ? j->x + (size_t)(s + 1) * in_size : NULL,
+                                  in_size, ex);
+            if (!j->dx)
+                continue;
+        }
         for (int o = 0; o < g->c_out; o++)
             for (int oh = 0; oh < ho; oh++) {
                 float *d = dyw + (size_t)o * nw + (size_t)oh * Wd;
@@ -429,21 +544,25 @@ static void bwd_samples(float *dwk, float *tmp, const bwd_job *j, int s0, int s1
                 for (int ow = wo; ow < Wd && oh * Wd + ow < nw; ow++)
                     d[ow] = 0.0f;
             }
-        s2d_input_t(xt, j->x + (size_t)s * in_size, g);
-        /* dY_wide packed once for the Kd GEMMs that share it */
-        tq_gemm_pack_a_ex_f32(dyp, dyw, g->c_out, nw, nw, 0, ex);
-        for (int ki = 0; ki < Kd; ki++)
-            tq_gemm_ex_f32(dwk + (size_t)ki * Kd * Cd, gs, dyp, xt + (size_t)ki * Wd * Cd,
-                           g->c_out, Kd * Cd, nw, 0, Cd, rows,
-                           TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT |
-                               (s > s0 ? TQ_GEMM_ACCUMULATE : 0u), ex);
+        if (!j->ri) {
+            s2d_input_t(xt, j->x + (size_t)s * in_size, g);
+            /* dY_wide packed once for the Kd GEMMs that share it */
+            tq_gemm_pack_a_ex_f32(dyp, dyw, g->c_out, nw, nw, 0, ex);
+            for (int ki = 0; ki < Kd; ki++)
+                tq_gemm_ex_f32(dwk + (size_t)ki * Kd * Cd, gs, dyp, xt + (size_t)ki * Wd * Cd,
+                               g->c_out, Kd * Cd, nw, 0, Cd, rows,
+                               TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT |
+                                   (s > s0 ? TQ_GEMM_ACCUMULATE : 0u), ex);
+        }
         if (!j->dx)
             continue;
-        const int pad = (Kd - 1) * Wd + (Kd - 1), ldp = pad + Hd * Wd;
-        if (j->taps_chain && (size_t)g->c_out * ldp <= in_size) {
+        const int pad = (Kd - 1) * Wd + (Kd - 1), ldp = dpad_stride(gd);
+        if (j->taps_chain) {
             /* dX_d (Cd, Hd*Wd) = sum over taps of W_tap^T dY shifted back by the tap, one
              * chain (tq_gemm_taps_ex_f32): dY_wide with pad zeros in front and zeros up to
-             * Hd*Wd behind (in xt's room, free once dW is done), read at pad - shift */
+             * Hd*Wd behind (in xt's room, xt_floats(), free once dW is done), read at pad -
+             * shift. (wkt is one packed matrix here: the per-tap products below need the
+             * reference's per-tap packing.) */
             float *dpad = xt;
             int off[TAPS_MAX];
             TQ_ASSERT(Kd * Kd <= TAPS_MAX);
@@ -510,8 +629,12 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
         else
             pack_taps(wkt, wk, &gd, 1, ex);
     }
+    int ri[GATHER_MAX], pi[GATHER_MAX];
+    const int gather = use_gather(g, ex);
+    if (gather)
+        gather_offsets(ri, pi, g);
     bwd_job j = {wkt + taps_packed_floats(&gd, 1), dx, dy, x, wkt, n, conv_tasks(ex), g, &gd,
-                 tq_exec_serial(ex), taps_chain};
+                 tq_exec_serial(ex), taps_chain, gather ? ri : NULL, gather ? pi : NULL};
     if (!ex || ex->kernels != TQ_KERNELS_FAST) {
         /* the reference: one sum over the samples in order */
         bwd_samples(dwk, bwd_slot(&j, 0) + dw_floats, &j, 0, n);
@@ -526,6 +649,10 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
                 dwk[i] = first ? part[i] : dwk[i] + part[i];
             first = 0;
         }
+    }
+    if (gather) { /* dW^T (CKK, C_out) back to (C_out, CKK) */
+        transpose_bias(dw, dwk, rows, g->c_out, NULL);
+        return;
     }
     /* (C_out, taps*Cd) gradient back to the (C_out, C_in, K, K) layout */
     const int S = g->stride, K = g->k;

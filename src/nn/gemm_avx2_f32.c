@@ -272,6 +272,13 @@ TGT void tq_gemm_dots_avx2(float *c, int ldc, const float *a, int lda, const flo
                 }
         }
 }
+
+/* tq_gemm_gather_ex_f32's tile: 6 rows x 16 columns (2 vectors), 12 FMA chains */
+#define GT_NAME tq_gemm_gather_avx2
+#define GT_TGT TGT
+#define GT_ROWS 6
+#define GT_AVX2 1
+#include "gather_tile.h"
 #else
 typedef int tq_gemm_avx2_unused; /* not an x86-64 GCC build: no kernels here */
 #endif

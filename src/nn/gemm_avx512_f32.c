@@ -179,6 +179,13 @@ TGT void tq_gemm_dots_avx512(float *c, int ldc, const float *a, int lda, const f
                 }
         }
 }
+
+/* tq_gemm_gather_ex_f32's tile: 12 rows x 16 columns (1 vector), 12 FMA chains */
+#define GT_NAME tq_gemm_gather_avx512
+#define GT_TGT TGT
+#define GT_ROWS 12
+#define GT_AVX512 1
+#include "gather_tile.h"
 #else
 typedef int tq_gemm_avx512_unused; /* not an x86-64 GCC build: no kernels here */
 #endif

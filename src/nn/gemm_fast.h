@@ -7,7 +7,8 @@
  *   dot kernel    16 lanes: lane[p % 16] = fma(A[i][p], B[j][p], lane[p % 16]) over p (the
  *                 missing lanes of the last group add fma(0, 0, .)), then the tree
  *                 lane[l] += lane[l + w] for w = 8, 4, 2, 1; C[i][j] = lane[0] (+ C[i][j]).
- * Only the tile shapes differ (AVX-512 8 x 48, AVX2 4 x 24). */
+ *   gather kernel as the tile kernel, A[i][p] read at a[ri[i] + pi[p]], one chain over all k.
+ * Only the tile shapes differ (AVX-512 8 x 48, AVX2 4 x 24; gathered 12 x 16, 6 x 16). */
 #ifndef TINYQ_GEMM_FAST_H
 #define TINYQ_GEMM_FAST_H
 
@@ -47,6 +48,15 @@ void tq_gemm_dots_avx512(float *c, int ldc, const float *a, int lda, const float
                          int i0, int i1, int j0, int j1, int k, int accumulate);
 void tq_gemm_dots_avx2(float *c, int ldc, const float *a, int lda, const float *b, int ldb,
                        int i0, int i1, int j0, int j1, int k, int accumulate);
+/* C rows i0..i1-1, columns 0..n-1 (n a multiple of 16) (+)= sum over p < k of
+ * a[ri[i] + pi[p]] * B[p][j], one fmaf chain per element (tq_gemm_gather_ex_f32; both from
+ * gather_tile.h). next (next_floats, may be NULL): fetched into cache meanwhile. */
+void tq_gemm_gather_avx512(float *c, int ldc, const float *a, const int *ri, int i0, int i1,
+                           const int *pi, int k, const float *b, int ldb, int n, int accumulate,
+                           const float *next, long next_floats);
+void tq_gemm_gather_avx2(float *c, int ldc, const float *a, const int *ri, int i0, int i1,
+                         const int *pi, int k, const float *b, int ldb, int n, int accumulate,
+                         const float *next, long next_floats);
 #endif
 
 #endif /* TINYQ_GEMM_FAST_H */

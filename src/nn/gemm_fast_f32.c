@@ -323,3 +323,54 @@ void tq_gemm_taps_ex_f32(float *c, const float *ap, const float *b, const int *o
     (void)ldc, (void)flags, (void)isa;
 #endif
 }
+
+#ifdef TQ_HAVE_X86_KERNELS
+typedef struct gather_job {
+    int isa;
+    float *c;
+    const float *a, *b;
+    const int *ri, *pi;
+    int m, n, k, ldb, ldc, accumulate, ntasks;
+    const float *next;
+    size_t next_floats;
+} gather_job;
+
+/* task t: a share of the rows, in whole 6-row tiles */
+static void gather_task(void *arg, int t)
+{
+    const gather_job *j = arg;
+    int i0, i1;
+    split(t, j->ntasks, j->m, 12, &i0, &i1); /* whole tiles of either ISA */
+    /* the task's share of the next region, in proportion to its rows */
+    const size_t f0 = j->next_floats * (size_t)i0 / (size_t)j->m;
+    const size_t f1 = j->next_floats * (size_t)i1 / (size_t)j->m;
+    const float *next = j->next ? j->next + f0 : NULL;
+    if (i0 >= i1)
+        return;
+    if (j->isa == TQ_ISA_AVX512)
+        tq_gemm_gather_avx512(j->c, j->ldc, j->a, j->ri, i0, i1, j->pi, j->k, j->b, j->ldb, j->n,
+                              j->accumulate, next, (long)(f1 - f0));
+    else
+        tq_gemm_gather_avx2(j->c, j->ldc, j->a, j->ri, i0, i1, j->pi, j->k, j->b, j->ldb, j->n,
+                            j->accumulate, next, (long)(f1 - f0));
+}
+#endif
+
+void tq_gemm_gather_ex_f32(float *c, const float *a, const int *ri, const int *pi,
+                           const float *b, int m, int n, int k, int ldb, int ldc, unsigned flags,
+                           const float *next, size_t next_floats, const tq_exec *ex)
+{
+    const int isa = fast_isa(ex);
+    TQ_ASSERT(isa != TQ_ISA_GENERIC);
+#ifdef TQ_HAVE_X86_KERNELS
+    TQ_ASSERT(c && a && ri && pi && b && m >= 1 && n >= 16 && n % 16 == 0 && k >= 1 &&
+              ldb >= n && ldc >= n);
+    gather_job j = {isa, c, a, b, ri, pi, m, n, k, ldb, ldc, (flags & TQ_GEMM_ACCUMULATE) != 0,
+                    1, next, next ? next_floats : 0};
+    j.ntasks = task_count(ex, (long)m * n * k, (m + 11) / 12);
+    run(ex, gather_task, &j, j.ntasks);
+#else
+    (void)c, (void)a, (void)ri, (void)pi, (void)b, (void)m, (void)n, (void)k, (void)ldb;
+    (void)ldc, (void)flags, (void)next, (void)next_floats, (void)isa;
+#endif
+}
