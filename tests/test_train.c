@@ -581,6 +581,17 @@ static void test_bad_options_and_config(void **state)
     write_file("c3.cfg", cfg3, strlen(cfg3));
     assert_int_equal(tq("train --episodes 1 --out x --config c3.cfg"), 2);
     expect_err("c3.cfg:2: malformed line");
+    /* a line past the parser's 198 characters (a comment) is named and refused; one of 198
+     * passes, and the lines after it keep their numbers */
+    for (int len = 199; len >= 198; len--) {
+        char cfg5[512] = "lr = 0.001\n#";
+        memset(cfg5 + strlen(cfg5), 'a', (size_t)len - 1);
+        strcat(cfg5, "\nfoo = 3\n");
+        write_file("c5.cfg", cfg5, strlen(cfg5));
+        assert_int_equal(tq("train --episodes 1 --out x --config c5.cfg"), 2);
+        expect_err(len == 199 ? "c5.cfg:2: line longer than 198 characters"
+                              : "c5.cfg:3: unknown key 'foo'");
+    }
     const char *cfg4 = "train_freq = 0\n";
     write_file("c4.cfg", cfg4, strlen(cfg4));
     assert_int_equal(tq("train --episodes 1 --out x --config c4.cfg"), 2);

@@ -345,6 +345,20 @@ static int read_text(train_cfg *c, const char *text, size_t len, const char *whe
         snprintf(err, errcap, "%s:%d: NUL byte in the line", where, line);
         return 0;
     }
+    /* libinih reads a line INI_MAX_LINE - 1 bytes at a time, its newline included: the rest
+     * of a longer one (a long comment included) goes on as a line of its own, misnamed
+     * "malformed", taken as a key after an '=', or shifting the numbers of the lines after */
+    int line = 1;
+    for (size_t i = 0, start = 0; i <= len; i++)
+        if (i == len || text[i] == '\n') {
+            size_t n = i - start - (i > start && text[i - 1] == '\r');
+            if (n > INI_MAX_LINE - 2) {
+                snprintf(err, errcap, "%s:%d: line longer than %d characters", where, line,
+                         INI_MAX_LINE - 2);
+                return 0;
+            }
+            line++, start = i + 1;
+        }
     char *z = malloc(len + 1);
     if (!z) {
         snprintf(err, errcap, "out of memory");
