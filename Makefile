@@ -67,7 +67,7 @@ LIB      := $(BUILD)/libtinyq.a
 SIMLIB   := $(BUILD)/libtinyq_sim.a
 TOOL     := $(BUILD)/tinyq
 
-.PHONY: all test asan cross install deps clean demo check-heap check-install
+.PHONY: all test asan cross install deps clean demo check-heap check-stack check-install
 # keep object files of test programs (make would delete them as intermediates)
 .SECONDARY:
 all: $(LIB) $(SIMLIB) $(TOOL)
@@ -234,6 +234,21 @@ check-heap: $(LIB)
 	@if objdump -t $(LIB) | grep -E ' O (\.t?data|\.t?bss|\*COM\*)' | grep -v '\.data\.rel\.ro'; then \
 	    echo "error: $(LIB) has mutable global or static data"; exit 1; fi
 
+# The Cortex-M4 build's stack frames (gcc -fstack-usage): none over CORE_STACK_MAX bytes, so a
+# host-only fast path cannot silently enlarge a frame the firmware runs (the gathered
+# convolutions' offset tables once did: 32 KiB). Allowed, host-side only: the GPTQ
+# calibration's patch buffers (hess_observe, quant.c: 41 KiB; `tinyq export` on the host).
+CORE_STACK_MAX ?= 2560
+CORE_STACK_ALLOWED := hess_observe
+check-stack: $(BUILD)/cortex-m4/libtinyq.a
+	@# objects compiled before -fstack-usage have no report: build them again
+	@for f in $(M4_OBJ:.o=.su); do [ -f $$f ] || { rm -f $(M4_OBJ) $<; \
+	    $(MAKE) --no-print-directory $<; break; }; done
+	@bad=$$(cat $(M4_OBJ:.o=.su) | awk -F'\t' -v max=$(CORE_STACK_MAX) \
+	    '{ n = split($$1, f, ":"); if ($$2 + 0 > max && f[n] !~ /^($(CORE_STACK_ALLOWED))$$/) print }'); \
+	if [ -n "$$bad" ]; then echo "$$bad"; \
+	    echo "error: Cortex-M4 stack frames over $(CORE_STACK_MAX) bytes (above)"; exit 1; fi
+
 # A user program built against a staged `make install` through pkg-config.
 STAGE := $(abspath $(BUILD))/stage
 check-install: $(LIB) $(SIMLIB) $(TOOL)
@@ -262,7 +277,7 @@ $(BUILD)/tests/test_threads: $(BUILD)/obj/tests/test_threads.o $(BUILD)/obj/tool
 	@$(if $(Q),echo "  LD      $@")
 	$(Q)$(CXX) $(SAN) -o $@ $< $(BUILD)/obj/tools/tinyq/threads.o $(TEST_UOBJ) $(SIMLIB) $(LIB) -lcmocka $(LDLIBS)
 
-test: $(BUILD)/deps-test.stamp all check-heap check-install mcu-check $(BUILD)/cortex-m0/libtinyq_int.a $(TEST_BIN) $(PORTABLE_GEMM_TEST)
+test: $(BUILD)/deps-test.stamp all check-heap check-stack check-install mcu-check $(BUILD)/cortex-m0/libtinyq_int.a $(TEST_BIN) $(PORTABLE_GEMM_TEST)
 	@bash tests/run.sh $(BUILD)
 
 asan:
@@ -303,7 +318,7 @@ M4_OBJ     := $(CORE_SRC:%.c=$(BUILD)/cortex-m4/obj/%.o)
 $(BUILD)/cortex-m4/obj/%.o: %.c $(HEADERS) $(LOCAL_HDR) | $(BUILD)/deps-cross.stamp
 	@mkdir -p $(dir $@)
 	@$(if $(Q),echo "  ARM-CC  $<")
-	$(Q)$(ARM_CC) $(M4_FLAGS) $(ARM_CFLAGS) -c $< -o $@
+	$(Q)$(ARM_CC) $(M4_FLAGS) $(ARM_CFLAGS) -fstack-usage -c $< -o $@
 
 $(BUILD)/cortex-m4/libtinyq.a: $(M4_OBJ)
 	rm -f $@ && $(ARM_AR) rcs $@ $^

@@ -7,6 +7,7 @@
 #include "tinyq/config.h"
 #include "tinyq/gemm.h"
 
+#include "gemm_fast.h"
 #include "vec4.h"
 
 static size_t zmax(size_t a, size_t b) { return a > b ? a : b; }
@@ -165,15 +166,28 @@ static void pack_taps(float *wkp, const float *wk, const tq_conv_shape *gd, int 
  * copy of the input. Output positions are the rows: Y^T (P, C_out) = X_col^T (P, CKK) W^T,
  * X_col^T[q][p] = x[ri[q] + pi[p]]; its weight gradient swaps the roles:
  * dW^T (CKK, C_out) = sum over samples of X_col (CKK, P) dY^T, the same offsets. */
-#define GATHER_MAX 4096 /* entries of each offset table (on the stack) */
+#define GATHER_MAX 4096 /* entries of each offset table */
+
+/* The tables live on the stack of the gathered calls only (below, not inlined into the
+ * convolution calls), and only where the fast kernels are compiled: the microcontroller
+ * builds' frames stay as they were. */
+#ifdef TQ_HAVE_X86_KERNELS
+#define GATHER_CALL __attribute__((noinline))
+#endif
 
 static int use_gather(const tq_conv_shape *g, const tq_exec *ex)
 {
+#ifdef TQ_HAVE_X86_KERNELS
     return tq_gemm_fast_ex(ex) && use_s2d(g) && g->c_out % 16 == 0 &&
            tq_conv_h_out(g) * tq_conv_w_out(g) <= GATHER_MAX &&
            tq_conv_col_rows(g) <= GATHER_MAX;
+#else
+    (void)g, (void)ex;
+    return 0;
+#endif
 }
 
+#ifdef TQ_HAVE_X86_KERNELS
 /* ri: each output position's patch origin in a sample; pi: each (c, ki, kj) of the patch
  * (W's column order) */
 static void gather_offsets(int *ri, int *pi, const tq_conv_shape *g)
@@ -187,6 +201,7 @@ static void gather_offsets(int *ri, int *pi, const tq_conv_shape *g)
             for (int kj = 0; kj < K; kj++)
                 pi[(c * K + ki) * K + kj] = (c * g->h_in + ki) * W + kj;
 }
+#endif
 
 /* dst (cols, rows) = src (rows, cols)^T (+ bias[col] when bias), 4 x 4 blocks in registers */
 static void transpose_bias(float *restrict dst, const float *restrict src, int rows, int cols,
@@ -359,6 +374,7 @@ static void fwd_task(void *arg, int t)
     }
 }
 
+#ifdef TQ_HAVE_X86_KERNELS
 typedef struct gfwd_job {
     float *y, *slots;
     const float *x, *wt, *b;
@@ -385,6 +401,22 @@ static void gfwd_task(void *arg, int t)
     }
 }
 
+/* the gathered forward: W^T (CKK, C_out), then one slot of Y^T per task */
+static GATHER_CALL void conv_forward_gather(float *y, float *scratch, const float *x,
+                                            const float *w, const float *b, int n,
+                                            const tq_conv_shape *g, const tq_exec *ex)
+{
+    const int rows = tq_conv_col_rows(g);
+    int ri[GATHER_MAX], pi[GATHER_MAX];
+    gather_offsets(ri, pi, g);
+    float *wt = scratch;
+    transpose_bias(wt, w, g->c_out, rows, NULL);
+    gfwd_job j = {y, wt + (size_t)g->c_out * rows, x, wt, b, ri, pi, n, conv_tasks(ex), g,
+                  tq_exec_serial(ex)};
+    run_tasks(ex, gfwd_task, &j, j.ntasks);
+}
+#endif
+
 void tq_conv_forward_f32(float *y, float *scratch, const float *x, const float *w,
                          const float *b, int n, const tq_conv_shape *g)
 {
@@ -398,16 +430,12 @@ void tq_conv_forward_ex_f32(float *y, float *scratch, const float *x, const floa
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
     const size_t in_size = (size_t)g->c_in * g->h_in * g->w_in;
     const size_t out_size = (size_t)g->c_out * np;
-    if (use_gather(g, ex)) { /* W^T (CKK, C_out), then one slot of Y^T per task */
-        int ri[GATHER_MAX], pi[GATHER_MAX];
-        gather_offsets(ri, pi, g);
-        float *wt = scratch;
-        transpose_bias(wt, w, g->c_out, rows, NULL);
-        gfwd_job j = {y, wt + (size_t)g->c_out * rows, x, wt, b, ri, pi, n, conv_tasks(ex), g,
-                      tq_exec_serial(ex)};
-        run_tasks(ex, gfwd_task, &j, j.ntasks);
+#ifdef TQ_HAVE_X86_KERNELS
+    if (use_gather(g, ex)) {
+        conv_forward_gather(y, scratch, x, w, b, n, g, ex);
         return;
     }
+#endif
     if (use_s2d(g)) {
         const tq_conv_shape gd = s2d_shape(g);
         float *wk = scratch, *wkp = wk + (size_t)g->c_out * rows;
@@ -525,6 +553,7 @@ static void bwd_samples(float *dwk, float *tmp, const bwd_job *j, int s0, int s1
     const tq_exec *ex = &j->inner;
     for (int s = s0; s < s1; s++) {
         const float *dys = j->dy + (size_t)s * g->c_out * np;
+#ifdef TQ_HAVE_X86_KERNELS
         if (j->ri) { /* dW^T (CKK, C_out) (+)= X_col dY^T, dY^T where dyp would be */
             transpose_bias(dyp, dys, g->c_out, (int)np, NULL);
             tq_gemm_gather_ex_f32(dwk, j->x + (size_t)s * in_size, j->pi, j->ri, dyp, rows,
@@ -535,6 +564,7 @@ static void bwd_samples(float *dwk, float *tmp, const bwd_job *j, int s0, int s1
             if (!j->dx)
                 continue;
         }
+#endif
         for (int o = 0; o < g->c_out; o++)
             for (int oh = 0; oh < ho; oh++) {
                 float *d = dyw + (size_t)o * nw + (size_t)oh * Wd;
@@ -605,6 +635,18 @@ static void bwd_task(void *arg, int t)
     }
 }
 
+#ifdef TQ_HAVE_X86_KERNELS
+/* the backward's tasks with the gathered weight gradient's offset tables */
+static GATHER_CALL void run_bwd_gather(bwd_job *j, const tq_exec *ex)
+{
+    int ri[GATHER_MAX], pi[GATHER_MAX];
+    gather_offsets(ri, pi, j->g);
+    j->ri = ri, j->pi = pi;
+    run_tasks(ex, bwd_task, j, j->ntasks);
+    j->ri = j->pi = NULL;
+}
+#endif
+
 /* Backward of conv_sample_taps for all samples. dW_taps (C_out, taps*Cd) += dY_wide * XT where
  * row p of XT holds the transposed image xt (Hd*Wd, Cd) at p + each tap's shift: for one
  * kernel row ki, the taps kj = 0..Kd-1 are the consecutive xt rows p + ki*Wd + kj, i.e. the
@@ -629,17 +671,19 @@ static void conv_backward_taps(float *dx, float *dw, float *scratch, const float
         else
             pack_taps(wkt, wk, &gd, 1, ex);
     }
-    int ri[GATHER_MAX], pi[GATHER_MAX];
     const int gather = use_gather(g, ex);
-    if (gather)
-        gather_offsets(ri, pi, g);
     bwd_job j = {wkt + taps_packed_floats(&gd, 1), dx, dy, x, wkt, n, conv_tasks(ex), g, &gd,
-                 tq_exec_serial(ex), taps_chain, gather ? ri : NULL, gather ? pi : NULL};
+                 tq_exec_serial(ex), taps_chain, NULL, NULL};
     if (!ex || ex->kernels != TQ_KERNELS_FAST) {
         /* the reference: one sum over the samples in order */
         bwd_samples(dwk, bwd_slot(&j, 0) + dw_floats, &j, 0, n);
     } else {
-        run_tasks(ex, bwd_task, &j, j.ntasks);
+#ifdef TQ_HAVE_X86_KERNELS
+        if (gather)
+            run_bwd_gather(&j, ex);
+        else
+#endif
+            run_tasks(ex, bwd_task, &j, j.ntasks);
         int first = 1;
         for (int q = 0; q < BWD_GROUPS; q++) {
             if (n * q / BWD_GROUPS == n * (q + 1) / BWD_GROUPS)
