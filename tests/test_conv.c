@@ -313,8 +313,8 @@ static void test_backward_finite_differences(void **state)
 }
 
 /* The fast kernels (the tap-chain products and the gathered patches of the space-to-depth
- * shapes included) on every shape, AVX2 and AVX-512, 1 and 3 tasks: y, dX, dW and db within rounding of the
- * reference kernels, and the same bits for every ISA and task count */
+ * shapes included) on every shape, AVX2 and AVX-512, 1 and 3 tasks: y, dX, dW and db within
+ * rounding of the reference kernels, and the same bits for every ISA and task count */
 static void test_fast_matches_reference(void **state)
 {
     (void)state;

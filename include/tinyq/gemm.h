@@ -137,9 +137,10 @@ void tq_gemm_taps_ex_f32(float *c,        /* (m, ldc) */
  * (a convolution's patches read where they lie: ri the patch origins and pi the offsets inside
  * a patch for its output; the other way round for its weight gradient). B row-major (k, ldb);
  * n a multiple of 16. Each element is one fmaf chain over p in order, no depth blocks; the
- * same bits for AVX2, AVX-512 and any thread count (threads split the rows). TQ_GEMM_ACCUMULATE is the only flag. next (next_floats floats, or NULL): what the
- * caller reads after this product (the next sample's image), fetched into cache meanwhile, a
- * hint that changes no result. Only for an ex with tq_gemm_fast_ex(ex) (TQ_ASSERT). */
+ * same bits for AVX2, AVX-512 and any thread count (threads split the rows).
+ * TQ_GEMM_ACCUMULATE is the only flag. next (next_floats floats, or NULL): what the caller
+ * reads after this product (the next sample's image), fetched into cache meanwhile, a hint
+ * that changes no result. Only for an ex with tq_gemm_fast_ex(ex) (TQ_ASSERT). */
 void tq_gemm_gather_ex_f32(float *c,       /* (m, ldc) */
                            const float *a, /* (max(ri) + max(pi) + 1) */
                            const int *ri,  /* (m) */

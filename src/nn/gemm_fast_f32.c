@@ -335,12 +335,13 @@ typedef struct gather_job {
     size_t next_floats;
 } gather_job;
 
-/* task t: a share of the rows, in whole 6-row tiles */
+/* task t: a share of the rows, in whole tiles of either ISA (12 rows: two AVX2 tiles, one
+ * AVX-512 tile) */
 static void gather_task(void *arg, int t)
 {
     const gather_job *j = arg;
     int i0, i1;
-    split(t, j->ntasks, j->m, 12, &i0, &i1); /* whole tiles of either ISA */
+    split(t, j->ntasks, j->m, 12, &i0, &i1);
     /* the task's share of the next region, in proportion to its rows */
     const size_t f0 = j->next_floats * (size_t)i0 / (size_t)j->m;
     const size_t f1 = j->next_floats * (size_t)i1 / (size_t)j->m;
