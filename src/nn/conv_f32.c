@@ -559,7 +559,7 @@ static void bwd_samples(float *dwk, float *tmp, const bwd_job *j, int s0, int s1
             tq_gemm_gather_ex_f32(dwk, j->x + (size_t)s * in_size, j->pi, j->ri, dyp, rows,
                                   g->c_out, (int)np, g->c_out, g->c_out,
                                   s > s0 ? TQ_GEMM_ACCUMULATE : 0u,
-                                  s + 1 < j->n ? j->x + (size_t)(s + 1) * in_size : NULL,
+                                  s + 1 < s1 ? j->x + (size_t)(s + 1) * in_size : NULL,
                                   in_size, ex);
             if (!j->dx)
                 continue;
