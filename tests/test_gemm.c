@@ -307,8 +307,10 @@ static void test_fast_matches_model_and_reference(void **state)
                             * remainders of 25..32 columns (24 + 32, 16 + 13) */
                            {26, 32, 300},  {6, 16, 9},    {5, 11, 20},    {3, 56, 20},
                            {7, 29, 40},
-                           /* one A row: the AVX2 dots' 1 x 4 blocks, 3 left, depth 16 + 3 */
-                           {1, 7, 19}};
+                           /* one A row: the AVX2 dots' 1 x 4 blocks, 3 left, depth 16 + 3;
+                            * the AVX-512 dots' 1 x 8 blocks, 2 + 3, depth 32 + 3; the batch-1
+                            * fc1 */
+                           {1, 7, 19},     {1, 19, 35},   {1, 256, 2592}};
     tq_rng r;
     tq_rng_seed(&r, 21, 0);
     for (int i = 0; i < n_isa; i++)

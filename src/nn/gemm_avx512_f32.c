@@ -136,9 +136,45 @@ static TGT float reduce16(__m512 v)
     return l[0];
 }
 
+/* one A row against B rows j0..j1-1, 8 at a time (the batch-1 forward's dense layers: the
+ * 4 x 4 blocks below would repeat the one row and do 4 times the multiply-adds; fc1 reads its
+ * 2.6 MB of weights once per call) */
+static TGT void dots_row(float *c, const float *a, const float *b, int ldb, int j0, int j1, int k,
+                         int accumulate)
+{
+    const int k16 = k / 16 * 16;
+    const __mmask16 kt = (__mmask16)((1u << (k - k16)) - 1u);
+    for (int j = j0; j < j1; j += 8) {
+        const float *br[8];
+        for (int v = 0; v < 8; v++)
+            br[v] = b + (long)(j + v < j1 ? j + v : j1 - 1) * ldb;
+        __m512 s[8];
+        for (int v = 0; v < 8; v++)
+            s[v] = _mm512_setzero_ps();
+        for (int p = 0; p < k16; p += 16) {
+            const __m512 av = _mm512_loadu_ps(a + p);
+            for (int v = 0; v < 8; v++)
+                s[v] = _mm512_fmadd_ps(av, _mm512_loadu_ps(br[v] + p), s[v]);
+        }
+        if (k16 < k) {
+            const __m512 av = _mm512_maskz_loadu_ps(kt, a + k16);
+            for (int v = 0; v < 8; v++)
+                s[v] = _mm512_fmadd_ps(av, _mm512_maskz_loadu_ps(kt, br[v] + k16), s[v]);
+        }
+        for (int v = 0; v < 8 && j + v < j1; v++) {
+            const float d = reduce16(s[v]);
+            c[j + v] = accumulate ? c[j + v] + d : d;
+        }
+    }
+}
+
 TGT void tq_gemm_dots_avx512(float *c, int ldc, const float *a, int lda, const float *b, int ldb,
                              int i0, int i1, int j0, int j1, int k, int accumulate)
 {
+    if (i1 - i0 == 1) {
+        dots_row(c + (long)i0 * ldc, a + (long)i0 * lda, b, ldb, j0, j1, k, accumulate);
+        return;
+    }
     const int k16 = k / 16 * 16;
     const __mmask16 kt = (__mmask16)((1u << (k - k16)) - 1u);
     /* blocks of 4 B rows x 4 A rows; a block at the edge repeats its last row and stores

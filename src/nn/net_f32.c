@@ -10,8 +10,8 @@
  * has read it, and one buffer g for the unmasked gradients dh3, dh2, dh1 in turn.
  *
  * Batch-1 workspace: h1 (6400) | h2 (2592) | h3 (256) | col (256, CHUNK = TQ_GEMM_NR = 12)
- * in the packed-B layout | the layer's packed weights (packed A). The fast kernels' conv1
- * uses col and the weights' room as one: its packed weights, then a plain (256, 24) block. */
+ * in the packed-B layout | the layer's packed weights (packed A). The fast kernels use col
+ * and the weights' room as one: W^T then Y^T of the gathered convolution (conv_relu_gather). */
 #include "tinyq/net.h"
 
 #include "tinyq/act.h"
@@ -22,7 +22,7 @@
 
 #include <string.h>
 
-#include "gemm_fast.h" /* TQ_FAST_MR_MAX: rows of the fast kernels' packed panels */
+#include "gemm_fast.h" /* TQ_HAVE_X86_KERNELS: the gathered batch-1 convolution */
 #include "net_layout.h" /* OFF_* offsets of the parameter block */
 
 #define FC1_IN TQ_NET_H2_SIZE
@@ -221,36 +221,76 @@ tq_status tq_net_backward_ex_f32(float *grads, float *ws, const float *params, c
     return TQ_OK;
 }
 
-/* Output positions per chunk of the fast kernels' batch-1 convolution when its plain
- * im2col block (rows, WIDE) fits the scratch beside the packed weights (conv1: 24, three
- * full AVX2 vectors, where the packed-B panels of CHUNK = 12 fill 12 of 16 lanes). */
-#define WIDE 24
+#ifdef TQ_HAVE_X86_KERNELS
+/* the network's largest im2col rows (C_in K K) and output positions, for the offset tables */
+#define GATHER_MAX_ROWS 256
+#define GATHER_MAX_POS 400
+
+/* 1 if the fast kernels' gathered batch-1 convolution takes g: no padding, C_out a multiple
+ * of the gathered tile's 16 columns, the tables and W^T | Y^T fit (both layers do) */
+static int infer_gather(const tq_conv_shape *g, const tq_exec *ex)
+{
+    const size_t rows = (size_t)tq_conv_col_rows(g);
+    const size_t np = (size_t)tq_conv_h_out(g) * (size_t)tq_conv_w_out(g);
+    return tq_gemm_fast_ex(ex) && g->pad == 0 && g->c_out % 16 == 0 &&
+           rows <= GATHER_MAX_ROWS && np <= GATHER_MAX_POS &&
+           (rows + np) * (size_t)g->c_out <= infer_scratch_floats();
+}
+
+/* The fast kernels' conv + bias + ReLU of one sample with the patches read where they lie
+ * (tq_gemm_gather_ex_f32), no im2col copy: Y^T (positions, C_out) = b + patches x W^T, in
+ * the depth blocks of TQ_GEMM_FAST_KC that tq_gemm_ex_f32 sums (the chunked path below), the
+ * depths in im2col's order (c, ki, kj): every element the same chain as that path, so the
+ * same bits. Then Y = ReLU(Y^T)^T. s: W^T (rows, C_out) | Y^T. The offset tables live on
+ * this call's stack only (not inlined: the firmware build never takes this path). */
+static __attribute__((noinline)) void conv_relu_gather(float *y, float *s, const float *x,
+                                                       const float *wt, const float *b,
+                                                       const tq_conv_shape *g,
+                                                       const tq_exec *ex)
+{
+    const int rows = tq_conv_col_rows(g), ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
+    const int np = ho * wo, co = g->c_out, K = g->k, W = g->w_in;
+    int ri[GATHER_MAX_POS], pi[GATHER_MAX_ROWS];
+    for (int oy = 0, p = 0; oy < ho; oy++)
+        for (int ox = 0; ox < wo; ox++, p++)
+            ri[p] = (oy * W + ox) * g->stride;
+    for (int c = 0, r = 0; c < g->c_in; c++) /* r = (c K + ki) K + kj */
+        for (int ki = 0; ki < K; ki++)
+            for (int kj = 0; kj < K; kj++, r++)
+                pi[r] = (c * g->h_in + ki) * W + kj;
+    float *wtt = s, *yt = s + (size_t)rows * co;
+    for (int o = 0; o < co; o++)
+        for (int r = 0; r < rows; r++)
+            wtt[(size_t)r * co + o] = wt[(size_t)o * rows + r];
+    for (int p = 0; p < np; p++)
+        memcpy(yt + (size_t)p * co, b, (size_t)co * sizeof *b);
+    for (int pc = 0; pc < rows; pc += TQ_GEMM_FAST_KC) {
+        const int kc = rows - pc < TQ_GEMM_FAST_KC ? rows - pc : TQ_GEMM_FAST_KC;
+        tq_gemm_gather_ex_f32(yt, x, ri, pi + pc, wtt + (size_t)pc * co, np, co, kc, co, co,
+                              TQ_GEMM_ACCUMULATE, NULL, 0, ex);
+    }
+    for (int o = 0; o < co; o++)
+        for (int p = 0; p < np; p++) {
+            const float v = yt[(size_t)p * co + o];
+            y[(size_t)o * np + p] = v > 0.0f ? v : 0.0f;
+        }
+}
+#endif
 
 /* conv + bias + ReLU of one sample, CHUNK output positions at a time; the weights are packed
- * once (into gs) for all chunks. The fast kernels take WIDE positions at a time where the
- * block fits (col and gs are one region of infer_scratch_floats()): the same products summed
- * in the same order, so the same bits. */
+ * once (into gs) for all chunks. The fast kernels gather the patches in place where the shape
+ * allows (conv_relu_gather, the network's two layers): the same products summed in the same
+ * order, so the same bits. */
 static void conv_relu_chunked(float *y, float *col, float *gs, const float *x, const float *wt,
                               const float *b, const tq_conv_shape *g, const tq_exec *ex)
 {
     const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
-    const size_t wfloats = (size_t)(g->c_out + TQ_FAST_MR_MAX - 1) /
-                           TQ_FAST_MR_MAX * TQ_FAST_MR_MAX * (size_t)rows;
-    if (tq_gemm_fast_ex(ex) && wfloats + (size_t)rows * WIDE <= infer_scratch_floats()) {
-        float *colw = col + wfloats;
-        tq_gemm_pack_a_ex_f32(col, wt, g->c_out, rows, rows, 0, ex);
-        for (int p0 = 0; p0 < np; p0 += WIDE) {
-            const int nc = np - p0 < WIDE ? np - p0 : WIDE;
-            tq_im2col_f32(colw, x, p0, nc, g);
-            for (int o = 0; o < g->c_out; o++)
-                for (int j = 0; j < nc; j++)
-                    y[(size_t)o * np + p0 + j] = b[o];
-            tq_gemm_ex_f32(y + p0, NULL, col, colw, g->c_out, nc, rows, 0, nc, np,
-                           TQ_GEMM_ACCUMULATE | TQ_GEMM_A_PACKED | TQ_GEMM_B_DIRECT, ex);
-        }
-        tq_relu_forward_f32(y, y, (size_t)g->c_out * np);
+#ifdef TQ_HAVE_X86_KERNELS
+    if (infer_gather(g, ex)) {
+        conv_relu_gather(y, col, x, wt, b, g, ex);
         return;
     }
+#endif
     tq_gemm_pack_a_ex_f32(gs, wt, g->c_out, rows, rows, 0, ex);
     for (int p0 = 0; p0 < np; p0 += CHUNK) {
         int nc = np - p0 < CHUNK ? np - p0 : CHUNK;
