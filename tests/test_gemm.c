@@ -17,16 +17,18 @@
 #include "util/tasks.h"
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(TQ_NO_FAST_KERNELS)
-/* The gathered tile's template at the AVX-512 instance's 12 rows, in AVX2 operations: that
- * instance cannot run on an AVX2-only CPU, this checks its row logic (edge tiles, the rows'
- * bases) wherever AVX2 runs; only the vector width differs. */
+/* The gathered tile's template at the AVX-512 32-column tile's 8 rows, in AVX2 operations
+ * (4 vectors a row): that instance cannot run on an AVX2-only CPU, this checks its row and
+ * column logic (edge tiles, the rows' bases, the vectors of a row) wherever AVX2 runs; only
+ * the vector width differs. (Its 6 x 16 tile has the AVX2 instance's rows.) */
 #include <immintrin.h>
-#define GT_NAME gather12_avx2
+#define GT_NAME gather8x32_avx2
 #define GT_TGT static __attribute__((target("avx2,fma")))
-#define GT_ROWS 12
+#define GT_ROWS 8
+#define GT_COLS 32
 #define GT_AVX2 1
 #include "../src/nn/gather_tile.h"
-#define HAVE_GATHER12 1
+#define HAVE_GATHER8X32 1
 #endif
 
 /* 2x3 * 3x2 by hand, in all four storage combinations */
@@ -430,11 +432,78 @@ static void test_fast_taps_match_model(void **state)
     assert_false(tq_gemm_fast_ex(&ref));
 }
 
+/* tq_gemm_gather_ex_f32 on one case (ri, pi given): against the scalar fmaf model bit for bit
+ * and against double sums to rounding; AVX2 and AVX-512, 1 and 3 tasks, accumulate or not */
+static void check_gather(const int *ri, const int *pi, int m, int n, int k, const int *isas,
+                         int n_isa, tq_rng *r)
+{
+    const int ldb = n + 8, ldc = n + 3;
+    int na = 0;
+    for (int i = 0; i < m; i++)
+        for (int p = 0; p < k; p++)
+            na = ri[i] + pi[p] + 1 > na ? ri[i] + pi[p] + 1 : na;
+    const size_t nb = (size_t)k * ldb, nc = (size_t)m * ldc;
+    float *a = malloc((size_t)na * sizeof *a), *b = malloc(nb * sizeof *b);
+    float *c0 = malloc(nc * sizeof *c0), *c = malloc(nc * sizeof *c);
+    float *cm = malloc(nc * sizeof *cm), *cref = malloc(nc * sizeof *cref);
+    assert_non_null(a && b && c0 && c && cm && cref);
+    tqt_fill_uniform(a, (size_t)na, r, -1, 1);
+    tqt_fill_uniform(b, nb, r, -1, 1);
+    tqt_fill_uniform(c0, nc, r, -1, 1);
+    for (int accumulate = 0; accumulate < 2; accumulate++) {
+        memcpy(cm, c0, nc * sizeof *cm);
+        memcpy(cref, c0, nc * sizeof *cref);
+        for (int i = 0; i < m; i++)
+            for (int j = 0; j < n; j++) {
+                float s = 0.0f;
+                double sd = 0.0;
+                for (int p = 0; p < k; p++) {
+                    const float av = a[ri[i] + pi[p]], bv = b[(size_t)p * ldb + j];
+                    s = fmaf(av, bv, s);
+                    sd += (double)av * bv;
+                }
+                float *cij = &cm[(size_t)i * ldc + j];
+                cref[(size_t)i * ldc + j] = (float)((accumulate ? *cij : 0.0) + sd);
+                *cij = accumulate ? *cij + s : s;
+            }
+        for (int i = 0; i < n_isa; i++)
+            for (int threads = 1; threads <= 3; threads += 2) {
+                int calls = 0;
+                tq_exec ex;
+                assert_int_equal(
+                    tq_exec_init(&ex, TQ_KERNELS_FAST, threads, tqt_reverse_for, &calls), TQ_OK);
+                ex.isa = isas[i];
+                memcpy(c, c0, nc * sizeof *c);
+                /* (the prefetch hint: the image itself, or none) */
+                tq_gemm_gather_ex_f32(c, a, ri, pi, b, m, n, k, ldb, ldc,
+                                      accumulate ? TQ_GEMM_ACCUMULATE : 0u,
+                                      threads == 1 ? a : NULL, (size_t)na, &ex);
+                if (memcmp(c, cm, nc * sizeof *c) != 0)
+                    print_error("gather %s m=%d n=%d k=%d threads=%d differ\n",
+                                tq_exec_isa_name(isas[i]), m, n, k, threads);
+                assert_memory_equal(c, cm, nc * sizeof *c);
+                for (int row_i = 0; row_i < m; row_i++)
+                    assert_true(tqt_max_rel_err(c + (size_t)row_i * ldc,
+                                                cref + (size_t)row_i * ldc, (size_t)n,
+                                                1.0) < 1e-5);
+                /* the big products split over the tasks */
+                assert_true(threads == 1 || (long)m * n * k < (1L << 17) || calls > 0);
+            }
+#ifdef HAVE_GATHER8X32
+        if (n % 32 == 0) {
+            memcpy(c, c0, nc * sizeof *c);
+            gather8x32_avx2(c, ldc, a, ri, 0, m, pi, k, b, ldb, n, accumulate, NULL, 0);
+            assert_memory_equal(c, cm, nc * sizeof *c);
+        }
+#endif
+    }
+    free(a), free(b), free(c0), free(c), free(cm), free(cref);
+}
+
 /* tq_gemm_gather_ex_f32: A[i][p] = a[ri[i] + pi[p]] (overlapping patches of one image, the
  * convolutions' layout, and the roles swapped as in their weight gradient), one fmaf chain per
- * element over p, against that model in scalar fmaf bit for bit and against double sums to
- * rounding; AVX2 and AVX-512, 1 and 3 tasks, edge row tiles (m % 6), 16..48 columns,
- * accumulate */
+ * element over p (check_gather); edge row tiles (m % 6, m % 8), 16..48 columns (48: AVX-512's
+ * 32-column and 16-column tiles in one product) */
 static void test_fast_gather_match_model(void **state)
 {
     (void)state;
@@ -452,7 +521,6 @@ static void test_fast_gather_match_model(void **state)
     for (size_t d = 0; d < sizeof dims / sizeof dims[0]; d++) {
         const int m = dims[d][0], n = dims[d][1], k = dims[d][2], wid = dims[d][3];
         const int st = dims[d][4], swap = d >= 5;
-        const int ldb = n + 8, ldc = n + 3;
         int *ri = malloc((size_t)m * sizeof *ri), *pi = malloc((size_t)k * sizeof *pi);
         assert_non_null(ri && pi);
         /* origins on a grid of stride st, offsets a 3-deep stack of rows of 4; the image
@@ -462,65 +530,44 @@ static void test_fast_gather_match_model(void **state)
             org[q] = (q / 7) * st * wid + (q % 7) * st;
         for (int q = 0; q < nin; q++)
             in[q] = (q / 16) * wid * wid + (q % 16 / 4) * wid + q % 4;
-        int na = 0;
-        for (int i = 0; i < m; i++)
-            for (int p = 0; p < k; p++)
-                na = ri[i] + pi[p] + 1 > na ? ri[i] + pi[p] + 1 : na;
-        const size_t nb = (size_t)k * ldb, nc = (size_t)m * ldc;
-        float *a = malloc((size_t)na * sizeof *a), *b = malloc(nb * sizeof *b);
-        float *c0 = malloc(nc * sizeof *c0), *c = malloc(nc * sizeof *c);
-        float *cm = malloc(nc * sizeof *cm), *cref = malloc(nc * sizeof *cref);
-        assert_non_null(a && b && c0 && c && cm && cref);
-        tqt_fill_uniform(a, (size_t)na, &r, -1, 1);
-        tqt_fill_uniform(b, nb, &r, -1, 1);
-        tqt_fill_uniform(c0, nc, &r, -1, 1);
-        for (int accumulate = 0; accumulate < 2; accumulate++) {
-            memcpy(cm, c0, nc * sizeof *cm);
-            memcpy(cref, c0, nc * sizeof *cref);
-            for (int i = 0; i < m; i++)
-                for (int j = 0; j < n; j++) {
-                    float s = 0.0f;
-                    double sd = 0.0;
-                    for (int p = 0; p < k; p++) {
-                        const float av = a[ri[i] + pi[p]], bv = b[(size_t)p * ldb + j];
-                        s = fmaf(av, bv, s);
-                        sd += (double)av * bv;
-                    }
-                    float *cij = &cm[(size_t)i * ldc + j];
-                    cref[(size_t)i * ldc + j] = (float)((accumulate ? *cij : 0.0) + sd);
-                    *cij = accumulate ? *cij + s : s;
-                }
-            for (int i = 0; i < n_isa; i++)
-                for (int threads = 1; threads <= 3; threads += 2) {
-                    int calls = 0;
-                    tq_exec ex;
-                    assert_int_equal(tq_exec_init(&ex, TQ_KERNELS_FAST, threads, tqt_reverse_for,
-                                                  &calls),
-                                     TQ_OK);
-                    ex.isa = isas[i];
-                    memcpy(c, c0, nc * sizeof *c);
-                    /* (the prefetch hint: the image itself, or none) */
-                    tq_gemm_gather_ex_f32(c, a, ri, pi, b, m, n, k, ldb, ldc,
-                                          accumulate ? TQ_GEMM_ACCUMULATE : 0u,
-                                          threads == 1 ? a : NULL, (size_t)na, &ex);
-                    if (memcmp(c, cm, nc * sizeof *c) != 0)
-                        print_error("gather %s m=%d n=%d k=%d threads=%d differ\n",
-                                    tq_exec_isa_name(isas[i]), m, n, k, threads);
-                    assert_memory_equal(c, cm, nc * sizeof *c);
-                    for (int row_i = 0; row_i < m; row_i++)
-                        assert_true(tqt_max_rel_err(c + (size_t)row_i * ldc,
-                                                    cref + (size_t)row_i * ldc, (size_t)n,
-                                                    1.0) < 1e-5);
-                    /* the big products split over the tasks */
-                    assert_true(threads == 1 || (long)m * n * k < (1L << 17) || calls > 0);
-                }
-#ifdef HAVE_GATHER12
-            memcpy(c, c0, nc * sizeof *c);
-            gather12_avx2(c, ldc, a, ri, 0, m, pi, k, b, ldb, n, accumulate, NULL, 0);
-            assert_memory_equal(c, cm, nc * sizeof *c);
-#endif
-        }
-        free(ri), free(pi), free(a), free(b), free(c0), free(c), free(cm), free(cref);
+        check_gather(ri, pi, m, n, k, isas, n_isa, &r);
+        free(ri), free(pi);
+    }
+}
+
+/* The convolution forward's own layout (rows: an output grid's patch origins, depths: the
+ * kernel's (c, ki, kj) offsets), kernel 8, stride 4 as conv1, where AVX-512 runs its strided
+ * tile on 10 neighbours of an output row: conv1 itself (rows of 20: two such tiles), rows of
+ * 10 (one), of 11 (tiles across output rows: the general tile), of 6 (never), 16 and 48
+ * columns (the strided tile after the 32-column one), depths in kernel-row blocks of 128 as
+ * the batch-1 forward takes them */
+static void test_fast_gather_conv_layout(void **state)
+{
+    (void)state;
+    int isas[2];
+    const int n_isa = fast_isas(isas);
+    if (n_isa == 0)
+        tqt_skip("no fast kernel (AVX2 or AVX-512) on this CPU");
+    /* C_in, image width (square), columns, depths used (0: all C_in * 64) */
+    const int cases[][4] = {{4, 84, 16, 0}, {4, 84, 16, 128}, {1, 44, 48, 0}, {2, 48, 16, 0},
+                            {3, 28, 16, 0}};
+    tq_rng r;
+    tq_rng_seed(&r, 45, 0);
+    for (size_t d = 0; d < sizeof cases / sizeof cases[0]; d++) {
+        const int cin = cases[d][0], wid = cases[d][1], n = cases[d][2], K = 8, S = 4;
+        const int wo = (wid - K) / S + 1, m = wo * wo;
+        const int k = cases[d][3] ? cases[d][3] : cin * K * K;
+        int *ri = malloc((size_t)m * sizeof *ri), *pi = malloc((size_t)cin * K * K * sizeof *pi);
+        assert_non_null(ri && pi);
+        for (int oy = 0; oy < wo; oy++)
+            for (int ox = 0; ox < wo; ox++)
+                ri[oy * wo + ox] = (oy * wid + ox) * S;
+        for (int c = 0, q = 0; c < cin; c++)
+            for (int ki = 0; ki < K; ki++)
+                for (int kj = 0; kj < K; kj++, q++)
+                    pi[q] = (c * wid + ki) * wid + kj;
+        check_gather(ri, pi + (cin * K * K - k), m, n, k, isas, n_isa, &r);
+        free(ri), free(pi);
     }
 }
 
@@ -549,6 +596,7 @@ int main(void)
         cmocka_unit_test(test_fast_threads_same_bits),
         cmocka_unit_test(test_fast_taps_match_model),
         cmocka_unit_test(test_fast_gather_match_model),
+        cmocka_unit_test(test_fast_gather_conv_layout),
         cmocka_unit_test(test_exec_init_checks),
     };
     return cmocka_run_group_tests_name("gemm", tests, NULL, NULL);

@@ -4,13 +4,13 @@
  *   GT_NAME       the function's name
  *   GT_TGT        its target attribute (and linkage)
  *   GT_ROWS       rows per tile
- *   GT_AVX2 or GT_AVX512   the vectors: 2 x 8 or 1 x 16 floats per 16 columns
+ *   GT_COLS       columns per tile, 16 or 32 (n a multiple of it)
+ *   GT_AVX2 or GT_AVX512   the vectors: 8 or 16 floats
  * Each element is one fmaf chain over the depths in order, whatever the width: the
  * instances give identical bits (gemm_fast.h). */
 
 #if defined(GT_AVX512)
 #define GT_V __m512
-#define GT_NV 1
 #define GT_W 16
 #define GT_ZERO() _mm512_setzero_ps()
 #define GT_LOAD(p) _mm512_loadu_ps(p)
@@ -20,7 +20,6 @@
 #define GT_STORE(p, v) _mm512_storeu_ps(p, v)
 #elif defined(GT_AVX2)
 #define GT_V __m256
-#define GT_NV 2
 #define GT_W 8
 #define GT_ZERO() _mm256_setzero_ps()
 #define GT_LOAD(p) _mm256_loadu_ps(p)
@@ -31,22 +30,23 @@
 #else
 #error "gather_tile.h: define GT_AVX2 or GT_AVX512"
 #endif
+#define GT_NV (GT_COLS / GT_W) /* vectors per tile row */
 
-/* Rows i0..i1-1 of C, GT_ROWS at a time, columns 16 at a time; A[i][p] = a[ri[i] + pi[p]]
- * broadcast from each row's base plus the depth's offset. An edge tile's missing rows repeat
- * its first and are not stored. Column tiles outermost: B's 16 columns stay in L1 for all
- * row tiles. next: a region the caller reads after this product (a hint; results
+/* Rows i0..i1-1 of C, GT_ROWS at a time, columns GT_COLS at a time (n >= GT_COLS); A[i][p]
+ * = a[ri[i] + pi[p]] broadcast from each row's base plus the depth's offset, once for the
+ * tile row's GT_NV vectors. An edge tile's missing rows repeat its first and are not stored.
+ * Column tiles outermost: B's GT_COLS columns stay in L1 for all row tiles. next: a region the caller reads after this product (a hint; results
  * unchanged), a share of its cache lines fetched before each tile: the gathered reads are
  * scattered, so the hardware's stream prefetchers do not bring the next image in time. */
 GT_TGT void GT_NAME(float *c, int ldc, const float *a, const int *ri, int i0, int i1,
                     const int *pi, int k, const float *b, int ldb, int n, int accumulate,
                     const float *next, long next_floats)
 {
-    const long tiles = (long)(i1 - i0 + GT_ROWS - 1) / GT_ROWS * (n / 16);
+    const long tiles = (long)(i1 - i0 + GT_ROWS - 1) / GT_ROWS * (n / GT_COLS);
     const long lines = (next_floats + 15) / 16;
     const long per_tile = next ? (lines + tiles - 1) / tiles : 0;
     long line = 0;
-    for (int j = 0; j < n; j += 16)
+    for (int j = 0; j < n; j += GT_COLS)
         for (int i = i0; i < i1; i += GT_ROWS) {
             for (long e = line + per_tile < lines ? line + per_tile : lines; line < e; line++)
                 _mm_prefetch((const char *)(next + 16 * line), _MM_HINT_T1);
@@ -83,6 +83,7 @@ GT_TGT void GT_NAME(float *c, int ldc, const float *a, const int *ri, int i0, in
 
 #undef GT_V
 #undef GT_NV
+#undef GT_COLS
 #undef GT_W
 #undef GT_ZERO
 #undef GT_LOAD

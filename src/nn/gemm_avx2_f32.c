@@ -277,6 +277,7 @@ TGT void tq_gemm_dots_avx2(float *c, int ldc, const float *a, int lda, const flo
 #define GT_NAME tq_gemm_gather_avx2
 #define GT_TGT TGT
 #define GT_ROWS 6
+#define GT_COLS 16
 #define GT_AVX2 1
 #include "gather_tile.h"
 #else

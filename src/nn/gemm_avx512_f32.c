@@ -216,12 +216,115 @@ TGT void tq_gemm_dots_avx512(float *c, int ldc, const float *a, int lda, const f
         }
 }
 
-/* tq_gemm_gather_ex_f32's tile: 12 rows x 16 columns (1 vector), 12 FMA chains */
-#define GT_NAME tq_gemm_gather_avx512
-#define GT_TGT TGT
-#define GT_ROWS 12
+/* tq_gemm_gather_ex_f32's tiles: 8 rows x 32 columns (2 vectors, 16 FMA chains), and 6 x 16
+ * (6 chains) for the last 16 columns of an odd multiple of 16. Each broadcast of A feeds
+ * every vector of its tile row, and the broadcasts, not the FMAs, set the pace: measured on
+ * an AMD EPYC (Zen 5), conv1's forward product (400 x 16 x 256) ran at 104 GFLOP/s in the
+ * 12 x 16 tile these replace, 123 in 6 x 16, and a 32-column product at 104 in 12 x 16, 164
+ * in 8 x 32 (one core; its FMA peak 230). */
+#define GT_NAME gather_8x32
+#define GT_TGT static TGT
+#define GT_ROWS 8
+#define GT_COLS 32
 #define GT_AVX512 1
 #include "gather_tile.h"
+#undef GT_NAME
+#undef GT_TGT
+#undef GT_ROWS
+#define GT_NAME gather_6x16
+#define GT_TGT static TGT
+#define GT_ROWS 6
+#define GT_COLS 16
+#include "gather_tile.h"
+
+/* A convolution's forward with kernel K = 2 S (conv1: 8 = 2 x 4), its tile's rows SR_ROWS
+ * neighbouring positions of one output row and its depths whole kernel rows (K consecutive
+ * pixels): pixel u of a kernel row is A[r][kj] for every r with u = S r + kj, two rows of the
+ * tile. So each pixel is broadcast once for both (the 6 x 16 tile broadcasts it twice), the
+ * kernel row's K B vectors stay in registers, and each row's chain still takes its depths in
+ * order (kj rises with u): the same bits as gather_6x16. 16 columns. */
+#define SR_ROWS 10
+#define SR_K 8
+#define SR_S 4
+static TGT void gather_strided_16(float *c, int ldc, const float *a, int ri0, const int *pi,
+                                  int k, const float *b, int ldb, int accumulate)
+{
+    __m512 acc[SR_ROWS];
+    for (int r = 0; r < SR_ROWS; r++)
+        acc[r] = _mm512_setzero_ps();
+    for (int p0 = 0; p0 < k; p0 += SR_K) {
+        const float *xr = a + ri0 + pi[p0];
+        __m512 bv[SR_K];
+#pragma GCC unroll 16
+        for (int kj = 0; kj < SR_K; kj++)
+            bv[kj] = _mm512_loadu_ps(b + (long)(p0 + kj) * ldb);
+#pragma GCC unroll 64
+        for (int u = 0; u < SR_S * (SR_ROWS - 1) + SR_K; u++) {
+            const __m512 x = _mm512_set1_ps(xr[u]);
+#pragma GCC unroll 16
+            for (int r = 0; r < SR_ROWS; r++) /* unrolled: the rows that read pixel u */
+                if (u - SR_S * r >= 0 && u - SR_S * r < SR_K)
+                    acc[r] = _mm512_fmadd_ps(x, bv[u - SR_S * r], acc[r]);
+        }
+    }
+    for (int r = 0; r < SR_ROWS; r++) {
+        float *cv = c + (long)r * ldc;
+        __m512 t = acc[r];
+        if (accumulate)
+            t = _mm512_add_ps(_mm512_loadu_ps(cv), t);
+        _mm512_storeu_ps(cv, t);
+    }
+}
+
+/* 1 if the depths are whole kernel rows of SR_K pixels (pi rises by 1 inside each) */
+static int strided_depths(const int *pi, int k)
+{
+    if (k % SR_K)
+        return 0;
+    for (int p = 0; p < k; p++)
+        if (p % SR_K && pi[p] != pi[p - 1] + 1)
+            return 0;
+    return 1;
+}
+
+/* 16 columns, rows i0..i1-1: the strided tile where SR_ROWS rows are neighbours in an output
+ * row, else gather_6x16; the hint's lines spread over the tiles */
+static TGT void gather_16(float *c, int ldc, const float *a, const int *ri, int i0, int i1,
+                          const int *pi, int k, const float *b, int ldb, int accumulate,
+                          const float *next, long next_floats)
+{
+    if (!strided_depths(pi, k)) {
+        gather_6x16(c, ldc, a, ri, i0, i1, pi, k, b, ldb, 16, accumulate, next, next_floats);
+        return;
+    }
+    const long lines = (next_floats + 15) / 16, tiles = (i1 - i0 + SR_ROWS - 1) / SR_ROWS;
+    const long per_tile = next ? (lines + tiles - 1) / tiles : 0;
+    long line = 0;
+    for (int i = i0; i < i1; i += SR_ROWS) {
+        for (long e = line + per_tile < lines ? line + per_tile : lines; line < e; line++)
+            _mm_prefetch((const char *)(next + 16 * line), _MM_HINT_T1);
+        const int rows = i1 - i < SR_ROWS ? i1 - i : SR_ROWS;
+        int strided = rows == SR_ROWS;
+        for (int r = 1; r < rows && strided; r++)
+            strided = ri[i + r] == ri[i] + SR_S * r;
+        if (strided)
+            gather_strided_16(c + (long)i * ldc, ldc, a, ri[i], pi, k, b, ldb, accumulate);
+        else
+            gather_6x16(c, ldc, a, ri, i, i + rows, pi, k, b, ldb, 16, accumulate, NULL, 0);
+    }
+}
+
+TGT void tq_gemm_gather_avx512(float *c, int ldc, const float *a, const int *ri, int i0, int i1,
+                               const int *pi, int k, const float *b, int ldb, int n,
+                               int accumulate, const float *next, long next_floats)
+{
+    const int n32 = n / 32 * 32;
+    if (n32 > 0)
+        gather_8x32(c, ldc, a, ri, i0, i1, pi, k, b, ldb, n32, accumulate, next, next_floats);
+    if (n32 < n) /* the hint goes with the first product only */
+        gather_16(c + n32, ldc, a, ri, i0, i1, pi, k, b + n32, ldb, accumulate,
+                  n32 > 0 ? NULL : next, n32 > 0 ? 0 : next_floats);
+}
 #else
 typedef int tq_gemm_avx512_unused; /* not an x86-64 GCC build: no kernels here */
 #endif

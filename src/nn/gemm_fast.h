@@ -8,7 +8,8 @@
  *                 missing lanes of the last group add fma(0, 0, .)), then the tree
  *                 lane[l] += lane[l + w] for w = 8, 4, 2, 1; C[i][j] = lane[0] (+ C[i][j]).
  *   gather kernel as the tile kernel, A[i][p] read at a[ri[i] + pi[p]], one chain over all k.
- * Only the tile shapes differ (AVX-512 8 x 48, AVX2 4 x 24; gathered 12 x 16, 6 x 16). */
+ * Only the tile shapes differ (AVX-512 8 x 48, AVX2 4 x 24; gathered: AVX-512 8 x 32 and
+ * 6 x 16, AVX2 6 x 16). */
 #ifndef TINYQ_GEMM_FAST_H
 #define TINYQ_GEMM_FAST_H
 

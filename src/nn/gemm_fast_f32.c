@@ -335,13 +335,13 @@ typedef struct gather_job {
     size_t next_floats;
 } gather_job;
 
-/* task t: a share of the rows, in whole tiles of either ISA (12 rows: two AVX2 tiles, one
- * AVX-512 tile) */
+/* task t: a share of the rows, in whole tiles of either ISA (24 rows: four AVX2 tiles of 6,
+ * three AVX-512 tiles of 8 or four of 6) */
 static void gather_task(void *arg, int t)
 {
     const gather_job *j = arg;
     int i0, i1;
-    split(t, j->ntasks, j->m, 12, &i0, &i1);
+    split(t, j->ntasks, j->m, 24, &i0, &i1);
     /* the task's share of the next region, in proportion to its rows */
     const size_t f0 = j->next_floats * (size_t)i0 / (size_t)j->m;
     const size_t f1 = j->next_floats * (size_t)i1 / (size_t)j->m;
@@ -368,7 +368,7 @@ void tq_gemm_gather_ex_f32(float *c, const float *a, const int *ri, const int *p
               ldb >= n && ldc >= n);
     gather_job j = {isa, c, a, b, ri, pi, m, n, k, ldb, ldc, (flags & TQ_GEMM_ACCUMULATE) != 0,
                     1, next, next ? next_floats : 0};
-    j.ntasks = task_count(ex, (long)m * n * k, (m + 11) / 12);
+    j.ntasks = task_count(ex, (long)m * n * k, (m + 23) / 24);
     run(ex, gather_task, &j, j.ntasks);
 #else
     (void)c, (void)a, (void)ri, (void)pi, (void)b, (void)m, (void)n, (void)k, (void)ldb;
