@@ -540,7 +540,7 @@ static void test_fast_gather_match_model(void **state)
  * tile on 10 neighbours of an output row: conv1 itself (rows of 20: two such tiles), rows of
  * 10 (one), of 11 (tiles across output rows: the general tile), of 6 (never), 16 and 48
  * columns (the strided tile after the 32-column one), depths in kernel-row blocks of 128 as
- * the batch-1 forward takes them */
+ * the batch-1 forward takes them; and each with the roles of the weight gradient */
 static void test_fast_gather_conv_layout(void **state)
 {
     (void)state;
@@ -567,6 +567,9 @@ static void test_fast_gather_conv_layout(void **state)
                 for (int kj = 0; kj < K; kj++, q++)
                     pi[q] = (c * wid + ki) * wid + kj;
         check_gather(ri, pi + (cin * K * K - k), m, n, k, isas, n_isa, &r);
+        /* the weight gradient's roles (rows: the kernel's offsets, AVX-512's tile on 8
+         * neighbouring pixels; depths: the positions, moving by S along an output row) */
+        check_gather(pi + (cin * K * K - k), ri, k, n, m, isas, n_isa, &r);
         free(ri), free(pi);
     }
 }

@@ -287,28 +287,69 @@ static int strided_depths(const int *pi, int k)
     return 1;
 }
 
-/* 16 columns, rows i0..i1-1: the strided tile where SR_ROWS rows are neighbours in an output
- * row, else gather_6x16; the hint's lines spread over the tiles */
+/* The same convolution's weight gradient, the roles swapped: the tile's SR_K rows one kernel
+ * row's neighbouring pixels (ri rising by 1), the depths its output positions. When depth p
+ * is the one before moved along an output row (pi up by SR_S), rows 0..SR_S-1 read what rows
+ * SR_S..SR_K-1 read at p - 1: those broadcasts move down (register moves) and only SR_S are
+ * new; elsewhere (a new output row, any other pi) all SR_K are read again. Each row's chain
+ * takes the depths in order: the same bits as gather_6x16, for any pi. 16 columns. */
+static TGT void gather_rows_16(float *c, int ldc, const float *a, int ri0, const int *pi, int k,
+                               const float *b, int ldb, int accumulate)
+{
+    const float *x = a + ri0;
+    __m512 acc[SR_K], w[SR_K];
+    for (int r = 0; r < SR_K; r++)
+        acc[r] = _mm512_setzero_ps(), w[r] = acc[r];
+    for (int p = 0; p < k; p++) {
+        const float *xp = x + pi[p];
+        if (p > 0 && pi[p] == pi[p - 1] + SR_S) {
+#pragma GCC unroll 16
+            for (int r = 0; r < SR_K - SR_S; r++)
+                w[r] = w[r + SR_S];
+#pragma GCC unroll 16
+            for (int r = SR_K - SR_S; r < SR_K; r++)
+                w[r] = _mm512_set1_ps(xp[r]);
+        } else {
+#pragma GCC unroll 16
+            for (int r = 0; r < SR_K; r++)
+                w[r] = _mm512_set1_ps(xp[r]);
+        }
+        const __m512 bv = _mm512_loadu_ps(b + (long)p * ldb);
+#pragma GCC unroll 16
+        for (int r = 0; r < SR_K; r++)
+            acc[r] = _mm512_fmadd_ps(w[r], bv, acc[r]);
+    }
+    for (int r = 0; r < SR_K; r++) {
+        float *cv = c + (long)r * ldc;
+        __m512 t = acc[r];
+        if (accumulate)
+            t = _mm512_add_ps(_mm512_loadu_ps(cv), t);
+        _mm512_storeu_ps(cv, t);
+    }
+}
+
+/* 16 columns, rows i0..i1-1: where the depths are whole kernel rows, the strided tile on
+ * SR_ROWS neighbours of an output row; else the weight gradient's tile on SR_K neighbouring
+ * pixels; else (and for the rows left) gather_6x16. The hint's lines spread over the tiles. */
 static TGT void gather_16(float *c, int ldc, const float *a, const int *ri, int i0, int i1,
                           const int *pi, int k, const float *b, int ldb, int accumulate,
                           const float *next, long next_floats)
 {
-    if (!strided_depths(pi, k)) {
-        gather_6x16(c, ldc, a, ri, i0, i1, pi, k, b, ldb, 16, accumulate, next, next_floats);
-        return;
-    }
-    const long lines = (next_floats + 15) / 16, tiles = (i1 - i0 + SR_ROWS - 1) / SR_ROWS;
+    const int fwd = strided_depths(pi, k), step = fwd ? SR_S : 1, tr = fwd ? SR_ROWS : SR_K;
+    const long lines = (next_floats + 15) / 16, tiles = (i1 - i0 + tr - 1) / tr;
     const long per_tile = next ? (lines + tiles - 1) / tiles : 0;
     long line = 0;
-    for (int i = i0; i < i1; i += SR_ROWS) {
+    for (int i = i0; i < i1; i += tr) {
         for (long e = line + per_tile < lines ? line + per_tile : lines; line < e; line++)
             _mm_prefetch((const char *)(next + 16 * line), _MM_HINT_T1);
-        const int rows = i1 - i < SR_ROWS ? i1 - i : SR_ROWS;
-        int strided = rows == SR_ROWS;
-        for (int r = 1; r < rows && strided; r++)
-            strided = ri[i + r] == ri[i] + SR_S * r;
-        if (strided)
+        const int rows = i1 - i < tr ? i1 - i : tr;
+        int fits = rows == tr;
+        for (int r = 1; r < rows && fits; r++)
+            fits = ri[i + r] == ri[i] + step * r;
+        if (fits && fwd)
             gather_strided_16(c + (long)i * ldc, ldc, a, ri[i], pi, k, b, ldb, accumulate);
+        else if (fits)
+            gather_rows_16(c + (long)i * ldc, ldc, a, ri[i], pi, k, b, ldb, accumulate);
         else
             gather_6x16(c, ldc, a, ri, i, i + rows, pi, k, b, ldb, 16, accumulate, NULL, 0);
     }
