@@ -246,6 +246,18 @@ TGT void tq_gemm_dots_avx512(float *c, int ldc, const float *a, int lda, const f
 #define SR_ROWS 10
 #define SR_K 8
 #define SR_S 4
+
+/* C rows 0..rows-1 (16 columns) (+)= acc */
+static inline TGT void store_rows(float *c, int ldc, const __m512 *acc, int rows, int accumulate)
+{
+    for (int r = 0; r < rows; r++) {
+        float *cv = c + (long)r * ldc;
+        __m512 t = acc[r];
+        if (accumulate)
+            t = _mm512_add_ps(_mm512_loadu_ps(cv), t);
+        _mm512_storeu_ps(cv, t);
+    }
+}
 static TGT void gather_strided_16(float *c, int ldc, const float *a, int ri0, const int *pi,
                                   int k, const float *b, int ldb, int accumulate)
 {
@@ -267,13 +279,7 @@ static TGT void gather_strided_16(float *c, int ldc, const float *a, int ri0, co
                     acc[r] = _mm512_fmadd_ps(x, bv[u - SR_S * r], acc[r]);
         }
     }
-    for (int r = 0; r < SR_ROWS; r++) {
-        float *cv = c + (long)r * ldc;
-        __m512 t = acc[r];
-        if (accumulate)
-            t = _mm512_add_ps(_mm512_loadu_ps(cv), t);
-        _mm512_storeu_ps(cv, t);
-    }
+    store_rows(c, ldc, acc, SR_ROWS, accumulate);
 }
 
 /* 1 if the depths are whole kernel rows of SR_K pixels (pi rises by 1 inside each) */
@@ -319,13 +325,7 @@ static TGT void gather_rows_16(float *c, int ldc, const float *a, int ri0, const
         for (int r = 0; r < SR_K; r++)
             acc[r] = _mm512_fmadd_ps(w[r], bv, acc[r]);
     }
-    for (int r = 0; r < SR_K; r++) {
-        float *cv = c + (long)r * ldc;
-        __m512 t = acc[r];
-        if (accumulate)
-            t = _mm512_add_ps(_mm512_loadu_ps(cv), t);
-        _mm512_storeu_ps(cv, t);
-    }
+    store_rows(c, ldc, acc, SR_K, accumulate);
 }
 
 /* 16 columns, rows i0..i1-1: where the depths are whole kernel rows, the strided tile on
