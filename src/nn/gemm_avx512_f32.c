@@ -237,12 +237,7 @@ TGT void tq_gemm_dots_avx512(float *c, int ldc, const float *a, int lda, const f
 #define GT_COLS 16
 #include "gather_tile.h"
 
-/* A convolution's forward with kernel K = 2 S (conv1: 8 = 2 x 4), its tile's rows SR_ROWS
- * neighbouring positions of one output row and its depths whole kernel rows (K consecutive
- * pixels): pixel u of a kernel row is A[r][kj] for every r with u = S r + kj, two rows of the
- * tile. So each pixel is broadcast once for both (the 6 x 16 tile broadcasts it twice), the
- * kernel row's K B vectors stay in registers, and each row's chain still takes its depths in
- * order (kj rises with u): the same bits as gather_6x16. 16 columns. */
+/* conv1's shape (kernel 8, stride 4) in the two tiles below */
 #define SR_ROWS 10
 #define SR_K 8
 #define SR_S 4
@@ -258,6 +253,14 @@ static inline TGT void store_rows(float *c, int ldc, const __m512 *acc, int rows
         _mm512_storeu_ps(cv, t);
     }
 }
+
+/* A convolution's forward, its tile's rows SR_ROWS positions SR_S pixels apart (neighbours
+ * in an output row) and its depths in runs of SR_K consecutive pixels (kernel rows): pixel u
+ * of a run is A[r][kj] for every r with u = SR_S r + kj, with kernel 8 and stride 4 two rows
+ * of the tile. So each pixel is broadcast once for both (the 6 x 16 tile broadcasts it
+ * twice), the run's SR_K B vectors stay in registers, and each row's chain still takes its
+ * depths in order (kj rises with u): the same bits as gather_6x16 for any offsets that pass
+ * gather_16's checks. 16 columns. */
 static TGT void gather_strided_16(float *c, int ldc, const float *a, int ri0, const int *pi,
                                   int k, const float *b, int ldb, int accumulate)
 {
@@ -282,7 +285,7 @@ static TGT void gather_strided_16(float *c, int ldc, const float *a, int ri0, co
     store_rows(c, ldc, acc, SR_ROWS, accumulate);
 }
 
-/* 1 if the depths are whole kernel rows of SR_K pixels (pi rises by 1 inside each) */
+/* 1 if the depths come in runs of SR_K consecutive pixels (pi rises by 1 inside each) */
 static int strided_depths(const int *pi, int k)
 {
     if (k % SR_K)
