@@ -7,6 +7,7 @@
 #include "tinyq/config.h"
 #include "tinyq/gemm.h"
 
+#include "conv_gather.h"
 #include "gemm_fast.h"
 #include "vec4.h"
 
@@ -188,9 +189,7 @@ static int use_gather(const tq_conv_shape *g, const tq_exec *ex)
 }
 
 #ifdef TQ_HAVE_X86_KERNELS
-/* ri: each output position's patch origin in a sample; pi: each (c, ki, kj) of the patch
- * (W's column order) */
-static void gather_offsets(int *ri, int *pi, const tq_conv_shape *g)
+void tq_conv_gather_offsets(int *ri, int *pi, const tq_conv_shape *g)
 {
     const int S = g->stride, W = g->w_in, K = g->k, ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
     for (int oh = 0; oh < ho; oh++)
@@ -408,7 +407,7 @@ static GATHER_CALL void conv_forward_gather(float *y, float *scratch, const floa
 {
     const int rows = tq_conv_col_rows(g);
     int ri[GATHER_MAX], pi[GATHER_MAX];
-    gather_offsets(ri, pi, g);
+    tq_conv_gather_offsets(ri, pi, g);
     float *wt = scratch;
     transpose_bias(wt, w, g->c_out, rows, NULL);
     gfwd_job j = {y, wt + (size_t)g->c_out * rows, x, wt, b, ri, pi, n, conv_tasks(ex), g,
@@ -640,7 +639,7 @@ static void bwd_task(void *arg, int t)
 static GATHER_CALL void run_bwd_gather(bwd_job *j, const tq_exec *ex)
 {
     int ri[GATHER_MAX], pi[GATHER_MAX];
-    gather_offsets(ri, pi, j->g);
+    tq_conv_gather_offsets(ri, pi, j->g);
     j->ri = ri, j->pi = pi;
     run_tasks(ex, bwd_task, j, j->ntasks);
     j->ri = j->pi = NULL;

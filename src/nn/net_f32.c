@@ -22,6 +22,7 @@
 
 #include <string.h>
 
+#include "conv_gather.h" /* tq_conv_gather_offsets */
 #include "gemm_fast.h" /* TQ_HAVE_X86_KERNELS: the gathered batch-1 convolution */
 #include "net_layout.h" /* OFF_* offsets of the parameter block */
 
@@ -248,16 +249,10 @@ static __attribute__((noinline)) void conv_relu_gather(float *y, float *s, const
                                                        const tq_conv_shape *g,
                                                        const tq_exec *ex)
 {
-    const int rows = tq_conv_col_rows(g), ho = tq_conv_h_out(g), wo = tq_conv_w_out(g);
-    const int np = ho * wo, co = g->c_out, K = g->k, W = g->w_in;
+    const int rows = tq_conv_col_rows(g), np = tq_conv_h_out(g) * tq_conv_w_out(g);
+    const int co = g->c_out;
     int ri[GATHER_MAX_POS], pi[GATHER_MAX_ROWS];
-    for (int oy = 0, p = 0; oy < ho; oy++)
-        for (int ox = 0; ox < wo; ox++, p++)
-            ri[p] = (oy * W + ox) * g->stride;
-    for (int c = 0, r = 0; c < g->c_in; c++) /* r = (c K + ki) K + kj */
-        for (int ki = 0; ki < K; ki++)
-            for (int kj = 0; kj < K; kj++, r++)
-                pi[r] = (c * g->h_in + ki) * W + kj;
+    tq_conv_gather_offsets(ri, pi, g);
     float *wtt = s, *yt = s + (size_t)rows * co;
     for (int o = 0; o < co; o++)
         for (int r = 0; r < rows; r++)
