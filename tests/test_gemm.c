@@ -346,6 +346,23 @@ static void test_fast_threads_same_bits(void **state)
             }
 }
 
+/* A fast product's C (m, n, ldc) bit for bit against its scalar fmaf model cm and within
+ * rounding (1e-5 of each row's scale) of the double-sum reference cref; what / isa / k /
+ * threads name the case in the message */
+static void expect_model_and_reference(const float *c, const float *cm, const float *cref, int m,
+                                       int n, int ldc, const char *what, int isa, int k,
+                                       int threads)
+{
+    const size_t nc = (size_t)m * ldc;
+    if (memcmp(c, cm, nc * sizeof *c) != 0)
+        print_error("%s %s m=%d n=%d k=%d threads=%d differ\n", what, tq_exec_isa_name(isa), m,
+                    n, k, threads);
+    assert_memory_equal(c, cm, nc * sizeof *c);
+    for (int i = 0; i < m; i++)
+        assert_true(tqt_max_rel_err(c + (size_t)i * ldc, cref + (size_t)i * ldc, (size_t)n,
+                                    1.0) < 1e-5);
+}
+
 /* tq_gemm_taps_ex_f32: one fmaf chain per element over the taps, then the depths, of shifted
  * views of one B (the convolutions' layout: offsets (t / kw) * ldb_row + t % kw), against
  * that model in scalar fmaf bit for bit and against the reference to rounding; AVX2 and
@@ -413,14 +430,8 @@ static void test_fast_taps_match_model(void **state)
                     memcpy(c, c0, nc * sizeof *c);
                     tq_gemm_taps_ex_f32(c, ap, b, off, taps, m, n, k, ldb, ldc,
                                         accumulate ? TQ_GEMM_ACCUMULATE : 0u, &ex);
-                    if (memcmp(c, cm, nc * sizeof *c) != 0)
-                        print_error("taps %s m=%d n=%d k=%d taps=%d threads=%d differ\n",
-                                    tq_exec_isa_name(isas[i]), m, n, k, taps, threads);
-                    assert_memory_equal(c, cm, nc * sizeof *c);
-                    for (int row_i = 0; row_i < m; row_i++)
-                        assert_true(tqt_max_rel_err(c + (size_t)row_i * ldc,
-                                                    cref + (size_t)row_i * ldc, (size_t)n,
-                                                    1.0) < 1e-5);
+                    expect_model_and_reference(c, cm, cref, m, n, ldc, "taps", isas[i], k,
+                                               threads);
                 }
         }
         free(a), free(b), free(ap), free(c0), free(c), free(cm), free(cref);
@@ -478,14 +489,8 @@ static void check_gather(const int *ri, const int *pi, int m, int n, int k, cons
                 tq_gemm_gather_ex_f32(c, a, ri, pi, b, m, n, k, ldb, ldc,
                                       accumulate ? TQ_GEMM_ACCUMULATE : 0u,
                                       threads == 1 ? a : NULL, (size_t)na, &ex);
-                if (memcmp(c, cm, nc * sizeof *c) != 0)
-                    print_error("gather %s m=%d n=%d k=%d threads=%d differ\n",
-                                tq_exec_isa_name(isas[i]), m, n, k, threads);
-                assert_memory_equal(c, cm, nc * sizeof *c);
-                for (int row_i = 0; row_i < m; row_i++)
-                    assert_true(tqt_max_rel_err(c + (size_t)row_i * ldc,
-                                                cref + (size_t)row_i * ldc, (size_t)n,
-                                                1.0) < 1e-5);
+                expect_model_and_reference(c, cm, cref, m, n, ldc, "gather", isas[i], k,
+                                           threads);
                 /* the big products split over the tasks */
                 assert_true(threads == 1 || (long)m * n * k < (1L << 17) || calls > 0);
             }
