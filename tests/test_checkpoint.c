@@ -1,7 +1,8 @@
 /* tinyq tests — checkpoints: tq_crc32 equals zlib's crc32; an agent saved mid-run and loaded
  * into a fresh one continues bit for bit like the original (weights, Adam, RNG, replay);
  * a bad magic, another version, a truncated file, a flipped byte (CRC), a config mismatch and
- * a save during an episode are refused. */
+ * a save during an episode are refused; a checkpoint of the version-1 format (before n_step)
+ * still loads, as n_step 1, and n_step travels in version 2. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -92,7 +93,7 @@ static void test_round_trip_continues_identically(void **state)
     assert_int_equal(tq_checkpoint_peek(&info, &what, bad, written, zcrc), TQ_ERR_FORMAT);
     assert_non_null(strstr(what, "magic"));
     memcpy(bad, buf, written);
-    bad[8] = 2; /* version 2, CRC made valid again */
+    bad[8] = 3; /* version 3, CRC made valid again */
     uint32_t crc = zcrc(0, bad, written - 4);
     for (int k = 0; k < 4; k++)
         bad[written - 4 + (size_t)k] = (uint8_t)(crc >> (8 * k));
@@ -125,11 +126,89 @@ static void test_round_trip_continues_identically(void **state)
     free(md);
 }
 
+static void set_crc(uint8_t *b, size_t n)
+{
+    uint32_t crc = zcrc(0, b, n - 4);
+    for (int k = 0; k < 4; k++)
+        b[n - 4 + (size_t)k] = (uint8_t)(crc >> (8 * k));
+}
+
+/* the bytes of a version-1 file from a version-2 one of an n_step 1 agent: the u32 n_step
+ * after the 19-word config removed, version and body length set, CRC recomputed */
+static size_t to_version1(uint8_t *dst, const uint8_t *src, size_t n)
+{
+    const size_t at = TQ_CHECKPOINT_HEADER + 4 * 19;
+    memcpy(dst, src, at);
+    memcpy(dst + at, src + at + 4, n - at - 4);
+    n -= 4;
+    dst[8] = 1;
+    uint64_t body = n - TQ_CHECKPOINT_HEADER - 4;
+    for (int k = 0; k < 8; k++)
+        dst[16 + k] = (uint8_t)(body >> (8 * k));
+    set_crc(dst, n);
+    return n;
+}
+
+static void test_versions_and_n_step(void **state)
+{
+    (void)state;
+    tq_dqn_config c = cfg(), c3 = cfg();
+    c3.n_step = 3;
+    tq_dqn a, b, d;
+    void *ma = tqt_dqn_new(&a, &c, 11), *mb = tqt_dqn_new(&b, &c, 5), *md = tqt_dqn_new(&d, &c3, 5);
+    tqt_side_env e;
+    tq_env env;
+    tqt_side_env_make(&env, &e, 12);
+    tqt_dqn_episodes(&a, &env, 30, 2);
+    uint32_t size = tq_replay_size(&a.replay);
+    size_t cap = tq_checkpoint_size(0, size), written;
+    uint8_t *buf = malloc(cap), *old = malloc(cap);
+    assert_int_equal(tq_checkpoint_save(buf, &written, &a, NULL, 0, a.replay.total - size, size,
+                                        zcrc, cap),
+                     TQ_OK);
+    assert_int_equal(buf[8], TQ_CHECKPOINT_VERSION);
+    tq_checkpoint_info info;
+    const char *what = NULL;
+    size_t n1 = to_version1(old, buf, written);
+    assert_int_equal(tq_checkpoint_peek(&info, &what, old, n1, zcrc), TQ_OK);
+    assert_int_equal(info.version, 1);
+    assert_int_equal(info.cfg.n_step, 1);
+    assert_int_equal(tq_checkpoint_load(&b, &what, old, n1, zcrc), TQ_OK);
+    assert_memory_equal(a.online, b.online, (size_t)TQ_NET_N_PARAMS * 4);
+    assert_int_equal(b.replay.total, a.replay.total);
+    /* an n_step 1 checkpoint is not an n_step 3 agent's */
+    assert_int_equal(tq_checkpoint_load(&d, &what, buf, written, zcrc), TQ_ERR_ARG);
+    assert_non_null(strstr(what, "config"));
+    /* n_step 3 round-trips in version 2 */
+    tqt_dqn_episodes(&d, &env, 30, 2);
+    size = tq_replay_size(&d.replay);
+    assert_int_equal(tq_checkpoint_save(buf, &written, &d, NULL, 0, d.replay.total - size, size,
+                                        zcrc, cap),
+                     TQ_OK);
+    assert_int_equal(tq_checkpoint_peek(&info, &what, buf, written, zcrc), TQ_OK);
+    assert_int_equal(info.cfg.n_step, 3);
+    /* an n_step out of range is a config out of range */
+    const size_t at = TQ_CHECKPOINT_HEADER + 4 * 19;
+    buf[at] = 0;
+    set_crc(buf, written);
+    assert_int_equal(tq_checkpoint_peek(&info, &what, buf, written, zcrc), TQ_ERR_FORMAT);
+    assert_non_null(strstr(what, "config out of range"));
+    buf[at] = TQ_REPLAY_MAX_NSTEP + 1;
+    set_crc(buf, written);
+    assert_int_equal(tq_checkpoint_peek(&info, &what, buf, written, zcrc), TQ_ERR_FORMAT);
+    free(buf);
+    free(old);
+    free(ma);
+    free(mb);
+    free(md);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_crc_matches_zlib),
         cmocka_unit_test(test_round_trip_continues_identically),
+        cmocka_unit_test(test_versions_and_n_step),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -5,6 +5,8 @@
  *    without reward, termination ends the episode, same seed -> same weights,
  *  - a non-finite reward stops learning with TQ_ERR_RANGE and the weights untouched, a weight
  *    made non-finite by the Adam step is caught at that step,
+ *  - n-step targets (n_step 3, plain and double DQN) equal the replay's windows and the
+ *    networks' values there,
  *  - the default config is the paper's, invalid configs are named. */
 #include <stdarg.h>
 #include <stddef.h>
@@ -310,6 +312,98 @@ static void test_config(void **state)
     free(mem);
 }
 
+/* n-step targets of a learn step against the replay and networks: the step's minibatch
+ * redrawn from a copy of the agent's RNG, each row's window walked in the replay (m steps,
+ * stopping at its episode's last frame), reward sum_j gamma^j r, and the target
+ * reward + gamma^m (target network's max at the stack m frames on, or with double DQN its value
+ * of the online network's choice there) unless done; n_step 1 is not the n_step 3 agent */
+static void check_nstep_learn(int double_dqn, int terminate_at)
+{
+    tq_dqn_config c = small_config();
+    c.n_step = 3;
+    c.double_dqn = double_dqn;
+    c.batch = 8;
+    c.target_sync = 1000; /* the target stays the initial network: its choices differ */
+    tq_dqn a;
+    void *mem = tqt_dqn_new(&a, &c, 21);
+    tqt_side_env e;
+    tq_env env;
+    tqt_side_env_make(&env, &e, 5); /* 5-step episodes: windows cut short often */
+    e.terminate_at = terminate_at;  /* 0: truncated, bootstrapping from the last frame */
+    run_steps(&a, &env, 100, 1);
+    const tq_replay *rb = &a.replay;
+    static float online0[TQ_NET_N_PARAMS];
+    memcpy(online0, a.online, sizeof online0);
+    tq_rng r = a.rng;
+    uint64_t idx[8];
+    assert_int_equal(tq_replay_sample_idx(idx, &a.replay, &r, c.batch), TQ_OK);
+    float loss = 0.0f, norm = 0.0f;
+    assert_int_equal(tq_dqn_learn(&loss, &norm, &a), TQ_OK);
+    float *ws = malloc(tq_net_infer_ws_size_f32() * 4), *x = malloc(TQ_NET_IN_SIZE * 4);
+    int shorter = 0, dones = 0, boots = 0, differ = 0;
+    for (int b = 0; b < c.batch; b++) {
+        int m = 0;
+        double ret = 0.0, g = 1.0;
+        do {
+            size_t k = (size_t)((idx[b] + (uint64_t)m) % c.replay_capacity);
+            ret += g * (double)rb->reward[k];
+            g *= c.gamma;
+            m++;
+        } while (m < c.n_step &&
+                 rb->action[(idx[b] + (uint64_t)m) % c.replay_capacity] != TQ_REPLAY_NO_ACTION);
+        int done = rb->done[(idx[b] + (uint64_t)m - 1) % c.replay_capacity];
+        assert_int_equal(a.steps_b[b], m);
+        assert_int_equal(a.done_b[b], done);
+        assert_float_equal(a.reward_b[b], ret, 1e-5);
+        const uint8_t *f[4];
+        assert_int_equal(tq_replay_stack(f, rb, idx[b] + (uint64_t)m), TQ_OK);
+        tq_frames_to_f32(x, f);
+        float qt[5], qo[5];
+        assert_int_equal(tq_net_infer_f32(qt, ws, a.target, x), TQ_OK);
+        assert_int_equal(tq_net_infer_f32(qo, ws, online0, x), TQ_OK);
+        int best = 0, best_t = 0;
+        for (int k = 1; k < 5; k++) {
+            if (double_dqn ? qo[k] > qo[best] : qt[k] > qt[best])
+                best = k;
+            if (qt[k] > qt[best_t])
+                best_t = k;
+        }
+        differ += !done && best != best_t;
+        double want = ret + (done ? 0.0 : g * (double)qt[best]);
+        assert_float_equal(a.target_b[b], want, 1e-4 * (1.0 + fabs(want)));
+        shorter += m < c.n_step;
+        dones += done;
+        boots += !done && m > 1;
+    }
+    assert_true(shorter > 0 && shorter < c.batch);
+    assert_true(terminate_at ? dones > 0 : dones == 0 && boots > 0);
+    assert_true(double_dqn ? differ > 0 : differ == 0);
+    free(ws);
+    free(x);
+    free(mem);
+}
+
+static void test_nstep_targets(void **state)
+{
+    (void)state;
+    check_nstep_learn(0, 0);
+    check_nstep_learn(1, 0);
+    check_nstep_learn(0, 4);
+    tq_dqn_config c = small_config();
+    const char *field = NULL;
+    assert_int_equal(c.n_step, 1);
+    c.n_step = 0;
+    assert_int_equal(tq_dqn_config_check(&c, &field), TQ_ERR_ARG);
+    assert_string_equal(field, "n_step");
+    c.n_step = TQ_REPLAY_MAX_NSTEP + 1;
+    assert_int_equal(tq_dqn_config_check(&c, &field), TQ_ERR_ARG);
+    assert_string_equal(field, "n_step");
+    c.n_step = 2;
+    c.numeric = TQ_NUMERIC_FX; /* the fx learner has one-step targets only */
+    assert_int_equal(tq_dqn_config_check(&c, &field), TQ_ERR_ARG);
+    assert_string_equal(field, "n_step");
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -318,6 +412,7 @@ int main(void)
         cmocka_unit_test(test_nonfinite_stops),
         cmocka_unit_test(test_nonfinite_weight_at_step),
         cmocka_unit_test(test_deterministic),
+        cmocka_unit_test(test_nstep_targets),
         cmocka_unit_test(test_learns_bandit),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

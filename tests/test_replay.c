@@ -6,6 +6,7 @@
 #include <setjmp.h>
 #include <stdint.h>
 #include <cmocka.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -227,12 +228,70 @@ static void test_records(void **state)
     assert_int_equal(tq_replay_put_record(&rb2, 0, rec), TQ_ERR_FORMAT);
 }
 
+/* n-step windows over every transition of a ring that has wrapped, against the episodes as
+ * recorded: window m = min(n, steps left in the episode), done only where it reaches a
+ * termination, reward sum_j gamma^j r, s' the stack m frames on; n = 1 the one-step fill */
+static void test_nstep_windows(void **state)
+{
+    (void)state;
+    tq_replay rb;
+    assert_int_equal(tq_replay_init(&rb, mem, sizeof mem, CAP), TQ_OK);
+    const int len[7] = {20, 3, 17, 9, 11, 25, 8}, term[7] = {1, 0, 1, 0, 0, 1, 0};
+    record(&rb, len, term, 7);
+    const float gamma = 0.9f;
+    static float s[2][4 * TQ_PP_FRAME], s2[2][4 * TQ_PP_FRAME];
+    const int ns[3] = {1, 3, TQ_REPLAY_MAX_NSTEP};
+    int checked = 0, short_done = 0, short_trunc = 0;
+    for (int t = 0; t < 3; t++) {
+        const int n = ns[t];
+        uint64_t i = 0;
+        for (int e = 0; e < 7; e++) {
+            for (int k = 0; k <= len[e]; k++, i++) {
+                if (!tq_replay_valid(&rb, i))
+                    continue;
+                uint8_t act[2], done[2], steps[2];
+                float rew[2];
+                tq_replay_fill_nstep_f32(s[0], s2[0], act, rew, done, steps, &i, 0, 1, &rb, n,
+                                         gamma);
+                int left = len[e] - k, m = n < left ? n : left;
+                assert_int_equal(steps[0], m);
+                assert_int_equal(act[0], k % 5);
+                assert_int_equal(done[0], term[e] && m == left);
+                double want = 0.0, g = 1.0;
+                for (int j = 0; j < m; j++, g *= gamma)
+                    want += g * ((double)e + (double)(float)((float)(k + j) / 100.0f));
+                assert_true(fabs(rew[0] - want) <= 1e-5 * (1.0 + fabs(want)));
+                int ws[4], wn[4];
+                for (int j = 0; j < 4; j++) {
+                    ws[j] = k - (3 - j) < 0 ? 0 : k - (3 - j);
+                    wn[j] = k + m - (3 - j) < 0 ? 0 : k + m - (3 - j);
+                }
+                check_stack_f32(s[0], e, ws);
+                check_stack_f32(s2[0], e, wn);
+                if (n == 1) { /* the same bits as the one-step fill */
+                    tq_replay_fill_f32(s[1], s2[1], act + 1, rew + 1, done + 1, &i, 0, 1, &rb);
+                    assert_memory_equal(s[0], s[1], sizeof s[0]);
+                    assert_memory_equal(s2[0], s2[1], sizeof s2[0]);
+                    assert_true(rew[0] == rew[1] && done[0] == done[1] && act[0] == act[1]);
+                }
+                short_done += n > 1 && m < n && done[0];
+                short_trunc += n > 1 && m < n && !done[0];
+                checked++;
+            }
+        }
+    }
+    /* the wrapped ring left transitions of the last five episodes, shortened windows of both
+     * kinds among them */
+    assert_true(checked > 3 * 50 && short_done > 0 && short_trunc > 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_layout_and_errors),
         cmocka_unit_test(test_stacks_and_flags),
         cmocka_unit_test(test_sampling),
+        cmocka_unit_test(test_nstep_windows),
         cmocka_unit_test(test_records),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

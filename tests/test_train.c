@@ -448,6 +448,42 @@ static void test_isa_env(void **state)
     }
 }
 
+/* n-step returns: a run of n_step 3 is its own (not ref's), the same on two threads and when
+ * stopped and resumed; config.txt keeps the key; the fx learner refuses it by name */
+static void test_n_step(void **state)
+{
+    (void)state;
+    assert_int_equal(tq("train --episodes 4 --out ns1 --seed 3 --n_step 3 --double_dqn 1 " TINY),
+                     0);
+    assert_int_equal(tq("train --episodes 4 --out ns2 --seed 3 --n_step 3 --double_dqn 1 "
+                        "--threads 2 " TINY),
+                     0);
+    same_file("ns1/log.csv", "ns2/log.csv");
+    same_file("ns1/model.safetensors", "ns2/model.safetensors");
+    assert_int_equal(tq("train --episodes 2 --out nsp --seed 3 --n_step 3 --double_dqn 1 " TINY),
+                     0);
+    assert_int_equal(tq("train --resume nsp --episodes 4 --threads 2"), 0);
+    same_file("ns1/log.csv", "nsp/log.csv");
+    same_file("ns1/model.safetensors", "nsp/model.safetensors");
+    assert_int_equal(tq("train --episodes 4 --out ns0 --seed 3 --double_dqn 1 " TINY), 0);
+    char *a, *b, *c;
+    read_file("ns0/model.safetensors", &a);
+    long n = read_file("ns1/model.safetensors", &b);
+    assert_true(memcmp(a, b, (size_t)n) != 0);
+    read_file("ns1/config.txt", &c);
+    assert_non_null(strstr(c, "\nn_step = 3\n"));
+    free(a);
+    free(b);
+    free(c);
+    read_file("ns0/config.txt", &c); /* one-step: the file of a run before the key */
+    assert_null(strstr(c, "n_step"));
+    free(c);
+    assert_int_equal(tq("train --episodes 2 --out nsx --n_step 2 --numeric fx " TINY), 2);
+    expect_err("n_step = 2 applies only to numeric = f32");
+    assert_int_equal(tq("train --episodes 2 --out nsx --n_step 0 " TINY), 2);
+    expect_err("invalid value for n_step: '0'");
+}
+
 /* a run of `extra` options stopped by SIGINT after 2 episodes, resumed to 4: ref's bytes */
 static void sigint_case(const char *extra, const char *ref)
 {
@@ -1050,6 +1086,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_deterministic),
         cmocka_unit_test(test_resume_identical),
         cmocka_unit_test(test_threads_and_kernels),
+        cmocka_unit_test(test_n_step),
         cmocka_unit_test(test_isa_env),
         cmocka_unit_test(test_lr_schedule),
         cmocka_unit_test(test_epsilon_late),

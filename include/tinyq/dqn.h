@@ -70,6 +70,10 @@ typedef struct tq_dqn_config {
                                  network values it (van Hasselt 2016); 0 (default): max of
                                  the target network, eq. 8 */
     int action_repeat;        /* environment frames per action (frame skip), 1..64; 1 */
+    int n_step;               /* n-step returns: the TD target sums the rewards of up to
+                                 n_step agent steps and bootstraps gamma^m from the state
+                                 after them (tq_replay_fill_nstep_f32), 1..TQ_REPLAY_MAX_NSTEP;
+                                 1 (default): one-step targets, eq. 8; numeric f32 only */
     uint32_t no_reward_steps; /* early end: an episode stops after this many consecutive agent
                                  steps without positive reward, treated as a truncation
                                  (bootstraps); 0 = off (default); 1..2^31 */
@@ -126,6 +130,7 @@ typedef struct tq_dqn {
     float *q, *q_next, *dq;   /* (batch, 5) */
     float *reward_b, *target_b; /* (batch) */
     uint8_t *action_b, *done_b; /* (batch) */
+    uint8_t *steps_b;         /* (batch) each row's n-step window m (n_step > 1) */
     uint8_t *frame;           /* (84, 84) the last preprocessed frame */
     tq_frame_stack *stack;    /* the current stack */
     tq_replay replay;

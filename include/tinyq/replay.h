@@ -34,6 +34,7 @@ extern "C" {
 #define TQ_REPLAY_BYTES_PER_ENTRY (TQ_PP_FRAME + 4 + 3) /* 7063 */
 #define TQ_REPLAY_NO_ACTION 255u  /* entry without a transition (newest, or an episode's last) */
 #define TQ_REPLAY_MIN_CAPACITY 8u /* fewest entries a ring may have */
+#define TQ_REPLAY_MAX_NSTEP 16    /* longest n-step return tq_replay_fill_nstep_f32 sums */
 /* serialized entry (checkpoints): frame, action, done, distance, reward as LE float bits */
 #define TQ_REPLAY_RECORD_BYTES TQ_REPLAY_BYTES_PER_ENTRY
 
@@ -100,6 +101,19 @@ tq_status tq_replay_sample_f32(float *s,         /* (N, 4, 84, 84) gray / 255 */
  * action, reward and done, row b each (disjoint rows may be filled on different threads). */
 void tq_replay_fill_f32(float *s, float *s_next, uint8_t *action, float *reward, uint8_t *done,
                         const uint64_t *idx, int b0, int b1, const tq_replay *rb);
+
+/* tq_replay_fill_f32 with n-step returns (Sutton 1988; Hessel et al. 2018): row b's window
+ * is the m = steps[b] transitions idx[b] .. idx[b] + m - 1 of one episode, m = n_step unless
+ * the episode ends first: at a termination (done[b] = 1) or where the next
+ * entry has no action (a truncated episode's last frame, or the newest entry: the window
+ * stops there and bootstraps). reward[b] = sum_j gamma^j r_(idx+j), j < m, summed in float
+ * oldest first; s_next the stack of idx[b] + m; the TD target is then reward + gamma^m max Q
+ * unless done. n_step 1 fills what tq_replay_fill_f32 fills (the same bits), steps[b] = 1.
+ * 1 <= n_step <= TQ_REPLAY_MAX_NSTEP. */
+void tq_replay_fill_nstep_f32(float *s, float *s_next, uint8_t *action, float *reward,
+                              uint8_t *done, uint8_t *steps /* (N) out: m */,
+                              const uint64_t *idx, int b0, int b1, const tq_replay *rb,
+                              int n_step, float gamma);
 
 /* Checkpoint support: logical entry i (stored) as TQ_REPLAY_RECORD_BYTES bytes, and back.
  * tq_replay_put_record writes slot i % capacity; tq_replay_set_count then sets total and

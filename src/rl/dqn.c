@@ -62,6 +62,7 @@ tq_dqn_config tq_dqn_default_config(void)
     c.grad_clip = 0.0f;
     c.double_dqn = 0;
     c.action_repeat = 1;
+    c.n_step = 1;
     c.no_reward_steps = 0;
     c.numeric = TQ_NUMERIC_F32;
     c.fx_reward_exp = -8;
@@ -159,6 +160,9 @@ tq_status tq_dqn_config_check(const tq_dqn_config *c, const char **field)
         bad = "double_dqn";
     else if (c->action_repeat < 1 || c->action_repeat > 64)
         bad = "action_repeat";
+    else if (c->n_step < 1 || c->n_step > TQ_REPLAY_MAX_NSTEP ||
+             (c->n_step != 1 && c->numeric == TQ_NUMERIC_FX))
+        bad = "n_step";
     else if (c->no_reward_steps > big)
         bad = "no_reward_steps";
     else if (c->numeric != TQ_NUMERIC_F32 && c->numeric != TQ_NUMERIC_FX)
@@ -181,7 +185,7 @@ tq_status tq_dqn_config_check(const tq_dqn_config *c, const char **field)
 
 typedef struct layout {
     size_t online, target, grads, m, v, ws, ws_target, infer_ws, x, bs, bs_next, q, q_next, dq,
-        reward_b, target_b, action_b, done_b, fx, fx_bytes, frame, stack, replay, total;
+        reward_b, target_b, action_b, done_b, steps_b, fx, fx_bytes, frame, stack, replay, total;
 } layout;
 
 static size_t take(size_t *at, size_t bytes)
@@ -220,6 +224,7 @@ static void make_layout(layout *l, const tq_dqn_config *c)
     l->target_b = take(&at, B * 4);
     l->action_b = take(&at, B);
     l->done_b = take(&at, B);
+    l->steps_b = take(&at, B);
     l->fx = take(&at, fx_bytes);
     l->fx_bytes = fx_bytes;
     l->frame = take(&at, TQ_PP_FRAME);
@@ -284,6 +289,7 @@ tq_status tq_dqn_init(tq_dqn *a, void *mem, size_t mem_bytes, const tq_dqn_confi
     a->target_b = (float *)(void *)(base + l.target_b);
     a->action_b = base + l.action_b;
     a->done_b = base + l.done_b;
+    a->steps_b = base + l.steps_b;
     tq_net_init_f32(a->online, &init_rng);
     memcpy(a->target, a->online, (size_t)TQ_NET_N_PARAMS * 4);
     memset(a->adam_m, 0, (size_t)TQ_NET_N_PARAMS * 4);
@@ -463,6 +469,18 @@ static tq_status learn_fx(float *loss, float *grad_norm, tq_dqn *a)
     return TQ_OK;
 }
 
+/* rows b0..b1-1 of the minibatch drawn as idx: one-step (tq_replay_fill_f32) or n-step */
+static void fill_rows(tq_dqn *a, const uint64_t *idx, int b0, int b1)
+{
+    const tq_dqn_config *c = &a->cfg;
+    if (c->n_step == 1)
+        tq_replay_fill_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b, idx, b0, b1,
+                           &a->replay);
+    else
+        tq_replay_fill_nstep_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b,
+                                 a->steps_b, idx, b0, b1, &a->replay, c->n_step, c->gamma);
+}
+
 /* The f32 learn step on two threads (exec.h, threads == 2): the work between the draws and
  * the backward runs as two tasks of the host's parallel-for instead of one after the other,
  * each with the fast kernels on one thread: first the two halves of the minibatch converted
@@ -483,13 +501,30 @@ static void sample_task(void *arg, int t)
     const learn_job *j = arg;
     tq_dqn *a = j->a;
     const int n = a->cfg.batch;
-    tq_replay_fill_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b, j->idx,
-                       n * t / 2, n * (t + 1) / 2, &a->replay);
+    fill_rows(a, j->idx, n * t / 2, n * (t + 1) / 2);
 }
 
 static int learn_two_tasks(const tq_dqn *a)
 {
     return tq_exec_tasks(a->exec) == 2;
+}
+
+/* n-step targets: row i bootstraps gamma^m (m = steps_b[i], the powers in float as the
+ * replay's return sums them) from the target network's max on s' (plain) or its value of the
+ * online network's choice (double DQN) */
+static void td_targets_nstep(tq_dqn *a)
+{
+    const tq_dqn_config *c = &a->cfg;
+    const int A = TQ_NET_N_ACTIONS;
+    float gpow[TQ_REPLAY_MAX_NSTEP + 1];
+    gpow[0] = 1.0f;
+    for (int m = 1; m <= c->n_step; m++)
+        gpow[m] = gpow[m - 1] * c->gamma;
+    for (int i = 0; i < c->batch; i++) {
+        const float *qn = a->q_next + (size_t)i * A;
+        int best = c->double_dqn ? argmax(a->q + (size_t)i * A, A) : argmax(qn, A);
+        a->target_b[i] = a->reward_b[i] + (a->done_b[i] ? 0.0f : gpow[a->steps_b[i]] * qn[best]);
+    }
 }
 
 /* the TD targets from q_next = target(s'): eq. 8, or with double DQN the target network's
@@ -498,6 +533,10 @@ static void td_targets(tq_dqn *a)
 {
     const tq_dqn_config *c = &a->cfg;
     const int A = TQ_NET_N_ACTIONS;
+    if (c->n_step > 1) {
+        td_targets_nstep(a);
+        return;
+    }
     if (!c->double_dqn) {
         tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, c->gamma, c->batch, A);
         return;
@@ -524,6 +563,11 @@ static tq_status learn_forwards(tq_dqn *a)
             return st;
         learn_job j = {a, idx};
         a->exec->parallel_for(a->exec->pool, sample_task, &j, 2);
+    } else if (c->n_step > 1) {
+        uint64_t idx[TQ_MAX_BATCH];
+        if ((st = tq_replay_sample_idx(idx, &a->replay, &a->rng, n)) != TQ_OK)
+            return st;
+        fill_rows(a, idx, 0, n);
     } else if ((st = tq_replay_sample_f32(a->bs, a->bs_next, a->action_b, a->reward_b,
                                           a->done_b, NULL, &a->replay, &a->rng, n)) != TQ_OK) {
         return st;

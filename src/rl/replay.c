@@ -160,6 +160,47 @@ static void fill_one(float *s, float *s_next, uint8_t *action, float *reward, ui
     done[b] = rb->done[k];
 }
 
+/* steps m of transition i's n-step window: it ends at the n-th step or where the next entry
+ * has no action: its episode's last frame (after a termination, which closes the episode, or
+ * a truncation) or the newest entry */
+static int window(const tq_replay *rb, uint64_t i, int n_step)
+{
+    int m = 1;
+    while (m < n_step && rb->action[slot(rb, i + (uint64_t)m)] != TQ_REPLAY_NO_ACTION)
+        m++;
+    return m;
+}
+
+static void fill_nstep(float *s, float *s_next, uint8_t *action, float *reward, uint8_t *done,
+                       uint8_t *steps, const tq_replay *rb, uint64_t i, int b, int n_step,
+                       float gamma)
+{
+    const int m = window(rb, i, n_step);
+    if (m == 1) {
+        fill_one(s, s_next, action, reward, done, rb, i, b);
+        steps[b] = 1;
+        return;
+    }
+    const uint8_t *f[TQ_PP_STACK], *fn[TQ_PP_STACK];
+    tq_status st = tq_replay_stack(f, rb, i);
+    TQ_ASSERT(st == TQ_OK);
+    tq_frames_to_f32(s + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, f);
+    st = tq_replay_stack(fn, rb, i + (uint64_t)m);
+    TQ_ASSERT(st == TQ_OK);
+    (void)st;
+    tq_frames_to_f32(s_next + (size_t)b * TQ_PP_STACK * TQ_PP_FRAME, fn);
+    /* r_i + g r_(i+1) + ... + g^(m-1) r_(i+m-1), summed oldest first in float */
+    float r = rb->reward[slot(rb, i)], g = 1.0f;
+    for (int j = 1; j < m; j++) {
+        g *= gamma;
+        r += g * rb->reward[slot(rb, i + (uint64_t)j)];
+    }
+    action[b] = rb->action[slot(rb, i)];
+    reward[b] = r;
+    done[b] = rb->done[slot(rb, i + (uint64_t)m - 1)];
+    steps[b] = (uint8_t)m;
+}
+
 tq_status tq_replay_sample_f32(float *s, float *s_next, uint8_t *action, float *reward,
                                uint8_t *done, uint64_t *idx, tq_replay *rb, tq_rng *rng, int n)
 {
@@ -185,6 +226,16 @@ void tq_replay_fill_f32(float *s, float *s_next, uint8_t *action, float *reward,
     TQ_ASSERT(s && s_next && action && reward && done && idx && rb && 0 <= b0 && b0 <= b1);
     for (int b = b0; b < b1; b++)
         fill_one(s, s_next, action, reward, done, rb, idx[b], b);
+}
+
+void tq_replay_fill_nstep_f32(float *s, float *s_next, uint8_t *action, float *reward,
+                              uint8_t *done, uint8_t *steps, const uint64_t *idx, int b0, int b1,
+                              const tq_replay *rb, int n_step, float gamma)
+{
+    TQ_ASSERT(s && s_next && action && reward && done && steps && idx && rb && 0 <= b0 &&
+              b0 <= b1 && 1 <= n_step && n_step <= TQ_REPLAY_MAX_NSTEP);
+    for (int b = b0; b < b1; b++)
+        fill_nstep(s, s_next, action, reward, done, steps, rb, idx[b], b, n_step, gamma);
 }
 
 static void wr32(uint8_t *p, uint32_t v)

@@ -15,7 +15,8 @@
  *     bit 2: the 8 bytes after the prefix are a patch (u32 float index into the blocks, u32
  *            float bits), not part of the checkpoint;
  *     bit 3: a checkpoint peek accepts is also loaded into an agent (replay capacity <= 64);
- *     bit 4: a loaded checkpoint is saved again and must give the same bytes.
+ *     bit 4: a loaded checkpoint is saved again and must give the same bytes (a version-1
+ *            f32 one: those bytes as version 2, n_step 1 inserted after the config).
  * Checked: peek and load return only their documented codes with a message; what peek accepts
  * is consistent (config in range, records inside the buffer and the replay window); a loaded
  * agent (f32 or fx) is between episodes, holds exactly the checkpoint's records, with actions
@@ -28,7 +29,11 @@
 #include "tinyq/checkpoint.h"
 #include "../../tools/tinyq/train_cfg.c"
 
-#define PREFIX (TQ_CHECKPOINT_HEADER + 76 + 72) /* header, config, counters/RNG/bookkeeping */
+/* header, config, counters/RNG/bookkeeping; the f32 format's version 2 has n_step (u32) after
+ * the config, version 1 (still read) and the fx format none */
+#define PREFIX_V1 (TQ_CHECKPOINT_HEADER + 76 + 72)
+#define PREFIX (PREFIX_V1 + 4)
+#define NSTEP_AT (TQ_CHECKPOINT_HEADER + 76)
 #define PARAM_BYTES ((size_t)16 * TQ_NET_N_PARAMS)
 /* fx: i32 reward exponent, 4 x 8 i32 exponents, u32 + 2 x u64 Adam state, u64 clamped count,
  * then the int16 online/target and int32 m/r blocks */
@@ -93,6 +98,12 @@ static void check_params(const tq_dqn *a, const uint8_t *blocks)
                           (size_t)4 * TQ_NET_N_PARAMS) == 0);
 }
 
+/* bytes before the parameter blocks of a checkpoint of this version and format */
+static size_t prefix_of(uint32_t version, tq_numeric numeric)
+{
+    return numeric == TQ_NUMERIC_F32 && version != TQ_CHECKPOINT_VERSION_1 ? PREFIX : PREFIX_V1;
+}
+
 static void check_loaded(const tq_dqn *a, const tq_checkpoint_info *info, const uint8_t *buf,
                          size_t size, int resave)
 {
@@ -100,7 +111,7 @@ static void check_loaded(const tq_dqn *a, const tq_checkpoint_info *info, const 
     FUZZ_CHECK(a->replay.total == info->replay_total);
     FUZZ_CHECK(tq_replay_size(&a->replay) == info->replay_size);
     if (info->numeric == TQ_NUMERIC_F32)
-        check_params(a, buf + PREFIX);
+        check_params(a, buf + prefix_of(info->version, info->numeric));
     const uint8_t *recs = buf + size - 4 - info->n_records * TQ_REPLAY_RECORD_BYTES;
     static uint8_t rec[TQ_REPLAY_RECORD_BYTES];
     for (uint64_t i = 0; i < info->n_records; i++) {
@@ -114,8 +125,20 @@ static void check_loaded(const tq_dqn *a, const tq_checkpoint_info *info, const 
         tq_status st = tq_checkpoint_save(again, &w, a, info->user, info->user_bytes,
                                           info->rec_first, info->n_records, crc_zero,
                                           sizeof again);
-        FUZZ_CHECK(st == TQ_OK && w == size);
-        FUZZ_CHECK(memcmp(again, buf, size) == 0);
+        if (info->numeric == TQ_NUMERIC_F32 && info->version == TQ_CHECKPOINT_VERSION_1) {
+            /* saved as version 2: the same bytes with n_step 1 after the config */
+            FUZZ_CHECK(st == TQ_OK && w == size + 4);
+            FUZZ_CHECK(memcmp(again, buf, 8) == 0 && again[8] == TQ_CHECKPOINT_VERSION &&
+                       memcmp(again + 9, buf + 9, 7) == 0);
+            FUZZ_CHECK(memcmp(again + TQ_CHECKPOINT_HEADER, buf + TQ_CHECKPOINT_HEADER,
+                              NSTEP_AT - TQ_CHECKPOINT_HEADER) == 0);
+            FUZZ_CHECK(again[NSTEP_AT] == 1 && !again[NSTEP_AT + 1] && !again[NSTEP_AT + 2] &&
+                       !again[NSTEP_AT + 3]);
+            FUZZ_CHECK(memcmp(again + NSTEP_AT + 4, buf + NSTEP_AT, size - NSTEP_AT) == 0);
+        } else {
+            FUZZ_CHECK(st == TQ_OK && w == size);
+            FUZZ_CHECK(memcmp(again, buf, size) == 0);
+        }
     }
 }
 
@@ -135,7 +158,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (m & 1) {
         if (size >= 16 && data[12] == TQ_CHECKPOINT_TAG_FX && !data[13] && !data[14] &&
             !data[15])
-            head = PREFIX + FX_HEAD, zeros = FX_BLOCK_BYTES;
+            head = PREFIX_V1 + FX_HEAD, zeros = FX_BLOCK_BYTES;
+        else if (size >= 12 && data[8] == TQ_CHECKPOINT_VERSION_1 && !data[9] && !data[10] &&
+                 !data[11])
+            head = PREFIX_V1; /* the f32 format before n_step */
         if (size < head)
             return 0;
         const uint8_t *tail = data + head;

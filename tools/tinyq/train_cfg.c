@@ -48,6 +48,9 @@ static const key keys[] = {
     {"grad_clip", K_F32, D(grad_clip), 0, 0, "global gradient-norm clip, >= 0 (0 off)"},
     {"double_dqn", K_INT, D(double_dqn), 0, 1, "1: double DQN target, 0: eq. 8"},
     {"action_repeat", K_INT, D(action_repeat), 1, 64, "frames per action, 1..64"},
+    {"n_step", K_INT, D(n_step), 1, TQ_REPLAY_MAX_NSTEP,
+     "agent steps summed in each TD target's return before it bootstraps, 1..16 (1: one-step "
+     "targets, the paper's; numeric f32 only)"},
     {"no_reward_steps", K_U32, D(no_reward_steps), 0, U31,
      "early end after this many agent steps without positive reward (0 off)"},
     {"max_episode_steps", K_LONG, T(max_episode_steps), 0, 100000000,
@@ -274,6 +277,11 @@ int train_cfg_check(const train_cfg *c, char *err, size_t errcap)
         snprintf(err, errcap, "epsilon_late_to out of range (in [0, 1])");
         return 0;
     }
+    if (c->dqn.n_step != 1 && c->dqn.numeric == TQ_NUMERIC_FX) {
+        snprintf(err, errcap, "n_step = %d applies only to numeric = f32 (the fixed-point "
+                              "learner has one-step targets)", c->dqn.n_step);
+        return 0;
+    }
     if (tq_dqn_config_check(&c->dqn, &field) == TQ_OK) {
         /* numeric fx: every rate of the schedule must be representable */
         train_cfg t = *c;
@@ -441,6 +449,8 @@ void train_cfg_write(FILE *f, const train_cfg *c)
             continue; /* meaningless for this numeric format (train_cfg_check refuses it) */
         if (c->eps_late_from == 0 && strncmp(k->name, "epsilon_late_", 13) == 0)
             continue; /* off: the file stays the one of a run without the phase */
+        if (c->dqn.n_step == 1 && strcmp(k->name, "n_step") == 0)
+            continue; /* one-step targets: the file of a run before the key existed */
         fprintf(f, "%s = ", k->name);
         switch (k->type) {
         case K_F32: fprintf(f, "%.9g\n", (double)*(const float *)(const void *)p); break;
