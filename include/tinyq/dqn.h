@@ -130,7 +130,7 @@ typedef struct tq_dqn {
     float *q, *q_next, *dq;   /* (batch, 5) */
     float *reward_b, *target_b; /* (batch) */
     uint8_t *action_b, *done_b; /* (batch) */
-    uint8_t *steps_b;         /* (batch) each row's n-step window m (n_step > 1) */
+    uint8_t *steps_b;         /* (batch) each row's n-step window m (1 with n_step 1) */
     uint8_t *frame;           /* (84, 84) the last preprocessed frame */
     tq_frame_stack *stack;    /* the current stack */
     tq_replay replay;

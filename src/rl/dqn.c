@@ -469,16 +469,12 @@ static tq_status learn_fx(float *loss, float *grad_norm, tq_dqn *a)
     return TQ_OK;
 }
 
-/* rows b0..b1-1 of the minibatch drawn as idx: one-step (tq_replay_fill_f32) or n-step */
+/* rows b0..b1-1 of the minibatch drawn as idx: s, s', action, return, done and window
+ * (n_step 1: tq_replay_fill_f32's rows, every window 1) */
 static void fill_rows(tq_dqn *a, const uint64_t *idx, int b0, int b1)
 {
-    const tq_dqn_config *c = &a->cfg;
-    if (c->n_step == 1)
-        tq_replay_fill_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b, idx, b0, b1,
-                           &a->replay);
-    else
-        tq_replay_fill_nstep_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b,
-                                 a->steps_b, idx, b0, b1, &a->replay, c->n_step, c->gamma);
+    tq_replay_fill_nstep_f32(a->bs, a->bs_next, a->action_b, a->reward_b, a->done_b, a->steps_b,
+                             idx, b0, b1, &a->replay, a->cfg.n_step, a->cfg.gamma);
 }
 
 /* The f32 learn step on two threads (exec.h, threads == 2): the work between the draws and
@@ -495,7 +491,7 @@ typedef struct learn_job {
     const uint64_t *idx;
 } learn_job;
 
-/* half t of the minibatch: s, s', action, reward, done as tq_replay_sample_f32 fills them */
+/* half t of the minibatch */
 static void sample_task(void *arg, int t)
 {
     const learn_job *j = arg;
@@ -509,13 +505,18 @@ static int learn_two_tasks(const tq_dqn *a)
     return tq_exec_tasks(a->exec) == 2;
 }
 
-/* n-step targets: row i bootstraps gamma^m (m = steps_b[i], the powers in float as the
- * replay's return sums them) from the target network's max on s' (plain) or its value of the
- * online network's choice (double DQN) */
-static void td_targets_nstep(tq_dqn *a)
+/* the TD targets from q_next = target(s'): eq. 8, or with double DQN the target network's
+ * value of the online network's choice on s' (q = online(s')); row i bootstraps gamma^m, m =
+ * steps_b[i] its n-step window (the powers in float as the replay's return sums them; m = 1:
+ * gamma itself) */
+static void td_targets(tq_dqn *a)
 {
     const tq_dqn_config *c = &a->cfg;
     const int A = TQ_NET_N_ACTIONS;
+    if (!c->double_dqn && c->n_step == 1) {
+        tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, c->gamma, c->batch, A);
+        return;
+    }
     float gpow[TQ_REPLAY_MAX_NSTEP + 1];
     gpow[0] = 1.0f;
     for (int m = 1; m <= c->n_step; m++)
@@ -527,50 +528,23 @@ static void td_targets_nstep(tq_dqn *a)
     }
 }
 
-/* the TD targets from q_next = target(s'): eq. 8, or with double DQN the target network's
- * value of the online network's choice on s' (q = online(s')) */
-static void td_targets(tq_dqn *a)
-{
-    const tq_dqn_config *c = &a->cfg;
-    const int A = TQ_NET_N_ACTIONS;
-    if (c->n_step > 1) {
-        td_targets_nstep(a);
-        return;
-    }
-    if (!c->double_dqn) {
-        tq_td_target_f32(a->target_b, a->q_next, a->reward_b, a->done_b, c->gamma, c->batch, A);
-        return;
-    }
-    for (int i = 0; i < c->batch; i++) {
-        int best = argmax(a->q + (size_t)i * A, A);
-        float v = a->q_next[(size_t)i * A + best];
-        a->target_b[i] = a->reward_b[i] + (a->done_b[i] ? 0.0f : c->gamma * v);
-    }
-}
-
-/* the minibatch (on two tasks with two threads: the draws first, on this thread, in
- * tq_replay_sample_f32's order, then learn_job's halves), the target network's forward on s'
+/* the minibatch (the draws on this thread in tq_replay_sample_f32's order, the rows filled
+ * here or, with two threads, as learn_job's halves), the target network's forward on s'
  * beside the online network's on s (plain DQN) or on s' (double DQN's choice; its forward on
  * s follows and overwrites those activations), and the TD targets */
 static tq_status learn_forwards(tq_dqn *a)
 {
     const tq_dqn_config *c = &a->cfg;
     const int n = c->batch;
-    tq_status st;
+    uint64_t idx[TQ_MAX_BATCH];
+    tq_status st = tq_replay_sample_idx(idx, &a->replay, &a->rng, n);
+    if (st != TQ_OK)
+        return st;
     if (learn_two_tasks(a)) {
-        uint64_t idx[TQ_MAX_BATCH];
-        if ((st = tq_replay_sample_idx(idx, &a->replay, &a->rng, n)) != TQ_OK)
-            return st;
         learn_job j = {a, idx};
         a->exec->parallel_for(a->exec->pool, sample_task, &j, 2);
-    } else if (c->n_step > 1) {
-        uint64_t idx[TQ_MAX_BATCH];
-        if ((st = tq_replay_sample_idx(idx, &a->replay, &a->rng, n)) != TQ_OK)
-            return st;
+    } else {
         fill_rows(a, idx, 0, n);
-    } else if ((st = tq_replay_sample_f32(a->bs, a->bs_next, a->action_b, a->reward_b,
-                                          a->done_b, NULL, &a->replay, &a->rng, n)) != TQ_OK) {
-        return st;
     }
     if ((st = net_forward2(a, c->double_dqn ? a->bs_next : a->bs, n)) != TQ_OK)
         return st;
