@@ -93,7 +93,7 @@ static void test_round_trip_continues_identically(void **state)
     assert_int_equal(tq_checkpoint_peek(&info, &what, bad, written, zcrc), TQ_ERR_FORMAT);
     assert_non_null(strstr(what, "magic"));
     memcpy(bad, buf, written);
-    bad[8] = 3; /* version 3, CRC made valid again */
+    bad[8] = TQ_CHECKPOINT_VERSION + 1; /* a version to come, CRC made valid again */
     uint32_t crc = zcrc(0, bad, written - 4);
     for (int k = 0; k < 4; k++)
         bad[written - 4 + (size_t)k] = (uint8_t)(crc >> (8 * k));
@@ -133,15 +133,16 @@ static void set_crc(uint8_t *b, size_t n)
         b[n - 4 + (size_t)k] = (uint8_t)(crc >> (8 * k));
 }
 
-/* the bytes of a version-1 file from a version-2 one of an n_step 1 agent: the u32 n_step
- * after the 19-word config removed, version and body length set, CRC recomputed */
-static size_t to_version1(uint8_t *dst, const uint8_t *src, size_t n)
+/* the bytes of an older file from a version-3 one of an n_step 1 agent without terminal
+ * early ends: version 2 without the u32 early_end_terminal after n_step, version 1 without
+ * n_step either; version and body length set, CRC recomputed */
+static size_t to_older(uint8_t *dst, const uint8_t *src, size_t n, int version)
 {
-    const size_t at = TQ_CHECKPOINT_HEADER + 4 * 19;
+    const size_t drop = version == 1 ? 8 : 4, at = TQ_CHECKPOINT_HEADER + 4 * 19 + 8 - drop;
     memcpy(dst, src, at);
-    memcpy(dst + at, src + at + 4, n - at - 4);
-    n -= 4;
-    dst[8] = 1;
+    memcpy(dst + at, src + at + drop, n - at - drop);
+    n -= drop;
+    dst[8] = (uint8_t)version;
     uint64_t body = n - TQ_CHECKPOINT_HEADER - 4;
     for (int k = 0; k < 8; k++)
         dst[16 + k] = (uint8_t)(body >> (8 * k));
@@ -169,17 +170,45 @@ static void test_versions_and_n_step(void **state)
     assert_int_equal(buf[8], TQ_CHECKPOINT_VERSION);
     tq_checkpoint_info info;
     const char *what = NULL;
-    size_t n1 = to_version1(old, buf, written);
-    assert_int_equal(tq_checkpoint_peek(&info, &what, old, n1, zcrc), TQ_OK);
-    assert_int_equal(info.version, 1);
-    assert_int_equal(info.cfg.n_step, 1);
-    assert_int_equal(tq_checkpoint_load(&b, &what, old, n1, zcrc), TQ_OK);
-    assert_memory_equal(a.online, b.online, (size_t)TQ_NET_N_PARAMS * 4);
-    assert_int_equal(b.replay.total, a.replay.total);
+    for (int v = 1; v <= 2; v++) { /* older versions load: n_step 1, truncating early ends */
+        size_t n1 = to_older(old, buf, written, v);
+        assert_int_equal(tq_checkpoint_peek(&info, &what, old, n1, zcrc), TQ_OK);
+        assert_int_equal(info.version, v);
+        assert_int_equal(info.cfg.n_step, 1);
+        assert_int_equal(info.cfg.early_end_terminal, 0);
+        memset(b.online, 0, (size_t)TQ_NET_N_PARAMS * 4);
+        assert_int_equal(tq_checkpoint_load(&b, &what, old, n1, zcrc), TQ_OK);
+        assert_memory_equal(a.online, b.online, (size_t)TQ_NET_N_PARAMS * 4);
+        assert_int_equal(b.replay.total, a.replay.total);
+    }
+    /* early_end_terminal travels in version 3, and must match the agent's */
+    assert_int_equal(tq_dqn_set_early_end_terminal(&a, 1), TQ_OK);
+    assert_int_equal(tq_checkpoint_save(buf, &written, &a, NULL, 0, a.replay.total - size, size,
+                                        zcrc, cap),
+                     TQ_OK);
+    assert_int_equal(tq_checkpoint_peek(&info, &what, buf, written, zcrc), TQ_OK);
+    assert_int_equal(info.cfg.early_end_terminal, 1);
+    assert_int_equal(tq_checkpoint_load(&b, &what, buf, written, zcrc), TQ_ERR_ARG);
+    assert_non_null(strstr(what, "config"));
+    assert_int_equal(tq_dqn_set_early_end_terminal(&b, 1), TQ_OK);
+    assert_int_equal(tq_checkpoint_load(&b, &what, buf, written, zcrc), TQ_OK);
+    const size_t at_eet = TQ_CHECKPOINT_HEADER + 4 * 19 + 4;
+    buf[at_eet] = 2; /* neither 0 nor 1 */
+    set_crc(buf, written);
+    assert_int_equal(tq_checkpoint_peek(&info, &what, buf, written, zcrc), TQ_ERR_FORMAT);
+    assert_non_null(strstr(what, "config out of range"));
+    buf[at_eet] = 0;
+    buf[at_eet + 3] = 1; /* 2^24: not a 1 either */
+    set_crc(buf, written);
+    assert_int_equal(tq_checkpoint_peek(&info, &what, buf, written, zcrc), TQ_ERR_FORMAT);
+    assert_int_equal(tq_dqn_set_early_end_terminal(&a, 0), TQ_OK);
+    assert_int_equal(tq_checkpoint_save(buf, &written, &a, NULL, 0, a.replay.total - size, size,
+                                        zcrc, cap),
+                     TQ_OK);
     /* an n_step 1 checkpoint is not an n_step 3 agent's */
     assert_int_equal(tq_checkpoint_load(&d, &what, buf, written, zcrc), TQ_ERR_ARG);
     assert_non_null(strstr(what, "config"));
-    /* n_step 3 round-trips in version 2 */
+    /* n_step 3 round-trips in version 3 */
     tqt_dqn_episodes(&d, &env, 30, 2);
     size = tq_replay_size(&d.replay);
     assert_int_equal(tq_checkpoint_save(buf, &written, &d, NULL, 0, d.replay.total - size, size,

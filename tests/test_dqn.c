@@ -122,6 +122,19 @@ static void test_repeat_early_end_termination(void **state)
     assert_int_equal(info.terminated, 1);
     assert_int_equal(info.done, 1);
     assert_int_equal(a.replay.done[(a.replay.total - 2) % c.replay_capacity], 1);
+    /* early_end_terminal: the same early end stored as a termination (done 1), the steps
+     * before it still not */
+    assert_int_equal(tq_dqn_set_early_end_terminal(&a, 1), TQ_OK);
+    e.zero_reward = 1;
+    e.terminate_at = 0;
+    assert_int_equal(tq_dqn_episode_begin(&a, &env, 7, 1), TQ_OK);
+    for (int k = 1; k <= 4; k++) {
+        assert_int_equal(tq_dqn_episode_step(&info, &a, &env), TQ_OK);
+        assert_int_equal(info.early_end, k == 4);
+        assert_int_equal(info.terminated, 0);
+        assert_int_equal(a.replay.done[(a.replay.total - 2) % c.replay_capacity], k == 4);
+    }
+    assert_int_equal(info.done, 1);
     free(mem);
 }
 
@@ -262,6 +275,16 @@ static void test_config(void **state)
     b.action_repeat = 0;
     assert_int_equal(tq_dqn_config_check(&b, &field), TQ_ERR_ARG);
     assert_string_equal(field, "action_repeat");
+    assert_int_equal(c.early_end_terminal, 0);
+    b = c;
+    b.early_end_terminal = 2;
+    assert_int_equal(tq_dqn_config_check(&b, &field), TQ_ERR_ARG);
+    assert_string_equal(field, "early_end_terminal");
+    b.early_end_terminal = 1;
+    assert_int_equal(tq_dqn_config_check(&b, &field), TQ_OK);
+    b.numeric = TQ_NUMERIC_FX; /* its checkpoint format has no place for the flag */
+    assert_int_equal(tq_dqn_config_check(&b, &field), TQ_ERR_ARG);
+    assert_string_equal(field, "early_end_terminal");
     /* epsilon schedule */
     tq_dqn a;
     memset(&a, 0, sizeof a);
@@ -292,6 +315,12 @@ static void test_config(void **state)
     assert_int_equal(tq_dqn_set_lr(&a, -1e-4f), TQ_ERR_ARG);
     assert_true(a.cfg.adam.lr == 2.5e-5f);
     assert_int_equal(tq_dqn_set_lr(NULL, 1e-4f), TQ_ERR_ARG);
+    /* terminal early ends: 0 or 1, else refused with the agent unchanged */
+    assert_int_equal(tq_dqn_set_early_end_terminal(&a, 1), TQ_OK);
+    assert_int_equal(tq_dqn_set_early_end_terminal(&a, 2), TQ_ERR_ARG);
+    assert_int_equal(a.cfg.early_end_terminal, 1);
+    assert_int_equal(tq_dqn_set_early_end_terminal(&a, 0), TQ_OK);
+    assert_int_equal(a.cfg.early_end_terminal, 0);
     /* the late epsilon phase: the end value moves, the decay's line aims at it; a value
      * outside [0, 1] is refused with the agent unchanged */
     a.agent_steps = s.eps_decay_steps / 2;

@@ -402,6 +402,69 @@ static void test_epsilon_late(void **state)
     expect_err("invalid value for epsilon_late_episodes: '0'");
 }
 
+/* early_end_terminal_from: from that episode on an early end (no_reward_steps) is stored as a
+ * termination, so the learning differs once one is drawn; given at a resume after the
+ * checkpoint, the uninterrupted run; at or before it, refused; numeric fx refused. */
+static void test_early_end_terminal(void **state)
+{
+    (void)state;
+#define EARLY TINY " --no_reward_steps 2 --learning_starts 4"
+    assert_int_equal(tq("train --episodes 4 --out eeb --seed 3 " EARLY), 0);
+    assert_int_equal(tq("train --episodes 4 --out eet --seed 3 " EARLY
+                        " --early_end_terminal_from 2"), 0);
+    /* the episodes of these runs end early (at 3 agent steps, 6 frames, not 40) */
+    char *lg;
+    read_file("eeb/log.csv", &lg);
+    assert_non_null(lg);
+    long frames_prev = 0, early = 0;
+    for (const char *p = strchr(lg, '\n'); p && p[1]; p = strchr(p + 1, '\n')) {
+        long ep, frames;
+        assert_int_equal(sscanf(p + 1, "%ld,%ld", &ep, &frames), 2);
+        early += frames - frames_prev < 40;
+        frames_prev = frames;
+    }
+    free(lg);
+    assert_true(early >= 3);
+    same_head("eeb/log.csv", "eet/log.csv", 2); /* header and episode 1 */
+    files_differ("eeb/model.safetensors", "eet/model.safetensors");
+    char *c;
+    read_file("eet/config.txt", &c);
+    assert_non_null(strstr(c, "early_end_terminal_from = 2\n"));
+    free(c);
+    read_file("eeb/config.txt", &c);
+    assert_null(strstr(c, "early_end_terminal")); /* off: not written, the file of an older run */
+    free(c);
+    /* given when resuming the plain run after episode 2 (checkpoint_every 2): the same run
+     * as switched on from 3 uninterrupted */
+    assert_int_equal(tq("train --episodes 4 --out ee3 --seed 3 " EARLY
+                        " --early_end_terminal_from 3"), 0);
+    files_differ("eeb/model.safetensors", "ee3/model.safetensors");
+    assert_int_equal(tq("train --episodes 2 --out eer --seed 3 " EARLY), 0);
+    assert_int_equal(tq("train --resume eer --episodes 4 --early_end_terminal_from 3"), 0);
+    same_file("ee3/log.csv", "eer/log.csv");
+    same_file("ee3/model.safetensors", "eer/model.safetensors");
+    same_file("ee3/config.txt", "eer/config.txt");
+    /* stopped after it began and resumed: the same */
+    assert_int_equal(tq("train --episodes 3 --out eeq --seed 3 " EARLY
+                        " --early_end_terminal_from 2"), 0);
+    assert_int_equal(tq("train --resume eeq --episodes 4"), 0);
+    same_file("eet/log.csv", "eeq/log.csv");
+    same_file("eet/model.safetensors", "eeq/model.safetensors");
+    /* refusals */
+    assert_int_equal(tq("train --episodes 2 --out eeo --seed 3 " EARLY), 0);
+    assert_int_equal(tq("train --resume eeo --episodes 4 --early_end_terminal_from 2"), 1);
+    expect_err("--early_end_terminal_from 2: eeo's checkpoint holds 2 episodes trained at "
+               "early_end_terminal 0; a resumed run's switch to terminal early ends must begin "
+               "after them (--early_end_terminal_from 3 or later)");
+    assert_int_equal(tq("train --resume eeq --episodes 5 --early_end_terminal_from 9"), 1);
+    expect_err("the switch to terminal early ends of eeq began at episode 2, before its "
+               "checkpoint's 4");
+    assert_int_equal(tq("train --episodes 1 --out bad --numeric fx --early_end_terminal_from 2 "
+                        TINY), 2);
+    expect_err("early_end_terminal_from = 2 applies only to numeric = f32");
+#undef EARLY
+}
+
 static int isa_run(const char *isa, const char *out)
 {
     char prefix[64];
@@ -1090,6 +1153,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_isa_env),
         cmocka_unit_test(test_lr_schedule),
         cmocka_unit_test(test_epsilon_late),
+        cmocka_unit_test(test_early_end_terminal),
         cmocka_unit_test(test_keep_models),
         cmocka_unit_test(test_sigint_then_resume),
         cmocka_unit_test(test_bad_options_and_config),

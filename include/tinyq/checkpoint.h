@@ -9,7 +9,8 @@
  *   12  u32 format tag: TQ_CHECKPOINT_TAG_F32 (0; version TQ_CHECKPOINT_VERSION) or
  *       TQ_CHECKPOINT_TAG_FX (1; version TQ_CHECKPOINT_FX_VERSION)
  *   16  u64 body bytes B
- *   24  body: config (f32 version 2: then u32 n_step; version 1 had none), counters, RNG,
+ *   24  body: config (f32 version 3: then u32 n_step and u32 early_end_terminal; version 2
+ *       had n_step only, version 1 neither), counters, RNG,
  *       replay bookkeeping, the parameter section, the caller blob (u64 length + bytes), the
  *       records (u64 first logical index, u64 count, count * TQ_REPLAY_RECORD_BYTES)
  *   24+B u32 CRC-32 (zlib's polynomial, the crc32() of zlib) of every byte before it
@@ -42,7 +43,8 @@ extern "C" {
 #endif
 
 #define TQ_CHECKPOINT_MAGIC "TINYQCKP"
-#define TQ_CHECKPOINT_VERSION 2u    /* of the float32 format (tag 0), as written */
+#define TQ_CHECKPOINT_VERSION 3u    /* of the float32 format (tag 0), as written */
+#define TQ_CHECKPOINT_VERSION_2 2u  /* before early_end_terminal: still read (as 0) */
 #define TQ_CHECKPOINT_VERSION_1 1u  /* the float32 format before n_step: still read (n_step 1) */
 #define TQ_CHECKPOINT_FX_VERSION 1u /* of the fixed-point format (tag 1) */
 #define TQ_CHECKPOINT_TAG_F32 0u    /* header word at 12: numeric format of the agent */

@@ -77,6 +77,10 @@ typedef struct tq_dqn_config {
     uint32_t no_reward_steps; /* early end: an episode stops after this many consecutive agent
                                  steps without positive reward, treated as a truncation
                                  (bootstraps); 0 = off (default); 1..2^31 */
+    int early_end_terminal;   /* 1: an early end is stored as a termination instead (its TD
+                                 targets do not bootstrap: a car stuck or driving back over
+                                 visited tiles is worth nothing more); 0 (default); numeric
+                                 f32 only */
     tq_numeric numeric;       /* TQ_NUMERIC_F32 (default) or TQ_NUMERIC_FX: the network, its
                                  learning and the greedy action in fixed point; then lr < 1,
                                  adam_eps <= 2^-10, huber_delta in [2^-16, 65536),
@@ -214,6 +218,9 @@ tq_status tq_dqn_set_lr(tq_dqn *a, float lr);
  * TQ_ERR_ARG (the agent unchanged) for a value outside [0, 1]. A checkpoint keeps the value
  * in force (cfg); loading one needs the same value set first. */
 tq_status tq_dqn_set_eps_end(tq_dqn *a, float eps_end);
+/* Sets cfg.early_end_terminal (0 or 1) for the steps to come, e.g. from a given episode;
+ * TQ_ERR_ARG if the config would be invalid (numeric fx). */
+tq_status tq_dqn_set_early_end_terminal(tq_dqn *a, int on);
 
 /* Copies the online weights to the target network. */
 void tq_dqn_sync_target(tq_dqn *a);

@@ -181,16 +181,18 @@ static int cfg_equal(const tq_dqn_config *a, const tq_dqn_config *b)
     cur cx = {x, NULL, 0, sizeof x, 0}, cy = {y, NULL, 0, sizeof y, 0};
     put_cfg(&cx, a);
     put_cfg(&cy, b);
-    return cx.at == cy.at && memcmp(x, y, cx.at) == 0 && a->n_step == b->n_step;
+    return cx.at == cy.at && memcmp(x, y, cx.at) == 0 && a->n_step == b->n_step &&
+           a->early_end_terminal == b->early_end_terminal;
 }
 
-/* f32 version 2 keeps n_step after the common config (version 1: none, n_step 1); the fx
- * format has no n_step (fx learns one-step targets only) */
-#define F32_NSTEP_BYTES 4u
+/* f32 version 3 keeps n_step and early_end_terminal after the common config (version 2:
+ * n_step only, early ends truncations; version 1: neither, n_step 1); the fx format has
+ * neither (fx learns one-step targets only, early ends truncations) */
+#define F32_EXTRA_BYTES 8u
 
 static size_t size_tag(uint32_t tag, size_t user_bytes, uint64_t n_records)
 {
-    const size_t nstep = tag == TQ_CHECKPOINT_TAG_F32 ? F32_NSTEP_BYTES : 0;
+    const size_t nstep = tag == TQ_CHECKPOINT_TAG_F32 ? F32_EXTRA_BYTES : 0;
     return TQ_CHECKPOINT_HEADER + 4u * 19u + nstep + STATE_BYTES + param_bytes(tag) + 8 +
            user_bytes + 16 + (size_t)n_records * TQ_REPLAY_RECORD_BYTES + 4;
 }
@@ -343,8 +345,10 @@ tq_status tq_checkpoint_save(uint8_t *buf, size_t *written, const tq_dqn *a,
     put_u32(&c, tag);
     put_u64(&c, (uint64_t)(total - TQ_CHECKPOINT_HEADER - 4));
     put_cfg(&c, &a->cfg);
-    if (!fx)
+    if (!fx) {
         put_u32(&c, (uint32_t)a->cfg.n_step);
+        put_u32(&c, (uint32_t)a->cfg.early_end_terminal);
+    }
     /* state */
     put_u32(&c, a->adam_step);
     put_u64(&c, a->agent_steps);
@@ -408,6 +412,7 @@ static tq_status parse(tq_checkpoint_info *info, const char **what, cur *c, cons
     }
     if (tag == TQ_CHECKPOINT_TAG_FX ? info->version != TQ_CHECKPOINT_FX_VERSION
                                     : info->version != TQ_CHECKPOINT_VERSION &&
+                                          info->version != TQ_CHECKPOINT_VERSION_2 &&
                                           info->version != TQ_CHECKPOINT_VERSION_1) {
         w = "checkpoint of another version";
         st = TQ_ERR_UNSUPPORTED;
@@ -429,8 +434,14 @@ static tq_status parse(tq_checkpoint_info *info, const char **what, cur *c, cons
     get_cfg(c, &info->cfg);
     info->cfg.numeric = info->numeric;
     info->cfg.n_step = 1;
-    if (info->numeric == TQ_NUMERIC_F32 && info->version == TQ_CHECKPOINT_VERSION)
+    info->cfg.early_end_terminal = 0;
+    if (info->numeric == TQ_NUMERIC_F32 && info->version >= TQ_CHECKPOINT_VERSION_2)
         info->cfg.n_step = (int)get_u32(c);
+    if (info->numeric == TQ_NUMERIC_F32 && info->version >= TQ_CHECKPOINT_VERSION) {
+        /* a u32 that is not 0 or 1 must not alias a valid flag */
+        uint32_t eet = get_u32(c);
+        info->cfg.early_end_terminal = eet > 1 ? 2 : (int)eet;
+    }
     if (info->numeric == TQ_NUMERIC_FX) {
         /* fx_reward_exp sits after the state fields, before the fx blocks */
         cur t2 = *c;

@@ -64,6 +64,7 @@ tq_dqn_config tq_dqn_default_config(void)
     c.action_repeat = 1;
     c.n_step = 1;
     c.no_reward_steps = 0;
+    c.early_end_terminal = 0;
     c.numeric = TQ_NUMERIC_F32;
     c.fx_reward_exp = -8;
     return c;
@@ -165,6 +166,9 @@ tq_status tq_dqn_config_check(const tq_dqn_config *c, const char **field)
         bad = "n_step";
     else if (c->no_reward_steps > big)
         bad = "no_reward_steps";
+    else if ((c->early_end_terminal != 0 && c->early_end_terminal != 1) ||
+             (c->early_end_terminal && c->numeric == TQ_NUMERIC_FX))
+        bad = "early_end_terminal";
     else if (c->numeric != TQ_NUMERIC_F32 && c->numeric != TQ_NUMERIC_FX)
         bad = "numeric";
     else if (c->fx_reward_exp < TQ_DQN_FX_REWARD_EXP_MIN ||
@@ -608,16 +612,31 @@ tq_status tq_dqn_set_lr(tq_dqn *a, float lr)
     return TQ_OK;
 }
 
+/* the agent's config becomes c if c is valid; else TQ_ERR_ARG and the agent unchanged */
+static tq_status set_config(tq_dqn *a, const tq_dqn_config *c)
+{
+    if (tq_dqn_config_check(c, NULL) != TQ_OK)
+        return TQ_ERR_ARG;
+    a->cfg = *c;
+    return TQ_OK;
+}
+
 tq_status tq_dqn_set_eps_end(tq_dqn *a, float eps_end)
 {
     if (a == NULL)
         return TQ_ERR_ARG;
     tq_dqn_config c = a->cfg;
     c.eps_end = eps_end;
-    if (tq_dqn_config_check(&c, NULL) != TQ_OK)
+    return set_config(a, &c);
+}
+
+tq_status tq_dqn_set_early_end_terminal(tq_dqn *a, int on)
+{
+    if (a == NULL)
         return TQ_ERR_ARG;
-    a->cfg.eps_end = eps_end;
-    return TQ_OK;
+    tq_dqn_config c = a->cfg;
+    c.early_end_terminal = on;
+    return set_config(a, &c);
 }
 
 void tq_dqn_sync_target(tq_dqn *a)
@@ -695,14 +714,15 @@ tq_status tq_dqn_episode_step(tq_dqn_step_info *info, tq_dqn *a, const tq_env *e
     if ((st = observe(a, env)) != TQ_OK)
         return st;
     tq_stack_push(a->stack, a->frame);
-    st = tq_replay_add(&a->replay, info->action, (float)info->reward, info->terminated,
-                       a->frame);
-    if (st != TQ_OK)
-        return st;
     a->steps_no_reward = info->reward > 0.0 ? 0 : a->steps_no_reward + 1;
     if (c->no_reward_steps > 0 && a->steps_no_reward >= c->no_reward_steps &&
         !info->terminated && !info->truncated)
         info->early_end = 1;
+    /* the replay's done flag: a termination, or an early end when it counts as one */
+    const int done_flag = info->terminated || (info->early_end && c->early_end_terminal);
+    st = tq_replay_add(&a->replay, info->action, (float)info->reward, done_flag, a->frame);
+    if (st != TQ_OK)
+        return st;
     info->done = info->terminated || info->truncated || info->early_end;
     if (info->done)
         a->in_episode = 0;

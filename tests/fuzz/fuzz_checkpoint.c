@@ -15,8 +15,9 @@
  *     bit 2: the 8 bytes after the prefix are a patch (u32 float index into the blocks, u32
  *            float bits), not part of the checkpoint;
  *     bit 3: a checkpoint peek accepts is also loaded into an agent (replay capacity <= 64);
- *     bit 4: a loaded checkpoint is saved again and must give the same bytes (a version-1
- *            f32 one: those bytes as version 2, n_step 1 inserted after the config).
+ *     bit 4: a loaded checkpoint is saved again and must give the same bytes (an older f32
+ *            one: those bytes as version 3, n_step 1 (version 1) and early_end_terminal 0
+ *            (versions 1 and 2) inserted after the config).
  * Checked: peek and load return only their documented codes with a message; what peek accepts
  * is consistent (config in range, records inside the buffer and the replay window); a loaded
  * agent (f32 or fx) is between episodes, holds exactly the checkpoint's records, with actions
@@ -29,10 +30,11 @@
 #include "tinyq/checkpoint.h"
 #include "../../tools/tinyq/train_cfg.c"
 
-/* header, config, counters/RNG/bookkeeping; the f32 format's version 2 has n_step (u32) after
- * the config, version 1 (still read) and the fx format none */
+/* header, config, counters/RNG/bookkeeping; the f32 format's version 3 has n_step and
+ * early_end_terminal (u32 each) after the config, version 2 n_step only, version 1 and the fx
+ * format neither */
 #define PREFIX_V1 (TQ_CHECKPOINT_HEADER + 76 + 72)
-#define PREFIX (PREFIX_V1 + 4)
+#define PREFIX (PREFIX_V1 + 8)
 #define NSTEP_AT (TQ_CHECKPOINT_HEADER + 76)
 #define PARAM_BYTES ((size_t)16 * TQ_NET_N_PARAMS)
 /* fx: i32 reward exponent, 4 x 8 i32 exponents, u32 + 2 x u64 Adam state, u64 clamped count,
@@ -101,7 +103,9 @@ static void check_params(const tq_dqn *a, const uint8_t *blocks)
 /* bytes before the parameter blocks of a checkpoint of this version and format */
 static size_t prefix_of(uint32_t version, tq_numeric numeric)
 {
-    return numeric == TQ_NUMERIC_F32 && version != TQ_CHECKPOINT_VERSION_1 ? PREFIX : PREFIX_V1;
+    if (numeric != TQ_NUMERIC_F32 || version == TQ_CHECKPOINT_VERSION_1)
+        return PREFIX_V1;
+    return version == TQ_CHECKPOINT_VERSION_2 ? PREFIX_V1 + 4 : PREFIX;
 }
 
 static void check_loaded(const tq_dqn *a, const tq_checkpoint_info *info, const uint8_t *buf,
@@ -125,16 +129,19 @@ static void check_loaded(const tq_dqn *a, const tq_checkpoint_info *info, const 
         tq_status st = tq_checkpoint_save(again, &w, a, info->user, info->user_bytes,
                                           info->rec_first, info->n_records, crc_zero,
                                           sizeof again);
-        if (info->numeric == TQ_NUMERIC_F32 && info->version == TQ_CHECKPOINT_VERSION_1) {
-            /* saved as version 2: the same bytes with n_step 1 after the config */
-            FUZZ_CHECK(st == TQ_OK && w == size + 4);
+        const size_t added = PREFIX - prefix_of(info->version, info->numeric);
+        if (info->numeric == TQ_NUMERIC_F32 && added > 0) {
+            /* saved as version 3: the same bytes with n_step 1 (version 1) and
+             * early_end_terminal 0 after the config; the body length grows by as much */
+            static const uint8_t ins[8] = {1, 0, 0, 0, 0, 0, 0, 0};
+            const size_t keep = NSTEP_AT + 8 - added; /* bytes before the insertion */
+            FUZZ_CHECK(st == TQ_OK && w == size + added);
             FUZZ_CHECK(memcmp(again, buf, 8) == 0 && again[8] == TQ_CHECKPOINT_VERSION &&
                        memcmp(again + 9, buf + 9, 7) == 0);
             FUZZ_CHECK(memcmp(again + TQ_CHECKPOINT_HEADER, buf + TQ_CHECKPOINT_HEADER,
-                              NSTEP_AT - TQ_CHECKPOINT_HEADER) == 0);
-            FUZZ_CHECK(again[NSTEP_AT] == 1 && !again[NSTEP_AT + 1] && !again[NSTEP_AT + 2] &&
-                       !again[NSTEP_AT + 3]);
-            FUZZ_CHECK(memcmp(again + NSTEP_AT + 4, buf + NSTEP_AT, size - NSTEP_AT) == 0);
+                              keep - TQ_CHECKPOINT_HEADER) == 0);
+            FUZZ_CHECK(memcmp(again + keep, ins + 8 - added, added) == 0);
+            FUZZ_CHECK(memcmp(again + keep + added, buf + keep, size - keep) == 0);
         } else {
             FUZZ_CHECK(st == TQ_OK && w == size);
             FUZZ_CHECK(memcmp(again, buf, size) == 0);
@@ -159,9 +166,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (size >= 16 && data[12] == TQ_CHECKPOINT_TAG_FX && !data[13] && !data[14] &&
             !data[15])
             head = PREFIX_V1 + FX_HEAD, zeros = FX_BLOCK_BYTES;
-        else if (size >= 12 && data[8] == TQ_CHECKPOINT_VERSION_1 && !data[9] && !data[10] &&
-                 !data[11])
-            head = PREFIX_V1; /* the f32 format before n_step */
+        else if (size >= 12 && !data[9] && !data[10] && !data[11] &&
+                 (data[8] == TQ_CHECKPOINT_VERSION_1 || data[8] == TQ_CHECKPOINT_VERSION_2))
+            head = prefix_of(data[8], TQ_NUMERIC_F32); /* an older f32 format */
         if (size < head)
             return 0;
         const uint8_t *tail = data + head;

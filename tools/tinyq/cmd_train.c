@@ -65,7 +65,8 @@ static void train_usage(FILE *f)
                "       tinyq train --resume DIR --episodes N [--threads T] [--keep-models K]\n"
                "                   [--lr_decay_from E --lr_decay_to R --lr_decay_episodes K]\n"
                "                   [--epsilon_late_from E --epsilon_late_to P "
-               "--epsilon_late_episodes K]\n\n"
+               "--epsilon_late_episodes K]\n"
+               "                   [--early_end_terminal_from E]\n\n"
                "Trains the DQN agent on CarRacing-v3 (discrete) for N episodes in all and writes\n"
                "DIR/log.csv, DIR/timing.csv, DIR/config.txt, DIR/model.safetensors, DIR/checkpoint\n"
                "and DIR/replay.bin. --resume continues a stopped run bit-identically (its config\n"
@@ -434,14 +435,16 @@ typedef struct sched_view {
     double before;        /* the value before it */
 } sched_view;
 
-static int sched_views(sched_view v[2], const train_cfg *c)
+static int sched_views(sched_view v[3], const train_cfg *c)
 {
     v[0] = (sched_view){"lr_decay_from", "learning-rate decay", "lr", c->lr_decay_from,
                         c->lr_decay_to, c->lr_decay_episodes, c->dqn.adam.lr};
     v[1] = (sched_view){"epsilon_late_from", "late epsilon phase", "epsilon_end",
                         c->eps_late_from, c->eps_late_to, c->eps_late_episodes,
                         c->dqn.eps_end};
-    return 2;
+    v[2] = (sched_view){"early_end_terminal_from", "switch to terminal early ends",
+                        "early_end_terminal", c->eet_from, 1, 1, 0};
+    return 3;
 }
 
 /* --lr_decay_* / --epsilon_late_* with --resume: the new schedules over the checkpoint's
@@ -463,7 +466,7 @@ static int resume_schedule(run *r, long episode)
         return 0;
     }
     snprintf(e, sizeof e, "%ld", episode);
-    sched_view was[2], now[2];
+    sched_view was[3], now[3];
     int n = sched_views(was, &old);
     (void)sched_views(now, &r->cfg);
     for (int k = 0; k < n; k++) {
@@ -581,6 +584,10 @@ static int resume(run *r)
         free(d);
         return fail("%s: %s", r->p_ck, "epsilon of its late phase out of range");
     }
+    if (tq_dqn_set_early_end_terminal(&r->agent, train_cfg_eet_at(&r->cfg, episode)) != TQ_OK) {
+        free(d);
+        return fail("%s: %s", r->p_ck, "early_end_terminal_from with numeric fx");
+    }
     st = tq_checkpoint_load(&r->agent, &what, d, n, zcrc);
     free(d);
     if (st != TQ_OK)
@@ -664,6 +671,11 @@ static int train_loop(run *r)
         if (st != TQ_OK) {
             fprintf(stderr, "tinyq " CMD ": episode %ld: epsilon_end %g out of range\n", ep,
                     (double)train_cfg_eps_end_at(&r->cfg, ep));
+            return 1;
+        }
+        if (tq_dqn_set_early_end_terminal(a, train_cfg_eet_at(&r->cfg, ep)) != TQ_OK) {
+            fprintf(stderr, "tinyq " CMD ": episode %ld: early_end_terminal_from with numeric "
+                            "fx\n", ep);
             return 1;
         }
         st = tq_dqn_episode_begin(a, &r->tenv, r->cfg.seed + (uint64_t)ep - 1, 1);
@@ -879,7 +891,7 @@ int tq_cmd_train(int argc, char **argv)
                             "checkpoint; give only --resume DIR and --episodes N (and the "
                             "schedules: --lr_decay_from, --lr_decay_to, --lr_decay_episodes, "
                             "--epsilon_late_from, --epsilon_late_to, "
-                            "--epsilon_late_episodes)\n",
+                            "--epsilon_late_episodes, --early_end_terminal_from)\n",
                     config ? "config" : pairs[bad].key);
             goto done;
         }

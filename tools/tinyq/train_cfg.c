@@ -53,6 +53,10 @@ static const key keys[] = {
      "targets, the paper's; numeric f32 only)"},
     {"no_reward_steps", K_U32, D(no_reward_steps), 0, U31,
      "early end after this many agent steps without positive reward (0 off)"},
+    {"early_end_terminal_from", K_LONG, T(eet_from), 0, 1e9,
+     "first episode whose early ends are terminations (TD targets do not bootstrap; "
+     "before: truncations); 0 never; numeric f32 only; a resumed run may set it after its "
+     "checkpoint"},
     {"max_episode_steps", K_LONG, T(max_episode_steps), 0, 100000000,
      "frames before truncation, 0..1e8 (0 none; Gymnasium 1000)"},
     {"renderer", K_CHOICE, T(renderer), 0, 0, "observation renderer: soft or osmesa"},
@@ -111,6 +115,7 @@ train_cfg train_cfg_default(void)
     c.eps_late_from = 0;
     c.eps_late_to = 0.0f;
     c.eps_late_episodes = 1;
+    c.eet_from = 0;
     return c;
 }
 
@@ -138,9 +143,15 @@ float train_cfg_eps_end_at(const train_cfg *c, long episode)
                     episode);
 }
 
+int train_cfg_eet_at(const train_cfg *c, long episode)
+{
+    return c->eet_from > 0 && episode >= c->eet_from;
+}
+
 int train_cfg_key_resumable(const char *name)
 {
-    return strncmp(name, "lr_decay_", 9) == 0 || strncmp(name, "epsilon_late_", 13) == 0;
+    return strncmp(name, "lr_decay_", 9) == 0 || strncmp(name, "epsilon_late_", 13) == 0 ||
+           strcmp(name, "early_end_terminal_from") == 0;
 }
 
 size_t train_cfg_n_keys(void) { return N_KEYS; }
@@ -275,6 +286,11 @@ int train_cfg_check(const train_cfg *c, char *err, size_t errcap)
     }
     if (!(c->eps_late_to >= 0.0f && c->eps_late_to <= 1.0f)) {
         snprintf(err, errcap, "epsilon_late_to out of range (in [0, 1])");
+        return 0;
+    }
+    if (c->eet_from > 0 && c->dqn.numeric == TQ_NUMERIC_FX) {
+        snprintf(err, errcap, "early_end_terminal_from = %ld applies only to numeric = f32 (the "
+                              "fixed-point checkpoint has no place for it)", c->eet_from);
         return 0;
     }
     if (c->dqn.n_step != 1 && c->dqn.numeric == TQ_NUMERIC_FX) {
@@ -451,6 +467,8 @@ void train_cfg_write(FILE *f, const train_cfg *c)
             continue; /* off: the file stays the one of a run without the phase */
         if (c->dqn.n_step == 1 && strcmp(k->name, "n_step") == 0)
             continue; /* one-step targets: the file of a run before the key existed */
+        if (c->eet_from == 0 && strcmp(k->name, "early_end_terminal_from") == 0)
+            continue; /* the same */
         fprintf(f, "%s = ", k->name);
         switch (k->type) {
         case K_F32: fprintf(f, "%.9g\n", (double)*(const float *)(const void *)p); break;

@@ -25,6 +25,8 @@ typedef struct train_cfg {
     float eps_late_to;       /* epsilon_end at the late phase's end, in [0, 1] */
     long eps_late_episodes;  /* episodes of the linear change epsilon_end -> eps_late_to, >= 1 */
     int eps_late_to_set;     /* epsilon_late_to was given (it needs epsilon_late_from) */
+    long eet_from;           /* first episode whose early ends are terminations
+                                (early_end_terminal), 0 (never) or >= 1 */
     int fx_key_set;          /* fx_reward_frac was given (refused unless numeric = fx) */
     int kernels_set;         /* kernels was given */
 } train_cfg;
@@ -69,8 +71,12 @@ float train_cfg_lr_at(const train_cfg *c, long episode);
  * epsilon_late_episodes episodes in the same way as the learning rate's decay. */
 float train_cfg_eps_end_at(const train_cfg *c, long episode);
 
-/* The keys a resumed run may change (the learning-rate schedule and the late epsilon phase):
- * 1 for such a key's name. */
+/* cfg.dqn.early_end_terminal in episode e (from 1): 1 from early_end_terminal_from on (when it
+ * is not 0), 0 before. */
+int train_cfg_eet_at(const train_cfg *c, long episode);
+
+/* The keys a resumed run may change (the learning-rate schedule, the late epsilon phase and
+ * early_end_terminal_from): 1 for such a key's name. */
 int train_cfg_key_resumable(const char *key);
 
 /* Writes every key as "key = value\n", floats so that they read back exactly. */
