@@ -76,7 +76,8 @@ typedef struct tq_dqn_config {
                                  1 (default): one-step targets, eq. 8; numeric f32 only */
     uint32_t no_reward_steps; /* early end: an episode stops after this many consecutive agent
                                  steps without positive reward, treated as a truncation
-                                 (bootstraps); 0 = off (default); 1..2^31 */
+                                 (bootstraps) unless early_end_terminal; 0 = off (default);
+                                 1..2^31 */
     int early_end_terminal;   /* 1: an early end is stored as a termination instead (its TD
                                  targets do not bootstrap: a car stuck or driving back over
                                  visited tiles is worth nothing more); 0 (default); numeric
@@ -219,7 +220,8 @@ tq_status tq_dqn_set_lr(tq_dqn *a, float lr);
  * in force (cfg); loading one needs the same value set first. */
 tq_status tq_dqn_set_eps_end(tq_dqn *a, float eps_end);
 /* Sets cfg.early_end_terminal (0 or 1) for the steps to come, e.g. from a given episode;
- * TQ_ERR_ARG if the config would be invalid (numeric fx). */
+ * TQ_ERR_ARG (the agent unchanged) for another value or with numeric fx. A checkpoint keeps
+ * the value in force; loading one needs the same value set first. */
 tq_status tq_dqn_set_early_end_terminal(tq_dqn *a, int on);
 
 /* Copies the online weights to the target network. */

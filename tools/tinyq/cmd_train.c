@@ -447,11 +447,11 @@ static int sched_views(sched_view v[3], const train_cfg *c)
     return 3;
 }
 
-/* --lr_decay_* / --epsilon_late_* with --resume: the new schedules over the checkpoint's
- * config. A run's own schedule may always be given again; otherwise only a schedule that has
- * not begun by the checkpoint's episode may be changed, and only to one that begins after it:
- * the run then is the uninterrupted run of the new config. 1 when accepted
- * (resume() rewrites config.txt once the checkpoint has loaded). */
+/* --lr_decay_* / --epsilon_late_* / --early_end_terminal_from with --resume: the new
+ * schedules over the checkpoint's config. A run's own schedule may always be given again;
+ * otherwise only a schedule that has not begun by the checkpoint's episode may be changed, and
+ * only to one that begins after it: the run then is the uninterrupted run of the new config.
+ * 1 when accepted (resume() rewrites config.txt once the checkpoint has loaded). */
 static int resume_schedule(run *r, long episode)
 {
     char err[4400], e[32];
