@@ -594,30 +594,28 @@ tq_status tq_dqn_learn(float *loss, float *grad_norm, tq_dqn *a)
     return all_finite_ex(a->online, TQ_NET_N_PARAMS, a->exec) ? TQ_OK : TQ_ERR_RANGE;
 }
 
-tq_status tq_dqn_set_lr(tq_dqn *a, float lr)
-{
-    if (a == NULL)
-        return TQ_ERR_ARG;
-    tq_dqn_config c = a->cfg;
-    c.adam.lr = lr;
-    if (tq_dqn_config_check(&c, NULL) != TQ_OK)
-        return TQ_ERR_ARG;
-    if (c.numeric == TQ_NUMERIC_FX) {
-        tq_dqn_fx_config fx;
-        if (tq_dqn_fx_config_of(&fx, NULL, &c) != TQ_OK)
-            return TQ_ERR_ARG;
-        a->fx.cfg.learn.adam.lr_q32 = fx.learn.adam.lr_q32;
-    }
-    a->cfg.adam.lr = lr;
-    return TQ_OK;
-}
-
 /* the agent's config becomes c if c is valid; else TQ_ERR_ARG and the agent unchanged */
 static tq_status set_config(tq_dqn *a, const tq_dqn_config *c)
 {
     if (tq_dqn_config_check(c, NULL) != TQ_OK)
         return TQ_ERR_ARG;
     a->cfg = *c;
+    return TQ_OK;
+}
+
+tq_status tq_dqn_set_lr(tq_dqn *a, float lr)
+{
+    if (a == NULL)
+        return TQ_ERR_ARG;
+    tq_dqn_config c = a->cfg;
+    c.adam.lr = lr;
+    if (set_config(a, &c) != TQ_OK) /* the check covers the rate's Q32 form with numeric fx */
+        return TQ_ERR_ARG;
+    if (c.numeric == TQ_NUMERIC_FX) { /* the fixed-point Adam reads its own copy */
+        tq_dqn_fx_config fx;
+        (void)tq_dqn_fx_config_of(&fx, NULL, &c);
+        a->fx.cfg.learn.adam.lr_q32 = fx.learn.adam.lr_q32;
+    }
     return TQ_OK;
 }
 
